@@ -1,0 +1,74 @@
+"""gaitopt's exception classes.
+
+Every error a user can cause is a :class:`GaitoptError`. Its message names the
+place of the fault: the file, the key, the leg or the instant. The CLI prints
+``str(error)`` as one line on stderr and exits non-zero.
+"""
+from __future__ import annotations
+
+
+class GaitoptError(Exception):
+    """Base class of gaitopt's errors.
+
+    Parameters
+    ----------
+    message : str
+        What is wrong.
+    file, key, leg, instant : optional
+        Where it is wrong; each given one is prefixed to the message.
+    """
+
+    def __init__(self, message: str, *, file=None, key=None, leg=None, instant=None):
+        self.file, self.key, self.leg, self.instant = file, key, leg, instant
+        self.reason = message
+        where = []
+        if file is not None:
+            where.append(str(file))
+        if key is not None:
+            where.append(f"key '{key}'")
+        if leg is not None:
+            where.append(f"leg '{leg}'")
+        if instant is not None:
+            where.append(f"t={instant:.6g} s" if isinstance(instant, (int, float)) else f"at {instant}")
+        text = (": ".join(where) + ": " + message) if where else message
+        super().__init__(" ".join(text.split()))
+
+
+class ModelError(GaitoptError, ValueError):
+    """A machine description is invalid (mass, inertia, axis, structure)."""
+
+
+class ProblemFileError(GaitoptError, ValueError):
+    """A TOML problem or machine file is malformed, has an unknown key or misses one."""
+
+
+class URDFError(GaitoptError, ValueError):
+    """A URDF cannot be read as a walking machine with three-joint legs."""
+
+
+class SingularLegError(GaitoptError, ArithmeticError):
+    """A stance leg's basis is singular (d_j = e_j1 . e_j2 x e_j3 ~ 0)."""
+
+
+class NoSupportBasisError(GaitoptError, ArithmeticError):
+    """No three-support basis exists (for example collinear feet)."""
+
+
+class StanceError(GaitoptError, ValueError):
+    """A stance set is invalid: fewer than three legs, unknown leg names, bad shape."""
+
+
+class GaitError(GaitoptError, ValueError):
+    """A gait program is invalid (unknown pattern, bad duty factor, too few stance legs)."""
+
+
+class SolveError(GaitoptError, RuntimeError):
+    """An optimisation failed or ended infeasible; ``report`` holds the details."""
+
+    def __init__(self, message: str, report=None, **where):
+        super().__init__(message, **where)
+        self.report = report
+
+
+class SweepError(GaitoptError, ValueError):
+    """A parameter sweep specification is invalid."""
