@@ -110,18 +110,20 @@ def basis_quality_function(machine: Machine, triple) -> ca.Function:
     return ca.Function("basis_quality", [x], [ca.vertcat(*qual)], ["x"], ["quality"])
 
 
-def paper_expressions(machine: Machine, ex: dict, triple, basis, k) -> dict:
-    """The paper's (6)-(12) for stance legs ``triple`` (leg indices; the first is the paper's leg 1).
+def paper_elimination(machine: Machine, ex: dict, triple, basis) -> dict:
+    """The paper's elimination of six GDF (6)-(11) for stance legs ``triple``.
 
-    ``basis`` is a triple of indices into the six support vectors (see
-    :data:`BASIS_CHOICES`); the remaining three carry the independent GDF.
+    ``triple`` holds leg indices (the first is the paper's leg 1); ``basis`` is a
+    triple of indices into the six support vectors (see :data:`BASIS_CHOICES`),
+    the remaining three carry the independent GDF Q_1..Q_3. Returns the pieces
+    of (9)-(11): ``Hs`` (H_i of (10)), ``ec`` (e_i . c_k), ``h`` and ``e1q``
+    (h_i and e_1i . q_k of (11)), and the owners of each GDF.
     """
     j1, j2, j3 = triple
     H, e, er, foot = ex["H"], ex["e"], ex["e_recip"], ex["foot"]
     E01, E11 = ex["E01"], ex["E11"]
     vecs, factors = support_vectors(ex, triple)
-    # Which (leg, joint) each of the six vectors belongs to.
-    owner = [(j2, 0), (j2, 1), (j2, 2), (j3, 0), (j3, 1), (j3, 2)]
+    owner = [(j2, 0), (j2, 1), (j2, 2), (j3, 0), (j3, 1), (j3, 2)]  # (leg, joint) of each vector
     free = [m for m in range(6) if m not in basis]
     s_vec = [vecs[m] for m in basis]
     s_o = [factors[m] for m in basis]
@@ -134,7 +136,8 @@ def paper_expressions(machine: Machine, ex: dict, triple, basis, k) -> dict:
     for mm, (j, i) in enumerate(owner):
         B += H[i, j] * vecs[mm]
     Hs = [ca.dot(e_r[i], B) for i in range(3)]
-    # (11): h_i and q_k
+    # (11): h_i = H_1i - e_1i . (E_01 - sum_j sum_k H_jk e_j^k + sum_j H_j s_oj),
+    #       q_k = c_ok - sum_j (e_j . c_k) s_oj
     sumHe = ca.SX.zeros(3)
     for j in (j2, j3):
         for i in range(3):
@@ -143,34 +146,27 @@ def paper_expressions(machine: Machine, ex: dict, triple, basis, k) -> dict:
     e1 = [e[:, 3 * j1 + i] for i in range(3)]
     h = [H[i, j1] - ca.dot(e1[i], inner) for i in range(3)]
     qv = [c_o[kk] - sum((ca.dot(e_r[i], c_vec[kk]) * s_o[i] for i in range(3)), ca.SX.zeros(3)) for kk in range(3)]
-    # weights of the first leg, the dependent (s) and the independent (c) GDF
-    k1 = [k[i, j1] for i in range(3)]
-    ks = [k[owner[m][1], owner[m][0]] for m in basis]
-    kc = [k[owner[m][1], owner[m][0]] for m in free]
-    # (12): sum_k a_jk Q_k = a_j
-    a_mat = ca.SX.zeros(3, 3)
-    a_vec = ca.SX.zeros(3)
     e1q = [[ca.dot(e1[i], qv[jj]) for jj in range(3)] for i in range(3)]
     ec = [[ca.dot(e_r[i], c_vec[jj]) for jj in range(3)] for i in range(3)]
-    for jj in range(3):
-        a_vec[jj] = sum(ks[i] * Hs[i] * ec[i][jj] + k1[i] * h[i] * e1q[i][jj] for i in range(3))
-        for kk in range(3):
-            a_mat[jj, kk] = (kc[jj] if jj == kk else 0) + sum(
-                k1[i] * e1q[i][jj] * e1q[i][kk] + ks[i] * ec[i][jj] * ec[i][kk] for i in range(3))
-    Qc = ca.solve(a_mat, a_vec)
-    # back-substitution: (9) dependent GDF, (11) leg 1's GDF
-    Qs = [Hs[i] - sum(ec[i][kk] * Qc[kk] for kk in range(3)) for i in range(3)]
-    Q1 = [h[i] - sum(e1q[i][kk] * Qc[kk] for kk in range(3)) for i in range(3)]
-    Q = {}
-    for i in range(3):
-        Q[(j1, i)] = Q1[i]
-    for idx, m in enumerate(basis):
+    return {"triple": tuple(triple), "basis": tuple(basis), "free": tuple(free), "owner": owner,
+            "Hs": Hs, "h": h, "ec": ec, "e1q": e1q, "s": s}
+
+
+def paper_gdf(machine: Machine, ex: dict, elim: dict, Qc, k) -> dict:
+    """All GDF, reactions (5) and J from the independent GDF ``Qc`` (3,) by (9) and (11)."""
+    j1 = elim["triple"][0]
+    H, er = ex["H"], ex["e_recip"]
+    ec, e1q, owner = elim["ec"], elim["e1q"], elim["owner"]
+    Qs = [elim["Hs"][i] - sum(ec[i][kk] * Qc[kk] for kk in range(3)) for i in range(3)]  # (9)
+    Q1 = [elim["h"][i] - sum(e1q[i][kk] * Qc[kk] for kk in range(3)) for i in range(3)]  # (11)
+    Q = {(j1, i): Q1[i] for i in range(3)}
+    for idx, m in enumerate(elim["basis"]):
         Q[owner[m]] = Qs[idx]
-    for idx, m in enumerate(free):
+    for idx, m in enumerate(elim["free"]):
         Q[owner[m]] = Qc[idx]
     gdf_cols, F_cols, cost = [], [], 0
     for j in range(machine.n_legs):
-        if j in triple:
+        if j in elim["triple"]:
             Qj = ca.vertcat(*[Q[(j, i)] for i in range(3)])
             Fj = ca.mtimes(er[:, 3 * j:3 * j + 3], H[:, j] - Qj)  # (5)
             cost += ca.dot(k[:, j], Qj * Qj)
@@ -178,8 +174,34 @@ def paper_expressions(machine: Machine, ex: dict, triple, basis, k) -> dict:
             Qj, Fj = H[:, j], ca.SX.zeros(3)
         gdf_cols.append(Qj)
         F_cols.append(Fj)
-    return {"gdf": ca.horzcat(*gdf_cols), "reactions": ca.horzcat(*F_cols), "cost": cost,
-            "independent": Qc, "s": s}
+    return {"gdf": ca.horzcat(*gdf_cols), "reactions": ca.horzcat(*F_cols), "cost": cost}
+
+
+def paper_optimum(elim: dict, k):
+    """The optimal independent GDF: the 3x3 linear system (12), ``sum_k a_jk Q_k = a_j``."""
+    owner, basis, free = elim["owner"], elim["basis"], elim["free"]
+    j1 = elim["triple"][0]
+    k1 = [k[i, j1] for i in range(3)]
+    ks = [k[owner[m][1], owner[m][0]] for m in basis]
+    kc = [k[owner[m][1], owner[m][0]] for m in free]
+    ec, e1q, Hs, h = elim["ec"], elim["e1q"], elim["Hs"], elim["h"]
+    a_mat = ca.SX.zeros(3, 3)
+    a_vec = ca.SX.zeros(3)
+    for jj in range(3):
+        a_vec[jj] = sum(ks[i] * Hs[i] * ec[i][jj] + k1[i] * h[i] * e1q[i][jj] for i in range(3))
+        for kk in range(3):
+            a_mat[jj, kk] = (kc[jj] if jj == kk else 0) + sum(
+                k1[i] * e1q[i][jj] * e1q[i][kk] + ks[i] * ec[i][jj] * ec[i][kk] for i in range(3))
+    return ca.solve(a_mat, a_vec)
+
+
+def paper_expressions(machine: Machine, ex: dict, triple, basis, k) -> dict:
+    """The paper's optimum (6)-(12) for stance legs ``triple`` and a three-support ``basis``."""
+    elim = paper_elimination(machine, ex, triple, basis)
+    Qc = paper_optimum(elim, k)
+    out = paper_gdf(machine, ex, elim, Qc, k)
+    out.update(independent=Qc, s=elim["s"])
+    return out
 
 
 def paper_function(machine: Machine, triple, basis) -> ca.Function:

@@ -30,9 +30,12 @@ from .model import Machine
 
 def _inertial_terms(m, I_local, R, c, W, omega, eps, g):
     """Force m (W - g) and moment about O of one body: c x m(W - g) + I eps + omega x I omega."""
-    I = ca.mtimes([R, ca.DM(I_local), R.T])
+    # I eps + omega x I omega with I = R I_local R^T, evaluated in link axes (fewer operations)
+    Il = ca.sparsify(ca.DM(I_local))
+    w_l, e_l = ca.mtimes(R.T, omega), ca.mtimes(R.T, eps)
+    Iw = ca.mtimes(Il, w_l)
     f = m * (W - g)
-    return f, ca.cross(c, f) + ca.mtimes(I, eps) + ca.cross(omega, ca.mtimes(I, omega)), I
+    return f, ca.cross(c, f) + ca.mtimes(R, ca.mtimes(Il, e_l) + ca.cross(w_l, Iw))
 
 
 def dynamics_expressions(machine: Machine, x, f_ext, m_ext) -> dict:
@@ -44,7 +47,7 @@ def dynamics_expressions(machine: Machine, x, f_ext, m_ext) -> dict:
     g = ca.DM(machine.gravity)
     s, base, body_com, legs = forward(machine, x)
     b = machine.body.inertial
-    f0, m0, _ = _inertial_terms(b.mass, b.inertia_array, base.R, body_com[0], body_com[2],
+    f0, m0 = _inertial_terms(b.mass, b.inertia_array, base.R, body_com[0], body_com[2],
                                 base.omega, base.eps, g)
     E01, E11 = f0 - f_ext, m0 - m_ext
     H_cols, e_cols, er_cols, d_list, dn_list, feet = [], [], [], [], [], []
@@ -52,7 +55,7 @@ def dynamics_expressions(machine: Machine, x, f_ext, m_ext) -> dict:
         forces, torques = [], []  # per link: m (W - g), and the moment about O (c x f + I eps + w x I w)
         for i, link in enumerate(leg.links):
             fr = lm.frames[i]
-            f, mo, _ = _inertial_terms(link.inertial.mass, link.inertial.inertia_array, fr.R,
+            f, mo = _inertial_terms(link.inertial.mass, link.inertial.inertia_array, fr.R,
                                        lm.com[i], lm.com_acc[i], fr.omega, fr.eps, g)
             forces.append(f)
             torques.append(mo)
