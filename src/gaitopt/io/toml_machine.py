@@ -67,7 +67,7 @@ _LINK_KEYS = _BODY_KEYS
 _LEG_KEYS = ("name", "like", "foot", "joints", "xyz", "rpy")
 _JOINT_KEYS = ("name", "type", "axis", "xyz", "rpy", "lower", "upper", "velocity", "effort", "link")
 _JOINT_TYPES = ("revolute", "continuous", "prismatic")
-_AXES = {"x": 0, "y": 1, "z": 2}
+_AXES = ("x", "y", "z")
 
 
 class _Reader:
@@ -152,7 +152,7 @@ class _Reader:
         axis = value.get("axis", "x")
         if axis not in _AXES:
             raise self.error(f"must be one of 'x', 'y', 'z', got {_kind(axis)}", f"{key}.axis", leg)
-        return rod_inertial(mass, length, radius, _AXES[axis])
+        return rod_inertial(mass, length, radius, _AXES.index(axis))
 
     def _positive(self, value, key, leg):
         v = self.number(value, key)
