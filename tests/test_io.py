@@ -246,7 +246,8 @@ def test_real_robot_against_pinocchio(robot):
 
 def test_real_robot_base_link_and_foot_override():
     path = example_robot_urdf("a1_description/urdf/a1.urdf")
-    m = load_urdf(path, base="trunk", feet={"FL": {"link": "FL_calf", "offset": [0.0, 0.0, -0.2]}})
+    m = load_urdf(path, base="trunk", feet={"FL": {"link": "FL_calf", "offset": [0.0, 0.0, -0.2]},
+                                            "RR": {"offset": [0.01, 0.02, -0.03]}})
     assert m.body.name == "trunk"
     pin = _pin()
     model, data = _pin_model(path)
@@ -263,6 +264,9 @@ def test_real_robot_base_link_and_foot_override():
     fr = m.leg("FR")
     expect = (to_trunk * data.oMf[model.getFrameId("FR_foot")]).translation
     np.testing.assert_allclose(foot_position(fr, [qs[j.name] for j in fr.joints]), expect, atol=1e-9)
+    rr = m.leg("RR")  # offset alone: in the frame of the default foot link
+    expect = (to_trunk * data.oMf[model.getFrameId("RR_foot")]).act(np.array([0.01, 0.02, -0.03]))
+    np.testing.assert_allclose(foot_position(rr, [qs[j.name] for j in rr.joints]), expect, atol=1e-9)
 
 
 def _inertial_xml(mass, xyz="0 0 0", rpy="0 0 0", inertia=(1e-3, 0, 0, 2e-3, 0, 2.5e-3)):

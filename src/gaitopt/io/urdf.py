@@ -255,23 +255,8 @@ def _placement(j, T_prefix, raw):
     return tuple(T[:3, 3]), tuple(matrix_to_rpy(T[:3, :3]))
 
 
-def _foot(tree, members, leg, third, override, file):
-    """Foot point (3,) [m] in the third link's frame and the foot link name."""
-    if override is not None:
-        if not isinstance(override, dict) or set(override) - {"link", "offset"}:
-            raise URDFError(f"feet['{leg}'] must be a dict with keys 'link' and/or 'offset'", file=file)
-        link = override.get("link", None)
-        offset = np.asarray(override.get("offset", (0.0, 0.0, 0.0)), dtype=float).reshape(-1)
-        if offset.shape != (3,) or not np.all(np.isfinite(offset)):
-            raise URDFError(f"leg '{leg}': feet offset must be 3 numbers", file=file)
-        if link is None:
-            leaves = [n for n in members if not tree.children[n]]
-            link = leaves[0] if len(leaves) == 1 else third
-        if link not in members:
-            raise URDFError(f"leg '{leg}': foot link '{link}' is not fixed to the third link '{third}' "
-                            f"(candidates: {', '.join(members)})", file=file)
-        T = members[link]
-        return tuple(T[:3, :3] @ offset + T[:3, 3]), link
+def _default_foot_link(tree, members, leg, third, file):
+    """The leaf link fixed below the third link (a leaf named like "foot" wins a tie)."""
     leaves = [n for n in members if not tree.children[n]]
     if len(leaves) > 1:
         footish = [n for n in leaves if "foot" in n.lower()]
@@ -279,8 +264,34 @@ def _foot(tree, members, leg, third, override, file):
             raise URDFError(f"leg '{leg}': several leaf links below '{third}' ({', '.join(leaves)}); "
                             f"choose one with feet={{'{leg}': {{'link': ...}}}}", file=file)
         leaves = footish
-    link = leaves[0]
-    return tuple(members[link][:3, 3]), link
+    return leaves[0]
+
+
+def _foot(tree, members, leg, third, override, file):
+    """Foot point (3,) [m] in the third link's frame.
+
+    ``members`` maps the links fixed to the third link to their transforms (4, 4)
+    from it; ``override`` is the ``feet`` entry of the leg, or None.
+    """
+    offset = np.zeros(3)
+    if override is None:
+        link = _default_foot_link(tree, members, leg, third, file)
+    else:
+        if not isinstance(override, dict) or set(override) - {"link", "offset"}:
+            raise URDFError(f"feet['{leg}'] must be a dict with keys 'link' and/or 'offset'", file=file)
+        link = override.get("link") or _default_foot_link(tree, members, leg, third, file)
+        try:
+            offset = np.asarray(override.get("offset", (0.0, 0.0, 0.0)), dtype=float).reshape(-1)
+        except (TypeError, ValueError):
+            offset = np.zeros(0)
+        if offset.shape != (3,) or not np.all(np.isfinite(offset)):
+            raise URDFError(f"leg '{leg}': feet offset must be 3 numbers, got {override.get('offset')!r}",
+                            file=file)
+        if link not in members:
+            raise URDFError(f"leg '{leg}': foot link '{link}' is not fixed to the third link '{third}' "
+                            f"(candidates: {', '.join(members)})", file=file)
+    T = members[link]
+    return tuple(T[:3, :3] @ offset + T[:3, 3])
 
 
 def _machine_from_tree(tree, root_el, file, feet, base):
@@ -328,7 +339,7 @@ def _machine_from_tree(tree, root_el, file, feet, base):
     for leg, (names, steps, last_members) in zip(leg_names, legs):
         joints = tuple(_joint(j, *_placement(j, T, raw), file) for j, T in steps)
         links = tuple(Link(j.child, tree.inertial(tree.cluster(j.child)[0], j.child)) for j, _ in steps)
-        foot, _ = _foot(tree, last_members, leg, steps[-1][0].child, feet.pop(leg, None), file)
+        foot = _foot(tree, last_members, leg, steps[-1][0].child, feet.pop(leg, None), file)
         try:
             out.append(Leg(leg, joints, links, foot))
         except ModelError as e:
