@@ -268,6 +268,7 @@ class PhaseTable:
         """Sorted distinct phases in [0, 1) where some leg lifts off or touches down, with 0 included."""
         offs = np.asarray(self.offsets)
         ev = np.concatenate([[0.0], offs, (offs + 1.0 - self.duty_factor) % 1.0])
+        ev = np.array([_snap(e) for e in ev])
         ev = np.sort(np.where(ev > 1.0 - _PHASE_TOL, 0.0, ev))
         keep = np.concatenate([[True], np.diff(ev) > _PHASE_TOL])
         return ev[keep]
@@ -371,6 +372,13 @@ def pattern(name: str, leg_names, duty_factor=None, *, layout=None, nominal_feet
         raise GaitError(f"the {name} gait with duty factor {beta:.6g} leaves only {int(counts.min())} legs "
                         f"in stance at phase {at:.6g}", key="gait.duty_factor")
     return table
+
+
+def _snap(x: float) -> float:
+    """``x`` rounded to a nearby simple fraction (denominator <= 10^6) when within 1e-12, to undo
+    rounding such as 0.1 + (1 - 0.7) = 0.4000000000000001."""
+    f = Fraction(x).limit_denominator(10**6)
+    return float(f) if abs(float(f) - x) < _PHASE_TOL else float(x)
 
 
 def _mid_phases(events):
@@ -578,12 +586,34 @@ class ContactSchedule:
             raise GaitError(f"no leg named '{leg}' (legs: {_legs_text(self.leg_names)})", key="gait.legs") from None
 
     # -- queries -----------------------------------------------------------------------
+    def locate(self, t):
+        """Cycle, time within the cycle and phase of time(s) ``t`` [s].
+
+        An instant within ``1e-12 * period`` of a phase boundary counts as on it
+        (so ``k * period + t_start`` of a phase lies in that phase despite
+        rounding).
+
+        Returns
+        -------
+        cycle : ndarray of float, shape of ``t``
+            Integer-valued cycle number (``t`` in ``[cycle T, (cycle + 1) T)``).
+        local : ndarray, shape of ``t``
+            ``t - cycle T`` [s], in ``[-1e-12 T, T)``.
+        phase : ndarray of int, shape of ``t``
+        """
+        T = self.period
+        tol = _PHASE_TOL * T
+        t = np.asarray(t, dtype=float)
+        cyc = np.floor(t / T)
+        local = t - cyc * T
+        wrap = local >= T - tol
+        cyc, local = np.where(wrap, cyc + 1, cyc), np.where(wrap, local - T, local)
+        idx = np.searchsorted(np.asarray(self.boundaries), local + tol, side="right") - 1
+        return cyc, local, np.clip(idx, 0, self.n_phases - 1)
+
     def phase_index(self, t):
         """Index of the phase holding time(s) ``t`` [s] (periodic; int or int array of t's shape)."""
-        T = self.period
-        local = np.mod(np.asarray(t, dtype=float), T)
-        idx = np.searchsorted(np.asarray(self.boundaries), local, side="right") - 1
-        idx = np.clip(idx, 0, self.n_phases - 1)
+        idx = self.locate(t)[2]
         return int(idx) if idx.ndim == 0 else idx
 
     def stance_at(self, t) -> np.ndarray:
@@ -999,10 +1029,7 @@ class GaitProgram:
         t = np.asarray(t, dtype=float)
         tf = t.reshape(-1)
         T = self.cycle_time
-        local = np.mod(tf, T)
-        cyc = np.round((tf - local) / T)
-        phase = np.clip(np.searchsorted(np.asarray(self.schedule.boundaries), local, side="right") - 1,
-                        0, self.schedule.n_phases - 1)
+        cyc, local, phase = self.schedule.locate(tf)
         K, N = tf.size, self.n_legs
         pos, vel, acc = np.zeros((K, N, 3)), np.zeros((K, N, 3)), np.zeros((K, N, 3))
         stance = self.schedule.mask_array[phase]
