@@ -402,14 +402,15 @@ def test_node_times_grid():
         assert e.value.key == "solver.nodes_per_phase"
 
 
-def test_max_foot_excursion_matches_dense_sampling():
+@pytest.mark.parametrize("speed", [0.2, -0.15])
+def test_max_foot_excursion_matches_dense_sampling(speed):
     for name in ("tripod", "wave"):
-        prog = make_program(HEX, name, hex_params(speed=0.2, step_height=0.05))
+        prog = make_program(HEX, name, hex_params(speed=speed, step_height=0.05))
         rel = prog.feet_in_body(np.linspace(0, prog.cycle_time, 20001))[0] - prog.nominal_feet_body
         sampled = np.linalg.norm(rel, axis=-1).max()
         exact = prog.max_foot_excursion()
         assert sampled <= exact + 1e-12 and exact - sampled < 1e-7
-        assert exact >= prog.speed * prog.cycle_time * prog.table.duty_factor / 2 - 1e-12
+        assert exact >= abs(prog.speed) * prog.cycle_time * prog.table.duty_factor / 2 - 1e-12
     still = make_program(HEX, "tripod", hex_params(speed=0.0, step_height=0.03))
     assert still.max_foot_excursion() == pytest.approx(0.03, abs=1e-12)
 
@@ -435,12 +436,15 @@ def test_leg_held_up_and_leg_always_down():
     assert_footholds_fixed(prog)
     air = ContactSchedule.from_sets([(("RH", "LF", "LM"), 0.4), (("RF", "RM", "LM"), 0.4),
                                      (("RF", "RM", "RH", "LF"), 0.2)], leg_names=HEX)  # LH never stands
-    prog = make_program(HEX, air, hex_params(cycle_time=1.0))
+    prog = make_program(HEX, air, hex_params(cycle_time=1.0, speed=-0.1))
+    assert_footholds_fixed(prog)
     t = np.linspace(0, 2, 101)
     pos, vel, acc, stance = prog.foot_motion(t)
     assert not stance[:, 5].any()
     np.testing.assert_allclose(pos[:, 5] - prog.body_motion(t)[0], np.broadcast_to(
         prog.nominal_feet_body[5] + prog.step_height * prog.up, (len(t), 3)), atol=1e-14)
+    np.testing.assert_allclose(vel[:, 5], np.broadcast_to([-0.1, 0, 0], (len(t), 3)))
+    assert prog.max_foot_excursion() >= prog.step_height
 
 
 # --- hypothesis ----------------------------------------------------------------------------
@@ -450,7 +454,7 @@ def test_leg_held_up_and_leg_always_down():
        T=st.floats(0.3, 3.0), v=st.floats(-0.3, 0.3))
 def test_random_tables(beta, offsets, T, v):
     table = PhaseTable(HEX, beta, offsets)
-    counts = table.in_stance(np.linspace(0, 1, 2001)).sum(axis=1)
+    counts = table.in_stance((np.arange(2000) + 0.5) / 2000).sum(axis=1)
     try:
         sch = table.schedule(T)
     except GaitError as e:
@@ -514,7 +518,6 @@ def test_too_few_stance_legs_names_instant_and_legs():
     (lambda: hex_params(body_height=-0.1), "gait.body_height", "> 0"),
     (lambda: make_program(HEX, "tripod", hex_params(nominal_feet=HEX_FEET[:4])), "gait.nominal_feet", r"\(6, 3\)"),
     (lambda: make_program(HEX, "tripod", hex_params(nominal_feet=-HEX_FEET)), "gait.body_height", "not below"),
-    (lambda: make_program(HEX, "tripod", hex_params(duty_factor=0.6, cycle_time=1.0)).schedule, None, None),
     (lambda: make_program(HEX, pattern("tripod", HEX), hex_params(duty_factor=0.6)), "gait.duty_factor", "differs"),
     (lambda: make_program(HEX, pattern("tripod", HEX).schedule(2.0), hex_params()), "gait.cycle_time", "lasts 2 s"),
     (lambda: make_program(("RF", "RM", "RH", "LF", "LM", "XX"), pattern("tripod", HEX), hex_params()),
@@ -526,13 +529,19 @@ def test_too_few_stance_legs_names_instant_and_legs():
     (lambda: layout_from_feet(HEX, HEX_FEET * [0, 1, 1]), "gait.nominal_feet", "level along forward"),
 ])
 def test_errors_name_the_key(call, key, match):
-    if key is None:  # a valid call among the invalid ones: duty factor given and consistent
-        assert call().duty_factors() == pytest.approx([0.6] * 6)
-        return
     with pytest.raises(GaitError, match=match) as e:
         call()
     assert e.value.key == key
     assert f"key '{key}'" in str(e.value)
+
+
+def test_duty_factor_in_parameters_selects_the_pattern_duty_factor():
+    prog = make_program(HEX, "tripod", hex_params(duty_factor=0.6, cycle_time=1.0))
+    np.testing.assert_allclose(prog.schedule.duty_factors(), 0.6, atol=1e-12)
+    sch = ContactSchedule.from_sets([(("RF", "RH", "LM"), 0.5), (("RM", "LF", "LH"), 0.5)], leg_names=HEX)
+    with pytest.raises(GaitError, match="does not match the schedule's") as e:
+        make_program(HEX, sch, hex_params(cycle_time=1.0, duty_factor=0.6))
+    assert e.value.key == "gait.duty_factor"
 
 
 def test_program_from_pattern_classmethod():

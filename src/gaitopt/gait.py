@@ -36,7 +36,7 @@ from typing import NamedTuple
 import numpy as np
 
 from .errors import GaitError
-from .swing import max_swing_distance, swing_motion
+from .swing import LegPlan, leg_excursion, leg_motion, plan_leg
 
 #: Names understood by :func:`pattern` ("tetrapod" is an alias of "ripple").
 PATTERNS = ("tripod", "ripple", "tetrapod", "wave", "crawl")
@@ -830,19 +830,6 @@ class Foothold(NamedTuple):
 
 
 @dataclass(frozen=True, eq=False)
-class _LegPlan:
-    """Per-phase lookup of one leg's motion in the coordinates of cycle 0."""
-
-    mode: str               # "cyclic", "stance" (never lifts, zero stride) or "air" (never stands)
-    runs: tuple             # (t_start, t_end, stands) over [t0, t0 + T), see ContactSchedule.leg_runs
-    run_feet: np.ndarray    # (R, 2, 3): start and end foothold of each run (equal for stance runs)
-    t_start: np.ndarray     # (P,) start of the run holding each phase (may be < 0)
-    t_end: np.ndarray       # (P,)
-    swing: np.ndarray       # (P,) bool
-    feet: np.ndarray        # (P, 2, 3)
-
-
-@dataclass(frozen=True, eq=False)
 class GaitProgram:
     """A periodic gait program: contact schedule, footholds, body and swing-foot motion.
 
@@ -899,43 +886,14 @@ class GaitProgram:
         """The program of a standard pattern (see :func:`pattern`) for a machine or list of leg names."""
         return make_program(machine_or_leg_names, name, params, layout=layout)
 
-    def _plan(self, j) -> _LegPlan:
+    def _plan(self, j) -> LegPlan:
         sch, p = self.schedule, self.params
-        T, L, v = p.cycle_time, p.stride, p.speed
-        fwd, up = self.forward, self.up
-        n_h = self.nominal_feet_body[j] + p.body_height * up
         runs = sch.leg_runs(j)
-        P = sch.n_phases
-        b = np.asarray(sch.boundaries)
-        if len(runs) == 1:
-            stands = runs[0][2]
-            if stands and abs(L) > 0:
-                raise GaitError(f"leg '{sch.leg_names[j]}' stands for the whole cycle and cannot follow the body "
-                                f"moving {L:.6g} m per cycle", key="gait.phases")
-            feet = np.broadcast_to(n_h, (P, 2, 3)).copy()
-            return _LegPlan("stance" if stands else "air", tuple(runs), feet[:1], np.zeros(P),
-                            np.full(P, T), np.full(P, not stands), feet)
-        hold = {r: n_h + v * 0.5 * (a + e) * fwd for r, (a, e, s) in enumerate(runs) if s}
-        last = len(runs) - 1  # runs start with a swing and end with a stance
-        run_feet = np.empty((len(runs), 2, 3))
-        for r, (a, e, s) in enumerate(runs):
-            if s:
-                run_feet[r] = hold[r]
-            else:
-                run_feet[r, 0] = hold[r - 1] if r > 0 else hold[last] - L * fwd
-                run_feet[r, 1] = hold[r + 1]
-        t_start, t_end = np.empty(P), np.empty(P)
-        swing, feet = np.empty(P, bool), np.empty((P, 2, 3))
-        for k in range(P):
-            mid = 0.5 * (b[k] + b[k + 1])
-            for shift in (0.0, -T):
-                r = next((r for r, (a, e, s) in enumerate(runs) if a <= mid - shift < e), None)
-                if r is not None:
-                    break
-            a, e, s = runs[r]
-            t_start[k], t_end[k], swing[k] = a + shift, e + shift, not s
-            feet[k] = run_feet[r] + (shift / T) * L * fwd
-        return _LegPlan("cyclic", tuple(runs), run_feet, t_start, t_end, swing, feet)
+        if len(runs) == 1 and runs[0][2] and abs(p.stride) > 0:
+            raise GaitError(f"leg '{sch.leg_names[j]}' stands for the whole cycle and cannot follow the body "
+                            f"moving {p.stride:.6g} m per cycle", key="gait.phases")
+        home = self.nominal_feet_body[j] + p.body_height * self.up
+        return plan_leg(runs, sch.boundaries, home, p.speed, p.stride, self.forward)
 
     # -- numbers ---------------------------------------------------------------------------------
     @property
@@ -1028,26 +986,12 @@ class GaitProgram:
         """
         t = np.asarray(t, dtype=float)
         tf = t.reshape(-1)
-        T = self.cycle_time
         cyc, local, phase = self.schedule.locate(tf)
         K, N = tf.size, self.n_legs
         pos, vel, acc = np.zeros((K, N, 3)), np.zeros((K, N, 3)), np.zeros((K, N, 3))
         stance = self.schedule.mask_array[phase]
-        shift = cyc[:, None] * self.stride_vector
         for j, plan in enumerate(self._plans):
-            if plan.mode == "air":
-                pos[:, j] = plan.feet[0, 0] + self.step_height * self.up + tf[:, None] * self.speed * self.forward
-                vel[:, j] = self.speed * self.forward
-                continue
-            feet = plan.feet[phase]
-            pos[:, j] = feet[:, 0] + shift
-            sw = plan.swing[phase]
-            if np.any(sw):
-                ts, te = plan.t_start[phase[sw]], plan.t_end[phase[sw]]
-                tau = np.clip((local[sw] - ts) / (te - ts), 0.0, 1.0)
-                p_, v_, a_ = swing_motion(tau, te - ts, feet[sw, 0], feet[sw, 1], self.step_height, self.up)
-                pos[sw, j] = p_ + shift[sw]
-                vel[sw, j], acc[sw, j] = v_, a_
+            pos[:, j], vel[:, j], acc[:, j] = leg_motion(plan, tf, cyc, local, phase, self.step_height, self.up)
         shape = t.shape
         return (pos.reshape(shape + (N, 3)), vel.reshape(shape + (N, 3)), acc.reshape(shape + (N, 3)),
                 stance.reshape(shape + (N,)))
@@ -1093,20 +1037,8 @@ class GaitProgram:
         Covers footholds over their whole stance and every point of every swing
         (found exactly: the squared distance along a swing is a polynomial).
         """
-        worst = 0.0
-        v, fwd, h, up = self.speed, self.forward, self.step_height, self.up
-        for j, plan in enumerate(self._plans):
-            n_h = self.nominal_feet_body[j] + self.body_height * up
-            if plan.mode != "cyclic":
-                worst = max(worst, h if plan.mode == "air" else 0.0)
-                continue
-            for r, (a, e, s) in enumerate(plan.runs):
-                A, B = plan.run_feet[r]
-                if s:
-                    worst = max(worst, *(float(np.linalg.norm(A - n_h - v * t * fwd)) for t in (a, e)))
-                else:
-                    worst = max(worst, max_swing_distance(A - n_h - v * a * fwd, -v * (e - a) * fwd, B - A, h, up))
-        return worst
+        homes = self.nominal_feet_body + self.body_height * self.up
+        return max(leg_excursion(plan, home, self.step_height, self.up) for plan, home in zip(self._plans, homes))
 
     def node_times(self, nodes_per_phase: int, n_cycles: int | None = None, *,
                    key="solver.nodes_per_phase") -> NodeGrid:

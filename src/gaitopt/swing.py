@@ -20,6 +20,8 @@ acceleration, and clears the ground plane by exactly ``h`` at mid-swing.
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 from numpy.polynomial import Polynomial
 
@@ -134,3 +136,156 @@ def max_swing_distance(c0, c1, d, height, up) -> float:
     crit = crit[np.abs(crit.imag) < 1e-9].real
     cand = np.concatenate([[0.0, 1.0], crit[(crit > 0.0) & (crit < 1.0)]])
     return float(np.sqrt(max(0.0, float(np.max(sq(cand))))))
+
+
+# --- one leg's periodic motion ------------------------------------------------------------
+
+@dataclass(frozen=True, eq=False)
+class LegPlan:
+    """One leg's periodic foot motion, tabulated per phase of the contact schedule.
+
+    Positions are those of cycle 0 (shift by ``cycle * stride`` for cycle k).
+
+    Attributes
+    ----------
+    mode : {"cyclic", "stance", "air"}
+        "stance": never lifts (only with a zero stride); "air": never stands and
+        rides ``height`` above its home point, moving with the body.
+    runs : tuple of (t_start, t_end, stands)
+        The leg's intervals over one cycle from its first lift-off [s].
+    run_feet : ndarray, shape (R, 2, 3)
+        Foothold left and foothold reached in each run [m] (equal in stance).
+    t_start, t_end : ndarray, shape (P,)
+        The run holding each phase, in that phase's cycle time [s] (may leave [0, T]).
+    swing : ndarray of bool, shape (P,)
+    feet : ndarray, shape (P, 2, 3)
+        ``run_feet`` of the run holding each phase, in that phase's cycle [m].
+    velocity : ndarray, shape (3,)
+        Body velocity ``v forward`` [m/s].
+    stride : ndarray, shape (3,)
+        ``L forward`` [m].
+    home : ndarray, shape (3,)
+        The nominal foot point on the ground at t = 0 [m].
+    """
+
+    mode: str
+    runs: tuple
+    run_feet: np.ndarray
+    t_start: np.ndarray
+    t_end: np.ndarray
+    swing: np.ndarray
+    feet: np.ndarray
+    velocity: np.ndarray
+    stride: np.ndarray
+    home: np.ndarray
+
+
+def plan_leg(runs, boundaries, home, speed, stride, forward) -> LegPlan:
+    """Footholds and swing ends of one leg.
+
+    Each stance run ``[t_td, t_lo)`` holds the foot at ``home + v t_mid forward``
+    with ``t_mid`` its middle; a swing goes from the previous stance's foothold to
+    the next one's (the first swing of the cycle leaves the last foothold of the
+    previous cycle, one stride behind).
+
+    Parameters
+    ----------
+    runs : list of (t_start, t_end, stands)
+        From :meth:`gaitopt.gait.ContactSchedule.leg_runs`.
+    boundaries : sequence of float, length P + 1
+        Phase boundaries of the schedule [s].
+    home : array_like, shape (3,)
+        Nominal foot point on the ground plane at t = 0 [m].
+    speed : float
+        v [m/s].
+    stride : float
+        L = v T [m].
+    forward : array_like, shape (3,)
+        Unit direction of travel.
+    """
+    b = np.asarray(boundaries, dtype=float)
+    P, T = len(b) - 1, b[-1]
+    home, fwd = np.asarray(home, dtype=float), np.asarray(forward, dtype=float)
+    common = dict(velocity=speed * fwd, stride=stride * fwd, home=home)
+    if len(runs) == 1:
+        stands = bool(runs[0][2])
+        feet = np.broadcast_to(home, (P, 2, 3)).copy()
+        return LegPlan("stance" if stands else "air", tuple(runs), feet[:1], np.zeros(P), np.full(P, T),
+                       np.full(P, not stands), feet, **common)
+    hold = {r: home + speed * 0.5 * (a + e) * fwd for r, (a, e, s) in enumerate(runs) if s}
+    last = len(runs) - 1  # runs start with a swing and end with a stance
+    run_feet = np.empty((len(runs), 2, 3))
+    for r, (a, e, s) in enumerate(runs):
+        if s:
+            run_feet[r] = hold[r]
+        else:
+            run_feet[r, 0] = hold[r - 1] if r > 0 else hold[last] - stride * fwd
+            run_feet[r, 1] = hold[r + 1]
+    t_start, t_end = np.empty(P), np.empty(P)
+    swing, feet = np.empty(P, bool), np.empty((P, 2, 3))
+    for k in range(P):
+        mid = 0.5 * (b[k] + b[k + 1])
+        for shift in (0.0, -T):  # the run holding phase k began in this cycle or the previous one
+            r = next((r for r, (a, e, s) in enumerate(runs) if a <= mid - shift < e), None)
+            if r is not None:
+                break
+        a, e, s = runs[r]
+        t_start[k], t_end[k], swing[k] = a + shift, e + shift, not s
+        feet[k] = run_feet[r] + (shift / T) * stride * fwd
+    return LegPlan("cyclic", tuple(runs), run_feet, t_start, t_end, swing, feet, **common)
+
+
+def leg_motion(plan: LegPlan, t, cycle, local, phase, height, up):
+    """Foot position, velocity and acceleration of one leg at located times.
+
+    Parameters
+    ----------
+    plan : LegPlan
+    t, cycle, local, phase : ndarray, shape (K,)
+        Times [s] and their cycle, time in cycle [s] and phase index
+        (:meth:`gaitopt.gait.ContactSchedule.locate`).
+    height : float
+        Step height [m].
+    up : array_like, shape (3,)
+
+    Returns
+    -------
+    pos, vel, acc : ndarray, shape (K, 3)
+    """
+    up = np.asarray(up, dtype=float)
+    K = len(t)
+    if plan.mode == "air":
+        pos = plan.home + height * up + np.asarray(t)[:, None] * plan.velocity
+        return pos, np.broadcast_to(plan.velocity, (K, 3)).copy(), np.zeros((K, 3))
+    shift = np.asarray(cycle)[:, None] * plan.stride
+    feet = plan.feet[phase]
+    pos, vel, acc = feet[:, 0] + shift, np.zeros((K, 3)), np.zeros((K, 3))
+    sw = plan.swing[phase]
+    if np.any(sw):
+        ts, te = plan.t_start[phase[sw]], plan.t_end[phase[sw]]
+        tau = np.clip((local[sw] - ts) / (te - ts), 0.0, 1.0)
+        p, v, a = swing_motion(tau, te - ts, feet[sw, 0], feet[sw, 1], height, up)
+        pos[sw], vel[sw], acc[sw] = p + shift[sw], v, a
+    return pos, vel, acc
+
+
+def leg_excursion(plan: LegPlan, home, height, up) -> float:
+    """Largest distance [m] of the foot from its nominal point relative to the nominal body.
+
+    Relative to the body the nominal point is fixed; the ground point under it
+    is ``home + v t forward``. Stance: the distance is linear in t, largest at an
+    end. Swing: exact maximum by :func:`max_swing_distance`.
+    """
+    if plan.mode == "air":
+        return float(height)
+    if plan.mode == "stance":
+        return 0.0
+    home = np.asarray(home, dtype=float)
+    vel = plan.velocity
+    worst = 0.0
+    for (a, e, s), (A, B) in zip(plan.runs, plan.run_feet):
+        if s:
+            worst = max(worst, *(float(np.linalg.norm(A - home - t * vel)) for t in (a, e)))
+        else:
+            worst = max(worst, max_swing_distance(A - home - a * vel, -(e - a) * vel, B - A, height, up))
+    return worst
