@@ -373,7 +373,7 @@ def test_save_all_png(result, tmp_path):
             assert im.format == "PNG" and 300 <= im.width <= 1000
         assert p.stat().st_size < 400_000
     with Image.open(paths[0]) as im:
-        assert im.width == 800  # 8 in at 100 dpi
+        assert im.width == 900  # 9 in at 100 dpi
 
 
 @pytest.mark.parametrize("machine", [machines.hexapod, lambda: machines.cartesian_hexapod(up="y")])
@@ -382,6 +382,6 @@ def test_gif(tmp_path, machine):
     path = stick_figure_gif(r, tmp_path / "walk.gif", fps=10)
     with Image.open(path) as im:
         assert im.format == "GIF" and im.n_frames == 31
-        assert im.size == (288, 230)
+        assert im.size == (345, 216)
     assert path.stat().st_size < 1_500_000
     assert leftovers(tmp_path) == []

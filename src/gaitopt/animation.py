@@ -19,6 +19,7 @@ import numpy as np
 from matplotlib.animation import PillowWriter
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
+import mpl_toolkits.mplot3d  # noqa: F401  (registers the 3-D projection)
 
 from .conventions import axis_angle, rpy_to_matrix
 
@@ -127,14 +128,14 @@ def _nice_step(span) -> float:
     return float(mag * min((1, 2, 5, 10), key=lambda m: abs(m * mag - raw)))
 
 
-def stick_figure_gif(result, path, *, fps: float = 12, max_frames: int = 48, size=(4.0, 3.2),
-                     dpi: int = 72, elev: float = 22.0, azim: float = -60.0) -> Path:
+def stick_figure_gif(result, path, *, fps: float = 12, max_frames: int = 48, size=(4.8, 3.0),
+                     dpi: int = 72, elev: float = 25.0, azim: float = -60.0) -> Path:
     """Write a GIF of the machine walking as a stick figure.
 
     Frames are equally spaced in time (``duration * fps + 1`` of them, at most
     ``max_frames``; so a long program plays faster than real time), with the
     body pose and joint positions interpolated linearly between nodes. The
-    camera is fixed when the whole walk fits in view, else it follows the body.
+    camera follows the body; the ground grid shows the travel.
 
     Parameters
     ----------
@@ -155,8 +156,6 @@ def stick_figure_gif(result, path, *, fps: float = 12, max_frames: int = 48, siz
     -------
     Path
     """
-    import mpl_toolkits.mplot3d  # noqa: F401  (registers the 3-D projection)
-
     path = Path(path)
     machine, N = result.machine, result.n_legs
     n_frames = 1 if result.duration <= 0 else int(np.clip(round(result.duration * fps) + 1, 2, max_frames))
@@ -170,13 +169,9 @@ def stick_figure_gif(result, path, *, fps: float = 12, max_frames: int = 48, siz
     order = list(np.argsort(np.arctan2(hips_body[:, 1] - c[1], hips_body[:, 0] - c[0])))
     order.append(order[0])
 
-    lo = np.minimum(pts.reshape(-1, 3).min(axis=0), [np.inf, np.inf, 0.0])
-    hi = np.maximum(pts.reshape(-1, 3).max(axis=0), [-np.inf, -np.inf, 0.0])
     reach = float(np.max(np.abs(pts - base[:, None, None, :]))) * 1.15
-    follow = (hi[0] - lo[0]) > 3.0 * reach or (hi[1] - lo[1]) > 3.0 * reach
-    half = np.array([reach, reach]) if follow else np.maximum((hi[:2] - lo[:2]) / 2 * 1.1, 0.25 * reach)
-    zlim = (min(lo[2], 0.0), max(hi[2], 0.2 * reach) * 1.05)
-    mid = (hi[:2] + lo[:2]) / 2
+    half = np.array([reach, reach])
+    zlim = (min(float(pts[..., 2].min()), 0.0), max(float(pts[..., 2].max()), 0.2 * reach) * 1.05)
 
     fig = Figure(figsize=size, facecolor="white")
     FigureCanvasAgg(fig)
@@ -184,15 +179,11 @@ def stick_figure_gif(result, path, *, fps: float = 12, max_frames: int = 48, siz
     ax = fig.add_subplot(projection="3d")
     ax.set_axis_off()
     ax.view_init(elev=elev, azim=azim)
-    ax.set_box_aspect((half[0], half[1], (zlim[1] - zlim[0]) / 2))
+    ax.set_box_aspect((half[0], half[1], (zlim[1] - zlim[0]) / 2), zoom=1.3)
     ax.set_zlim(*zlim)
-    # ground grid over everything the camera will see
-    glo, ghi = lo[:2] - half, hi[:2] + half
+    # ground grid: lines at multiples of ``step`` inside the current view, redrawn every frame
     step = _nice_step(2 * max(half))
-    for a in np.arange(np.floor(glo[0] / step) * step, ghi[0] + step, step):
-        ax.plot([a, a], [glo[1], ghi[1]], [0, 0], color="0.85", lw=0.6)
-    for b in np.arange(np.floor(glo[1] / step) * step, ghi[1] + step, step):
-        ax.plot([glo[0], ghi[0]], [b, b], [0, 0], color="0.85", lw=0.6)
+    grid = [[ax.plot([], [], [], color="0.85", lw=0.6)[0] for _ in range(int(2 * h / step) + 2)] for h in half]
     body, = ax.plot([], [], [], color="k", lw=2.0)
     legs = [ax.plot([], [], [], color=f"C{j % 10}", lw=1.5)[0] for j in range(N)]
     feet_st, = ax.plot([], [], [], ls="", marker="o", ms=4, color="k")
@@ -208,9 +199,19 @@ def stick_figure_gif(result, path, *, fps: float = 12, max_frames: int = 48, siz
         for line, mask in ((feet_st, stance[f]), (feet_sw, ~stance[f])):
             F = P[mask, -1]
             line.set_data_3d(F[:, 0], F[:, 1], F[:, 2])
-        centre = base[f, :2] if follow else mid
-        ax.set_xlim(centre[0] - half[0], centre[0] + half[0])
-        ax.set_ylim(centre[1] - half[1], centre[1] + half[1])
+        c = base[f, :2]
+        ax.set_xlim(c[0] - half[0], c[0] + half[0])
+        ax.set_ylim(c[1] - half[1], c[1] + half[1])
+        for d, lines in enumerate(grid):  # d = 0: lines of constant x
+            e = 1 - d
+            at = np.arange(np.ceil((c[d] - half[d]) / step), np.floor((c[d] + half[d]) / step) + 1) * step
+            for n, line in enumerate(lines):
+                if n >= len(at):
+                    line.set_data_3d([], [], [])
+                    continue
+                xy = np.empty((2, 2))
+                xy[:, d], xy[:, e] = at[n], (c[e] - half[e], c[e] + half[e])
+                line.set_data_3d(xy[:, 0], xy[:, 1], [0.0, 0.0])
         title.set_text(f"{machine.name}   t = {ts[f]:.2f} s")
 
     tmp = path.with_name(f".{path.stem}.partial{path.suffix or '.gif'}")

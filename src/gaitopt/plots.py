@@ -49,7 +49,7 @@ def force_profiles(result) -> Figure:
         ``"<joint> [N m]"`` (revolute) or ``"<joint> [N]"`` (prismatic).
     """
     machine = result.machine
-    fig = _figure(8.0, 1.0 + 1.35 * machine.n_legs)
+    fig = _figure(9.0, 1.0 + 1.35 * machine.n_legs)
     axes = fig.subplots(machine.n_legs, 1, sharex=True, squeeze=False)[:, 0]
     for j, (ax, leg) in enumerate(zip(axes, machine.legs)):
         _shade_stance(ax, result, j)
@@ -58,7 +58,7 @@ def force_profiles(result) -> Figure:
         units = sorted({_unit(jt) for jt in leg.joints})
         ax.set_ylabel(f"{leg.name}\nGDF [{', '.join(units)}]", fontsize=8)
         ax.axhline(0.0, color="0.6", lw=0.5, zorder=0)
-        ax.legend(fontsize=7, loc="upper right", ncols=4, framealpha=0.6)
+        ax.legend(fontsize=7, loc="center left", bbox_to_anchor=(1.01, 0.5), frameon=False)
         ax.tick_params(labelsize=7)
     axes[-1].set_xlabel("time [s]")
     fig.suptitle(f"{machine.name}: joint driving forces")

@@ -6,37 +6,25 @@ convention); the last node is an instant.
 
 Files
 -----
-:meth:`Result.save` writes a directory with
+:meth:`Result.save` writes a directory holding:
 
-``trajectory.csv``
-    One row per node, comma separated, a header of named columns, floats
-    written with ``repr`` (exact round trip; ``nan``/``inf`` as such):
-
-    ================================  ==========================================
-    ``time``                          node time [s]
-    ``phase``                         phase index (int)
-    ``stance_<leg>``                  1 if the leg stands, else 0
-    ``base_x``, ``base_y``, ``base_z``  body frame origin, world [m]
-    ``base_roll/pitch/yaw``           URDF roll-pitch-yaw of the body [rad]
-    ``base_vx/vy/vz``                 body origin velocity, world [m/s]
-    ``base_wx/wy/wz``                 body angular velocity omega, world [rad/s]
-    ``base_ax/ay/az``                 body origin acceleration, world [m/s^2]
-    ``base_alphax/alphay/alphaz``     body angular acceleration eps, world [rad/s^2]
-    ``<joint>_q``, ``_dq``, ``_ddq``  joint position [rad or m] and derivatives
-    ``<joint>_gdf``                   driving force [N m or N]
-    ``<leg>_Fx``, ``_Fy``, ``_Fz``    ground-on-foot force, world [N]
-    ``<leg>_foot_x/y/z``              foot contact point, world [m]
-    ``J``                             optimal criterion J* at the node
-    ================================  ==========================================
-
-    Joints and legs follow the machine's order.
-``summary.json``
-    The summary dict plus a ``result`` block: ``schema``, ``version``, the
-    machine (:func:`gaitopt.io.toml_machine.machine_to_table`), ``mu``, ``up``,
-    ``n_nodes``. Non-finite floats of the summary are written as ``null``.
-    Written last: a directory without it is an incomplete result.
-PNG plots and ``animation.gif``
-    See :mod:`gaitopt.plots` and :mod:`gaitopt.animation` (``plots=False`` skips them).
+- ``trajectory.csv``: one row per node, a header of named columns, floats in
+  ``repr`` form (exact round trip, ``nan``/``inf`` allowed); legs and joints in
+  the machine's order, vectors in the world frame:
+  ``time`` [s], ``phase`` (int), ``stance_<leg>`` (1 stance, 0 swing);
+  ``base_x/y/z`` [m]; ``base_roll/pitch/yaw`` (URDF rpy) [rad];
+  ``base_vx/vy/vz`` [m/s]; ``base_wx/wy/wz`` (omega) [rad/s];
+  ``base_ax/ay/az`` [m/s^2]; ``base_alphax/alphay/alphaz`` (eps) [rad/s^2];
+  per joint ``<joint>_q``, ``<joint>_dq``, ``<joint>_ddq`` [rad or m, per s,
+  per s^2] and ``<joint>_gdf`` [N m or N]; per leg ``<leg>_Fx/Fy/Fz`` (force
+  of the ground on the foot) [N] and ``<leg>_foot_x/y/z`` [m]; ``J`` (J*).
+- ``summary.json``: the summary plus a ``result`` block (``schema``,
+  ``version``, ``n_nodes``, ``mu``, ``up`` and the machine as
+  :func:`gaitopt.io.toml_machine.machine_to_table`). Non-finite floats of the
+  summary become ``null``, tuples lists. Written last: a directory without it
+  is an incomplete result.
+- the PNG plots of :func:`gaitopt.plots.save_all` and ``animation.gif``
+  (:func:`gaitopt.animation.stick_figure_gif`), unless ``plots=False``.
 """
 from __future__ import annotations
 
@@ -46,7 +34,6 @@ import json
 import math
 import os
 import shutil
-import tempfile
 import uuid
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -71,6 +58,20 @@ _BASE = (("base_position", "base_{}", ("x", "y", "z")), ("base_rpy", "base_{}", 
          ("base_acceleration", "base_a{}", "xyz"), ("base_angular_acceleration", "base_alpha{}", "xyz"))
 _JOINT = (("q", "_q"), ("dq", "_dq"), ("ddq", "_ddq"), ("gdf", "_gdf"))
 _FOOT = (("reactions", "_F{}", "xyz"), ("foot_position", "_foot_{}", "xyz"))
+_PER_LEG = ("q", "dq", "ddq", "gdf", "reactions", "foot_position")
+
+
+def _layout(machine: Machine) -> list:
+    """``[(column, attribute, index)]`` of ``trajectory.csv``: column = ``getattr(result, attribute)[:, *index]``."""
+    legs = machine.legs
+    out = [("time", "time", ()), ("phase", "phase", ())]
+    out += [(f"stance_{leg.name}", "stance", (j,)) for j, leg in enumerate(legs)]
+    out += [(pat.format(c), attr, (i,)) for attr, pat, comps in _BASE for i, c in enumerate(comps)]
+    out += [(name + suffix, attr, (j, i)) for j, leg in enumerate(legs) for i, name in enumerate(leg.joint_names)
+            for attr, suffix in _JOINT]
+    out += [(leg.name + pat.format(c), attr, (j, i)) for j, leg in enumerate(legs) for attr, pat, comps in _FOOT
+            for i, c in enumerate(comps)]
+    return out + [("J", "cost_density", ())]
 
 
 def _float_array(value, shape, name):
@@ -80,6 +81,15 @@ def _float_array(value, shape, name):
         raise GaitoptError(f"Result.{name} must be numbers of shape {shape}") from None
     if a.shape != shape:
         raise GaitoptError(f"Result.{name} must have shape {shape}, got {a.shape}")
+    a.flags.writeable = False
+    return a
+
+
+def _int_array(value, shape, name, dtype):
+    a = _float_array(value, shape, name)
+    if not np.all(a == np.round(a)) or (dtype is bool and not np.all(a * a == a)):
+        raise GaitoptError(f"Result.{name} must hold {'booleans' if dtype is bool else 'integers'}")
+    a = a.astype(dtype)
     a.flags.writeable = False
     return a
 
@@ -149,51 +159,31 @@ class Result:
     def __post_init__(self):
         if not isinstance(self.machine, Machine):
             raise GaitoptError(f"Result.machine must be a Machine, got {type(self.machine).__name__}")
-        if np.ndim(self.time) != 1 or np.size(self.time) < 1:
-            raise GaitoptError(f"Result.time must be a non-empty 1-D array, got shape {np.shape(self.time)}")
         K, N = np.size(self.time), self.machine.n_legs
-        setf = lambda name, shape: object.__setattr__(self, name, _float_array(getattr(self, name), shape, name))
-        setf("time", (K,))
+        if np.ndim(self.time) != 1 or K < 1:
+            raise GaitoptError(f"Result.time must be a non-empty 1-D array, got shape {np.shape(self.time)}")
+        put = lambda name, value: object.__setattr__(self, name, value)
+        shapes = [("time", (K,)), ("cost_density", (K,))] + [(n, (K, 3)) for n, _, _ in _BASE]
+        for name, shape in shapes + [(n, (K, N, 3)) for n in _PER_LEG]:
+            put(name, _float_array(getattr(self, name), shape, name))
         if not np.all(np.isfinite(self.time)) or np.any(np.diff(self.time) < 0):
             raise GaitoptError("Result.time must be finite and non-decreasing")
-        ph = np.asarray(self.phase)
-        if ph.shape != (K,) or (ph.size and not np.all(np.asarray(ph, dtype=float) == np.round(ph))):
-            raise GaitoptError(f"Result.phase must be {K} integers, got shape {ph.shape}")
-        ph = ph.astype(int)
-        ph.flags.writeable = False
-        object.__setattr__(self, "phase", ph)
-        st = np.asarray(self.stance)
-        if st.shape != (K, N) or not np.all((st == 0) | (st == 1)):
-            raise GaitoptError(f"Result.stance must be booleans of shape {(K, N)}, got shape {st.shape}")
-        st = st.astype(bool)
-        st.flags.writeable = False
-        object.__setattr__(self, "stance", st)
-        for name, _, _ in _BASE:
-            setf(name, (K, 3))
-        for name in ("q", "dq", "ddq", "gdf", "reactions", "foot_position"):
-            setf(name, (K, N, 3))
-        setf("cost_density", (K,))
+        put("phase", _int_array(self.phase, (K,), "phase", int))
+        put("stance", _int_array(self.stance, (K, N), "stance", bool))
         if self.mu is not None:
-            try:
-                mu = float(self.mu)
-            except (TypeError, ValueError):
-                raise GaitoptError(f"Result.mu must be a number or None, got {self.mu!r}") from None
-            if not (math.isfinite(mu) and mu > 0):
+            mu = _float_array(self.mu, (), "mu")
+            if not (np.isfinite(mu) and mu > 0):
                 raise GaitoptError(f"Result.mu must be finite and > 0, got {self.mu!r}")
-            object.__setattr__(self, "mu", mu)
-        up = -self.machine.gravity_array if self.up is None else self.up
-        up = _float_array(up, (3,), "up").copy()
+            put("mu", float(mu))
+        up = _float_array(-self.machine.gravity_array if self.up is None else self.up, (3,), "up")
         n = np.linalg.norm(up)
         if not (np.isfinite(n) and n > 1e-12):
             raise GaitoptError("Result.up must be a non-zero vector (or the machine needs gravity)")
-        up /= n
-        up.flags.writeable = False
-        object.__setattr__(self, "up", up)
-        if self.summary is None:
-            object.__setattr__(self, "summary", {})
-        if not isinstance(self.summary, dict):
-            raise GaitoptError(f"Result.summary must be a dict, got {type(self.summary).__name__}")
-        object.__setattr__(self, "summary", dict(self.summary))
+        put("up", _float_array(up / n, (3,), "up"))
+        summary = {} if self.summary is None else self.summary
+        if not isinstance(summary, dict):
+            raise GaitoptError(f"Result.summary must be a dict, got {type(summary).__name__}")
+        put("summary", dict(summary))
 
     # -- sizes and views ---------------------------------------------------------
     @property
@@ -214,12 +204,6 @@ class Result:
     def gdf_by_joint(self) -> dict:
         """``{joint_name: (K,) GDF [N m or N]}`` in the machine's joint order."""
         return {name: self.gdf[:, j, i] for j, leg in enumerate(self.machine.legs)
-                for i, name in enumerate(leg.joint_names)}
-
-    @property
-    def q_by_joint(self) -> dict:
-        """``{joint_name: (K,) position [rad or m]}``."""
-        return {name: self.q[:, j, i] for j, leg in enumerate(self.machine.legs)
                 for i, name in enumerate(leg.joint_names)}
 
     @property
@@ -269,17 +253,9 @@ class Result:
         (``time[k1]`` when ``k1`` is the last node).
         """
         j = leg if isinstance(leg, (int, np.integer)) else self.machine.leg_index(leg)
-        s, t, K = self.stance[:, j], self.time, self.n_nodes
-        out, k = [], 0
-        while k < K:
-            if not s[k]:
-                k += 1
-                continue
-            k0 = k
-            while k < K and s[k]:
-                k += 1
-            out.append((float(t[k0]), float(t[min(k, K - 1)])))
-        return out
+        d = np.diff(np.concatenate([[0], self.stance[:, j].astype(int), [0]]))
+        t, last = self.time, self.n_nodes - 1
+        return [(float(t[a]), float(t[min(b, last)])) for a, b in zip(np.flatnonzero(d == 1), np.flatnonzero(d == -1))]
 
     def state(self, k: int) -> State:
         """The :class:`gaitopt.State` at node ``k`` (base rotation from :attr:`base_rpy`)."""
@@ -322,35 +298,15 @@ class Result:
     # -- tables --------------------------------------------------------------------
     def columns(self) -> dict:
         """``{column_name: (K,) array}`` of ``trajectory.csv``, in file order (see the module docstring)."""
-        cols = {"time": self.time, "phase": self.phase}
-        legs = self.machine.legs
-        for j, leg in enumerate(legs):
-            cols[f"stance_{leg.name}"] = self.stance[:, j].astype(int)
-        for attr, pattern, comps in _BASE:
-            for i, c in enumerate(comps):
-                cols[pattern.format(c)] = getattr(self, attr)[:, i]
-        for j, leg in enumerate(legs):
-            for i, name in enumerate(leg.joint_names):
-                for attr, suffix in _JOINT:
-                    cols[name + suffix] = getattr(self, attr)[:, j, i]
-        for j, leg in enumerate(legs):
-            for attr, pattern, comps in _FOOT:
-                for i, c in enumerate(comps):
-                    cols[leg.name + pattern.format(c)] = getattr(self, attr)[:, j, i]
-        cols["J"] = self.cost_density
-        if len(cols) != len(_column_names(self.machine)):
+        layout = _layout(self.machine)
+        cols = {name: getattr(self, attr)[(slice(None),) + idx] for name, attr, idx in layout}
+        if len(cols) != len(layout):
             raise GaitoptError("trajectory column names collide; rename the legs or joints "
                                "(a joint name plus _q/_dq/_ddq/_gdf equals another column)")
-        return cols
+        return {k: v.astype(int) if v.dtype == bool else v for k, v in cols.items()}
 
     def to_pandas(self):
-        """A ``pandas.DataFrame`` with the columns of ``trajectory.csv``.
-
-        Raises
-        ------
-        GaitoptError
-            If pandas is not installed (it is not a dependency of gaitopt).
-        """
+        """A ``pandas.DataFrame`` of :meth:`columns`; GaitoptError if pandas (not a dependency) is missing."""
         try:
             import pandas as pd
         except ImportError:
@@ -374,11 +330,10 @@ class Result:
     def save(self, directory, *, plots: bool = True, overwrite: bool = True) -> Path:
         """Write the result directory atomically (see the module docstring for its files).
 
-        Everything is built in a hidden sibling directory ``.<name>.<random>.partial``
-        and renamed into place; ``summary.json`` is written last. A previous result
-        at ``directory`` is moved aside, replaced, then deleted. On any failure
-        (including KeyboardInterrupt) the partial directory is removed and a
-        previous result stays as it was.
+        Everything is built in a hidden sibling ``.<name>.<random>.partial``
+        (``summary.json`` last) and renamed into place; a previous result is moved
+        aside, replaced, then deleted. On any failure (KeyboardInterrupt too) the
+        partial directory is removed and a previous result stays as it was.
 
         Parameters
         ----------
@@ -412,7 +367,8 @@ class Result:
         document = json.dumps(self.summary_document(), indent=2, allow_nan=False) + "\n"
         columns = self.columns()
         target.parent.mkdir(parents=True, exist_ok=True)
-        tmp = Path(tempfile.mkdtemp(prefix=f".{target.name}.", suffix=".partial", dir=target.parent))
+        tmp = target.parent / f".{target.name}.{uuid.uuid4().hex[:12]}.partial"
+        tmp.mkdir()  # unlike mkdtemp, honours the umask
         try:
             _write_csv(tmp / TRAJECTORY_FILE, columns)
             if plots:
@@ -432,10 +388,8 @@ class Result:
 
 def _jsonable(value, key):
     """JSON types of ``value``: numpy scalars and arrays, tuples; non-finite floats -> None."""
-    if value is None or isinstance(value, (str, bool)):
-        return value
-    if isinstance(value, np.bool_):
-        return bool(value)
+    if value is None or isinstance(value, (str, bool, np.bool_)):
+        return bool(value) if isinstance(value, np.bool_) else value
     if isinstance(value, (int, np.integer)):
         return int(value)
     if isinstance(value, (float, np.floating)):
@@ -500,11 +454,9 @@ def _read_summary(path: Path) -> dict:
     if not isinstance(doc, dict):
         raise GaitoptError("must hold a JSON object", file=path)
     block = doc.get("result")
-    if not isinstance(block, dict):
-        raise GaitoptError("missing the 'result' block", file=path, key="result")
     for k in ("schema", "version", "machine", "n_nodes", "up"):
-        if k not in block:
-            raise GaitoptError("missing", file=path, key=f"result.{k}")
+        if not isinstance(block, dict) or k not in block:
+            raise GaitoptError("missing", file=path, key="result" if not isinstance(block, dict) else f"result.{k}")
     if block["schema"] != SCHEMA:
         raise GaitoptError(f"unknown schema {block['schema']!r} (expected {SCHEMA!r})", file=path,
                            key="result.schema")
@@ -539,15 +491,21 @@ def _read_csv(path: Path, needed: list, n_nodes: int) -> dict:
             raise GaitoptError(f"line {i + 2} has {len(row)} fields, the header {len(header)}", file=path)
     out = {}
     for c in needed:
-        col = header.index(c)
-        vals = np.empty(n_nodes)
-        for i, row in enumerate(data):
-            try:
-                vals[i] = float(row[col])
-            except ValueError:
-                raise GaitoptError(f"line {i + 2}: not a number: {row[col]!r}", file=path, key=c) from None
-        out[c] = vals
+        cells = [row[header.index(c)] for row in data]
+        try:
+            out[c] = np.array(cells, dtype=float)
+        except ValueError:
+            i, bad = next((i, x) for i, x in enumerate(cells) if not _is_float(x))
+            raise GaitoptError(f"line {i + 2}: not a number: {bad!r}", file=path, key=c) from None
     return out
+
+
+def _is_float(text) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
 
 
 def load_result(directory) -> Result:
@@ -566,10 +524,9 @@ def load_result(directory) -> Result:
     Raises
     ------
     GaitoptError
-        Naming the file and, where it applies, the column or key: a missing
-        directory, a missing ``summary.json`` (an incomplete result), malformed
-        JSON or CSV, missing columns, non-numeric cells, a row count that does
-        not match, an invalid machine table.
+        Naming the file and the column or key: missing directory, missing
+        ``summary.json`` (incomplete result), malformed JSON or CSV, missing
+        columns, bad cells, wrong row count, invalid machine table.
     """
     from .io.toml_machine import machine_from_table
 
@@ -583,36 +540,20 @@ def load_result(directory) -> Result:
     n_nodes = block["n_nodes"]
     if isinstance(n_nodes, bool) or not isinstance(n_nodes, int) or n_nodes < 1:
         raise GaitoptError(f"must be an integer >= 1, got {n_nodes!r}", file=spath, key="result.n_nodes")
-    names = _column_names(machine)
+    layout = _layout(machine)
     cpath = root / TRAJECTORY_FILE
-    cols = _read_csv(cpath, names, n_nodes)
-    for c in ["phase"] + [n for n in names if n.startswith("stance_")]:
-        v = cols[c]
-        if not np.all(v == np.round(v)) or (c != "phase" and not np.all((v == 0) | (v == 1))):
-            raise GaitoptError("must hold integers" + ("" if c == "phase" else " 0 or 1"), file=cpath, key=c)
+    cols = _read_csv(cpath, [c for c, _, _ in layout], n_nodes)
     K, N = n_nodes, machine.n_legs
-    legs = machine.legs
-    kw = {"time": cols["time"], "phase": cols["phase"].astype(int),
-          "stance": np.stack([cols[f"stance_{leg.name}"] for leg in legs], axis=1).astype(bool),
-          "cost_density": cols["J"]}
-    for attr, pattern, comps in _BASE:
-        kw[attr] = np.stack([cols[pattern.format(c)] for c in comps], axis=1)
-    for attr, suffix in _JOINT:
-        kw[attr] = np.array([[cols[n + suffix] for n in leg.joint_names] for leg in legs]).transpose(2, 0, 1)
-    for attr, pattern, comps in _FOOT:
-        kw[attr] = np.array([[cols[leg.name + pattern.format(c)] for c in comps] for leg in legs]
-                            ).transpose(2, 0, 1)
-    assert kw["q"].shape == (K, N, 3)
+    kw = {"time": np.empty(K), "phase": np.empty(K), "stance": np.empty((K, N)), "cost_density": np.empty(K)}
+    kw.update({attr: np.empty((K, 3)) for attr, _, _ in _BASE})
+    kw.update({attr: np.empty((K, N, 3)) for attr in _PER_LEG})
+    for name, attr, idx in layout:
+        v = cols[name]
+        if attr in ("phase", "stance") and not (np.all(v == np.round(v)) and (attr == "phase" or np.all(v * v == v))):
+            raise GaitoptError("must hold integers" + (" 0 or 1" if attr == "stance" else ""), file=cpath, key=name)
+        kw[attr][(slice(None),) + idx] = v
     try:
         return Result(machine=machine, mu=block.get("mu"), up=block["up"], summary=doc, **kw)
     except GaitoptError as e:
         raise GaitoptError(e.reason, file=root) from None
 
-
-def _column_names(machine: Machine) -> list:
-    """Column names of ``trajectory.csv`` for ``machine`` (without building a Result)."""
-    names = ["time", "phase"] + [f"stance_{leg.name}" for leg in machine.legs]
-    names += [pattern.format(c) for _, pattern, comps in _BASE for c in comps]
-    names += [n + s for leg in machine.legs for n in leg.joint_names for _, s in _JOINT]
-    names += [leg.name + p.format(c) for leg in machine.legs for _, p, comps in _FOOT for c in comps]
-    return names + ["J"]
