@@ -344,12 +344,12 @@ def nominal_q(machine: Machine) -> np.ndarray:
 
     revolute-revolute-revolute (:func:`gaitopt.machines.hexapod`): (0, 0.3, -1.9);
     prismatic x3 (:func:`gaitopt.machines.cartesian_hexapod`): (0.1, 0.1, 0.15);
-    revolute-revolute-prismatic (:func:`gaitopt.machines.mixed_hexapod`): (0, -1.5, 0.07)
+    revolute-revolute-prismatic (:func:`gaitopt.machines.mixed_hexapod`): (0, 0, 0.07)
     (its shank points up at pitch 0, so a foot is below the hip only for pitch < -1.2);
     anything else: mid-range of finite limits, else 0.
     """
     pattern = {(True, True, True): (0.0, 0.3, -1.9), (False, False, False): (0.1, 0.1, 0.15),
-               (True, True, False): (0.0, -1.5, 0.07)}
+               (True, True, False): (0.0, 0.0, 0.07)}
     lo, hi = machine.limits("lower"), machine.limits("upper")
     q = np.zeros((machine.n_legs, 3))
     for j, leg in enumerate(machine.legs):

@@ -104,7 +104,7 @@ def mixed_hexapod(*, body_mass=3.0, body_size=(0.40, 0.20, 0.08), name="mixed_he
     for leg, x, y, yaw in _hexapod_mounts(body_size[0], body_size[1]):
         j1 = Joint(f"{leg}_yaw", REVOLUTE, (0, 0, 1), (x, y, 0.0), (0, 0, yaw), -1.0, 1.0, 6.0, 8.0)
         j2 = Joint(f"{leg}_pitch", REVOLUTE, (0, -1, 0), (0.05, 0, 0), (0, 0, 0), -1.6, 1.6, 6.0, 8.0)
-        j3 = Joint(f"{leg}_shank", PRISMATIC, (1, 0, 0), (0.12, 0, 0), (0, -1.2, 0), 0.0, 0.15, 0.5, 60.0)
+        j3 = Joint(f"{leg}_shank", PRISMATIC, (1, 0, 0), (0.12, 0, 0), (0, 1.2, 0), 0.0, 0.15, 0.5, 60.0)
         links = (Link(f"{leg}_hip", rod_inertial(0.08, 0.05)),
                  Link(f"{leg}_thigh", rod_inertial(0.15, 0.12)),
                  Link(f"{leg}_shank_link", rod_inertial(0.10, 0.10)))
