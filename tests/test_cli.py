@@ -1,0 +1,355 @@
+"""The ``gaitopt`` command line: check, export-urdf, and the one-line error contract."""
+from __future__ import annotations
+
+import os
+import stat
+import subprocess
+import sys
+import types
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from gaitopt import cli, machines
+from gaitopt.errors import GaitoptError, ProblemFileError, SolveError
+from gaitopt.io import dump_machine_toml, load_machine, load_urdf, load_urdf_string
+
+sys.path.insert(0, str(Path(__file__).parent))
+import reference as ref  # noqa: E402
+
+ROOT = Path(__file__).resolve().parent.parent
+HEXAPOD_TOML = ROOT / "tests" / "data" / "hexapod.toml"
+
+
+# --------------------------------------------------------------------------- helpers
+
+def run(capsys, *argv):
+    """``main(argv)`` in-process: (exit code, stdout, stderr)."""
+    code = cli.main([str(a) for a in argv])
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def assert_one_line_error(err: str, *words):
+    """stderr is exactly one line ``gaitopt: error: ...`` containing every word, and no traceback."""
+    lines = err.splitlines()
+    assert len(lines) == 1 and err.endswith("\n"), repr(err)
+    assert lines[0].startswith("gaitopt: error: "), lines[0]
+    assert "Traceback" not in err
+    for w in words:
+        assert str(w) in lines[0], (w, lines[0])
+
+
+def edited_toml(tmp_path, old, new, name="m.toml"):
+    text = HEXAPOD_TOML.read_text()
+    assert old in text, old
+    path = tmp_path / name
+    path.write_text(text.replace(old, new, 1))
+    return path
+
+
+def two_joint_leg_urdf(tmp_path):
+    """The hexapod's URDF with the tibia joint of leg RF fixed: that leg has two moving joints."""
+    text = machines.hexapod().to_urdf()
+    old = '<joint name="RF_tibia" type="revolute">'
+    assert old in text
+    path = tmp_path / "two.urdf"
+    path.write_text(text.replace(old, '<joint name="RF_tibia" type="fixed">'))
+    return path
+
+
+def no_machine_table(tmp_path):
+    path = tmp_path / "p.toml"
+    path.write_text("[solver]\nx = 1\n")
+    return path
+
+
+def solo12():
+    try:
+        return ref.example_robot_urdf("solo_description/robots/solo12.urdf")
+    except Exception:  # example-robot-data is a test extra
+        pytest.skip("example-robot-data with solo12 is not installed")
+
+
+# --------------------------------------------------------------------------- check
+
+def test_check_hexapod_toml(capsys):
+    code, out, err = run(capsys, "check", HEXAPOD_TOML)
+    assert code == 0 and err == ""
+    assert "total mass    5.1 kg" in out
+    assert "body mass     3 kg" in out
+    assert "gravity       (0, 0, -9.81) m/s^2" in out
+    assert "6: RF, RM, RH, LF, LM, LH" in out
+    names = machines.hexapod().joint_names
+    assert len(names) == 18
+    for name in names:
+        assert name in out, name
+    for link in ("body", "RF_coxa_link", "LH_tibia_link"):  # the inertia table
+        assert link in out
+    assert "0.000229" in out  # tibia iyy
+    assert "Traceback" not in out
+
+
+def test_check_prints_com_at_zero(tmp_path, capsys):
+    """Symmetric legs give a CoM at the body origin; a heavy RF tibia moves it by dm * c / M."""
+    m = machines.hexapod(body_mass=1.0)
+    path = tmp_path / "m.toml"
+    path.write_text(dump_machine_toml(m))
+    code, out, _ = run(capsys, "check", path)
+    assert code == 0
+    assert "CoM at q = 0  (0, 0, 0) m in the body frame" in out
+    rf = m.legs[0]
+    tibia = replace(rf.links[2], inertial=machines.rod_inertial(2.0, 0.15))
+    heavy = replace(m, legs=(replace(rf, links=rf.links[:2] + (tibia,)),) + m.legs[1:])
+    path.write_text(dump_machine_toml(heavy))
+    code, out, _ = run(capsys, "check", path)
+    assert code == 0
+    # the RF tibia's CoM at q = 0: hip (0.2, -0.1, 0), then 0.05 + 0.10 + 0.075 m along yaw -45 deg
+    c = np.array([0.2, -0.1, 0.0]) + 0.225 * np.array([np.sqrt(0.5), -np.sqrt(0.5), 0.0])
+    com = (2.0 - 0.12) * c / heavy.total_mass
+    assert f"CoM at q = 0  ({com[0]:.4g}, {com[1]:.4g}, 0) m in the body frame" in out
+
+
+def test_check_machine_written_back_as_toml(tmp_path, capsys):
+    path = tmp_path / "cartesian.toml"
+    path.write_text(dump_machine_toml(machines.cartesian_hexapod()))
+    code, out, err = run(capsys, "check", path)
+    assert code == 0 and err == ""
+    assert "prismatic" in out and "RF_vertical" in out and "200" in out
+
+
+def test_check_real_urdf_solo12(capsys):
+    path = solo12()
+    code, out, err = run(capsys, "check", path)
+    assert code == 0 and err == ""
+    m = load_urdf(path)
+    assert m.n_legs == 4
+    assert f"legs          4: {', '.join(m.leg_names)}" in out
+    for name in m.joint_names:
+        assert name in out
+    assert f"total mass    {m.total_mass:.6g} kg" in out
+
+
+def test_check_problem_file_without_problem_reader(tmp_path, capsys, monkeypatch):
+    """Without gaitopt.problem only [machine] is validated, and the output says so."""
+    monkeypatch.setitem(sys.modules, "gaitopt.problem", None)  # makes the import fail as if absent
+    path = tmp_path / "problem.toml"
+    path.write_text(HEXAPOD_TOML.read_text() + '\n[gait]\npattern = "tripod"\n')
+    code, out, err = run(capsys, "check", path)
+    assert code == 0 and err == ""
+    assert "total mass    5.1 kg" in out
+    assert "[gait] were not validated" in out
+
+
+def test_check_problem_file_with_problem_reader(tmp_path, capsys, monkeypatch):
+    """With gaitopt.problem the whole file is validated and the problem's own summary printed."""
+    calls = []
+
+    class Problem:
+        def describe(self):
+            return "gait: tripod, 2 cycles"
+
+    def load_problem(path):
+        calls.append(Path(path))
+        if "bad" in Path(path).name:
+            raise ProblemFileError("unknown key(s) 'patern'", file=path, key="gait")
+        return Problem()
+
+    monkeypatch.setitem(sys.modules, "gaitopt.problem", types.SimpleNamespace(load_problem=load_problem))
+    path = tmp_path / "problem.toml"
+    path.write_text(HEXAPOD_TOML.read_text() + '\n[gait]\npattern = "tripod"\n')
+    code, out, err = run(capsys, "check", path)
+    assert code == 0 and err == "" and calls == [path]
+    assert "gait: tripod, 2 cycles" in out and "problem: valid ([gait] checked)" in out
+    bad = tmp_path / "bad.toml"
+    bad.write_text(HEXAPOD_TOML.read_text() + '\n[gait]\npatern = "tripod"\n')
+    code, out, err = run(capsys, "check", bad)
+    assert code == 2 and out == ""
+    assert_one_line_error(err, bad, "key 'gait'", "patern")
+    # a machine-only file never asks the problem reader
+    calls.clear()
+    assert run(capsys, "check", HEXAPOD_TOML)[0] == 0 and calls == []
+
+
+BAD_INPUTS = {
+    "malformed TOML": (lambda t: edited_toml(t, "mass = 3.0", "mass = = 3.0"), ("malformed TOML", "line 10")),
+    "unknown key": (lambda t: edited_toml(t, '[machine]\n', '[machine]\nspeed = 1\n'),
+                    ("key 'machine'", "'speed'")),
+    "missing field": (lambda t: edited_toml(t, 'name = "RF_femur"\ntype = "revolute"\n', 'name = "RF_femur"\n'),
+                      ("key 'machine.legs[0].joints[1]'", "missing", "'type'")),
+    "negative mass": (lambda t: edited_toml(t, "link = { mass = 0.15, rod = 0.10 }",
+                                            "link = { mass = -0.15, rod = 0.10 }"),
+                      ("key 'machine.legs[0].joints[1].link.mass'", "mass must be >= 0", "-0.15")),
+    "2-joint URDF leg": (two_joint_leg_urdf, ("RF_coxa -> RF_femur", "2 moving joints")),
+    "missing file": (lambda t: t / "absent.toml", ("absent.toml", "file not found")),
+    "unknown extension": (lambda t: t / "m.yaml", ("m.yaml", "unknown machine file type")),
+    "no machine table": (no_machine_table, ("p.toml", "no [machine] table")),
+}
+
+
+@pytest.mark.parametrize("case", BAD_INPUTS)
+@pytest.mark.parametrize("cmd", ["check", "export-urdf"])
+def test_bad_inputs_one_line_exit_2(case, cmd, tmp_path, capsys):
+    make, words = BAD_INPUTS[case]
+    path = make(tmp_path)
+    code, out, err = run(capsys, cmd, path)
+    assert code == 2
+    assert out == ""
+    assert_one_line_error(err, path, *words)
+
+
+# --------------------------------------------------------------------------- export-urdf
+
+@pytest.mark.parametrize("which", ["hexapod", "cartesian", "mixed"])
+def test_export_urdf_file_loads_back_equal(which, tmp_path, capsys):
+    m = {"hexapod": machines.hexapod, "cartesian": lambda: machines.cartesian_hexapod(up="y"),
+         "mixed": machines.mixed_hexapod}[which]()
+    src = tmp_path / "m.toml"
+    src.write_text(dump_machine_toml(m))
+    out_path = tmp_path / "out" / "m.urdf"
+    out_path.parent.mkdir()
+    code, out, err = run(capsys, "export-urdf", src, "-o", out_path)
+    assert code == 0 and out == "" and err == ""
+    assert load_urdf(out_path) == m == load_machine(src)
+    assert sorted(p.name for p in out_path.parent.iterdir()) == ["m.urdf"]  # no temporary left
+
+
+def test_export_urdf_stdout_and_dash(tmp_path, capsys):
+    m = load_machine(HEXAPOD_TOML)
+    code, out, err = run(capsys, "export-urdf", HEXAPOD_TOML)
+    assert code == 0 and err == ""
+    assert load_urdf_string(out) == m
+    code, out2, _ = run(capsys, "export-urdf", HEXAPOD_TOML, "-o", "-")
+    assert code == 0 and out2 == out
+
+
+def test_export_urdf_from_real_urdf(tmp_path, capsys):
+    path = solo12()
+    out_path = tmp_path / "solo.urdf"
+    assert run(capsys, "export-urdf", path, "--output", out_path)[0] == 0
+    assert load_urdf(out_path) == load_urdf(path)
+
+
+def test_export_urdf_replaces_atomically_with_umask_permissions(tmp_path, capsys):
+    out_path = tmp_path / "m.urdf"
+    out_path.write_text("old")
+    old = os.umask(0o027)
+    try:
+        assert run(capsys, "export-urdf", HEXAPOD_TOML, "-o", out_path)[0] == 0
+    finally:
+        os.umask(old)
+    assert load_urdf(out_path) == load_machine(HEXAPOD_TOML)
+    assert stat.S_IMODE(out_path.stat().st_mode) == 0o640
+    assert [p.name for p in tmp_path.iterdir()] == ["m.urdf"]
+
+
+def test_export_urdf_unwritable_target_keeps_old_file(tmp_path, capsys):
+    missing_dir = tmp_path / "nope" / "m.urdf"
+    code, out, err = run(capsys, "export-urdf", HEXAPOD_TOML, "-o", missing_dir)
+    assert code == 2 and out == ""
+    assert_one_line_error(err, missing_dir, "cannot write")
+    # a bad input never touches an existing output
+    target = tmp_path / "m.urdf"
+    target.write_text("old")
+    bad = edited_toml(tmp_path, "mass = 3.0", "mass = -3.0", name="bad.toml")
+    code, _, err = run(capsys, "export-urdf", bad, "-o", target)
+    assert code == 2 and target.read_text() == "old"
+    assert_one_line_error(err, bad, "key 'machine.body.mass'")
+
+
+# --------------------------------------------------------------------------- the error contract
+
+@pytest.fixture
+def extra_command(monkeypatch):
+    """Register a command ``boom`` raising the exception class named by its argument."""
+    errors = {
+        "gaitopt": lambda: GaitoptError("bad thing\nsecond line", file="x.toml", key="gait.period"),
+        "solve": lambda: SolveError("infeasible after 3 iterations", report={"status": "infeasible"}),
+        "os": lambda: PermissionError(13, "Permission denied", "/root/x"),
+        "interrupt": lambda: KeyboardInterrupt(),
+        "bug": lambda: ZeroDivisionError("a real bug"),
+        "none": None,
+    }
+
+    def run_boom(args):
+        make = errors[args.what]
+        if make is None:
+            return 3
+        raise make()
+
+    def add_boom(sub):
+        p = sub.add_parser("boom", help="raise an error")
+        p.add_argument("what", choices=list(errors))
+        p.set_defaults(run=run_boom)
+        return p
+
+    monkeypatch.setitem(cli._commands, "boom", add_boom)
+
+
+@pytest.mark.parametrize("what, code, words", [
+    ("gaitopt", 2, ("x.toml: key 'gait.period': bad thing second line",)),
+    ("solve", 1, ("infeasible after 3 iterations",)),
+    ("os", 2, ("/root/x: Permission denied",)),
+    ("interrupt", 130, ("interrupted",)),
+])
+def test_handled_errors_exit_codes(extra_command, capsys, what, code, words):
+    got, out, err = run(capsys, "boom", what)
+    assert got == code and out == ""
+    assert_one_line_error(err, *words)
+
+
+def test_return_value_is_exit_code_and_bugs_keep_their_traceback(extra_command, capsys):
+    assert run(capsys, "boom", "none")[0] == 3
+    with pytest.raises(ZeroDivisionError):
+        cli.main(["boom", "bug"])
+    with pytest.raises(GaitoptError):  # --traceback shows handled errors in full
+        cli.main(["--traceback", "boom", "gaitopt"])
+
+
+def test_exit_code_table_is_by_most_specific_class(monkeypatch):
+    assert cli.exit_code(SolveError("x")) == 1
+    assert cli.exit_code(ProblemFileError("x")) == 2
+    assert cli.exit_code(FileNotFoundError("x")) == 2
+    assert cli.exit_code(ValueError("x")) is None
+    monkeypatch.setitem(cli.EXIT_CODES, ProblemFileError, 4)
+    assert cli.exit_code(ProblemFileError("x")) == 4 and cli.exit_code(GaitoptError("x")) == 2
+
+
+def test_command_names_are_unique():
+    with pytest.raises(ValueError, match="twice"):
+        cli.command("check")(lambda sub: None)
+    assert list(cli._commands)[:2] == ["check", "export-urdf"]
+
+
+def test_usage_errors(capsys):
+    code, out, err = run(capsys)
+    assert code == 2 and "a command is required" in err
+    code, _, err = run(capsys, "frobnicate")
+    assert code == 2 and "invalid choice" in err and "Traceback" not in err
+    code, _, err = run(capsys, "check")
+    assert code == 2 and "FILE" in err
+    code, out, _ = run(capsys, "--help")
+    assert code == 0 and "check" in out and "export-urdf" in out
+    code, out, _ = run(capsys, "check", "--help")
+    assert code == 0 and "URDF" in out
+
+
+# --------------------------------------------------------------------------- a real process
+
+def test_subprocess_errors_are_one_line_without_traceback(tmp_path):
+    env = dict(os.environ, PYTHONPATH=str(ROOT / "src"))
+    bad = edited_toml(tmp_path, "link = { mass = 0.15, rod = 0.10 }", "link = { mass = -0.15, rod = 0.10 }")
+    for argv, words in [
+        (["check", str(bad)], (bad, "key 'machine.legs[0].joints[1].link.mass'", "mass must be >= 0")),
+        (["export-urdf", str(two_joint_leg_urdf(tmp_path))], ("two.urdf", "RF_coxa -> RF_femur")),
+    ]:
+        res = subprocess.run([sys.executable, "-m", "gaitopt.cli", *argv], capture_output=True, text=True,
+                             env=env, cwd=ROOT, timeout=120)
+        assert res.returncode == 2, res.stderr
+        assert res.stdout == ""
+        assert_one_line_error(res.stderr, *words)
+    res = subprocess.run([sys.executable, "-m", "gaitopt.cli", "check", str(HEXAPOD_TOML)], capture_output=True,
+                         text=True, env=env, cwd=ROOT, timeout=120)
+    assert res.returncode == 0 and res.stderr == "" and "5.1 kg" in res.stdout
