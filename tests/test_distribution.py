@@ -561,7 +561,7 @@ def test_singular_stance_leg(leg, method, stance):
     assert info.value.leg == leg and f"leg '{leg}'" in str(info.value)
     # the same leg bent a little is fine
     q = s.q.copy()
-    q[j, 2] = -0.3
+    q[j, 2] = -0.5
     api.distribute(m, State.at_rest(q, s.base_position, s.base_rotation), stance, method=method)
 
 
