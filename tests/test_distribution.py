@@ -565,10 +565,6 @@ def test_singular_stance_leg(leg, method, stance):
     api.distribute(m, State.at_rest(q, s.base_position, s.base_rotation), stance, method=method)
 
 
-@pytest.mark.xfail(strict=True, raises=NoSupportBasisError, reason=(
-    "src bug (api.Distributor.distribute): with the paper's method, choose_basis runs before the singular-leg "
-    "check; d_j == 0 exactly for the 2nd or 3rd leg of the triple makes every basis quality NaN, so "
-    "NoSupportBasisError('no three-support basis ... nan') is raised instead of SingularLegError naming the leg"))
 def test_singular_second_leg_paper_method_names_the_leg():
     m = machines.hexapod()
     q = ref.nominal_q(m)
@@ -576,13 +572,13 @@ def test_singular_second_leg_paper_method_names_the_leg():
     s = State.at_rest(q)
     triple = tuple(m.leg_index(n) for n in ("RF", "LM", "LH"))  # LM is the paper's leg 2
     d = np.asarray(dynamics_function(m)(s.to_vector(), 0, 0)[5]).ravel()
-    assert d[m.leg_index("LM")] == 0.0  # exactly singular: this is what triggers the bug
+    assert d[m.leg_index("LM")] == 0.0  # exactly singular: every basis using leg 2 has NaN quality
     quality = np.asarray(api.distributor(m).basis_quality(triple)(s.to_vector())).ravel()
     assert np.isnan([q for b, q in zip(BASIS_CHOICES, quality) if min(b) < 3]).all()  # bases using e_LM^k
     with pytest.raises(SingularLegError, match="leg 'LM'"):  # the kkt method gets it right
         api.distribute(m, s, ["RF", "LM", "LH"], method="kkt")
     with pytest.raises(SingularLegError, match="leg 'LM'"):
-        api.distribute(m, s, ["RF", "LM", "LH"])  # "auto" = paper: NoSupportBasisError today
+        api.distribute(m, s, ["RF", "LM", "LH"])  # "auto" = paper: singular legs are checked before the basis
 
 
 @pytest.mark.parametrize("leg", ["RH", "LM"])

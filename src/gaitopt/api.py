@@ -231,6 +231,8 @@ class Distributor:
             if mask.sum() != 3:
                 raise StanceError(f"the paper's method needs exactly three stance legs, got {int(mask.sum())}")
             triple = tuple(np.flatnonzero(mask))
+            _, _, _, d_norm, foot = self.kkt()(x, mask.astype(float), k, f_ext, m_ext)
+            self._check(mask, np.asarray(d_norm).reshape(-1), np.asarray(foot))  # singular legs first
             basis = self.choose_basis(triple, x, basis)
             out = self.paper(triple, basis)(x, k, f_ext, m_ext)
             gdf, F, J, d_norm, foot = out[0], out[1], out[2], out[5], out[6]

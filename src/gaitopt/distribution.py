@@ -192,7 +192,8 @@ def paper_optimum(elim: dict, k):
         for kk in range(3):
             a_mat[jj, kk] = (kc[jj] if jj == kk else 0) + sum(
                 k1[i] * e1q[i][jj] * e1q[i][kk] + ks[i] * ec[i][jj] * ec[i][kk] for i in range(3))
-    return ca.solve(a_mat, a_vec)
+    R = ca.chol(a_mat)  # (12) is symmetric positive definite: Cholesky, not ca.solve's 3x3 minor expansion
+    return ca.solve(R, ca.solve(R.T, a_vec))
 
 
 def paper_expressions(machine: Machine, ex: dict, triple, basis, k) -> dict:

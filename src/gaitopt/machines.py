@@ -56,7 +56,7 @@ def hexapod(*, body_mass=3.0, body_size=(0.40, 0.20, 0.08), coxa=(0.05, 0.08), f
         j2 = Joint(f"{leg}_femur", REVOLUTE, (0, -1, 0), (coxa[0], 0, 0), (0, 0, 0),
                    -1.6, 1.6, velocity, effort[1])
         j3 = Joint(f"{leg}_tibia", REVOLUTE, (0, -1, 0), (femur[0], 0, 0), (0, 0, 0),
-                   -2.8, 0.5, velocity, effort[2])
+                   -2.6, -0.4, velocity, effort[2])
         links = (Link(f"{leg}_coxa_link", rod_inertial(coxa[1], coxa[0])),
                  Link(f"{leg}_femur_link", rod_inertial(femur[1], femur[0])),
                  Link(f"{leg}_tibia_link", rod_inertial(tibia[1], tibia[0])))

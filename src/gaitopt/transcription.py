@@ -87,6 +87,7 @@ class Settings:
     mu: float = 0.6
     min_normal_force: float = 1.0
     height_bounds: tuple = (-np.inf, np.inf)
+    attitude_bound: float = 0.3
     regularization: float = 1e-3
     effort_limits: bool = True
     velocity_limits: bool = True
@@ -387,10 +388,11 @@ def build(machine: Machine, settings: Settings, grid: Grid, regularization_scale
     qhi = np.where(np.isfinite(hi), hi, np.inf)
     lbx[slices["q"]] = np.tile(qlo, K)
     ubx[slices["q"]] = np.tile(qhi, K)
-    # keep pitch away from the rpy singularity
+    # roll and pitch bounded (also keeps pitch away from the rpy singularity)
     Xlb = -np.inf * np.ones((K + 1, 12))
     Xub = np.inf * np.ones((K + 1, 12))
-    Xlb[:, 4], Xub[:, 4] = -1.4, 1.4
+    tilt = min(float(settings.attitude_bound), 1.4)
+    Xlb[:, 3:5], Xub[:, 3:5] = -tilt, tilt
     lbx[slices["X"]], ubx[slices["X"]] = Xlb.reshape(-1), Xub.reshape(-1)
     lbg = np.array([l[1] for l in labels], dtype=float)
     ubg = np.array([l[2] for l in labels], dtype=float)
