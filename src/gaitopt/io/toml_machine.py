@@ -255,7 +255,14 @@ def _from_urdf(r: _Reader, tbl, key_prefix):
         if k in tbl:
             raise r.error(f"'{k}' cannot be given together with 'urdf'", f"{key_prefix}.{k}")
     rel = r.string(tbl["urdf"], f"{key_prefix}.urdf")
-    path = Path(rel) if Path(rel).is_absolute() else Path(r.file).parent / rel
+    if rel.startswith("example-robot-data:"):  # a URDF shipped inside the example-robot-data wheel
+        from .urdf import example_robot_data_path
+        try:
+            path = example_robot_data_path(rel)
+        except URDFError as e:
+            raise r.error(e.reason, f"{key_prefix}.urdf") from e
+    else:
+        path = Path(rel) if Path(rel).is_absolute() else Path(r.file).parent / rel
     feet = None
     if "feet" in tbl:
         fk = f"{key_prefix}.feet"

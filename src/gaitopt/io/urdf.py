@@ -491,3 +491,26 @@ def machine_to_urdf(machine: Machine) -> str:
         etree.SubElement(el, "child", link=foot)
         etree.SubElement(el, "origin", xyz=_vec(leg.foot), rpy="0.0 0.0 0.0")
     return etree.tostring(robot, pretty_print=True, xml_declaration=True, encoding="UTF-8").decode("utf-8")
+
+
+EXAMPLE_ROBOT_DATA = "example-robot-data:"
+
+
+def example_robot_data_path(relpath: str) -> Path:
+    """Path of a URDF shipped in the ``example-robot-data`` wheel, e.g. ``"solo_description/robots/solo12.urdf"``.
+
+    Raises URDFError when the package or the file is not installed.
+    """
+    import importlib.metadata
+
+    rel = relpath[len(EXAMPLE_ROBOT_DATA):] if relpath.startswith(EXAMPLE_ROBOT_DATA) else relpath
+    try:
+        files = importlib.metadata.files("example-robot-data") or ()
+    except importlib.metadata.PackageNotFoundError:
+        raise URDFError("the package example-robot-data is not installed (pip install example-robot-data)",
+                        file=relpath) from None
+    suffix = "share/example-robot-data/robots/" + rel.lstrip("/")
+    for f in files:
+        if str(f).endswith(suffix):
+            return Path(f.locate())
+    raise URDFError("no such file in example-robot-data", file=relpath)
