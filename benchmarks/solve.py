@@ -1,0 +1,83 @@
+"""Benchmark of the gait optimiser (a script, not a test): ``python benchmarks/solve.py``.
+
+Prints, in one run, for problems/hexapod_tripod.toml:
+
+1. wall time, IPOPT iterations and time per iteration of the three
+   formulations ("analytic", "free", "full") at the default resolution, with
+   the optimum each reaches (they agree where no bound is active);
+2. solve time against node count (20, 40, 80, 160 nodes) with the fitted
+   scaling exponent of time ~ nodes^p.
+
+Build times (symbolic NLP, expansion, derivative graphs) are reported apart.
+Use ``--quick`` to stop the scaling study at 80 nodes.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "src"))
+
+from gaitopt.problem import load_problem  # noqa: E402
+from gaitopt.solver import Solver  # noqa: E402
+
+PROBLEM = ROOT / "problems" / "hexapod_tripod.toml"
+
+
+def run(overrides, repeats=1):
+    problem = load_problem(PROBLEM, overrides)
+    solver = Solver(problem)
+    best = None
+    for _ in range(repeats):
+        t = time.perf_counter()
+        sol = solver.solve()
+        wall = time.perf_counter() - t
+        best = wall if best is None else min(best, wall)
+    return problem, solver, sol, best
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--repeats", type=int, default=2)
+    args = ap.parse_args(argv)
+
+    print("formulations, problems/hexapod_tripod.toml at its default resolution")
+    print(f"{'formulation':<10} {'nodes':>5} {'status':<18} {'iter':>5} {'solve s':>8} {'ms/iter':>8} "
+          f"{'build s':>8} {'integral J*':>12}")
+    rows = {}
+    for form in ("analytic", "free", "full"):
+        problem, solver, sol, wall = run([f"solver.formulation={form}"], args.repeats)
+        K = problem.grid.n_intervals
+        rows[form] = (wall, sol)
+        print(f"{form:<10} {K:>5} {sol.status:<18} {sol.iterations:>5} {wall:>8.3f} "
+              f"{1e3 * wall / max(sol.iterations, 1):>8.1f} {solver.build_time:>8.2f} {sol.integral:>12.8f}")
+    a, f = rows["analytic"], rows["full"]
+    print(f"full / analytic solve time: {f[0] / a[0]:.2f}x;  |integral difference| "
+          f"{abs(f[1].integral - a[1].integral) / a[1].integral:.2e} relative")
+    print(f"free / analytic solve time: {rows['free'][0] / a[0]:.2f}x")
+
+    print("\nscaling with node count (analytic)")
+    print(f"{'nodes':>5} {'nodes/phase':>11} {'iter':>5} {'solve s':>8} {'ms/iter':>8} {'build s':>8}")
+    counts = (20, 40, 80) if args.quick else (20, 40, 80, 160)
+    ns, ts, tis = [], [], []
+    for n in counts:
+        npp = n // 2  # the tripod has two phases per cycle
+        problem, solver, sol, wall = run([f"solver.nodes_per_phase={npp}"], 1)
+        ns.append(n)
+        ts.append(wall)
+        tis.append(wall / max(sol.iterations, 1))
+        print(f"{n:>5} {npp:>11} {sol.iterations:>5} {wall:>8.3f} {1e3 * tis[-1]:>8.1f} {solver.build_time:>8.2f}"
+              f"  {sol.status}")
+    p = np.polyfit(np.log(ns), np.log(ts), 1)[0]
+    pi = np.polyfit(np.log(ns), np.log(tis), 1)[0]
+    print(f"fitted exponent: solve time ~ nodes^{p:.2f}; time per iteration ~ nodes^{pi:.2f}")
+
+
+if __name__ == "__main__":
+    main()
