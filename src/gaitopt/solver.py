@@ -134,7 +134,7 @@ class Solver:
         self.tr = build(problem.machine, problem.settings, problem.grid)
         opts = problem.solver_options
         ipopt = {"print_level": int(opts.get("print_level", 0)), "max_iter": int(opts.get("max_iter", 500)),
-                 "tol": float(opts.get("tol", 1e-8)), "sb": "yes", "mu_strategy": "adaptive",
+                 "tol": float(opts.get("tol", 1e-6)), "sb": "yes",
                  "acceptable_tol": 1e-6, "acceptable_iter": 10}
         nlp_opts = {"ipopt": ipopt, "print_time": False, "expand": bool(opts.get("expand", True))}
         self._progress_fn = progress
