@@ -1,0 +1,821 @@
+"""Parameter sweeps: one problem solved over a grid of dotted-key values, in parallel, resumably.
+
+A sweep varies the keys that ``--set`` takes (``gait.speed``,
+``constraints.mu``, ...) over a Cartesian grid (or zipped ranges, or an
+explicit list of points) and solves every point with IPOPT. Points run on any
+:class:`concurrent.futures.Executor`: by default a local process pool; a Dask
+``distributed.Client`` (or its ``get_executor()``) spreads them over a cluster.
+
+Reuse. Points whose NLP has the same structure (:meth:`Problem.structure_key`
+plus the numbers baked into the NLP: attitude bound, regularisation, IPOPT
+options) share one built :class:`~gaitopt.solver.Solver`: each worker process
+keeps a cache ``{structure: Solver}`` and points are dispatched in chunks
+grouped by structure, so a sweep of 50 speeds builds the NLP once per worker.
+Every solver of a structure is built from the same point (the lowest-index
+point of its group), so results do not depend on which worker ran what.
+
+Warm start (``warm_start=True``). A chunk is ordered along the grid and each
+point starts from the final iterate of the nearest solved point (normalised
+parameter space) of the same structure: within the chunk, or the seed the
+dispatcher passes along from chunks finished earlier.
+
+Files, in ``results/sweeps/<problem>_<keys>/`` unless ``out`` is given:
+
+- ``sweep.json``: the manifest, written first (problem, digest, grid, zip,
+  the points with their parameters and structure); a rerun must match it.
+- ``point_0007/``: a result folder (:func:`gaitopt.result.load_result`),
+  complete once its ``summary.json`` exists, whose summary holds a ``sweep``
+  block; ``point.json`` beside the result files repeats that block. A point
+  that failed holds ``failed.json`` (status, reason, parameters) instead.
+- ``summary.csv``: one row per point, rebuilt from the folders
+  (:func:`rebuild_summary`); the PNG plots of :mod:`gaitopt.sweep_plots`.
+
+Every file is written atomically. A rerun skips complete and failed points
+(``retry_failed`` reruns the failed ones); an interrupt, a killed worker or a
+killed process loses at most the points in flight, and never duplicates one.
+"""
+from __future__ import annotations
+
+import builtins
+import concurrent.futures as cf
+import dataclasses
+import hashlib
+import itertools
+import json
+import math
+import os
+import shutil
+import socket
+import sys
+import threading
+import time
+import types
+import uuid
+from collections import OrderedDict, deque
+from pathlib import Path
+
+import numpy as np
+
+from .errors import GaitoptError, SweepError
+from .problem import Problem, apply_overrides, load_problem, parse_value, problem_from_dict
+
+__all__ = ["sweep", "SweepResult", "rebuild_summary", "parse_vary", "parse_spec", "make_points", "point_state",
+           "clear_cache", "STATS", "MANIFEST", "SUMMARY_CSV"]
+
+MANIFEST, SUMMARY_CSV, POINT_JSON, FAILED_JSON, LOCK = "sweep.json", "summary.csv", "point.json", "failed.json", \
+    ".sweep.lock"
+SCHEMA, SCHEMA_VERSION = "gaitopt.sweep", 1
+#: Keys whose value may change the NLP's structure; the points are grouped by their values.
+STRUCTURAL = ("machine", "gait.pattern", "gait.offsets", "gait.phases", "gait.duty_factor", "gait.n_cycles",
+              "solver", "constraints.effort_limits", "constraints.velocity_limits", "constraints.attitude",
+              "cost.regularization")
+#: Solvers kept per worker process (least recently used dropped first).
+CACHE_SIZE = 8
+#: Counters of this process's workers: ``builds`` (Solver constructions), ``reuses``.
+STATS = {"builds": 0, "reuses": 0}
+_CACHE: OrderedDict = OrderedDict()
+_CACHE_LOCK = threading.RLock()
+
+
+# --------------------------------------------------------------------------- specifications
+
+def parse_spec(key: str, spec: str) -> list:
+    """The values of ``--vary KEY=SPEC``: ``start:stop:count`` (inclusive linspace) or a comma list.
+
+    Raises
+    ------
+    SweepError
+        Naming the key: empty spec, count not an integer >= 1, non-numeric start/stop, duplicate values.
+    """
+    spec = spec.strip()
+    if not spec:
+        raise SweepError("empty range: give start:stop:count or a comma list", key=key)
+    if spec.count(":") == 2 and spec[0] not in "[{\"'":
+        a, b, n = (parse_value(s.strip()) for s in spec.split(":"))
+        for name, v in (("start", a), ("stop", b)):
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+                raise SweepError(f"{name} of {spec!r} must be a number, got {v!r}", key=key)
+        if isinstance(n, bool) or not isinstance(n, int):
+            raise SweepError(f"count of {spec!r} must be an integer, got {n!r}", key=key)
+        if n < 1:
+            raise SweepError(f"empty range {spec!r}: count must be >= 1, got {n}", key=key)
+        values = [float(f"{v:.12g}") for v in np.linspace(a, b, n)]
+        if isinstance(a, int) and isinstance(b, int) and all(v == int(v) for v in values):
+            values = [int(v) for v in values]
+    elif ":" in spec and spec[0] not in "[{\"'":
+        raise SweepError(f"range {spec!r} must be start:stop:count", key=key)
+    else:
+        values = [parse_value(s.strip()) for s in _split_top(spec)]
+        if any(isinstance(v, str) and not v for v in values):
+            raise SweepError(f"empty value in the list {spec!r}", key=key)
+    texts = [json.dumps(v, sort_keys=True) for v in values]
+    if len(set(texts)) != len(texts):
+        raise SweepError(f"duplicate values in {spec!r}", key=key)
+    return values
+
+
+def _split_top(text: str) -> list:
+    """Split at commas outside brackets and quotes."""
+    out, depth, quote, cur = [], 0, None, ""
+    for c in text:
+        if quote:
+            quote = None if c == quote else quote
+        elif c in "\"'":
+            quote = c
+        elif c in "[{":
+            depth += 1
+        elif c in "]}":
+            depth -= 1
+        elif c == "," and depth == 0:
+            out.append(cur)
+            cur = ""
+            continue
+        cur += c
+    return out + [cur]
+
+
+def parse_vary(items) -> dict:
+    """``{key: values}`` of ``--vary KEY=SPEC`` strings (see :func:`parse_spec`), in the order given."""
+    grid = {}
+    for item in items:
+        if "=" not in item:
+            raise SweepError(f"--vary {item!r} must be KEY=SPEC (SPEC start:stop:count or a comma list)")
+        key, spec = (s.strip() for s in item.split("=", 1))
+        if not key:
+            raise SweepError(f"--vary {item!r} has no key")
+        if key in grid:
+            raise SweepError("varied twice", key=key)
+        grid[key] = parse_spec(key, spec)
+    if not grid:
+        raise SweepError("nothing to vary: give at least one --vary KEY=SPEC")
+    return grid
+
+
+def make_points(grid, zip: bool = False) -> tuple:
+    """``(keys, points)``: the Cartesian product of ``grid`` ({key: values}), zipped ranges, or a list of dicts.
+
+    Raises
+    ------
+    SweepError
+        Empty grid or values, zipped ranges of different lengths, points with different keys.
+    """
+    if isinstance(grid, (list, tuple)):
+        points = [dict(p) for p in grid]
+        if not points or not all(isinstance(p, dict) and p for p in points):
+            raise SweepError("an explicit sweep must be a non-empty list of non-empty {key: value} dicts")
+        keys = tuple(points[0])
+        if any(set(p) != set(keys) for p in points):
+            raise SweepError(f"every explicit point must set the same keys ({', '.join(keys)})")
+        return keys, [{k: _plain(p[k]) for k in keys} for p in points]
+    if not isinstance(grid, dict) or not grid:
+        raise SweepError("the grid must be a non-empty {key: values} dict or a list of points")
+    cols = {}
+    for k, v in grid.items():
+        v = parse_spec(k, v) if isinstance(v, str) else [_plain(x) for x in np.atleast_1d(np.asarray(v, object))]
+        if not v:
+            raise SweepError("empty range: no values", key=k)
+        cols[k] = v
+    keys = tuple(cols)
+    if zip:
+        lengths = {k: len(v) for k, v in cols.items()}
+        if len(set(lengths.values())) != 1:
+            raise SweepError("--zip needs ranges of equal length, got "
+                             + ", ".join(f"{k}: {n}" for k, n in lengths.items()))
+        rows = list(builtins.zip(*cols.values()))
+    else:
+        rows = list(itertools.product(*cols.values()))
+    return keys, [dict(builtins.zip(keys, r)) for r in rows]
+
+
+def _plain(v):
+    """Python scalars and lists (JSON types) of numpy values."""
+    if isinstance(v, np.generic):
+        return v.item()
+    if isinstance(v, np.ndarray):
+        return v.tolist()
+    return v
+
+
+def validate(problem: Problem, keys, points) -> None:
+    """Apply every key, and each of its values, to ``problem``; an invalid key or value is a SweepError.
+
+    A value whose consequence fails (a foot out of reach, say) is left to fail as a point.
+    """
+    values = {k: [] for k in keys}
+    for p in points:
+        for k in keys:
+            if p[k] not in values[k]:
+                values[k].append(p[k])
+    for k in keys:
+        try:
+            apply_overrides(problem.raw, {k: values[k][0]}, problem.file)
+        except GaitoptError as e:
+            raise SweepError(f"cannot vary it: {e.reason}", key=k) from None
+        for v in values[k]:
+            try:
+                problem.with_overrides({k: v})
+            except GaitoptError as e:
+                ekey = getattr(e, "key", None)
+                if ekey is not None and (ekey == k or k.startswith(ekey + ".") or ekey.startswith(k + ".")):
+                    raise SweepError(f"value {v!r}: {e.reason}", key=k) from None
+
+
+# --------------------------------------------------------------------------- worker side
+
+def sweep_structure(problem: Problem) -> tuple:
+    """What one built NLP fixes: the structure key plus the bounds and options baked in at build time."""
+    s, o = problem.settings, problem.solver_options
+    return (problem.structure_key(), float(s.attitude_bound), float(s.regularization),
+            tuple(sorted((k, v) for k, v in o.items())))
+
+
+def clear_cache() -> None:
+    """Drop this process's cached solvers and zero :data:`STATS`."""
+    with _CACHE_LOCK:
+        _CACHE.clear()
+        STATS.update(builds=0, reuses=0)
+
+
+def point_name(index: int, n_points: int) -> str:
+    return f"point_{index:0{max(4, len(str(n_points - 1)))}d}"
+
+
+def point_state(directory) -> str | None:
+    """``"solved"`` (``summary.json`` present), ``"failed"`` (``failed.json``) or None (not done)."""
+    d = Path(directory)
+    if (d / "summary.json").is_file():
+        return "solved"
+    if (d / FAILED_JSON).is_file():
+        return "failed"
+    return None
+
+
+def _variant(task, params) -> Problem:
+    raw = apply_overrides(task["raw"], params, task["file"])
+    return problem_from_dict(raw, Path(task["file"]) if task["file"] else None, task["name"])
+
+
+def _solver_for(task, variant, out):
+    """A cached Solver for ``variant``: built from the group's build point, else from the variant itself."""
+    from .solver import Solver
+
+    skey = sweep_structure(variant)
+    ident = (task["digest"], task["file"])
+    with _CACHE_LOCK:
+        for params in (task["build"], None):
+            key = (ident, json.dumps(params, sort_keys=True), skey) if params is not None else None
+            if key is not None and key in _CACHE:
+                _CACHE.move_to_end(key)
+                STATS["reuses"] += 1
+                return _CACHE[key], 0.0
+            try:
+                builder = _variant(task, params) if params is not None else variant
+            except GaitoptError:
+                continue
+            if params is not None and sweep_structure(builder) != skey:
+                continue
+            key = (ident, json.dumps(params if params is not None else variant.raw, sort_keys=True, default=str),
+                   skey)
+            if key in _CACHE:
+                return _CACHE[key], 0.0
+            t0 = time.perf_counter()
+            entry = (Solver(builder), threading.Lock())
+            STATS["builds"] += 1
+            out["builds"] += 1
+            _CACHE[key] = entry
+            while len(_CACHE) > CACHE_SIZE:
+                _CACHE.popitem(last=False)
+            return entry, time.perf_counter() - t0
+    raise GaitoptError("no problem to build the solver from")  # not reached: the variant always builds
+
+
+def _nearest(seeds, coords):
+    if not seeds:
+        return None, None
+    d = [float(np.sum((np.asarray(c) - coords) ** 2)) for c, _, _ in seeds]
+    c, x, i = seeds[int(np.argmin(d))]
+    return x, i
+
+
+def _run_chunk(task: dict) -> dict:
+    """Solve the points of one chunk in order (worker side); each point's folder is written as it ends."""
+    d = Path(task["dir"])
+    out = {"records": [], "builds": 0, "worker": f"{socket.gethostname()}:{os.getpid()}"}
+    seeds = [tuple(s) for s in task.get("seeds", ())]
+    for index, params, coords in task["points"]:
+        if (d / f".stop-{task['run_id']}").exists() or (task.get("parent") and os.getppid() != task["parent"]):
+            break
+        pdir = d / point_name(index, task["n_points"])
+        state = point_state(pdir)
+        if state == "solved" or (state == "failed" and not task["retry_failed"]):
+            out["records"].append({"index": index, "outcome": "skipped"})
+            continue
+        out["records"].append(_run_point(task, index, params, np.asarray(coords, float), pdir, seeds, out))
+    return out
+
+
+def _run_point(task, index, params, coords, pdir, seeds, out) -> dict:
+    info = {"index": index, "name": pdir.name, "params": params, "run_id": task["run_id"], "worker": out["worker"]}
+    try:
+        variant = _variant(task, params)
+    except GaitoptError as e:
+        _write_failed(pdir, {**info, "status": "invalid problem", "success": False, "reason": str(e)})
+        return {"index": index, "outcome": "failed"}
+    (solver, lock), build_time = _solver_for(task, variant, out)
+    x0, source = _nearest(seeds, coords) if task["warm_start"] else (None, None)
+    try:
+        with lock:
+            sol = solver.solve(variant, x0=x0)
+    except GaitoptError as e:
+        _write_failed(pdir, {**info, "status": "solver error", "success": False, "reason": str(e),
+                             "build_time": build_time})
+        return {"index": index, "outcome": "failed"}
+    info.update(status=sol.status, success=sol.success, iterations=sol.iterations, wall_time=sol.wall_time,
+                build_time=build_time, reused_solver=build_time == 0.0, warm_start_from=source)
+    if not sol.success:
+        _write_failed(pdir, {**info, "reason": sol.report(), "violations": sol.violations})
+        return {"index": index, "outcome": "failed"}
+    for name in (FAILED_JSON, POINT_JSON):  # a retried point: the folder must read as a result folder
+        (pdir / name).unlink(missing_ok=True)
+    result = dataclasses.replace(sol.result, summary={**sol.result.summary, "sweep": info})
+    dataclasses.replace(sol, result=result).save(pdir, plots=task["point_plots"])
+    _write_json(pdir / POINT_JSON, info)
+    seeds.append((tuple(coords), sol.x, index))
+    return {"index": index, "outcome": "solved", "x": sol.x if task["warm_start"] else None}
+
+
+def _write_failed(pdir: Path, doc: dict) -> None:
+    pdir.mkdir(parents=True, exist_ok=True)
+    _write_json(pdir / FAILED_JSON, doc)
+
+
+def _clean(v):
+    if isinstance(v, dict):
+        return {str(k): _clean(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [_clean(x) for x in v]
+    v = _plain(v)
+    if isinstance(v, float) and not math.isfinite(v):
+        return None
+    return v if v is None or isinstance(v, (str, int, float, bool)) else str(v)
+
+
+def _write_json(path: Path, doc) -> None:
+    _write_atomic(path, json.dumps(_clean(doc), indent=2) + "\n")
+
+
+def _write_atomic(path: Path, text: str) -> None:
+    """Write through a temporary file in the same directory, fsync, then ``os.replace``."""
+    tmp = path.parent / f".{path.name}.{uuid.uuid4().hex[:8]}.part"
+    try:
+        with open(tmp, "w", encoding="utf-8", newline="") as f:
+            f.write(text)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+
+
+# --------------------------------------------------------------------------- the sweep
+
+@dataclasses.dataclass
+class SweepResult:
+    """The outcome of :func:`sweep`.
+
+    Attributes
+    ----------
+    directory : Path
+    keys : tuple of str
+        The swept keys.
+    points : list of dict
+        ``{key: value}`` of every point, by index.
+    rows : list of dict
+        The rows of ``summary.csv``.
+    stats : dict
+        This run: ``solved``, ``failed``, ``skipped``, ``not_done``, ``builds`` (NLP constructions),
+        ``wall_time`` [s], ``workers``.
+    plots : list of Path
+    """
+
+    directory: Path
+    keys: tuple
+    points: list
+    rows: list
+    stats: dict
+    plots: list
+
+    @property
+    def n_solved(self) -> int:
+        return sum(r["status_kind"] == "solved" for r in self.rows)
+
+    @property
+    def n_failed(self) -> int:
+        return sum(r["status_kind"] == "failed" for r in self.rows)
+
+    @property
+    def complete(self) -> bool:
+        """Every point is solved or failed."""
+        return all(r["status_kind"] != "not_done" for r in self.rows)
+
+    def load(self, index: int):
+        """The :class:`~gaitopt.result.Result` of a solved point."""
+        from .result import load_result
+
+        return load_result(self.directory / point_name(index, len(self.points)))
+
+
+def default_directory(problem: Problem, keys) -> Path:
+    """``results/sweeps/<problem name>_<key>_<key>``."""
+    name = "_".join([problem.name, *keys])
+    return Path("results") / "sweeps" / "".join(c if c.isalnum() or c in "._-" else "-" for c in name)
+
+
+def sweep(problem, grid, executor=None, out=None, warm_start: bool = False, progress=True, *, zip: bool = False,
+          workers: int | None = None, retry_failed: bool = False, point_plots: bool = False, plots: bool = True,
+          chunk_size: int | None = None, overrides=()) -> SweepResult:
+    """Solve ``problem`` at every point of ``grid``, resumably (see the module docstring).
+
+    Parameters
+    ----------
+    problem : Problem or path
+        A problem, or a problem file (read with ``overrides``).
+    grid : dict or list of dict
+        ``{key: values}`` (values a sequence or a ``--vary`` spec string) swept as a Cartesian product
+        (zipped with ``zip=True``), or an explicit list of ``{key: value}`` points.
+    executor : concurrent.futures.Executor or distributed.Client, optional
+        Default: a process pool of ``workers`` processes (default ``os.cpu_count()``), shut down at the end.
+    out : path, optional
+        The sweep directory (default :func:`default_directory`).
+    warm_start : bool
+        Start each point from the nearest solved point of the same structure.
+    progress : bool or callable
+        A rich progress bar on stderr, or ``progress(state)`` called with a dict ``total``, ``done``,
+        ``failed``, ``running`` on every change (it may raise KeyboardInterrupt to stop the sweep).
+    retry_failed : bool
+        Solve again points that hold ``failed.json``.
+    point_plots : bool
+        Write the plots and animation of every point's result folder (about 2 s each).
+    plots : bool
+        Write the sweep's PNG plots.
+    chunk_size : int, optional
+        Points per dispatched task (default: each structure's points split over the workers).
+
+    Returns
+    -------
+    SweepResult
+
+    Raises
+    ------
+    SweepError
+        Invalid grid or key, a directory holding another sweep or in use, or a worker that died
+        (the points it held are not done; rerun to resume).
+    KeyboardInterrupt
+        After recording the summary; the points in flight are not done.
+    """
+    t_start = time.perf_counter()
+    if not isinstance(problem, Problem):
+        problem = load_problem(problem, overrides)
+    keys, points = make_points(grid, zip)
+    validate(problem, keys, points)
+    d = Path(os.path.abspath(out if out is not None else default_directory(problem, keys)))
+    d.mkdir(parents=True, exist_ok=True)
+    stats = {"solved": 0, "failed": 0, "skipped": 0, "not_done": 0, "builds": 0}
+    with _DirLock(d):
+        _recover(d)
+        groups = _groups(problem, keys, points)
+        digest = _digest(problem)
+        _check_manifest(d, {"schema": SCHEMA, "version": SCHEMA_VERSION, "problem": str(problem.file or ""),
+                            "name": problem.name, "digest": digest,
+                            "grid": grid if not isinstance(grid, dict) else {k: [p[k] for p in points] if zip
+                                                                             else _unique(points, k) for k in keys},
+                            "zip": bool(zip), "keys": list(keys),
+                            "points": [{"index": i, "name": point_name(i, len(points)), "params": p,
+                                        "structure": groups[i][0]} for i, p in enumerate(points)]})
+        states = [point_state(d / point_name(i, len(points))) for i in range(len(points))]
+        todo = [i for i, s in enumerate(states) if s is None or (s == "failed" and retry_failed)]
+        stats["skipped"] = len(points) - len(todo)
+        own = executor is None
+        if own and todo:
+            import multiprocessing as mp
+            executor = cf.ProcessPoolExecutor(max(1, workers or os.cpu_count() or 1), mp_context=mp.get_context("spawn"))
+        elif executor is not None and not isinstance(executor, cf.Executor) and hasattr(executor, "get_executor"):
+            executor = executor.get_executor(pure=False)
+        width = _width(executor, workers) if todo else 0
+        stats["workers"] = width
+        base = {"raw": problem.raw, "file": str(problem.file) if problem.file else None, "name": problem.name,
+                "digest": digest, "dir": str(d), "run_id": uuid.uuid4().hex[:12], "n_points": len(points),
+                "warm_start": bool(warm_start), "retry_failed": bool(retry_failed),
+                "point_plots": bool(point_plots), "parent": os.getpid() if own else None}
+        coords = _coords(keys, points)
+        from .sweep_plots import Tracker
+
+        tracker = Tracker(progress, len(points), states, d, len(points))
+        error = None
+        try:
+            if todo:
+                error = _dispatch(executor, own, width, base, _chunks(todo, groups, coords, width, chunk_size),
+                                  points, coords, groups, tracker, stats)
+        finally:
+            tracker.close()
+            if own and executor is not None:
+                executor.shutdown(wait=True, cancel_futures=True)
+            rows = rebuild_summary(d)
+        stats["not_done"] = sum(r["status_kind"] == "not_done" for r in rows)
+        stats["wall_time"] = time.perf_counter() - t_start
+        if error is not None:
+            raise SweepError(f"{error}: {len(points) - stats['not_done']} of {len(points)} points done, "
+                             f"{stats['not_done']} not done; rerun the same sweep to resume", file=d)
+        figures = []
+        if plots:
+            from .sweep_plots import plot_sweep
+
+            figures = plot_sweep(d, rows)
+    return SweepResult(d, keys, points, rows, stats, figures)
+
+
+def _dispatch(executor, own, width, base, chunks, points, coords, groups, tracker, stats):
+    """Submit the chunks, at most ``width`` at a time; returns an error description or None."""
+    from concurrent.futures.process import BrokenProcessPool
+
+    pending, inflight, solved, error = deque(chunks), {}, {}, None
+    try:
+        while pending or inflight:
+            while pending and len(inflight) < width and error is None:
+                chunk = pending.popleft()
+                g = groups[chunk[0]][0]
+                seeds = [(coords[i], solved[i], i) for i in solved if groups[i][0] == g]
+                x, src = _nearest(seeds, np.asarray(coords[chunk[0]]))
+                task = {**base, "build": points[groups[chunk[0]][1]],
+                        "points": [(i, points[i], coords[i]) for i in chunk],
+                        "seeds": [(coords[src], x, src)] if x is not None else []}
+                inflight[executor.submit(_run_chunk, task)] = chunk
+            tracker.running(inflight.values())
+            done, _ = cf.wait(list(inflight), timeout=0.3, return_when=cf.FIRST_COMPLETED)
+            for f in done:
+                chunk = inflight.pop(f)
+                try:
+                    res = f.result()
+                except BrokenProcessPool:
+                    error = error or "a worker process died (broken process pool)"
+                    continue
+                except Exception as e:  # a task lost on a cluster (KilledWorker, ...) or an I/O error
+                    error = error or f"a sweep task failed ({type(e).__name__}: {' '.join(str(e).split())})"
+                    continue
+                stats["builds"] += res["builds"]
+                for r in res["records"]:
+                    stats[r["outcome"]] = stats.get(r["outcome"], 0) + 1
+                    if r.get("x") is not None:
+                        solved[r["index"]] = r["x"]
+            if error is not None and not inflight:
+                break
+        tracker.running(())
+    except BaseException:
+        tracker.close()
+        (Path(base["dir"]) / f".stop-{base['run_id']}").touch()  # workers stop before their next point
+        for f in inflight:
+            f.cancel()
+        if own:
+            _terminate(executor)
+        raise
+    return error
+
+
+def _terminate(executor) -> None:
+    """End the worker processes of a pool this sweep created (their in-flight points are lost)."""
+    procs = list((getattr(executor, "_processes", None) or {}).values())
+    executor.shutdown(wait=False, cancel_futures=True)
+    for p in procs:
+        if p.is_alive():
+            p.terminate()
+    for p in procs:
+        p.join(10)
+
+
+def _width(executor, workers) -> int:
+    """How many points the executor runs at once."""
+    if getattr(executor, "_max_workers", None):
+        return int(executor._max_workers)
+    client = getattr(executor, "_client", None) or (executor if hasattr(executor, "nthreads") else None)
+    if client is not None:
+        try:
+            return max(1, sum(client.nthreads().values()))
+        except Exception:  # a client that cannot tell
+            pass
+    return max(1, workers or os.cpu_count() or 1)
+
+
+def _unique(points, k) -> list:
+    out = []
+    for p in points:
+        if p[k] not in out:
+            out.append(p[k])
+    return out
+
+
+def _coords(keys, points) -> list:
+    """Each point in normalised parameter space: numbers scaled to [0, 1], other values by their rank."""
+    cols = []
+    for k in keys:
+        vals = [p[k] for p in points]
+        if all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in vals):
+            lo, hi = min(vals), max(vals)
+            cols.append([(v - lo) / (hi - lo) if hi > lo else 0.0 for v in vals])
+        else:
+            u = _unique(points, k)
+            cols.append([u.index(v) / max(1, len(u) - 1) for v in vals])
+    return [tuple(float(c[i]) for c in cols) for i in range(len(points))]
+
+
+def _groups(problem, keys, points) -> list:
+    """``[(structure id, build point index)]`` per point; points are probed by their structural values only."""
+    skeys = [k for k in keys if any(k == s or k.startswith(s + ".") for s in STRUCTURAL)]
+    probes, out, ids = {}, [None] * len(points), {}
+    for i, p in enumerate(points):
+        probe = json.dumps([p[k] for k in skeys], sort_keys=True, default=str)
+        if probe not in probes:
+            probes[probe] = []
+        probes[probe].append(i)
+    for members in probes.values():
+        skey, build = None, members[0]
+        for i in members:  # the first point that loads names the structure and builds its solvers
+            try:
+                skey = sweep_structure(problem.with_overrides(points[i]))
+                build = i
+                break
+            except GaitoptError:
+                continue
+        sid = hashlib.sha1(repr(skey).encode()).hexdigest()[:12] if skey is not None else f"invalid-{members[0]}"
+        ids.setdefault(sid, build)
+        for i in members:
+            out[i] = (sid, ids[sid])
+    return out
+
+
+def _chunks(todo, groups, coords, width, chunk_size) -> list:
+    """The points to do, grouped by structure, ordered along the grid, split in contiguous chunks."""
+    by = OrderedDict()
+    for i in todo:
+        by.setdefault(groups[i][0], []).append(i)
+    out = []
+    for members in by.values():
+        members.sort(key=lambda i: (coords[i], i))
+        n = math.ceil(len(members) / chunk_size) if chunk_size else min(len(members), width)
+        out += [list(map(int, c)) for c in np.array_split(members, max(1, n)) if len(c)]
+    return out
+
+
+def _digest(problem: Problem) -> str:
+    doc = json.dumps(_clean(problem.raw), sort_keys=True) + repr(problem.machine)
+    return hashlib.sha256(doc.encode()).hexdigest()[:16]
+
+
+def _check_manifest(d: Path, manifest: dict) -> None:
+    path = d / MANIFEST
+    manifest = _clean(manifest)
+    if path.is_file():
+        try:
+            old = json.loads(path.read_text(encoding="utf-8"))
+        except (OSError, ValueError) as e:
+            raise SweepError(f"unreadable manifest ({e}); remove it or choose another --out", file=path) from None
+        for what, key in (("the problem", "digest"), ("the grid", "points"), ("--zip", "zip")):
+            if old.get(key) != manifest[key]:
+                raise SweepError(f"holds another sweep ({what} differs); choose another --out or remove it", file=d)
+        return
+    if any(p.name.startswith("point_") for p in d.iterdir()):
+        raise SweepError("holds point folders but no sweep.json; choose another --out", file=d)
+    _write_json(path, manifest)
+
+
+def _recover(d: Path) -> None:
+    """Undo what a killed run left: partial result folders, half-replaced results, temporary files."""
+    for p in d.iterdir():
+        name = p.name
+        if name.startswith(".point_") and name.endswith(".partial"):
+            shutil.rmtree(p, ignore_errors=True)
+        elif name.startswith(".point_") and name.endswith(".old"):
+            target = d / name[1:].rsplit(".", 2)[0]
+            if point_state(p) == "solved" and point_state(target) != "solved":
+                if target.exists():
+                    shutil.rmtree(target)
+                os.rename(p, target)
+            else:
+                shutil.rmtree(p, ignore_errors=True)
+        elif name.startswith(".stop-") or (name.startswith(".") and name.endswith(".part")):
+            p.unlink(missing_ok=True)
+    for p in d.glob("point_*/.*.part"):
+        p.unlink(missing_ok=True)
+
+
+class _DirLock:
+    """``.sweep.lock`` (pid and host) held while a run owns the directory; a dead owner's lock is taken over."""
+
+    def __init__(self, d: Path):
+        self.path, self.host = d / LOCK, socket.gethostname()
+
+    def __enter__(self):
+        for _ in range(2):
+            try:
+                fd = os.open(self.path, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
+            except FileExistsError:
+                try:
+                    owner = json.loads(self.path.read_text())
+                except (OSError, ValueError):
+                    owner = {}
+                if owner.get("host") == self.host and not _alive(owner.get("pid")):
+                    self.path.unlink(missing_ok=True)
+                    continue
+                raise SweepError(f"in use by another sweep (pid {owner.get('pid')} on {owner.get('host')}); "
+                                 f"if none runs, remove {LOCK}", file=self.path.parent) from None
+            with os.fdopen(fd, "w") as f:
+                json.dump({"pid": os.getpid(), "host": self.host}, f)
+            return self
+        raise SweepError(f"cannot take {LOCK}", file=self.path.parent)
+
+    def __exit__(self, *exc):
+        self.path.unlink(missing_ok=True)
+
+
+def _alive(pid) -> bool:
+    if not isinstance(pid, int) or pid <= 0:
+        return False
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+# --------------------------------------------------------------------------- summary
+
+def rebuild_summary(directory) -> list:
+    """Rebuild ``summary.csv`` from ``sweep.json`` and the point folders (atomically); returns its rows.
+
+    Columns: ``index``, ``point``, the swept keys, ``status``, ``success``, ``iterations``,
+    ``wall_time`` [s], ``build_time`` [s, 0 when the solver was reused], ``integral_J``,
+    ``peak_gdf_max`` and ``peak_gdf_<joint>`` [N m or N], ``worst_friction_usage``, ``worst_friction_leg``.
+    Points not done yet have status ``not done`` and empty figures. Each row dict also has
+    ``status_kind`` (``solved``, ``failed``, ``not_done``), which is not written.
+    """
+    d = Path(directory)
+    try:
+        manifest = json.loads((d / MANIFEST).read_text(encoding="utf-8"))
+    except (OSError, ValueError) as e:
+        raise SweepError(f"not a sweep directory: cannot read {MANIFEST} ({e})", file=d) from None
+    keys, rows, joints = manifest["keys"], [], []
+    for pt in manifest["points"]:
+        pdir = d / pt["name"]
+        row = {"index": pt["index"], "point": pt["name"], **{k: pt["params"][k] for k in keys}}
+        state = point_state(pdir)
+        if state == "solved":
+            doc = json.loads((pdir / "summary.json").read_text(encoding="utf-8"))
+            solver, head, info = doc.get("solver", {}), doc.get("headline", {}), doc.get("sweep", {})
+            peaks = head.get("peak_gdf") or {}
+            joints = joints or list(peaks)
+            worst = head.get("worst_friction_usage") or {}
+            vals = [v for v in peaks.values() if v is not None]
+            row.update(status=solver.get("status"), success=True, iterations=solver.get("iterations"),
+                       wall_time=solver.get("wall_time"), build_time=info.get("build_time"),
+                       integral_J=head.get("integral_J"), peak_gdf_max=max(vals) if vals else None,
+                       **{f"peak_gdf_{j}": v for j, v in peaks.items()},
+                       worst_friction_usage=worst.get("value"), worst_friction_leg=worst.get("leg"))
+        elif state == "failed":
+            doc = json.loads((pdir / FAILED_JSON).read_text(encoding="utf-8"))
+            row.update(status=doc.get("status"), success=False, iterations=doc.get("iterations"),
+                       wall_time=doc.get("wall_time"), build_time=doc.get("build_time"))
+        else:
+            row.update(status="not done", success=False)
+        row["status_kind"] = state or "not_done"
+        rows.append(row)
+    cols = ["index", "point", *keys, "status", "success", "iterations", "wall_time", "build_time", "integral_J",
+            "peak_gdf_max", *[f"peak_gdf_{j}" for j in joints], "worst_friction_usage", "worst_friction_leg"]
+    lines = [",".join(_cell(c) for c in cols)] + [",".join(_cell(r.get(c)) for c in cols) for r in rows]
+    _write_atomic(d / SUMMARY_CSV, "\n".join(lines) + "\n")
+    return rows
+
+
+def _cell(v) -> str:
+    if v is None:
+        return ""
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, float):
+        text = repr(v)
+    elif isinstance(v, (int, str)):
+        text = str(v)
+    else:
+        text = json.dumps(v)
+    return '"' + text.replace('"', '""') + '"' if any(c in text for c in ',"\n') else text
+
+
+class _CallableModule(types.ModuleType):
+    """Lets ``gaitopt.sweep(...)`` call :func:`sweep` once this module shadows the lazy attribute."""
+
+    def __call__(self, *args, **kwargs):
+        return sweep(*args, **kwargs)
+
+
+sys.modules[__name__].__class__ = _CallableModule
