@@ -28,7 +28,6 @@ Files
 """
 from __future__ import annotations
 
-import csv
 import dataclasses
 import json
 import math
@@ -43,35 +42,11 @@ import numpy as np
 from .conventions import rpy_to_matrix
 from .errors import GaitoptError
 from .model import Machine
+from .result_io import (_BASE, _PER_LEG, GIF_FILE, SCHEMA, SCHEMA_VERSION, SUMMARY_FILE, TRAJECTORY_FILE,
+                        _jsonable, _layout, _move_into_place, _read_csv, _read_summary, _write_csv, _write_text)
 from .state import State
 
 __all__ = ["Result", "load_result", "SCHEMA", "SCHEMA_VERSION", "TRAJECTORY_FILE", "SUMMARY_FILE"]
-
-SCHEMA = "gaitopt.result"
-SCHEMA_VERSION = 1
-TRAJECTORY_FILE = "trajectory.csv"
-SUMMARY_FILE = "summary.json"
-GIF_FILE = "animation.gif"
-
-_BASE = (("base_position", "base_{}", ("x", "y", "z")), ("base_rpy", "base_{}", ("roll", "pitch", "yaw")),
-         ("base_velocity", "base_v{}", "xyz"), ("base_angular_velocity", "base_w{}", "xyz"),
-         ("base_acceleration", "base_a{}", "xyz"), ("base_angular_acceleration", "base_alpha{}", "xyz"))
-_JOINT = (("q", "_q"), ("dq", "_dq"), ("ddq", "_ddq"), ("gdf", "_gdf"))
-_FOOT = (("reactions", "_F{}", "xyz"), ("foot_position", "_foot_{}", "xyz"))
-_PER_LEG = ("q", "dq", "ddq", "gdf", "reactions", "foot_position")
-
-
-def _layout(machine: Machine) -> list:
-    """``[(column, attribute, index)]`` of ``trajectory.csv``: column = ``getattr(result, attribute)[:, *index]``."""
-    legs = machine.legs
-    out = [("time", "time", ()), ("phase", "phase", ())]
-    out += [(f"stance_{leg.name}", "stance", (j,)) for j, leg in enumerate(legs)]
-    out += [(pat.format(c), attr, (i,)) for attr, pat, comps in _BASE for i, c in enumerate(comps)]
-    out += [(name + suffix, attr, (j, i)) for j, leg in enumerate(legs) for i, name in enumerate(leg.joint_names)
-            for attr, suffix in _JOINT]
-    out += [(leg.name + pat.format(c), attr, (j, i)) for j, leg in enumerate(legs) for attr, pat, comps in _FOOT
-            for i, c in enumerate(comps)]
-    return out + [("J", "cost_density", ())]
 
 
 def _float_array(value, shape, name):
@@ -384,130 +359,6 @@ class Result:
         return target
 
 
-# ------------------------------------------------------------------------------ helpers
-
-def _jsonable(value, key):
-    """JSON types of ``value``: numpy scalars and arrays, tuples; non-finite floats -> None."""
-    if value is None or isinstance(value, (str, bool, np.bool_)):
-        return bool(value) if isinstance(value, np.bool_) else value
-    if isinstance(value, (int, np.integer)):
-        return int(value)
-    if isinstance(value, (float, np.floating)):
-        return float(value) if math.isfinite(value) else None
-    if isinstance(value, dict):
-        out = {}
-        for k, v in value.items():
-            if not isinstance(k, str):
-                raise GaitoptError(f"keys must be strings, got {k!r}", key=key)
-            out[k] = _jsonable(v, f"{key}.{k}")
-        return out
-    if isinstance(value, np.ndarray):
-        value = value.tolist()
-    if isinstance(value, (list, tuple)):
-        return [_jsonable(v, f"{key}[{i}]") for i, v in enumerate(value)]
-    if isinstance(value, os.PathLike):
-        return os.fspath(value)
-    raise GaitoptError(f"is not JSON-serialisable ({type(value).__name__})", key=key)
-
-
-def _write_text(path: Path, text: str):
-    with open(path, "w", encoding="utf-8", newline="") as f:
-        f.write(text)
-        f.flush()
-        os.fsync(f.fileno())
-
-
-def _write_csv(path: Path, columns: dict):
-    names = list(columns)
-    cells = [[repr(v) for v in np.asarray(a).tolist()] for a in columns.values()]
-    with open(path, "w", encoding="utf-8", newline="") as f:
-        w = csv.writer(f, lineterminator="\n")
-        w.writerow(names)
-        w.writerows(zip(*cells))
-        f.flush()
-        os.fsync(f.fileno())
-
-
-def _move_into_place(tmp: Path, target: Path):
-    if not target.exists():
-        os.rename(tmp, target)
-        return
-    old = target.parent / f".{target.name}.{uuid.uuid4().hex[:12]}.old"
-    os.rename(target, old)
-    try:
-        os.rename(tmp, target)
-    except BaseException:
-        os.rename(old, target)
-        raise
-    shutil.rmtree(old, ignore_errors=True)
-
-
-def _read_summary(path: Path) -> dict:
-    if not path.is_file():
-        raise GaitoptError("missing: an incomplete result (summary.json is written last)", file=path)
-    try:
-        doc = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError) as e:
-        raise GaitoptError(f"cannot read the file ({e})", file=path) from None
-    except json.JSONDecodeError as e:
-        raise GaitoptError(f"malformed JSON: {e}", file=path) from None
-    if not isinstance(doc, dict):
-        raise GaitoptError("must hold a JSON object", file=path)
-    block = doc.get("result")
-    for k in ("schema", "version", "machine", "n_nodes", "up"):
-        if not isinstance(block, dict) or k not in block:
-            raise GaitoptError("missing", file=path, key="result" if not isinstance(block, dict) else f"result.{k}")
-    if block["schema"] != SCHEMA:
-        raise GaitoptError(f"unknown schema {block['schema']!r} (expected {SCHEMA!r})", file=path,
-                           key="result.schema")
-    if not isinstance(block["version"], int) or block["version"] > SCHEMA_VERSION:
-        raise GaitoptError(f"unsupported version {block['version']!r} (this gaitopt reads <= {SCHEMA_VERSION})",
-                           file=path, key="result.version")
-    return doc
-
-
-def _read_csv(path: Path, needed: list, n_nodes: int) -> dict:
-    if not path.is_file():
-        raise GaitoptError("missing", file=path)
-    try:
-        with open(path, encoding="utf-8", newline="") as f:
-            rows = list(csv.reader(f))
-    except (OSError, UnicodeDecodeError, csv.Error) as e:
-        raise GaitoptError(f"cannot read the CSV ({e})", file=path) from None
-    if not rows:
-        raise GaitoptError("empty file (no header)", file=path)
-    header = rows[0]
-    dup = sorted({h for h in header if header.count(h) > 1})
-    if dup:
-        raise GaitoptError(f"duplicate column(s) {', '.join(dup)}", file=path, key=dup[0])
-    missing = [c for c in needed if c not in header]
-    if missing:
-        raise GaitoptError(f"missing column(s) {', '.join(missing)}", file=path, key=missing[0])
-    data = rows[1:]
-    if len(data) != n_nodes:
-        raise GaitoptError(f"has {len(data)} data rows, summary.json says n_nodes = {n_nodes}", file=path)
-    for i, row in enumerate(data):
-        if len(row) != len(header):
-            raise GaitoptError(f"line {i + 2} has {len(row)} fields, the header {len(header)}", file=path)
-    out = {}
-    for c in needed:
-        cells = [row[header.index(c)] for row in data]
-        try:
-            out[c] = np.array(cells, dtype=float)
-        except ValueError:
-            i, bad = next((i, x) for i, x in enumerate(cells) if not _is_float(x))
-            raise GaitoptError(f"line {i + 2}: not a number: {bad!r}", file=path, key=c) from None
-    return out
-
-
-def _is_float(text) -> bool:
-    try:
-        float(text)
-    except ValueError:
-        return False
-    return True
-
-
 def load_result(directory) -> Result:
     """Read a result directory written by :meth:`Result.save`.
 
@@ -556,4 +407,3 @@ def load_result(directory) -> Result:
         return Result(machine=machine, mu=block.get("mu"), up=block["up"], summary=doc, **kw)
     except GaitoptError as e:
         raise GaitoptError(e.reason, file=root) from None
-
