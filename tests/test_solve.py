@@ -1,0 +1,553 @@
+"""End-to-end solves of every problem in problems/, checked node by node against the Pinocchio reference.
+
+Each problem file is solved once per module (module-scoped fixture) at a small
+node count. The optimised trajectory is re-evaluated at every node k = 0..K
+(row K is the periodic image of row 0) with :mod:`reference` (Pinocchio and
+numpy only): the GDF and reactions must be the optimal KKT distribution of that
+node's state, the feet must sit on the program's footholds, and the friction
+cones, joint limits, velocity and effort limits must hold.
+
+``GAITOPT_REPORT=path`` writes the per-problem figures (nominal and optimised
+integral of J*, solve times, worst deviations from Pinocchio) as JSON.
+"""
+from __future__ import annotations
+
+import json
+import math
+import os
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+import reference as ref  # noqa: E402
+from gaitopt.errors import ProblemFileError, SolveError  # noqa: E402
+from gaitopt.problem import load_problem  # noqa: E402
+from gaitopt.result import SUMMARY_FILE, TRAJECTORY_FILE, load_result  # noqa: E402
+from gaitopt.solver import analyze, solve  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+PROBLEM_DIR = ROOT / "problems"
+PROBLEMS = sorted(PROBLEM_DIR.glob("*.toml"))
+TRIPOD = PROBLEM_DIR / "hexapod_tripod.toml"
+NODES = 2  # solver.nodes_per_phase of the module's solves
+SMALL = [f"solver.nodes_per_phase={NODES}"]
+GENEROUS = ["constraints.mu=5", "constraints.min_normal_force=0", "constraints.effort_limits=false"]
+REL = 1e-6  # relative tolerance of every per-node check
+
+_REPORT: dict = {}
+
+
+# ----------------------------------------------------------------------------- helpers
+
+@dataclass
+class Case:
+    """A solved problem and its Pinocchio re-evaluation at every node 0..K."""
+
+    problem: object
+    solution: object
+    seconds: float
+    pm: ref.PinMachine
+    weights: np.ndarray
+    kkt: list  # reference.Distribution per node
+    feet: np.ndarray  # (K+1, N, 3) Pinocchio foot positions
+    foot_vel: np.ndarray
+    foot_acc: np.ndarray
+
+    @property
+    def result(self):
+        return self.solution.result
+
+
+def reevaluate(problem, result):
+    """Pinocchio at every row of ``result``: KKT distribution, foot positions, velocities, accelerations."""
+    pm = ref.PinMachine.from_machine(problem.machine)
+    weights = np.asarray(problem.settings.weights, dtype=float).reshape(problem.machine.n_legs, 3)
+    kkt, feet, vel, acc = [], [], [], []
+    for k in range(result.n_nodes):
+        state = result.state(k)
+        kkt.append(pm.kkt_distribution(state, result.stance[k], weights))
+        feet.append(pm.foot_positions(state))
+        vel.append(pm.foot_velocities(state))
+        acc.append(pm.foot_accelerations(state))
+    return pm, weights, kkt, np.array(feet), np.array(vel), np.array(acc)
+
+
+def solve_case(path, overrides=()):
+    problem = load_problem(path, SMALL + list(overrides))
+    t0 = time.perf_counter()
+    sol = solve(problem)
+    seconds = time.perf_counter() - t0
+    return Case(problem, sol, seconds, *reevaluate(problem, sol.result))
+
+
+def gdf_deviation(result, kkt):
+    """Worst per-node |Q - Q_ref| / max(1, max|Q_ref|) and the same for the reactions."""
+    dq = max(np.abs(result.gdf[k] - d.gdf).max() / max(1.0, np.abs(d.gdf).max()) for k, d in enumerate(kkt))
+    dF = max(np.abs(result.reactions[k] - d.reactions).max() / max(1.0, np.abs(d.reactions).max())
+             for k, d in enumerate(kkt))
+    return float(dq), float(dF)
+
+
+def periodic_targets(grid, attr):
+    """(K+1, N, 3) program foot data at nodes 0..K; node K is node 0 (positions shifted by the stride)."""
+    a = getattr(grid, attr)
+    last = a[:1] + (grid.shift if attr == "foot_pos" else 0.0)
+    return np.concatenate([a, last], axis=0)
+
+
+def rotation_after(R, w0, eps, h, steps=400):
+    """Independent attitude propagation: dR/dt = [w0 + eps t]x R (world omega), midpoint exponential steps."""
+    dt = h / steps
+    for s in range(steps):
+        R = pin.exp3((w0 + eps * (s + 0.5) * dt) * dt) @ R
+    return R
+
+
+@pytest.fixture(scope="module", params=PROBLEMS, ids=[p.stem for p in PROBLEMS])
+def case(request):
+    c = solve_case(request.param)
+    print(f"\n{request.param.stem}: K={c.problem.grid.n_intervals} solve {c.seconds:.2f} s "
+          f"({c.solution.status}, {c.solution.iterations} it)")
+    return c
+
+
+# ----------------------------------------------------------------------------- every problem solves
+
+def test_problem_files_exist():
+    assert TRIPOD in PROBLEMS, f"{TRIPOD} missing"
+
+
+def test_solves(case):
+    sol = case.solution
+    assert sol.success, sol.report()
+    assert sol.status in ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+    assert not [v for v in sol.violations if v["amount"] > 1e-6], sol.report()
+    K = case.problem.grid.n_intervals
+    assert case.result.n_nodes == K + 1
+    assert np.allclose(case.result.time, case.problem.grid.times)
+
+
+def test_gdf_equal_pinocchio_kkt(case):
+    """Formulation "analytic": the GDF at each node are the optimum of J* for that node's state."""
+    r = case.result
+    for k, d in enumerate(case.kkt):
+        scale = max(1.0, np.abs(d.gdf).max())
+        err = np.abs(r.gdf[k] - d.gdf).max()
+        assert err <= REL * scale, f"node {k}: |gdf - gdf_ref| = {err:.3g} (scale {scale:.3g})"
+
+
+def test_reactions_equal_pinocchio_kkt(case):
+    r = case.result
+    for k, d in enumerate(case.kkt):
+        scale = max(1.0, np.abs(d.reactions).max())
+        err = np.abs(r.reactions[k] - d.reactions).max()
+        assert err <= REL * scale, f"node {k}: |F - F_ref| = {err:.3g} N (scale {scale:.3g})"
+        assert np.all(r.reactions[k][~r.stance[k]] == 0.0), f"node {k}: a swing foot carries a force"
+
+
+def test_cost_density_and_integral_equal_pinocchio(case):
+    r = case.result
+    ref_cost = np.array([d.cost for d in case.kkt])
+    err = np.abs(r.cost_density - ref_cost) / np.maximum(1.0, np.abs(ref_cost))
+    assert err.max() <= REL, f"J* differs from the reference at node {int(err.argmax())}: {err.max():.3g}"
+    ref_integral = float(np.sum(0.5 * (ref_cost[1:] + ref_cost[:-1]) * np.diff(r.time)))
+    assert case.solution.integral == pytest.approx(ref_integral, rel=REL)
+
+
+def _uneven(grid) -> bool:
+    return float(np.ptp(np.diff(grid.times))) > 1e-12
+
+
+QUADRATURE_BUG = ("Solution.integral / Result.integral_J is the trapezoid over the K+1 rows, while the NLP's "
+                  "objective and Solution.nominal_integral are the left-point sum J_k h_k: they differ on an "
+                  "uneven grid (phases of different lengths)")
+
+
+def test_integral_is_the_nlp_quadrature(case, request):
+    """Solution.integral is the quantity the NLP minimised (sum_k J_k h_k, stance set of node k on [t_k, t_k+1))."""
+    if _uneven(case.problem.grid):
+        request.applymarker(pytest.mark.xfail(strict=True, reason=QUADRATURE_BUG))
+    r = case.result
+    rect = float(np.dot([d.cost for d in case.kkt[:-1]], np.diff(r.time)))
+    assert case.solution.integral == pytest.approx(rect, rel=1e-9)
+
+
+def test_feet_on_program(case):
+    """Every foot (Pinocchio forward kinematics of the node's state) is where the program puts it."""
+    grid, r = case.problem.grid, case.result
+    target = periodic_targets(grid, "foot_pos")
+    err = np.linalg.norm(case.feet - target, axis=-1)  # (K+1, N)
+    st = r.stance
+    assert err[st].max() <= 1e-6, f"stance foot {err[st].max():.3g} m off its foothold"
+    assert err.max() <= 1e-6, f"swing foot {err.max():.3g} m off the program's profile"
+    # gaitopt's own foot positions agree with Pinocchio's
+    assert np.abs(r.foot_position - case.feet).max() <= 1e-9
+
+
+def test_stance_feet_do_not_slide(case):
+    """Between consecutive nodes of one stance interval a stance foot stays put (no reliance on the grid)."""
+    st, feet = case.result.stance, case.feet
+    pairs = 0
+    for k in range(len(st) - 1):
+        both = st[k] & st[k + 1]
+        pairs += int(both.sum())
+        if both.any():
+            move = np.linalg.norm(feet[k + 1][both] - feet[k][both], axis=-1).max()
+            assert move <= 1e-6, f"a stance foot moves {move:.3g} m between nodes {k} and {k + 1}"
+    assert pairs > 0
+
+
+def test_foot_velocity_and_acceleration_follow_program(case):
+    """dq and ddq from the leg bases reproduce the program's foot velocity and acceleration (Pinocchio)."""
+    grid, r = case.problem.grid, case.result
+    v_t, a_t = periodic_targets(grid, "foot_vel"), periodic_targets(grid, "foot_acc")
+    dv = np.abs(case.foot_vel - v_t).max()
+    da = np.abs(case.foot_acc - a_t).max()
+    assert dv <= 1e-6 * max(1.0, np.abs(v_t).max()), f"foot velocity off by {dv:.3g} m/s"
+    assert da <= 1e-6 * max(1.0, np.abs(a_t).max()), f"foot acceleration off by {da:.3g} m/s^2"
+    assert np.abs(case.foot_vel[r.stance]).max() <= 1e-6, "a stance foot moves"
+
+
+def test_friction_cones(case):
+    r, s = case.result, case.problem.settings
+    up = case.problem.grid.up
+    assert np.allclose(r.up, up) and r.mu == s.mu
+    F = r.reactions
+    fn = F @ up
+    ft = np.linalg.norm(F - fn[..., None] * up, axis=-1)
+    scale = np.maximum(1.0, np.linalg.norm(F, axis=-1))
+    st = r.stance
+    excess = (ft - s.mu * fn) / scale
+    assert excess[st].max() <= REL, f"friction cone left by {excess[st].max():.3g} (relative)"
+    low = (s.min_normal_force - fn) / max(1.0, s.min_normal_force)
+    assert low[st].max() <= REL, f"normal force below the minimum by {low[st].max():.3g} (relative)"
+
+
+def test_joint_limits(case):
+    m, r, s = case.problem.machine, case.result, case.problem.settings
+    lo, hi = m.limits("lower"), m.limits("upper")
+    tol = REL * np.maximum(1.0, np.nan_to_num(np.abs(np.stack([lo, hi])), posinf=1.0).max(axis=0))
+    assert np.all(r.q >= np.where(np.isfinite(lo), lo, -np.inf) - tol), "joint below its lower limit"
+    assert np.all(r.q <= np.where(np.isfinite(hi), hi, np.inf) + tol), "joint above its upper limit"
+    vel, eff = m.limits("velocity"), m.limits("effort")
+    if s.velocity_limits:
+        ratio = np.where(np.isfinite(vel), np.abs(r.dq) / vel, 0.0)
+        assert ratio.max() <= 1 + REL, f"|dq| = {ratio.max():.6g} x the velocity limit"
+    if s.effort_limits:
+        ratio = np.where(np.isfinite(eff), np.abs(r.gdf) / eff, 0.0)
+        assert ratio.max() <= 1 + REL, f"|gdf| = {ratio.max():.6g} x the effort limit"
+
+
+def test_body_bounds(case):
+    r, s = case.result, case.problem.settings
+    up = case.problem.grid.up
+    h = r.base_position @ up
+    lo, hi = s.height_bounds
+    assert np.all(h >= lo - REL) and np.all(h <= hi + REL), f"body height {h.min():.4g}..{h.max():.4g}"
+    # the NLP's variable bound on rpy[0:2]
+    assert np.abs(r.base_rpy[:, :2]).max() <= min(s.attitude_bound, 1.4) + REL
+
+
+ATTITUDE_BUG = ("transcription.build bounds rpy[0:2] (rotations about the world X and Y axes) whatever the up "
+                "axis: with Y up the body's pitch about Z (rpy yaw) is free and the heading is bounded instead")
+
+
+def test_body_tilt_within_attitude_bound(case, request):
+    r, s = case.result, case.problem.settings
+    up = case.problem.grid.up
+    if abs(up[2]) < 1 - 1e-12:
+        request.applymarker(pytest.mark.xfail(strict=True, reason=ATTITUDE_BUG))
+    # the attitude bound |roll|, |pitch| <= b bounds the body's tilt away from up, whatever the up axis:
+    # (R up) . up = cos(roll) cos(pitch) >= cos(b)^2 for Z up; a turn about up (heading) is not a tilt
+    b = min(s.attitude_bound, 1.4)
+    cos_tilt = np.array([(ref.rpy_matrix(rpy) @ up) @ up for rpy in r.base_rpy])
+    worst = float(np.degrees(np.arccos(np.clip(cos_tilt.min(), -1, 1))))
+    assert cos_tilt.min() >= np.cos(b) ** 2 - REL, \
+        f"body tilted {worst:.3g} deg from up; attitude = {b} rad allows {np.degrees(np.arccos(np.cos(b) ** 2)):.3g}"
+
+
+def test_periodicity(case):
+    r, grid = case.result, case.problem.grid
+    K = grid.n_intervals
+    assert np.abs(r.base_position[K] - (r.base_position[0] + grid.shift)).max() <= 1e-8
+    for name in ("base_rpy", "base_velocity", "base_angular_velocity"):
+        a = getattr(r, name)
+        assert np.abs(a[K] - a[0]).max() <= 1e-8, name
+    assert np.array_equal(r.q[K], r.q[0])
+    assert np.array_equal(r.stance[K], r.stance[0])
+    # the periodic image is a real state of the program: feet at the first footholds shifted by the stride
+    assert np.abs(case.feet[K] - (case.feet[0] + grid.shift)).max() <= 1e-6
+
+
+def test_body_motion_integrates_controls(case):
+    """Row k+1 follows from row k and the interval's constant accelerations.
+
+    p, V, omega are exact; the attitude (RK4 with two substeps in the transcription) is compared with a fine
+    independent propagation by Pinocchio's exp3, to the RK4 truncation error (1e-5 at
+    1 rad/s and h = 0.2 s; 1e-4 at 3 rad/s and h = 0.25 s; a wrong rpy-rate matrix gives ~0.1).
+    """
+    r = case.result
+    worst_R = 0.0
+    for k in range(r.n_nodes - 1):
+        h = r.time[k + 1] - r.time[k]
+        W, eps = r.base_acceleration[k], r.base_angular_acceleration[k]
+        p, v, w = r.base_position[k], r.base_velocity[k], r.base_angular_velocity[k]
+        assert np.abs(r.base_position[k + 1] - (p + v * h + W * h * h / 2)).max() <= 1e-8, f"position, node {k}"
+        assert np.abs(r.base_velocity[k + 1] - (v + W * h)).max() <= 1e-8, f"velocity, node {k}"
+        assert np.abs(r.base_angular_velocity[k + 1] - (w + eps * h)).max() <= 1e-8, f"omega, node {k}"
+        R1 = rotation_after(ref.rpy_matrix(r.base_rpy[k]), w, eps, h)
+        worst_R = max(worst_R, float(np.abs(R1 - ref.rpy_matrix(r.base_rpy[k + 1])).max()))
+    print(f"\n{case.problem.name}: attitude RK4 vs exact propagation {worst_R:.3g}")
+    assert worst_R <= 1e-3, f"attitude continuity off by {worst_R:.3g} (rotation matrix entries)"
+
+
+# ----------------------------------------------------------------------------- optimisation gains
+
+def test_optimum_not_worse_than_nominal(case):
+    sol, r = case.solution, case.result
+    dq, dF = gdf_deviation(r, case.kkt)
+    rect = float(np.dot(r.cost_density[:-1], np.diff(r.time)))  # the NLP's quadrature, as nominal_integral
+    gain = sol.nominal_integral - rect
+    figures = {"nominal_integral_J": sol.nominal_integral, "optimised_integral_J": sol.integral,
+               "optimised_integral_J_left_point": rect, "improvement": gain,
+               "improvement_percent": 100 * gain / sol.nominal_integral,
+               "nodes": r.n_nodes, "solve_seconds": case.seconds, "iterations": sol.iterations,
+               "status": sol.status, "worst_gdf_deviation_rel": dq, "worst_reaction_deviation_rel": dF,
+               "worst_foot_error_m": float(np.abs(case.feet - periodic_targets(case.problem.grid, "foot_pos")).max())}
+    print(f"\n{case.problem.name}: nominal {sol.nominal_integral:.6g}, optimised {rect:.6g} "
+          f"(-{figures['improvement_percent']:.2f} %; Solution.integral {sol.integral:.6g})")
+    _REPORT[case.problem.name] = figures
+    target = os.environ.get("GAITOPT_REPORT")
+    if target:
+        Path(target).write_text(json.dumps(_REPORT, indent=2) + "\n")
+    assert math.isfinite(sol.nominal_integral) and sol.nominal_integral > 0
+    assert rect <= sol.nominal_integral + 1e-9
+    assert sol.integral <= sol.nominal_integral + 1e-9
+
+
+def test_report_file(case, tmp_path, monkeypatch):
+    """GAITOPT_REPORT receives this problem's figures."""
+    out = tmp_path / "report.json"
+    monkeypatch.setenv("GAITOPT_REPORT", str(out))
+    test_optimum_not_worse_than_nominal(case)
+    doc = json.loads(out.read_text())
+    fig = doc[case.problem.name]
+    assert fig["optimised_integral_J"] == case.solution.integral
+    assert fig["nominal_integral_J"] == case.solution.nominal_integral
+
+
+# ----------------------------------------------------------------------------- analyze (nominal program)
+
+@pytest.fixture(scope="module")
+def nominal(case):
+    problem = case.problem
+    sol = analyze(problem)
+    return problem, sol, reevaluate(problem, sol.result)
+
+
+def test_analyze_gdf_equal_pinocchio_kkt(nominal):
+    problem, sol, (_, _, kkt, feet, _, _) = nominal
+    r = sol.result
+    assert sol.iterations == 0
+    dq, dF = gdf_deviation(r, kkt)
+    assert dq <= REL and dF <= REL, f"nominal program: gdf {dq:.3g}, reactions {dF:.3g} from the reference"
+    # the nominal program is the program: constant body speed, level, feet on the program
+    grid = problem.grid
+    assert np.allclose(r.base_position[:-1], grid.body_pos[:-1], atol=1e-12)
+    assert np.abs(feet - periodic_targets(grid, "foot_pos")).max() <= 1e-6
+
+
+def test_analyze_integral_is_nominal_integral(nominal, case):
+    problem, sol, (_, _, kkt, _, _, _) = nominal
+    ref_cost = np.array([d.cost for d in kkt])
+    t = sol.result.time
+    # the nominal integral (left-point sum, the NLP's quadrature) is the reference's, for analyze and solve alike
+    rect = float(np.dot(ref_cost[:-1], np.diff(t)))
+    assert sol.nominal_integral == pytest.approx(rect, rel=REL)
+    assert case.solution.nominal_integral == pytest.approx(rect, rel=REL)
+    assert sol.result.summary["solver"]["nominal_integral_J"] == sol.nominal_integral
+    # analyze's trapezoid is the reference's trapezoid
+    assert sol.integral == pytest.approx(float(np.sum(0.5 * (ref_cost[1:] + ref_cost[:-1]) * np.diff(t))), rel=REL)
+
+
+def test_analyze_integral_equals_solve_nominal_integral(nominal, case, request):
+    problem, sol, _ = nominal
+    if _uneven(problem.grid):
+        request.applymarker(pytest.mark.xfail(strict=True, reason=QUADRATURE_BUG))
+    assert sol.integral == pytest.approx(case.solution.nominal_integral, rel=1e-9)
+
+
+# ----------------------------------------------------------------------------- formulations agree
+
+@pytest.fixture(scope="module")
+def formulations():
+    out = {}
+    for form in ("analytic", "free", "full"):
+        # tol 1e-9: at the default 1e-6 "full" ends 1.4e-4 rad/s from "analytic" in omega (flat directions)
+        out[form] = solve_case(TRIPOD, GENEROUS + [f"solver.formulation={form}", "solver.tol=1e-9"])
+    return out
+
+
+def test_formulations_agree(formulations):
+    a = formulations["analytic"]
+    for form in ("analytic", "free", "full"):
+        c = formulations[form]
+        assert c.solution.success, c.solution.report()
+        assert c.problem.settings.formulation == form
+    for form in ("free", "full"):
+        c = formulations[form]
+        print(f"\n{form}: integral {c.solution.integral:.10g} vs analytic {a.solution.integral:.10g}, "
+              f"{c.seconds:.2f} s")
+        assert c.solution.integral == pytest.approx(a.solution.integral, rel=1e-5), form
+        assert c.solution.nominal_integral == pytest.approx(a.solution.nominal_integral, rel=1e-9), form
+        for name in ("base_position", "base_rpy", "base_velocity", "base_angular_velocity"):
+            d = np.abs(getattr(c.result, name) - getattr(a.result, name)).max()
+            assert d <= 1e-4, f"{form}: {name} differs from analytic by {d:.3g}"
+
+
+@pytest.mark.parametrize("form", ["free", "full"])
+def test_free_and_full_reach_the_kkt_optimum(formulations, form):
+    """With no bound active, the optimiser's own GDF variables end at each node's KKT optimum."""
+    c = formulations[form]
+    dq, dF = gdf_deviation(c.result, c.kkt)
+    print(f"\n{form}: worst deviation from the reference KKT: gdf {dq:.3g}, reactions {dF:.3g}")
+    assert dq <= 1e-4 and dF <= 1e-4, f"{form}: gdf {dq:.3g}, reactions {dF:.3g}"
+    err = np.linalg.norm(c.feet - periodic_targets(c.problem.grid, "foot_pos"), axis=-1)
+    assert err.max() <= 1e-6
+
+
+# ----------------------------------------------------------------------------- infeasible
+
+@pytest.fixture(scope="module")
+def infeasible():
+    problem = load_problem(TRIPOD, SMALL + ["constraints.mu=0.01"])
+    return problem, solve(problem)
+
+
+def test_infeasible_is_reported(infeasible):
+    problem, sol = infeasible
+    assert sol.success is False
+    assert sol.violations, sol.report()
+    friction = [v for v in sol.violations if v["what"].startswith("friction cone of leg ")]
+    assert friction, sol.report()
+    K = problem.grid.n_intervals
+    for v in friction:
+        assert v["what"].removeprefix("friction cone of leg ") in problem.machine.leg_names
+        assert 0 <= v["node"] < K and v["amount"] > 1e-6
+        assert v["time"] == pytest.approx(problem.grid.times[v["node"]])
+    # the reported amount is the program's scaled cone (mu^2 Fn^2 - Ft^2) / (M g)^2 at the final iterate
+    worst = friction[0]
+    j = problem.machine.leg_index(worst["what"].removeprefix("friction cone of leg "))
+    F = sol.result.reactions[worst["node"], j]
+    up = problem.grid.up
+    fn = F @ up
+    ft2 = float(np.sum((F - fn * up) ** 2))
+    Mg = problem.machine.total_mass * np.linalg.norm(problem.machine.gravity_array)
+    assert worst["amount"] == pytest.approx((ft2 - (problem.settings.mu * fn) ** 2) / Mg ** 2, rel=1e-6)
+    assert "friction cone of leg" in sol.report()
+
+
+def test_infeasible_save_refused(infeasible, tmp_path):
+    _, sol = infeasible
+    target = tmp_path / "out"
+    with pytest.raises(SolveError) as e:
+        sol.save(target, plots=False)
+    assert "friction cone of leg" in str(e.value)
+    assert not target.exists()
+    assert list(tmp_path.iterdir()) == [], "something was written"
+
+
+# ----------------------------------------------------------------------------- bad problem files
+
+def _tripod_text():
+    machine = (PROBLEM_DIR / "machines" / "hexapod.toml").resolve()
+    text = TRIPOD.read_text()
+    assert 'machine = "machines/hexapod.toml"' in text
+    return text.replace('machine = "machines/hexapod.toml"', f'machine = "{machine}"')
+
+
+def _expect(path, overrides, key):
+    with pytest.raises(ProblemFileError) as e:
+        load_problem(path, overrides)
+    msg = str(e.value)
+    assert "\n" not in msg
+    assert Path(path).name in msg, msg
+    assert f"key '{key}'" in msg, msg
+    assert e.value.key == key
+    return msg
+
+
+def test_unknown_pattern():
+    msg = _expect(TRIPOD, ['gait.pattern="galop"'], "gait.pattern")
+    assert "galop" in msg
+
+
+def test_negative_duty_factor(tmp_path):
+    off = "offsets = { RF = 0.0, LM = 0.0, RH = 0.0, LF = 0.5, RM = 0.5, LH = 0.5 }\nduty_factor = -0.5"
+    path = tmp_path / "negative_duty.toml"
+    path.write_text(_tripod_text().replace('pattern = "tripod"', off))
+    msg = _expect(path, [], "gait.duty_factor")
+    assert "-0.5" in msg
+    # the same file with a valid duty factor loads: the error is the duty factor's
+    path.write_text(_tripod_text().replace('pattern = "tripod"', off.replace("-0.5", "0.5")))
+    assert load_problem(path, SMALL).program is not None
+
+
+def test_step_beyond_reach():
+    with pytest.raises(ProblemFileError) as e:
+        load_problem(TRIPOD, ["gait.speed=2.0", "gait.cycle_time=1.0"])
+    msg = str(e.value)
+    assert "\n" not in msg and TRIPOD.name in msg
+    assert e.value.key in ("gait.step_length", "gait.speed"), msg
+    assert f"key '{e.value.key}'" in msg and "reach" in msg
+
+
+def test_zero_nodes():
+    _expect(TRIPOD, ["solver.nodes_per_phase=0"], "solver.nodes_per_phase")
+
+
+def test_unknown_solver_key(tmp_path):
+    _expect(TRIPOD, ["solver.bogus=1"], "solver.bogus")
+    path = tmp_path / "solver_key.toml"
+    path.write_text(_tripod_text().replace("[solver]", "[solver]\nbogus = 3"))
+    _expect(path, [], "solver.bogus")
+
+
+def test_unknown_top_level_key(tmp_path):
+    _expect(TRIPOD, ["bogus=1"], "bogus")
+    path = tmp_path / "top_key.toml"
+    path.write_text("bogus = 3\n" + _tripod_text())
+    _expect(path, [], "bogus")
+
+
+# ----------------------------------------------------------------------------- save / load
+
+def test_save_load_round_trip(case, tmp_path):
+    sol = case.solution
+    out = sol.save(tmp_path / "result", plots=False)
+    assert (out / TRAJECTORY_FILE).is_file()
+    doc = json.loads((out / SUMMARY_FILE).read_text())
+    assert doc["solver"]["status"] == sol.status
+    assert doc["solver"]["iterations"] == sol.iterations
+    assert doc["solver"]["success"] is True
+    assert doc["headline"]["integral_J"] == pytest.approx(sol.integral, rel=1e-12)
+    assert doc["solver"]["nominal_integral_J"] == pytest.approx(sol.nominal_integral, rel=1e-12)
+    assert doc["formulation"] == case.problem.settings.formulation
+    assert doc["result"]["n_nodes"] == case.problem.grid.n_intervals + 1
+    back = load_result(out)
+    r = case.result
+    for name in ("time", "phase", "stance", "base_position", "base_rpy", "base_velocity", "base_angular_velocity",
+                 "base_acceleration", "base_angular_acceleration", "q", "dq", "ddq", "gdf", "reactions",
+                 "foot_position", "cost_density", "up"):
+        assert np.array_equal(getattr(back, name), getattr(r, name)), name
+    assert back.mu == r.mu
+    assert back.integral_J() == sol.integral
+    assert back.machine.leg_names == r.machine.leg_names
+    assert back.machine.total_mass == pytest.approx(r.machine.total_mass, rel=1e-12)
