@@ -321,13 +321,16 @@ def _run_check(args) -> int:
     from .io import load_machine
 
     path = args.file
-    others = _other_tables(path) if path.suffix.lower() == ".toml" and path.is_file() else []
+    try:
+        others = _other_tables(path) if path.suffix.lower() == ".toml" and path.is_file() else []
+    except (ValueError, UnicodeDecodeError):  # malformed TOML: the machine reader reports it with its line
+        others = []
     problem, problem_mod = None, None
     if others:
         problem_mod = _problem_module()
         if problem_mod is not None:
             problem = problem_mod.load_problem(path)
-    machine = problem.machine if problem is not None else load_machine(path)
+    machine = getattr(problem, "machine", None) or load_machine(path)
     console = _console()
     _machine_summary(console, machine, path)
     if others:

@@ -210,7 +210,7 @@ def problem_from_dict(raw: dict, file=None, name=None) -> Problem:
         if k not in TABLES:
             raise _err(file, k, f"unknown key; top-level keys are {', '.join(TABLES)}")
     if "machine" not in raw:
-        raise _err(file, "machine", "missing the [machine] table")
+        raise _err(file, "machine", "no [machine] table (give the machine inline, or machine = \"file\")")
     if isinstance(raw["machine"], str):  # machine = "path/to/machine.toml" or a URDF, relative to the problem
         from .io import load_machine
         mpath = Path(raw["machine"])
