@@ -1,38 +1,28 @@
 """Parameter sweeps: one problem solved over a grid of dotted-key values, in parallel, resumably.
 
-A sweep varies the keys that ``--set`` takes (``gait.speed``,
-``constraints.mu``, ...) over a Cartesian grid (or zipped ranges, or an
-explicit list of points) and solves every point with IPOPT. Points run on any
-:class:`concurrent.futures.Executor`: by default a local process pool; a Dask
-``distributed.Client`` (or its ``get_executor()``) spreads them over a cluster.
+A sweep varies the keys ``--set`` takes (``gait.speed``, ``constraints.mu``,
+...) over a Cartesian grid, zipped ranges or explicit points, and solves every
+point with IPOPT on any :class:`concurrent.futures.Executor`: by default a
+local process pool; a Dask ``distributed.Client`` spreads it over a cluster.
 
 Reuse. Points whose NLP has the same structure (:meth:`Problem.structure_key`
-plus the numbers baked into the NLP: attitude bound, regularisation, IPOPT
-options) share one built :class:`~gaitopt.solver.Solver`: each worker process
-keeps a cache ``{structure: Solver}`` and points are dispatched in chunks
-grouped by structure, so a sweep of 50 speeds builds the NLP once per worker.
-Every solver of a structure is built from the same point (the lowest-index
-point of its group), so results do not depend on which worker ran what.
+plus what is baked into the NLP at build time: attitude bound,
+regularisation, IPOPT options) share one :class:`~gaitopt.solver.Solver`.
+Each worker process caches ``{structure: Solver}`` and the points go out in
+chunks grouped by structure, so 50 speeds build the NLP once per worker. A
+structure's solvers are all built from the same point (the first of its
+group), so results do not depend on which worker ran what.
 
-Warm start (``warm_start=True``). A chunk is ordered along the grid and each
-point starts from the final iterate of the nearest solved point (normalised
-parameter space) of the same structure: within the chunk, or the seed the
-dispatcher passes along from chunks finished earlier.
+Warm start. A chunk is ordered along the grid; each point starts from the
+final iterate of the nearest solved point (normalised parameter space) of
+its structure: in the chunk, or the seed passed along from finished chunks.
 
-Files, in ``results/sweeps/<problem>_<keys>/`` unless ``out`` is given:
-
-- ``sweep.json``: the manifest, written first (problem, digest, grid, zip,
-  the points with their parameters and structure); a rerun must match it.
-- ``point_0007/``: a result folder (:func:`gaitopt.result.load_result`),
-  complete once its ``summary.json`` exists, whose summary holds a ``sweep``
-  block; ``point.json`` beside the result files repeats that block. A point
-  that failed holds ``failed.json`` (status, reason, parameters) instead.
-- ``summary.csv``: one row per point, rebuilt from the folders
-  (:func:`rebuild_summary`); the PNG plots of :mod:`gaitopt.sweep_plots`.
-
-Every file is written atomically. A rerun skips complete and failed points
-(``retry_failed`` reruns the failed ones); an interrupt, a killed worker or a
-killed process loses at most the points in flight, and never duplicates one.
+The files of the sweep folder are described in :mod:`gaitopt.sweep_plots`.
+A rerun skips complete and failed points (``retry_failed`` reruns the failed
+ones); an interrupt, a killed worker or a killed process loses at most the
+points in flight, and never duplicates one. Scripts using the default pool
+must guard their entry point with ``if __name__ == "__main__":`` (worker
+processes are spawned).
 """
 from __future__ import annotations
 
@@ -44,11 +34,11 @@ import itertools
 import json
 import math
 import os
-import shutil
 import socket
 import sys
 import threading
 import time
+import traceback
 import types
 import uuid
 from collections import OrderedDict, deque
@@ -58,12 +48,13 @@ import numpy as np
 
 from .errors import GaitoptError, SweepError
 from .problem import Problem, apply_overrides, load_problem, parse_value, problem_from_dict
+from .sweep_plots import (FAILED_JSON, MANIFEST, POINT_JSON, SUMMARY_CSV, DirLock, Tracker, check_manifest, jsonable,
+                          plain, plot_sweep, point_name, point_state, rebuild_summary, recover, write_failed,
+                          write_json)
 
 __all__ = ["sweep", "SweepResult", "rebuild_summary", "parse_vary", "parse_spec", "make_points", "point_state",
            "clear_cache", "STATS", "MANIFEST", "SUMMARY_CSV"]
 
-MANIFEST, SUMMARY_CSV, POINT_JSON, FAILED_JSON, LOCK = "sweep.json", "summary.csv", "point.json", "failed.json", \
-    ".sweep.lock"
 SCHEMA, SCHEMA_VERSION = "gaitopt.sweep", 1
 #: Keys whose value may change the NLP's structure; the points are grouped by their values.
 STRUCTURAL = ("machine", "gait.pattern", "gait.offsets", "gait.phases", "gait.duty_factor", "gait.n_cycles",
@@ -166,12 +157,12 @@ def make_points(grid, zip: bool = False) -> tuple:
         keys = tuple(points[0])
         if any(set(p) != set(keys) for p in points):
             raise SweepError(f"every explicit point must set the same keys ({', '.join(keys)})")
-        return keys, [{k: _plain(p[k]) for k in keys} for p in points]
+        return keys, [{k: plain(p[k]) for k in keys} for p in points]
     if not isinstance(grid, dict) or not grid:
         raise SweepError("the grid must be a non-empty {key: values} dict or a list of points")
     cols = {}
     for k, v in grid.items():
-        v = parse_spec(k, v) if isinstance(v, str) else [_plain(x) for x in np.atleast_1d(np.asarray(v, object))]
+        v = parse_spec(k, v) if isinstance(v, str) else [plain(x) for x in np.atleast_1d(np.asarray(v, object))]
         if not v:
             raise SweepError("empty range: no values", key=k)
         cols[k] = v
@@ -185,15 +176,6 @@ def make_points(grid, zip: bool = False) -> tuple:
     else:
         rows = list(itertools.product(*cols.values()))
     return keys, [dict(builtins.zip(keys, r)) for r in rows]
-
-
-def _plain(v):
-    """Python scalars and lists (JSON types) of numpy values."""
-    if isinstance(v, np.generic):
-        return v.item()
-    if isinstance(v, np.ndarray):
-        return v.tolist()
-    return v
 
 
 def validate(problem: Problem, keys, points) -> None:
@@ -236,57 +218,34 @@ def clear_cache() -> None:
         STATS.update(builds=0, reuses=0)
 
 
-def point_name(index: int, n_points: int) -> str:
-    return f"point_{index:0{max(4, len(str(n_points - 1)))}d}"
-
-
-def point_state(directory) -> str | None:
-    """``"solved"`` (``summary.json`` present), ``"failed"`` (``failed.json``) or None (not done)."""
-    d = Path(directory)
-    if (d / "summary.json").is_file():
-        return "solved"
-    if (d / FAILED_JSON).is_file():
-        return "failed"
-    return None
-
-
 def _variant(task, params) -> Problem:
     raw = apply_overrides(task["raw"], params, task["file"])
     return problem_from_dict(raw, Path(task["file"]) if task["file"] else None, task["name"])
 
 
 def _solver_for(task, variant, out):
-    """A cached Solver for ``variant``: built from the group's build point, else from the variant itself."""
+    """The cached Solver of ``variant``'s structure, built from the group's build point if it shares it."""
     from .solver import Solver
 
     skey = sweep_structure(variant)
-    ident = (task["digest"], task["file"])
+    key = (task["digest"], task["file"], json.dumps(task["build"], sort_keys=True), skey)
     with _CACHE_LOCK:
-        for params in (task["build"], None):
-            key = (ident, json.dumps(params, sort_keys=True), skey) if params is not None else None
-            if key is not None and key in _CACHE:
-                _CACHE.move_to_end(key)
-                STATS["reuses"] += 1
-                return _CACHE[key], 0.0
-            try:
-                builder = _variant(task, params) if params is not None else variant
-            except GaitoptError:
-                continue
-            if params is not None and sweep_structure(builder) != skey:
-                continue
-            key = (ident, json.dumps(params if params is not None else variant.raw, sort_keys=True, default=str),
-                   skey)
-            if key in _CACHE:
-                return _CACHE[key], 0.0
-            t0 = time.perf_counter()
-            entry = (Solver(builder), threading.Lock())
-            STATS["builds"] += 1
-            out["builds"] += 1
-            _CACHE[key] = entry
-            while len(_CACHE) > CACHE_SIZE:
-                _CACHE.popitem(last=False)
-            return entry, time.perf_counter() - t0
-    raise GaitoptError("no problem to build the solver from")  # not reached: the variant always builds
+        if key in _CACHE:
+            _CACHE.move_to_end(key)
+            STATS["reuses"] += 1
+            return _CACHE[key], 0.0
+        try:
+            builder = _variant(task, task["build"])
+            builder = builder if sweep_structure(builder) == skey else variant
+        except GaitoptError:
+            builder = variant
+        t0 = time.perf_counter()
+        _CACHE[key] = entry = (Solver(builder), threading.Lock())
+        STATS["builds"] += 1
+        out["builds"] += 1
+        while len(_CACHE) > CACHE_SIZE:
+            _CACHE.popitem(last=False)
+        return entry, time.perf_counter() - t0
 
 
 def _nearest(seeds, coords):
@@ -319,63 +278,30 @@ def _run_point(task, index, params, coords, pdir, seeds, out) -> dict:
     try:
         variant = _variant(task, params)
     except GaitoptError as e:
-        _write_failed(pdir, {**info, "status": "invalid problem", "success": False, "reason": str(e)})
+        write_failed(pdir, {**info, "status": "invalid problem", "success": False, "reason": str(e)})
         return {"index": index, "outcome": "failed"}
-    (solver, lock), build_time = _solver_for(task, variant, out)
-    x0, source = _nearest(seeds, coords) if task["warm_start"] else (None, None)
+    build_time = 0.0
     try:
+        (solver, lock), build_time = _solver_for(task, variant, out)
+        x0, source = _nearest(seeds, coords) if task["warm_start"] else (None, None)
         with lock:
             sol = solver.solve(variant, x0=x0)
-    except GaitoptError as e:
-        _write_failed(pdir, {**info, "status": "solver error", "success": False, "reason": str(e),
-                             "build_time": build_time})
+    except Exception as e:  # a build or evaluation error of this point: recorded, the sweep goes on
+        write_failed(pdir, {**info, "status": "error", "success": False, "build_time": build_time,
+                             "reason": f"{type(e).__name__}: {e}", "traceback": traceback.format_exc()})
         return {"index": index, "outcome": "failed"}
     info.update(status=sol.status, success=sol.success, iterations=sol.iterations, wall_time=sol.wall_time,
                 build_time=build_time, reused_solver=build_time == 0.0, warm_start_from=source)
     if not sol.success:
-        _write_failed(pdir, {**info, "reason": sol.report(), "violations": sol.violations})
+        write_failed(pdir, {**info, "reason": sol.report(), "violations": sol.violations})
         return {"index": index, "outcome": "failed"}
     for name in (FAILED_JSON, POINT_JSON):  # a retried point: the folder must read as a result folder
         (pdir / name).unlink(missing_ok=True)
     result = dataclasses.replace(sol.result, summary={**sol.result.summary, "sweep": info})
     dataclasses.replace(sol, result=result).save(pdir, plots=task["point_plots"])
-    _write_json(pdir / POINT_JSON, info)
+    write_json(pdir / POINT_JSON, info)
     seeds.append((tuple(coords), sol.x, index))
     return {"index": index, "outcome": "solved", "x": sol.x if task["warm_start"] else None}
-
-
-def _write_failed(pdir: Path, doc: dict) -> None:
-    pdir.mkdir(parents=True, exist_ok=True)
-    _write_json(pdir / FAILED_JSON, doc)
-
-
-def _clean(v):
-    if isinstance(v, dict):
-        return {str(k): _clean(x) for k, x in v.items()}
-    if isinstance(v, (list, tuple)):
-        return [_clean(x) for x in v]
-    v = _plain(v)
-    if isinstance(v, float) and not math.isfinite(v):
-        return None
-    return v if v is None or isinstance(v, (str, int, float, bool)) else str(v)
-
-
-def _write_json(path: Path, doc) -> None:
-    _write_atomic(path, json.dumps(_clean(doc), indent=2) + "\n")
-
-
-def _write_atomic(path: Path, text: str) -> None:
-    """Write through a temporary file in the same directory, fsync, then ``os.replace``."""
-    tmp = path.parent / f".{path.name}.{uuid.uuid4().hex[:8]}.part"
-    try:
-        with open(tmp, "w", encoding="utf-8", newline="") as f:
-            f.write(text)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
 
 
 # --------------------------------------------------------------------------- the sweep
@@ -482,11 +408,11 @@ def sweep(problem, grid, executor=None, out=None, warm_start: bool = False, prog
     d = Path(os.path.abspath(out if out is not None else default_directory(problem, keys)))
     d.mkdir(parents=True, exist_ok=True)
     stats = {"solved": 0, "failed": 0, "skipped": 0, "not_done": 0, "builds": 0}
-    with _DirLock(d):
-        _recover(d)
+    with DirLock(d):
+        recover(d)
         groups = _groups(problem, keys, points)
         digest = _digest(problem)
-        _check_manifest(d, {"schema": SCHEMA, "version": SCHEMA_VERSION, "problem": str(problem.file or ""),
+        check_manifest(d, {"schema": SCHEMA, "version": SCHEMA_VERSION, "problem": str(problem.file or ""),
                             "name": problem.name, "digest": digest,
                             "grid": grid if not isinstance(grid, dict) else {k: [p[k] for p in points] if zip
                                                                              else _unique(points, k) for k in keys},
@@ -509,8 +435,6 @@ def sweep(problem, grid, executor=None, out=None, warm_start: bool = False, prog
                 "warm_start": bool(warm_start), "retry_failed": bool(retry_failed),
                 "point_plots": bool(point_plots), "parent": os.getpid() if own else None}
         coords = _coords(keys, points)
-        from .sweep_plots import Tracker
-
         tracker = Tracker(progress, len(points), states, d, len(points))
         error = None
         try:
@@ -529,8 +453,6 @@ def sweep(problem, grid, executor=None, out=None, warm_start: bool = False, prog
                              f"{stats['not_done']} not done; rerun the same sweep to resume", file=d)
         figures = []
         if plots:
-            from .sweep_plots import plot_sweep
-
             figures = plot_sweep(d, rows)
     return SweepResult(d, keys, points, rows, stats, figures)
 
@@ -667,148 +589,8 @@ def _chunks(todo, groups, coords, width, chunk_size) -> list:
 
 
 def _digest(problem: Problem) -> str:
-    doc = json.dumps(_clean(problem.raw), sort_keys=True) + repr(problem.machine)
+    doc = json.dumps(jsonable(problem.raw), sort_keys=True) + repr(problem.machine)
     return hashlib.sha256(doc.encode()).hexdigest()[:16]
-
-
-def _check_manifest(d: Path, manifest: dict) -> None:
-    path = d / MANIFEST
-    manifest = _clean(manifest)
-    if path.is_file():
-        try:
-            old = json.loads(path.read_text(encoding="utf-8"))
-        except (OSError, ValueError) as e:
-            raise SweepError(f"unreadable manifest ({e}); remove it or choose another --out", file=path) from None
-        for what, key in (("the problem", "digest"), ("the grid", "points"), ("--zip", "zip")):
-            if old.get(key) != manifest[key]:
-                raise SweepError(f"holds another sweep ({what} differs); choose another --out or remove it", file=d)
-        return
-    if any(p.name.startswith("point_") for p in d.iterdir()):
-        raise SweepError("holds point folders but no sweep.json; choose another --out", file=d)
-    _write_json(path, manifest)
-
-
-def _recover(d: Path) -> None:
-    """Undo what a killed run left: partial result folders, half-replaced results, temporary files."""
-    for p in d.iterdir():
-        name = p.name
-        if name.startswith(".point_") and name.endswith(".partial"):
-            shutil.rmtree(p, ignore_errors=True)
-        elif name.startswith(".point_") and name.endswith(".old"):
-            target = d / name[1:].rsplit(".", 2)[0]
-            if point_state(p) == "solved" and point_state(target) != "solved":
-                if target.exists():
-                    shutil.rmtree(target)
-                os.rename(p, target)
-            else:
-                shutil.rmtree(p, ignore_errors=True)
-        elif name.startswith(".stop-") or (name.startswith(".") and name.endswith(".part")):
-            p.unlink(missing_ok=True)
-    for p in d.glob("point_*/.*.part"):
-        p.unlink(missing_ok=True)
-
-
-class _DirLock:
-    """``.sweep.lock`` (pid and host) held while a run owns the directory; a dead owner's lock is taken over."""
-
-    def __init__(self, d: Path):
-        self.path, self.host = d / LOCK, socket.gethostname()
-
-    def __enter__(self):
-        for _ in range(2):
-            try:
-                fd = os.open(self.path, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
-            except FileExistsError:
-                try:
-                    owner = json.loads(self.path.read_text())
-                except (OSError, ValueError):
-                    owner = {}
-                if owner.get("host") == self.host and not _alive(owner.get("pid")):
-                    self.path.unlink(missing_ok=True)
-                    continue
-                raise SweepError(f"in use by another sweep (pid {owner.get('pid')} on {owner.get('host')}); "
-                                 f"if none runs, remove {LOCK}", file=self.path.parent) from None
-            with os.fdopen(fd, "w") as f:
-                json.dump({"pid": os.getpid(), "host": self.host}, f)
-            return self
-        raise SweepError(f"cannot take {LOCK}", file=self.path.parent)
-
-    def __exit__(self, *exc):
-        self.path.unlink(missing_ok=True)
-
-
-def _alive(pid) -> bool:
-    if not isinstance(pid, int) or pid <= 0:
-        return False
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    return True
-
-
-# --------------------------------------------------------------------------- summary
-
-def rebuild_summary(directory) -> list:
-    """Rebuild ``summary.csv`` from ``sweep.json`` and the point folders (atomically); returns its rows.
-
-    Columns: ``index``, ``point``, the swept keys, ``status``, ``success``, ``iterations``,
-    ``wall_time`` [s], ``build_time`` [s, 0 when the solver was reused], ``integral_J``,
-    ``peak_gdf_max`` and ``peak_gdf_<joint>`` [N m or N], ``worst_friction_usage``, ``worst_friction_leg``.
-    Points not done yet have status ``not done`` and empty figures. Each row dict also has
-    ``status_kind`` (``solved``, ``failed``, ``not_done``), which is not written.
-    """
-    d = Path(directory)
-    try:
-        manifest = json.loads((d / MANIFEST).read_text(encoding="utf-8"))
-    except (OSError, ValueError) as e:
-        raise SweepError(f"not a sweep directory: cannot read {MANIFEST} ({e})", file=d) from None
-    keys, rows, joints = manifest["keys"], [], []
-    for pt in manifest["points"]:
-        pdir = d / pt["name"]
-        row = {"index": pt["index"], "point": pt["name"], **{k: pt["params"][k] for k in keys}}
-        state = point_state(pdir)
-        if state == "solved":
-            doc = json.loads((pdir / "summary.json").read_text(encoding="utf-8"))
-            solver, head, info = doc.get("solver", {}), doc.get("headline", {}), doc.get("sweep", {})
-            peaks = head.get("peak_gdf") or {}
-            joints = joints or list(peaks)
-            worst = head.get("worst_friction_usage") or {}
-            vals = [v for v in peaks.values() if v is not None]
-            row.update(status=solver.get("status"), success=True, iterations=solver.get("iterations"),
-                       wall_time=solver.get("wall_time"), build_time=info.get("build_time"),
-                       integral_J=head.get("integral_J"), peak_gdf_max=max(vals) if vals else None,
-                       **{f"peak_gdf_{j}": v for j, v in peaks.items()},
-                       worst_friction_usage=worst.get("value"), worst_friction_leg=worst.get("leg"))
-        elif state == "failed":
-            doc = json.loads((pdir / FAILED_JSON).read_text(encoding="utf-8"))
-            row.update(status=doc.get("status"), success=False, iterations=doc.get("iterations"),
-                       wall_time=doc.get("wall_time"), build_time=doc.get("build_time"))
-        else:
-            row.update(status="not done", success=False)
-        row["status_kind"] = state or "not_done"
-        rows.append(row)
-    cols = ["index", "point", *keys, "status", "success", "iterations", "wall_time", "build_time", "integral_J",
-            "peak_gdf_max", *[f"peak_gdf_{j}" for j in joints], "worst_friction_usage", "worst_friction_leg"]
-    lines = [",".join(_cell(c) for c in cols)] + [",".join(_cell(r.get(c)) for c in cols) for r in rows]
-    _write_atomic(d / SUMMARY_CSV, "\n".join(lines) + "\n")
-    return rows
-
-
-def _cell(v) -> str:
-    if v is None:
-        return ""
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, float):
-        text = repr(v)
-    elif isinstance(v, (int, str)):
-        text = str(v)
-    else:
-        text = json.dumps(v)
-    return '"' + text.replace('"', '""') + '"' if any(c in text for c in ',"\n') else text
 
 
 class _CallableModule(types.ModuleType):

@@ -1,0 +1,266 @@
+"""Parameter sweeps: process pool and Dask agree, resumption after interrupts and kills, summaries, reuse, CLI."""
+from __future__ import annotations
+
+import concurrent.futures as cf
+import csv
+import json
+import math
+import multiprocessing as mp
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+import gaitopt
+from gaitopt import cli
+from gaitopt import sweep as sweep_module
+from gaitopt.errors import SweepError
+from gaitopt.problem import load_problem
+from gaitopt.result import load_result
+from gaitopt.sweep import clear_cache, make_points, parse_spec, rebuild_summary, sweep
+
+ROOT = Path(__file__).resolve().parent.parent
+PROBLEM = ROOT / "problems" / "hexapod_tripod.toml"
+FAST = ["solver.nodes_per_phase=2"]
+SPEEDS = {"gait.speed": [0.05, 0.1, 0.15]}
+KEYS = ("index", "point", "gait.speed", "status", "success")
+
+
+@pytest.fixture(scope="module")
+def problem():
+    return load_problem(PROBLEM, FAST)
+
+
+@pytest.fixture(scope="module")
+def pool_sweep(problem, tmp_path_factory):
+    """Three speeds through the default process pool with two workers."""
+    return sweep(problem, SPEEDS, out=tmp_path_factory.mktemp("pool") / "speeds", workers=2, progress=False)
+
+
+def point_dirs(d: Path) -> list:
+    return sorted(p.name for p in d.iterdir() if p.is_dir() and p.name.startswith("point_"))
+
+
+def assert_complete_once(d: Path, n: int):
+    """Every point has exactly one complete folder; nothing partial is left; summary rows == points."""
+    names = point_dirs(d)
+    assert names == [f"point_{i:04d}" for i in range(n)]
+    assert all((d / name / "summary.json").is_file() for name in names)
+    assert not [p for p in d.iterdir() if p.name.endswith((".partial", ".old"))]
+    with open(d / "summary.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    assert [r["point"] for r in rows] == names
+    assert all(r["status"] == "Solve_Succeeded" for r in rows)
+
+
+def one_line_error(err: str):
+    lines = err.splitlines()
+    assert len(lines) == 1 and lines[0].startswith("gaitopt: error: "), err
+    assert "Traceback" not in err
+    return lines[0]
+
+
+# --------------------------------------------------------------------------- grids and specs
+
+def test_specs_and_points():
+    assert parse_spec("gait.speed", "0.05:0.15:3") == [0.05, 0.1, 0.15]
+    assert parse_spec("solver.nodes_per_phase", "2:4:3") == [2, 3, 4]
+    assert parse_spec("gait.pattern", '"tripod","wave"') == ["tripod", "wave"]
+    assert parse_spec("gait.nominal_q", "[0, 0.3, -1.9],[0, 0.4, -1.8]") == [[0, 0.3, -1.9], [0, 0.4, -1.8]]
+    keys, pts = make_points({"a": [1, 2], "b": "0:1:3"})
+    assert keys == ("a", "b") and len(pts) == 6 and pts[1] == {"a": 1, "b": 0.5}
+    assert make_points({"a": [1, 2], "b": [3, 4]}, zip=True)[1] == [{"a": 1, "b": 3}, {"a": 2, "b": 4}]
+    with pytest.raises(SweepError, match="equal length"):
+        make_points({"a": [1, 2], "b": [3]}, zip=True)
+
+
+def test_module_and_function_share_the_name():
+    assert callable(gaitopt.sweep) and callable(sweep_module)
+    assert sweep_module.sweep is sweep
+    from gaitopt import sweep as again
+    assert callable(again)
+
+
+# --------------------------------------------------------------------------- pool, Dask, files
+
+def test_pool_sweep_writes_loadable_points(pool_sweep):
+    d = pool_sweep.directory
+    assert_complete_once(d, 3)
+    assert pool_sweep.stats["solved"] == 3 and pool_sweep.stats["builds"] <= 2
+    for row in pool_sweep.rows:
+        res = load_result(d / row["point"])
+        assert math.isclose(res.integral_J(), row["integral_J"], rel_tol=1e-12)
+        assert res.summary["sweep"]["params"] == {"gait.speed": row["gait.speed"]}
+        info = json.loads((d / row["point"] / "point.json").read_text())
+        assert info["params"] == {"gait.speed": row["gait.speed"]} and info["success"]
+        assert row["peak_gdf_max"] == max(res.peak_gdf().values())
+        assert math.isclose(row["worst_friction_usage"], res.worst_friction_usage()["value"])
+    manifest = json.loads((d / "sweep.json").read_text())
+    assert manifest["grid"] == SPEEDS and [p["params"] for p in manifest["points"]] == pool_sweep.points
+    for name in ("integral_J.png", "peak_gdf.png", "peak_gdf_joints.png", "feasibility.png"):
+        assert (d / name).stat().st_size > 1000
+    assert not (d / ".sweep.lock").exists()
+
+
+def test_dask_cluster_gives_the_same_summary(pool_sweep, problem, tmp_path):
+    distributed = pytest.importorskip("distributed")
+    with distributed.LocalCluster(n_workers=2, processes=True, threads_per_worker=1, dashboard_address=None) as c, \
+            distributed.Client(c) as client:
+        res = sweep(problem, SPEEDS, executor=client, out=tmp_path / "dask", progress=False)
+    assert_complete_once(res.directory, 3)
+    for a, b in zip(pool_sweep.rows, res.rows, strict=True):
+        assert {k: a[k] for k in KEYS} == {k: b[k] for k in KEYS}
+        assert math.isclose(a["integral_J"], b["integral_J"], rel_tol=1e-9)
+
+
+def test_summary_rebuilt_from_folders_is_identical(pool_sweep):
+    path = pool_sweep.directory / "summary.csv"
+    original = path.read_bytes()
+    path.unlink()
+    rows = rebuild_summary(pool_sweep.directory)
+    assert path.read_bytes() == original and len(rows) == 3
+
+
+def test_rerun_skips_done_points_and_refuses_another_grid(pool_sweep, problem, capsys):
+    d = pool_sweep.directory
+    code = cli.main(["sweep", str(PROBLEM), "--set", FAST[0], "--vary", "gait.speed=0.05,0.1,0.15", "--out", str(d),
+                     "--quiet", "--no-plots"])
+    out, err = capsys.readouterr()
+    assert code == 0 and "0 solved, 0 failed, 3 skipped, 0 NLP builds" in out, out + err
+    with pytest.raises(SweepError, match="another sweep"):
+        sweep(problem, {"gait.speed": [0.05, 0.1]}, out=d, progress=False)
+    with pytest.raises(SweepError, match="another sweep"):
+        sweep(problem.with_overrides({"constraints.mu": 0.5}), SPEEDS, out=d, progress=False)
+    assert_complete_once(d, 3)
+
+
+# --------------------------------------------------------------------------- interrupts
+
+def test_interrupt_from_progress_then_resume(problem, tmp_path):
+    grid, d = {"gait.speed": [0.05, 0.08, 0.11, 0.14]}, tmp_path / "interrupted"
+
+    def stop_after_first(state):
+        if state["done"] >= 1:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        sweep(problem, grid, out=d, workers=2, progress=stop_after_first, plots=False)
+    done = [n for n in point_dirs(d) if (d / n / "summary.json").is_file()]
+    assert 1 <= len(done) < 4 and not (d / ".sweep.lock").exists()
+    rows = rebuild_summary(d)
+    assert sum(r["status_kind"] == "not_done" for r in rows) == 4 - len(done)
+    res = sweep(problem, grid, out=d, workers=2, progress=False, plots=False)
+    assert res.stats["skipped"] == len(done) and res.stats["solved"] == 4 - len(done)
+    assert_complete_once(d, 4)
+
+
+def test_killed_worker_then_resume(problem, tmp_path):
+    grid, d = {"gait.speed": [0.05, 0.08, 0.11, 0.14]}, tmp_path / "killed_worker"
+    pool = cf.ProcessPoolExecutor(2, mp_context=mp.get_context("spawn"))
+
+    killed = []
+
+    def kill_a_worker(state):
+        if state["done"] >= 1 and not killed:
+            killed.append(next(iter(pool._processes)))
+            os.kill(killed[0], signal.SIGKILL)
+
+    try:
+        with pytest.raises(SweepError, match="worker process died"):
+            sweep(problem, grid, executor=pool, out=d, progress=kill_a_worker, plots=False)
+    finally:
+        pool.shutdown(cancel_futures=True)
+    done = [n for n in point_dirs(d) if (d / n / "summary.json").is_file()]
+    assert 1 <= len(done) < 4
+    res = sweep(problem, grid, out=d, workers=2, progress=False, plots=False)
+    assert res.stats["solved"] == 4 - len(done)
+    assert_complete_once(d, 4)
+
+
+def test_killed_process_then_resume(problem, tmp_path):
+    d = tmp_path / "killed_process"
+    code = ("from gaitopt.sweep import sweep\n"
+            f"sweep({str(PROBLEM)!r}, {{'gait.speed': [0.05, 0.08, 0.11, 0.14]}}, out={str(d)!r}, workers=2, "
+            f"progress=False, overrides={FAST!r})\n")
+    proc = subprocess.Popen([sys.executable, "-c", code], start_new_session=True, cwd=tmp_path)
+    try:
+        deadline = time.monotonic() + 240
+        while not list(d.glob("point_*/summary.json")):
+            assert proc.poll() is None and time.monotonic() < deadline, "the sweep ended before a point was written"
+            time.sleep(0.05)
+    finally:
+        os.killpg(proc.pid, signal.SIGKILL)  # the sweep and its worker processes
+        proc.wait()
+    done = [n for n in point_dirs(d) if (d / n / "summary.json").is_file()]
+    assert 1 <= len(done) < 4 and (d / ".sweep.lock").exists()  # the dead run's lock is taken over
+    res = sweep(problem, {"gait.speed": [0.05, 0.08, 0.11, 0.14]}, out=d, workers=2, progress=False, plots=False)
+    assert res.stats["skipped"] == len(done)
+    assert_complete_once(d, 4)
+
+
+# --------------------------------------------------------------------------- reuse, warm start, failures
+
+def test_one_worker_builds_the_nlp_once(problem, tmp_path, monkeypatch):
+    from gaitopt import solver as solver_module
+
+    built = []
+    init = solver_module.Solver.__init__
+
+    def counting_init(self, *a, **kw):
+        built.append(1)
+        init(self, *a, **kw)
+
+    monkeypatch.setattr(solver_module.Solver, "__init__", counting_init)
+    clear_cache()
+    with cf.ThreadPoolExecutor(1) as one_worker:
+        res = sweep(problem, SPEEDS, executor=one_worker, out=tmp_path / "reuse", warm_start=True, progress=False,
+                    plots=False)
+    assert len(built) == 1 and res.stats["builds"] == 1 and sweep_module.STATS == {"builds": 1, "reuses": 2}
+    info = [json.loads((res.directory / r["point"] / "point.json").read_text()) for r in res.rows]
+    assert [i["reused_solver"] for i in info] == [False, True, True]
+    assert [i["warm_start_from"] for i in info] == [None, 0, 1]
+    assert info[0]["build_time"] > 0 and info[1]["build_time"] == info[2]["build_time"] == 0
+    clear_cache()
+
+
+def test_failed_points_are_recorded_and_retried(problem, tmp_path):
+    d = tmp_path / "failing"
+    points = [{"gait.speed": 0.1}, {"gait.speed": 3.0}]  # 3 m/s: 3 m steps, out of the legs' reach
+    with cf.ThreadPoolExecutor(1) as ex:
+        res = sweep(problem, points, executor=ex, out=d, progress=False)
+        assert (res.n_solved, res.n_failed, res.complete) == (1, 1, True)
+        failed = json.loads((d / "point_0001" / "failed.json").read_text())
+        assert failed["params"] == {"gait.speed": 3.0} and failed["status"] == "invalid problem"
+        assert "cannot reach" in failed["reason"] and not (d / "point_0001" / "summary.json").exists()
+        assert [r["status"] for r in res.rows] == ["Solve_Succeeded", "invalid problem"]
+        again = sweep(problem, points, executor=ex, out=d, progress=False, plots=False)
+        assert again.stats["skipped"] == 2 and again.stats["failed"] == 0
+        retried = sweep(problem, points, executor=ex, out=d, progress=False, plots=False, retry_failed=True)
+        assert retried.stats["skipped"] == 1 and retried.stats["failed"] == 1
+    assert (d / "feasibility.png").is_file()
+    clear_cache()
+
+
+# --------------------------------------------------------------------------- command line errors
+
+@pytest.mark.parametrize("args, words", [
+    (["--vary", "gait.sped=0.1,0.2"], ["gait.sped", "unknown key"]),
+    (["--vary", "gait.speed=0.1:0.2:0"], ["gait.speed", "empty range"]),
+    (["--vary", "gait.speed=0.1:0.2:-2"], ["gait.speed", "count"]),
+    (["--vary", "gait.speed"], ["gait.speed", "KEY=SPEC"]),
+    (["--vary", "gait.speed=fast:0.2:3"], ["gait.speed", "start"]),
+    (["--vary", "gait.speed="], ["gait.speed", "empty range"]),
+    (["--vary", "constraints.mu=-1,0.5"], ["constraints.mu", "must be > 0"]),
+    (["--vary", "gait.speed=0.1:0.2:3", "--vary", "constraints.mu=0.5,0.6", "--zip"], ["equal length"]),
+    ([], ["nothing to vary"]),
+])
+def test_bad_vary_is_one_line_and_exit_2(args, words, tmp_path, capsys):
+    code = cli.main(["sweep", str(PROBLEM), *args, "--out", str(tmp_path / "never")])
+    out, err = capsys.readouterr()
+    line = one_line_error(err)
+    assert code == 2 and out == "" and all(w in line for w in words), line
+    assert not (tmp_path / "never").exists()
