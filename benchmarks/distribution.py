@@ -7,11 +7,12 @@ Run from the repository root::
 For :func:`gaitopt.machines.hexapod` in a three-support state (tripod RF, RH,
 LM) and in a six-support state it times, in one process:
 
-- gaitopt's batched evaluation ``Distributor(machine, backend).distribute_batch(X,
-  stance, method=..., check=False)`` for the paper's method (three legs only)
-  and the KKT method, with CasADi's virtual machine (``backend="vm"``) and
-  with generated, compiled C (``backend="c"``), on the same K random states
-  (a (K, 24 + 9N) state matrix);
+- gaitopt's public batched evaluation ``gaitopt.api.distribute_batch(machine,
+  X, stance, method=..., backend=..., check=...)`` for the paper's method
+  (three legs only) and the KKT method, with CasADi's virtual machine
+  (``backend="vm"``) and with generated, compiled C (``backend="c"``), each
+  with the checks off (``check=False``) and on (``check=True``, the default),
+  on the same K random states (a (K, 24 + 9N) state matrix);
 - the independent Pinocchio-plus-numpy reference
   ``tests/reference.PinMachine.kkt_distribution``, one state at a time, on the
   first ``--ref-states`` of those states.
@@ -22,13 +23,16 @@ run interleaved, ``--repeats`` rounds, and each keeps its best round, so that
 the ratios stay meaningful on a busy machine. The table gives microseconds and
 states per second and the speed-up over the reference; the targets are a
 speed-up of at least 10 and under 5 microseconds per state for the compiled
-batched variants.
+batched variants (with and without the checks).
 
-A profile of the compiled KKT variant follows: the instruction counts of the
+A profile of the compiled variants follows: the instruction counts of the
 symbolic functions and of their parts, and where the time of one batched call
-goes (argument conversion, the compiled code itself, result conversion and
-reshaping), measured by evaluating the same mapped compiled function through
-``casadi.Function.buffer`` on preallocated numpy arrays.
+goes: the compiled code alone (one mapped function over all K states,
+evaluated through ``casadi.Function.buffer`` on preallocated numpy arrays,
+the floor for any caller), the vectorised checks, and the rest (stance and
+weight parsing, chunking, grouping, allocation). For comparison it also times
+the former path, the mapped function called with numpy arguments, which
+CasADi converts to and from ``casadi.DM``.
 """
 from __future__ import annotations
 
@@ -46,10 +50,8 @@ sys.path.insert(0, str(ROOT / "src"))
 sys.path.insert(0, str(ROOT / "tests"))
 
 import reference as ref  # noqa: E402
-from gaitopt import machines  # noqa: E402
+from gaitopt import api, machines  # noqa: E402
 from gaitopt.api import Distributor, parse_weights  # noqa: E402
-from gaitopt.conventions import BASIS_TOL, SINGULAR_TOL  # noqa: E402
-from gaitopt.errors import NoSupportBasisError, SingularLegError  # noqa: E402
 from gaitopt.distribution import (BASIS_CHOICES, basis_quality_function, kkt_function,  # noqa: E402
                                   paper_function)
 from gaitopt.dynamics import dynamics_expressions, dynamics_function, state_symbols  # noqa: E402
@@ -86,8 +88,9 @@ def deviation(a, b) -> float:
 class Variant:
     """One timed configuration: a label, the number of states per call and the call itself."""
 
-    def __init__(self, stance, method, backend, n_states, call):
-        self.stance, self.method, self.backend, self.n_states, self.call = stance, method, backend, n_states, call
+    def __init__(self, stance, method, backend, check, n_states, call):
+        self.stance, self.method, self.backend, self.check = stance, method, backend, check
+        self.n_states, self.call = n_states, call
         self.best = float("inf")
 
     @property
@@ -115,12 +118,14 @@ def main(argv=None) -> int:
     stances = {"tripod": np.isin(machine.leg_names, TRIPOD), "six": np.ones(machine.n_legs, dtype=bool)}
     pin = ref.PinMachine.from_machine(machine)
 
+    def methods(name):
+        return ("paper", "kkt") if name == "tripod" else ("kkt",)
+
     t0 = time.perf_counter()
-    dist = {b: Distributor(machine, b) for b in ("vm", "c")}
-    for d in dist.values():  # build and compile everything once, outside the timings
+    for backend in ("vm", "c"):  # build and compile everything once, outside the timings
         for name, mask in stances.items():
-            for method in (("paper", "kkt") if name == "tripod" else ("kkt",)):
-                d.distribute_batch(X, mask, method=method, check=False)
+            for method in methods(name):
+                api.distribute_batch(machine, X, mask, method=method, backend=backend, check=False)
     print(f"hexapod: {machine.n_legs} legs, {machine.total_mass:.3g} kg; K = {K} random states "
           f"(reference on {KR}); functions built and compiled in {time.perf_counter() - t0:.1f} s")
 
@@ -133,19 +138,21 @@ def main(argv=None) -> int:
         rg = np.array([r.gdf for r in reference[name]])
         rf = np.array([r.reactions for r in reference[name]])
         rc = np.array([r.cost for r in reference[name]])
-        for method in (("paper", "kkt") if name == "tripod" else ("kkt",)):
+        for method in methods(name):
             for backend in ("vm", "c"):
-                out = dist[backend].distribute_batch(X, mask, method=method, check=False)
-                dev = max(deviation(out.gdf[:KR], rg), deviation(out.reactions[:KR], rf),
-                          float((np.abs(out.cost[:KR] - rc) / np.maximum(1.0, rc)).max()))
-                worst_all = max(worst_all, dev)
-                if not dev <= TOL:
-                    print(f"ABORT: {name} {method} {backend} deviates from the reference by {dev:.3g} > {TOL:g}")
-                    return 1
-                variants.append(Variant(name, method, backend, K,
-                                        lambda d=dist[backend], m=mask, me=method:
-                                        d.distribute_batch(X, m, method=me, check=False)))
-        variants.append(Variant(name, "reference", "pinocchio", KR,
+                for check in (False, True):
+                    out = api.distribute_batch(machine, X, mask, method=method, backend=backend, check=check)
+                    dev = max(deviation(out.gdf[:KR], rg), deviation(out.reactions[:KR], rf),
+                              float((np.abs(out.cost[:KR] - rc) / np.maximum(1.0, rc)).max()))
+                    worst_all = max(worst_all, dev)
+                    if not dev <= TOL:
+                        print(f"ABORT: {name} {method} {backend} check={check} deviates from the reference by "
+                              f"{dev:.3g} > {TOL:g}")
+                        return 1
+                    variants.append(Variant(name, method, backend, check, K,
+                                            lambda m=mask, me=method, b=backend, c=check:
+                                            api.distribute_batch(machine, X, m, method=me, backend=b, check=c)))
+        variants.append(Variant(name, "reference", "pinocchio", None, KR,
                                 lambda m=mask: [pin.kkt_distribution(s, m, weights) for s in states[:KR]]))
     print(f"all variants agree with the reference: largest relative deviation {worst_all:.2g} (limit {TOL:g})")
 
@@ -156,10 +163,10 @@ def main(argv=None) -> int:
             v.best = min(v.best, best_time(v.call, args.inner))
 
     print()
-    print(f"best of {args.repeats} interleaved rounds x {args.inner} calls; "
+    print(f"best of {args.repeats} interleaved rounds x {args.inner} calls of gaitopt.api.distribute_batch; "
           "speed-up = reference time / variant time, per state")
-    header = f"{'stance':<7} {'method':<10} {'backend':<10} {'states':>6} {'us/state':>10} {'states/s':>11} " \
-             f"{'speed-up':>9}  target"
+    header = f"{'stance':<7} {'method':<10} {'backend':<10} {'check':<6} {'states':>6} {'us/state':>10} " \
+             f"{'states/s':>11} {'speed-up':>9}  target"
     print(header)
     print("-" * len(header))
     ok = True
@@ -172,21 +179,25 @@ def main(argv=None) -> int:
             ok &= fast_enough and quick_enough
             target = (f"speed-up >= {TARGET_SPEEDUP:g}x {'met' if fast_enough else 'MISSED'}, "
                       f"< {TARGET_US:g} us {'met' if quick_enough else 'MISSED'}")
-        print(f"{v.stance:<7} {v.method:<10} {v.backend:<10} {v.n_states:>6} {v.us:>10.2f} "
+        check = "" if v.check is None else ("on" if v.check else "off")
+        print(f"{v.stance:<7} {v.method:<10} {v.backend:<10} {check:<6} {v.n_states:>6} {v.us:>10.2f} "
               f"{1e6 / v.us:>11,.0f} {speed:>8.1f}x  {target}")
     print()
     for name in stances:
-        vs = {(v.method, v.backend): v for v in variants if v.stance == name}
-        parts = [f"{m} c/vm = {vs[(m, 'vm')].us / vs[(m, 'c')].us:.1f}x faster" for m in ("paper", "kkt")
-                 if (m, "c") in vs]
-        if ("paper", "c") in vs:
-            parts.append(f"compiled kkt/paper = {vs[('paper', 'c')].us / vs[('kkt', 'c')].us:.2f}x faster")
+        vs = {(v.method, v.backend, v.check): v for v in variants if v.stance == name}
+        parts = [f"{m} c/vm = {vs[(m, 'vm', False)].us / vs[(m, 'c', False)].us:.1f}x faster"
+                 for m in ("paper", "kkt") if (m, "c", False) in vs]
+        parts += [f"checks cost {m} c {vs[(m, 'c', True)].us - vs[(m, 'c', False)].us:+.2f} us/state"
+                  for m in ("paper", "kkt") if (m, "c", True) in vs]
+        if ("paper", "c", False) in vs:
+            parts.append(f"compiled kkt/paper = {vs[('paper', 'c', False)].us / vs[('kkt', 'c', False)].us:.2f}x "
+                         "faster")
         print(f"{name}: " + "; ".join(parts))
-    print(f"compiled targets (>= {TARGET_SPEEDUP:g}x the reference, < {TARGET_US:g} us/state): "
+    print(f"compiled targets (>= {TARGET_SPEEDUP:g}x the reference, < {TARGET_US:g} us/state, checks on and off): "
           f"{'all met' if ok else 'NOT all met'}")
 
     if not args.no_profile:
-        profile(machine, dist["c"], X, stances, args.repeats * args.inner)
+        profile(machine, api.distributor(machine, "c"), X, stances, args.repeats * args.inner)
     return 0
 
 
@@ -196,8 +207,31 @@ def _count(name, inputs, outputs) -> int:
     return ca.Function(name, inputs, outputs).n_instructions()
 
 
+def _buffered(f: ca.Function, inputs) -> tuple:
+    """``f`` evaluated through ``Function.buffer`` on C-ordered copies of ``inputs``: (evaluate, results, keep)."""
+    buf, evaluate = f.buffer()
+    keep = [np.ascontiguousarray(a, dtype=float).reshape(-1) for a in inputs]
+    res = [np.empty(f.nnz_out(i)) for i in range(f.n_out())]
+    for i, a in enumerate(keep):
+        buf.set_arg(i, memoryview(a))
+    for i, a in enumerate(res):
+        buf.set_res(i, memoryview(a))
+    return evaluate, res, keep, buf
+
+
+def _print_times(title: str, parts: dict, repeats: int, K: int) -> dict:
+    times = {label: float("inf") for label in parts}
+    for _ in range(repeats):
+        for label, fn in parts.items():
+            times[label] = min(times[label], best_time(fn, 1))
+    print(title)
+    for label, t in times.items():
+        print(f"  {label:<60} {t / K * 1e6:>7.2f} us")
+    return times
+
+
 def profile(machine, dist: Distributor, X: np.ndarray, stances: dict, repeats: int) -> None:
-    """Instruction counts of the symbolic functions, and the time split of one compiled batched KKT call."""
+    """Instruction counts of the symbolic functions, and the time split of the compiled batched calls."""
     K, N = X.shape[0], machine.n_legs
     print()
     print("PROFILE of the compiled variants")
@@ -230,182 +264,79 @@ def profile(machine, dist: Distributor, X: np.ndarray, stances: dict, repeats: i
     print(f"    of which a dense symbolic 6x6 ca.solve           {_count('solve', [A, b], [ca.solve(A, b)]):>6}")
     print(f"  paper: bases chosen over the K states: {len(used)} groups {used}")
 
-    # -- time split of one batched call ------------------------------------------------
-    S = np.tile(stances["six"], (K, 1))
-    k = parse_weights(machine, None).T
+    # -- KKT, six legs: time split of one batched call ----------------------------------------------
+    six = stances["six"]
+    k = parse_weights(machine, None)
     f = dist.kkt()
+    core, res, _, _ = _buffered(f.map("kkt_all", "serial", K, [1, 2, 3, 4], []),
+                                [X, six.astype(float), k, np.zeros(3), np.zeros(3)])
+    full = api.distribute_batch(machine, X, six, method="kkt", backend="c", check=False)
+    core()
+    assert np.array_equal(res[0].reshape(K, N, 3), full.gdf) and np.array_equal(res[1].reshape(K, N, 3),
+                                                                                full.reactions)
+    S = np.tile(six, (K, 1))
+    dn, foot = res[3].reshape(K, N), res[4].reshape(K, N, 3)
     g = f.map(K)
-    XT, ST, KT = np.ascontiguousarray(X.T), np.ascontiguousarray(S.T, dtype=float), np.tile(k, (1, K))
-    out = g(XT, ST, KT, 0, 0)
-    # the same compiled code through Function.buffer: no conversion, results written into numpy arrays
-    gb = f.map("kkt_batch", "serial", K, [2, 3, 4], [])  # k, f_ext, m_ext shared, not repeated
-    buf, evaluate = gb.buffer()
-    ins = [np.ascontiguousarray(X).reshape(-1), np.ascontiguousarray(S, dtype=float).reshape(-1),
-           np.asfortranarray(k).reshape(-1, order="F"), np.zeros(3), np.zeros(3)]
-    res = [np.empty(gb.nnz_out(i)) for i in range(gb.n_out())]
-    for i, a in enumerate(ins):
-        buf.set_arg(i, memoryview(a))
-    for i, a in enumerate(res):
-        buf.set_res(i, memoryview(a))
-    evaluate()
-    err = max(float(np.abs(res[i] - np.asarray(out[i]).reshape(-1, order="F")).max()) for i in range(len(res)))
-    assert err == 0.0, err
-
-    def fast_batch():
-        evaluate()
-        return (res[0].reshape(K, N, 3), res[1].reshape(K, N, 3), res[2], res[3].reshape(K, N),
-                res[4].reshape(K, N, 3))
-
-    fb = fast_batch()
-    _verify_batch_check(dist, S, fb[3], fb[4])
-    full = dist.distribute_batch(X, stances["six"], method="kkt", check=False)
-    assert np.array_equal(fb[0], full.gdf) and np.array_equal(fb[1], full.reactions)
+    XT, ST, KT = np.ascontiguousarray(X.T), np.ascontiguousarray(S.T, dtype=float), np.tile(k.T, (1, K))
     parts = {
-        "distribute_batch(check=False), whole call": lambda: dist.distribute_batch(X, stances["six"], method="kkt",
-                                                                                   check=False),
-        "mapped compiled call g(X.T, S.T, tile(k), 0, 0)": lambda: g(XT, ST, KT, 0, 0),
-        "  numpy -> DM conversion of X.T alone": lambda: ca.DM(XT),
-        "  DM -> numpy of the 5 results (np.asarray)": lambda: [np.asarray(o) for o in out],
-        "compiled code alone (Function.buffer, no conversion)": evaluate,
-        "buffer evaluation + (K, N, 3) views of the results": fast_batch,
-        "python per-state stance loop of distribute_batch": lambda: [S[kk].sum() < 3 for kk in range(K)],
-        "distribute_batch(check=True), whole call (default check)": lambda: dist.distribute_batch(
-            X, stances["six"], method="kkt", check=True),
-        "vectorised check over the batch (batch_check below)": lambda: batch_check(S, fb[3], fb[4]),
+        "distribute_batch(check=False), whole call": lambda: api.distribute_batch(
+            machine, X, six, method="kkt", backend="c", check=False),
+        "distribute_batch(check=True), whole call": lambda: api.distribute_batch(
+            machine, X, six, method="kkt", backend="c", check=True),
+        "compiled code alone (one map of K, Function.buffer)": core,
+        "vectorised checks alone (Distributor._check_batch)": lambda: dist._check_batch(
+            S, True, dn, foot, full.gdf, full.reactions),
+        "former path: mapped call on numpy, via DM, + np.asarray": lambda: [np.asarray(o) for o in
+                                                                           g(XT, ST, KT, 0, 0)],
     }
-    times = {label: float("inf") for label in parts}
-    for _ in range(repeats):
-        for label, fn in parts.items():
-            times[label] = min(times[label], best_time(fn, 1))
-    print(f"time per state of one six-stance call, K = {K}, best of {repeats}:")
-    for label, t in times.items():
-        print(f"  {label:<56} {t / K * 1e6:>7.2f} us")
-    whole = times["distribute_batch(check=False), whole call"]
-    core = times["compiled code alone (Function.buffer, no conversion)"]
-    raw = times["mapped compiled call g(X.T, S.T, tile(k), 0, 0)"]
-    to_np = times["  DM -> numpy of the 5 results (np.asarray)"]
-    loop = times["python per-state stance loop of distribute_batch"]
-    print(f"  -> of distribute_batch: compiled arithmetic {core / whole:.0%}, CasADi's numpy <-> DM conversion "
-          f"{(raw - core + to_np) / whole:.0%}, the per-state python loop {loop / whole:.0%}, "
-          f"other numpy work {(whole - raw - to_np - loop) / whole:.0%}")
+    times = _print_times(f"time per state of one six-stance kkt call, K = {K}, best of {repeats}:", parts,
+                         repeats, K)
+    whole, whole_c = times["distribute_batch(check=False), whole call"], times[
+        "distribute_batch(check=True), whole call"]
+    t_core = times["compiled code alone (one map of K, Function.buffer)"]
+    print(f"  -> of distribute_batch(check=False): compiled arithmetic {t_core / whole:.0%}, the rest "
+          f"{(whole - t_core) / K * 1e6:.2f} us/state; check=True adds {(whole_c - whole) / K * 1e6:.2f} us/state")
     profile_paper(machine, dist, X, stances["tripod"], repeats)
-
-
-def batch_check(S, d_norm, foot):
-    """Vectorised form of ``Distributor._check`` over K states: indices of singular and collinear states.
-
-    Parameters
-    ----------
-    S : (K, N) bool
-    d_norm : (K, N)
-    foot : (K, N, 3)
-
-    Returns
-    -------
-    singular : (K, N) bool
-        Stance legs with a singular basis (or a non-finite determinant).
-    collinear : (K,) bool
-        States whose stance feet are collinear.
-    """
-    singular = S & ~(np.abs(d_norm) >= SINGULAR_TOL)  # NaN counts as singular
-    m = S[..., None]
-    span = np.maximum((np.where(m, foot, -np.inf).max(axis=1) - np.where(m, foot, np.inf).min(axis=1)).max(axis=1),
-                      1e-12)
-    first = S.argmax(axis=1)
-    rel = (foot - foot[np.arange(len(S)), first][:, None, :]) * m  # zero for swing legs
-    x, y, z = rel[..., 0], rel[..., 1], rel[..., 2]
-    a, b = np.triu_indices(S.shape[1], 1)
-    cx = y[:, a] * z[:, b] - z[:, a] * y[:, b]
-    cy = z[:, a] * x[:, b] - x[:, a] * z[:, b]
-    cz = x[:, a] * y[:, b] - y[:, a] * x[:, b]
-    best = np.sqrt((cx * cx + cy * cy + cz * cz).max(axis=1))
-    return singular, best / span ** 2 < BASIS_TOL
-
-
-def _verify_batch_check(dist: Distributor, S, d_norm, foot) -> None:
-    """batch_check flags exactly what Distributor._check raises for, on the states and on degraded copies."""
-    rng = np.random.default_rng(1)
-    S, d_norm, foot = S[:200].copy(), d_norm[:200].copy(), foot[:200].copy()
-    S[::3] = rng.random((len(S[::3]), S.shape[1])) < 0.7
-    S[S.sum(axis=1) < 3, :3] = True
-    d_norm[::7, 1] = 1e-9
-    d_norm[::11, 2] = np.nan
-    line = rng.normal(size=3)
-    foot[::5] = foot[::5, :1] + rng.normal(size=(len(foot[::5]), foot.shape[1], 1)) * line
-    singular, collinear = batch_check(S, d_norm, foot)
-    for kk in range(len(S)):
-        try:
-            dist._check(S[kk], d_norm[kk], foot[kk].T)
-            raised = None
-        except SingularLegError:
-            raised = "singular"
-        except NoSupportBasisError:
-            raised = "collinear"
-        mine = "singular" if singular[kk].any() else "collinear" if collinear[kk] else None
-        assert mine == raised, (kk, mine, raised)
-
-
-def _buffered(f: ca.Function, inputs) -> tuple:
-    """``f`` evaluated through ``Function.buffer`` on C-ordered copies of ``inputs``: (evaluate, results)."""
-    buf, evaluate = f.buffer()
-    keep = [np.ascontiguousarray(a, dtype=float).reshape(-1) for a in inputs]
-    res = [np.empty(f.nnz_out(i)) for i in range(f.n_out())]
-    for i, a in enumerate(keep):
-        buf.set_arg(i, memoryview(a))
-    for i, a in enumerate(res):
-        buf.set_res(i, memoryview(a))
-    return evaluate, res, keep, buf
-
-
-def _group_loop(S):
-    """The per-state grouping of ``Distributor.distribute_batch`` for the paper's method, alone."""
-    groups: dict = {}
-    for kk in range(S.shape[0]):
-        groups.setdefault(tuple(np.flatnonzero(S[kk])), []).append(kk)
-    return groups
 
 
 def profile_paper(machine, dist: Distributor, X: np.ndarray, mask: np.ndarray, repeats: int) -> None:
     """Time split of the compiled paper variant: basis choice, grouping, one mapped call per basis."""
     K = X.shape[0]
     triple = tuple(int(j) for j in np.flatnonzero(mask))
-    k = parse_weights(machine, None).T
+    k = parse_weights(machine, None)
     fq = dist.basis_quality(triple)
-    gq = fq.map(K)
-    choice = np.argmax(np.asarray(gq(X.T)), axis=0)
+    q_eval, q_res, _, _ = _buffered(fq.map("q", "serial", K, [], []), [X])
+    q_eval()
+    choice = np.argmax(q_res[0].reshape(K, -1), axis=1)
     groups = [(BASIS_CHOICES[c], np.flatnonzero(choice == c)) for c in np.unique(choice)]
-    maps = [(dist.paper(triple, b).map(len(sel)), sel) for b, sel in groups]
-    S = np.tile(mask, (K, 1))
-
-    def grouped_calls():
-        for g, sel in maps:
-            g(X[sel].T, np.tile(k, (1, len(sel))), 0, 0)
-
-    q_eval = _buffered(fq.map("q", "serial", K, [], []), [X])
     p_evals = [_buffered(dist.paper(triple, b).map("p", "serial", len(sel), [1, 2, 3], []),
-                         [X[sel], k.T, np.zeros(3), np.zeros(3)]) for b, sel in groups]
+                         [X[sel], k, np.zeros(3), np.zeros(3)]) for b, sel in groups]
 
-    def compute_only():
-        q_eval[0]()
+    def paper_only():
         for e in p_evals:
             e[0]()
 
+    def compute_only():
+        q_eval()
+        paper_only()
+
     parts = {
-        "distribute_batch(method='paper', check=False)": lambda: dist.distribute_batch(X, mask, method="paper",
-                                                                                     check=False),
-        "basis quality, mapped call + argmax": lambda: np.argmax(np.asarray(gq(X.T)), axis=0),
-        f"{len(groups)} grouped paper calls (X[sel].T, tile(k))": grouped_calls,
+        "distribute_batch(method='paper', check=False), whole call": lambda: api.distribute_batch(
+            machine, X, mask, method="paper", backend="c", check=False),
+        "distribute_batch(method='paper', check=True), whole call": lambda: api.distribute_batch(
+            machine, X, mask, method="paper", backend="c", check=True),
         "compiled code alone (quality + groups, Function.buffer)": compute_only,
-        "basis quality compiled code alone": q_eval[0],
-        "python per-state grouping loop (tuple(flatnonzero(S[k])))": lambda: _group_loop(S),
+        "  basis quality compiled code alone": q_eval,
+        f"  {len(groups)} grouped paper calls, compiled code alone": paper_only,
+        "grouping: argmax, stable sort by basis, gather of X": lambda: X[np.argsort(
+            np.argmax(q_res[0].reshape(K, -1), axis=1), kind="stable")],
     }
-    times = {label: float("inf") for label in parts}
-    for _ in range(repeats):
-        for label, fn in parts.items():
-            times[label] = min(times[label], best_time(fn, 1))
-    print(f"time per state of one tripod paper call, K = {K}, best of {repeats}:")
-    for label, t in times.items():
-        print(f"  {label:<56} {t / K * 1e6:>7.2f} us")
+    times = _print_times(f"time per state of one tripod paper call, K = {K}, best of {repeats}:", parts,
+                         repeats, K)
+    whole = times["distribute_batch(method='paper', check=False), whole call"]
+    t_core = times["compiled code alone (quality + groups, Function.buffer)"]
+    print(f"  -> of distribute_batch(method='paper', check=False): compiled arithmetic {t_core / whole:.0%}, "
+          f"the rest {(whole - t_core) / K * 1e6:.2f} us/state")
 
 
 if __name__ == "__main__":
