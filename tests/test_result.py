@@ -152,9 +152,9 @@ def test_headline_and_intervals():
     r = make_result(K=5, duration=2.0)
     c = np.array([1.0, 3.0, 2.0, 0.0, 4.0])
     r = Result(**{**_fields(r), "cost_density": c}).with_headline()
-    assert r.integral_J() == pytest.approx(0.5 * (4 + 5 + 2 + 4) * 0.5)
+    assert r.integral_J() == pytest.approx((1 + 3 + 2 + 0) * 0.5)  # row k holds on [t_k, t_k+1)
     h = r.summary["headline"]
-    assert h["integral_J"] == pytest.approx(3.75)
+    assert h["integral_J"] == pytest.approx(3.0)
     assert h["peak_gdf"]["RF_tibia"] == pytest.approx(np.abs(r.gdf[:, 0, 2]).max())
     assert "solver" in r.summary
     # times 0, .5, 1, 1.5, 2; phase 0 1 0 1 0; leg 0 stands in phase 0

@@ -157,23 +157,12 @@ def test_cost_density_and_integral_equal_pinocchio(case):
     ref_cost = np.array([d.cost for d in case.kkt])
     err = np.abs(r.cost_density - ref_cost) / np.maximum(1.0, np.abs(ref_cost))
     assert err.max() <= REL, f"J* differs from the reference at node {int(err.argmax())}: {err.max():.3g}"
-    ref_integral = float(np.sum(0.5 * (ref_cost[1:] + ref_cost[:-1]) * np.diff(r.time)))
+    ref_integral = float(np.sum(ref_cost[:-1] * np.diff(r.time)))  # row k holds on [t_k, t_k+1)
     assert case.solution.integral == pytest.approx(ref_integral, rel=REL)
-
-
-def _uneven(grid) -> bool:
-    return float(np.ptp(np.diff(grid.times))) > 1e-12
-
-
-QUADRATURE_BUG = ("Solution.integral / Result.integral_J is the trapezoid over the K+1 rows, while the NLP's "
-                  "objective and Solution.nominal_integral are the left-point sum J_k h_k: they differ on an "
-                  "uneven grid (phases of different lengths)")
 
 
 def test_integral_is_the_nlp_quadrature(case, request):
     """Solution.integral is the quantity the NLP minimised (sum_k J_k h_k, stance set of node k on [t_k, t_k+1))."""
-    if _uneven(case.problem.grid):
-        request.applymarker(pytest.mark.xfail(strict=True, reason=QUADRATURE_BUG))
     r = case.result
     rect = float(np.dot([d.cost for d in case.kkt[:-1]], np.diff(r.time)))
     assert case.solution.integral == pytest.approx(rect, rel=1e-9)
@@ -251,26 +240,18 @@ def test_body_bounds(case):
     h = r.base_position @ up
     lo, hi = s.height_bounds
     assert np.all(h >= lo - REL) and np.all(h <= hi + REL), f"body height {h.min():.4g}..{h.max():.4g}"
-    # the NLP's variable bound on rpy[0:2]
-    assert np.abs(r.base_rpy[:, :2]).max() <= min(s.attitude_bound, 1.4) + REL
+    # the rpy pitch is kept away from its singularity
+    assert np.abs(r.base_rpy[:, 1]).max() <= 1.4 + REL
 
 
-ATTITUDE_BUG = ("transcription.build bounds rpy[0:2] (rotations about the world X and Y axes) whatever the up "
-                "axis: with Y up the body's pitch about Z (rpy yaw) is free and the heading is bounded instead")
-
-
-def test_body_tilt_within_attitude_bound(case, request):
+def test_body_tilt_within_attitude_bound(case):
+    """The body's tilt from level (the angle between R up and up) stays within the attitude bound, any up axis."""
     r, s = case.result, case.problem.settings
     up = case.problem.grid.up
-    if abs(up[2]) < 1 - 1e-12:
-        request.applymarker(pytest.mark.xfail(strict=True, reason=ATTITUDE_BUG))
-    # the attitude bound |roll|, |pitch| <= b bounds the body's tilt away from up, whatever the up axis:
-    # (R up) . up = cos(roll) cos(pitch) >= cos(b)^2 for Z up; a turn about up (heading) is not a tilt
-    b = min(s.attitude_bound, 1.4)
+    b = s.attitude_bound
     cos_tilt = np.array([(ref.rpy_matrix(rpy) @ up) @ up for rpy in r.base_rpy])
     worst = float(np.degrees(np.arccos(np.clip(cos_tilt.min(), -1, 1))))
-    assert cos_tilt.min() >= np.cos(b) ** 2 - REL, \
-        f"body tilted {worst:.3g} deg from up; attitude = {b} rad allows {np.degrees(np.arccos(np.cos(b) ** 2)):.3g}"
+    assert cos_tilt.min() >= np.cos(b) - REL, f"body tilted {worst:.3g} deg from up; attitude = {b} rad"
 
 
 def test_periodicity(case):
@@ -373,14 +354,12 @@ def test_analyze_integral_is_nominal_integral(nominal, case):
     assert sol.nominal_integral == pytest.approx(rect, rel=REL)
     assert case.solution.nominal_integral == pytest.approx(rect, rel=REL)
     assert sol.result.summary["solver"]["nominal_integral_J"] == sol.nominal_integral
-    # analyze's trapezoid is the reference's trapezoid
-    assert sol.integral == pytest.approx(float(np.sum(0.5 * (ref_cost[1:] + ref_cost[:-1]) * np.diff(t))), rel=REL)
+    # analyze's integral is the reference's sum of J_k h_k (row k holds on [t_k, t_k+1))
+    assert sol.integral == pytest.approx(float(np.sum(ref_cost[:-1] * np.diff(t))), rel=REL)
 
 
-def test_analyze_integral_equals_solve_nominal_integral(nominal, case, request):
+def test_analyze_integral_equals_solve_nominal_integral(nominal, case):
     problem, sol, _ = nominal
-    if _uneven(problem.grid):
-        request.applymarker(pytest.mark.xfail(strict=True, reason=QUADRATURE_BUG))
     assert sol.integral == pytest.approx(case.solution.nominal_integral, rel=1e-9)
 
 
@@ -405,11 +384,11 @@ def test_formulations_agree(formulations):
         c = formulations[form]
         print(f"\n{form}: integral {c.solution.integral:.10g} vs analytic {a.solution.integral:.10g}, "
               f"{c.seconds:.2f} s")
-        assert c.solution.integral == pytest.approx(a.solution.integral, rel=1e-5), form
+        assert c.solution.integral == pytest.approx(a.solution.integral, rel=1e-8), form
         assert c.solution.nominal_integral == pytest.approx(a.solution.nominal_integral, rel=1e-9), form
-        for name in ("base_position", "base_rpy", "base_velocity", "base_angular_velocity"):
-            d = np.abs(getattr(c.result, name) - getattr(a.result, name)).max()
-            assert d <= 1e-4, f"{form}: {name} differs from analytic by {d:.3g}"
+        # The optimum value is the same; the optimal trajectory is not unique with these generous bounds
+        # (J* per node and the body motion differ between the formulations by a few per cent along a
+        # direction in which the integral is flat to ~1e-11), so only the value is compared.
 
 
 @pytest.mark.parametrize("form", ["free", "full"])

@@ -241,9 +241,12 @@ class Result:
 
     # -- headline figures --------------------------------------------------------
     def integral_J(self) -> float:
-        """Trapezoidal integral of :attr:`cost_density` over :attr:`time`."""
+        """Integral of :attr:`cost_density` over :attr:`time`: row k holds on [t_k, t_k+1).
+
+        This is the quadrature the optimiser minimises (sum of J*_k h_k).
+        """
         c, t = self.cost_density, self.time
-        return float(np.sum(0.5 * (c[1:] + c[:-1]) * np.diff(t))) if self.n_nodes > 1 else 0.0
+        return float(np.sum(c[:-1] * np.diff(t))) if self.n_nodes > 1 else 0.0
 
     def peak_gdf(self) -> dict:
         """``{joint_name: max_k |gdf|}`` [N m or N] (NaN nodes ignored)."""

@@ -196,9 +196,12 @@ class Solver:
     def _bounds(self, problem):
         lbg, ubg = self.tr.lbg.copy(), self.tr.ubg.copy()
         lo, hi = problem.settings.height_bounds
+        cos_tilt = float(np.cos(min(problem.settings.attitude_bound, np.pi)))
         for i, lab in enumerate(self.tr.labels):
             if lab[0] == "body height":
                 lbg[i], ubg[i] = lo, hi
+            elif lab[0].startswith("body tilt"):
+                lbg[i] = cos_tilt
         return lbg, ubg
 
     def _integral(self, tr, x):

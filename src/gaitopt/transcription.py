@@ -212,6 +212,8 @@ def node_function(machine: Machine, settings: Settings, stance, triple, basis) -
             if settings.velocity_limits and np.isfinite(vel[j, i]):
                 g_in.append(dq[i, j] / vel[j, i])
     g_in.append(ca.dot(X[0:3], up))
+    # tilt of the body from its nominal (level) attitude, whatever the vertical: cos(tilt) = up . R up
+    g_in.append(ca.dot(up, ca.mtimes(ca_rpy_to_matrix(X[3:6]), up)))
     return ca.Function("node", [X, U, ca.vec(q), Z, P],
                        [out["cost"], ca.vertcat(*g_eq), ca.vertcat(*g_in), out["gdf"], out["reactions"], dq, ddq],
                        ["X", "U", "q", "Z", "P"], ["J", "g_eq", "g_in", "gdf", "F", "dq", "ddq"])
@@ -238,6 +240,7 @@ def node_labels(machine: Machine, settings: Settings, stance) -> tuple:
                 ineq.append((f"velocity limit of joint {joint.name}", -1.0, 1.0))
     lo, hi = settings.height_bounds
     ineq.append(("body height", float(lo), float(hi)))
+    ineq.append(("body tilt (attitude bound)", float(np.cos(min(settings.attitude_bound, np.pi))), 1.0))
     return eq, ineq
 
 
@@ -388,11 +391,10 @@ def build(machine: Machine, settings: Settings, grid: Grid, regularization_scale
     qhi = np.where(np.isfinite(hi), hi, np.inf)
     lbx[slices["q"]] = np.tile(qlo, K)
     ubx[slices["q"]] = np.tile(qhi, K)
-    # roll and pitch bounded (also keeps pitch away from the rpy singularity)
+    # the tilt itself is a node constraint; the rpy pitch stays away from its singularity at +-pi/2
     Xlb = -np.inf * np.ones((K + 1, 12))
     Xub = np.inf * np.ones((K + 1, 12))
-    tilt = min(float(settings.attitude_bound), 1.4)
-    Xlb[:, 3:5], Xub[:, 3:5] = -tilt, tilt
+    Xlb[:, 4], Xub[:, 4] = -1.4, 1.4
     lbx[slices["X"]], ubx[slices["X"]] = Xlb.reshape(-1), Xub.reshape(-1)
     lbg = np.array([l[1] for l in labels], dtype=float)
     ubg = np.array([l[2] for l in labels], dtype=float)
