@@ -308,15 +308,16 @@ def parameters(machine: Machine, settings: Settings, grid: Grid) -> np.ndarray:
     return np.concatenate([np.concatenate(P), np.diff(grid.times), grid.shift])
 
 
-def build(machine: Machine, settings: Settings, grid: Grid, regularization_scale=None) -> Transcription:
+def build(machine: Machine, settings: Settings, grid: Grid, symbolic: str = "MX") -> Transcription:
     """Assemble the multiple-shooting NLP (see the module docstring)."""
     if settings.formulation not in FORMULATIONS:
         raise GaitoptError(f"formulation must be one of {', '.join(FORMULATIONS)}, got {settings.formulation!r}",
                            key="solver.formulation")
     n, K = machine.n_legs, grid.n_intervals
     nP = 12 * n + 2
-    Xs, Us, Qs = ca.MX.sym("X", 12, K + 1), ca.MX.sym("U", 6, K), ca.MX.sym("q", 3 * n, K)
-    Pall = ca.MX.sym("P", nP * K + K + 3)
+    SYM = ca.SX if symbolic == "SX" else ca.MX
+    Xs, Us, Qs = SYM.sym("X", 12, K + 1), SYM.sym("U", 6, K), SYM.sym("q", 3 * n, K)
+    Pall = SYM.sym("P", nP * K + K + 3)
     Pn = ca.reshape(Pall[0:nP * K], nP, K)
     h = Pall[nP * K:nP * K + K].T  # (1, K)
     shift = Pall[nP * K + K:]
@@ -359,7 +360,7 @@ def build(machine: Machine, settings: Settings, grid: Grid, regularization_scale
         f = node_function(machine, settings, stance, triple, basis)
         nz = node_layout(machine, stance, settings.formulation)
         m = len(idx)
-        Zg = ca.MX.sym(f"Z{len(group_info)}", nz, m)
+        Zg = SYM.sym(f"Z{len(group_info)}", nz, m)
         if nz:
             x_parts.append(ca.vec(Zg))
         fm = f.map(m)
