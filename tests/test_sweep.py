@@ -264,3 +264,24 @@ def test_bad_vary_is_one_line_and_exit_2(args, words, tmp_path, capsys):
     line = one_line_error(err)
     assert code == 2 and out == "" and all(w in line for w in words), line
     assert not (tmp_path / "never").exists()
+
+
+def test_plots_of_every_grid_shape(tmp_path):
+    from gaitopt.sweep_plots import figures
+
+    def rows(points):
+        kinds = ["solved", "failed", "solved", "not_done"]
+        return [{"index": i, **p, "status_kind": kinds[i % 4], "integral_J": 0.09 + 0.001 * i,
+                 "peak_gdf_max": 1.0 + i, "peak_gdf_RF_coxa": 0.5, "peak_gdf_RF_femur": 1.0 + i}
+                for i, p in enumerate(points)]
+
+    shapes = [({"gait.speed": [0.05, 0.1, 0.15, 0.2]}, False), ({"gait.pattern": ["tripod", "wave"]}, False),
+              ({"gait.speed": [0.1, 0.2], "constraints.mu": [0.4, 0.6, 0.8]}, False),
+              ({"gait.speed": [0.1, 0.2], "constraints.mu": [0.4, 0.6]}, True),
+              ({"gait.speed": [0.1, 0.2], "constraints.mu": [0.4, 0.6], "gait.step_height": [0.02, 0.03]}, False)]
+    for grid, zipped in shapes:
+        keys, points = make_points(grid, zip=zipped)
+        figs = figures(rows(points), keys, zipped)
+        assert set(figs) == {"integral_J.png", "peak_gdf.png", "peak_gdf_joints.png", "feasibility.png"}
+        for name, fig in figs.items():
+            fig.savefig(tmp_path / name)

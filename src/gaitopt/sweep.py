@@ -183,11 +183,7 @@ def validate(problem: Problem, keys, points) -> None:
 
     A value whose consequence fails (a foot out of reach, say) is left to fail as a point.
     """
-    values = {k: [] for k in keys}
-    for p in points:
-        for k in keys:
-            if p[k] not in values[k]:
-                values[k].append(p[k])
+    values = {k: _unique(points, k) for k in keys}
     for k in keys:
         try:
             apply_overrides(problem.raw, {k: values[k][0]}, problem.file)
@@ -332,13 +328,8 @@ class SweepResult:
     stats: dict
     plots: list
 
-    @property
-    def n_solved(self) -> int:
-        return sum(r["status_kind"] == "solved" for r in self.rows)
-
-    @property
-    def n_failed(self) -> int:
-        return sum(r["status_kind"] == "failed" for r in self.rows)
+    n_solved = property(lambda self: sum(r["status_kind"] == "solved" for r in self.rows))
+    n_failed = property(lambda self: sum(r["status_kind"] == "failed" for r in self.rows))
 
     @property
     def complete(self) -> bool:
@@ -386,7 +377,7 @@ def sweep(problem, grid, executor=None, out=None, warm_start: bool = False, prog
     plots : bool
         Write the sweep's PNG plots.
     chunk_size : int, optional
-        Points per dispatched task (default: each structure's points split over the workers).
+        Points per dispatched task (default: each structure's points in twice as many chunks as workers).
 
     Returns
     -------
@@ -412,7 +403,8 @@ def sweep(problem, grid, executor=None, out=None, warm_start: bool = False, prog
         recover(d)
         groups = _groups(problem, keys, points)
         digest = _digest(problem)
-        check_manifest(d, {"schema": SCHEMA, "version": SCHEMA_VERSION, "problem": str(problem.file or ""),
+        file = os.path.abspath(problem.file) if problem.file else None  # workers may run elsewhere
+        check_manifest(d, {"schema": SCHEMA, "version": SCHEMA_VERSION, "problem": file,
                             "name": problem.name, "digest": digest,
                             "grid": grid if not isinstance(grid, dict) else {k: [p[k] for p in points] if zip
                                                                              else _unique(points, k) for k in keys},
@@ -425,24 +417,26 @@ def sweep(problem, grid, executor=None, out=None, warm_start: bool = False, prog
         own = executor is None
         if own and todo:
             import multiprocessing as mp
-            executor = cf.ProcessPoolExecutor(max(1, workers or os.cpu_count() or 1), mp_context=mp.get_context("spawn"))
+            executor = cf.ProcessPoolExecutor(max(1, workers or os.cpu_count() or 1), mp_context=mp.get_context("spawn"),
+                                              initializer=_ignore_sigint)
         elif executor is not None and not isinstance(executor, cf.Executor) and hasattr(executor, "get_executor"):
             executor = executor.get_executor(pure=False)
         width = _width(executor, workers) if todo else 0
         stats["workers"] = width
-        base = {"raw": problem.raw, "file": str(problem.file) if problem.file else None, "name": problem.name,
+        base = {"raw": problem.raw, "file": file, "name": problem.name,
                 "digest": digest, "dir": str(d), "run_id": uuid.uuid4().hex[:12], "n_points": len(points),
                 "warm_start": bool(warm_start), "retry_failed": bool(retry_failed),
                 "point_plots": bool(point_plots), "parent": os.getpid() if own else None}
         coords = _coords(keys, points)
-        tracker = Tracker(progress, len(points), states, d, len(points))
-        error = None
+        tracker, error = None, None
         try:
+            tracker = Tracker(progress, len(points), states, d, len(points))
             if todo:
                 error = _dispatch(executor, own, width, base, _chunks(todo, groups, coords, width, chunk_size),
                                   points, coords, groups, tracker, stats)
         finally:
-            tracker.close()
+            if tracker is not None:
+                tracker.close()
             if own and executor is not None:
                 executor.shutdown(wait=True, cancel_futures=True)
             rows = rebuild_summary(d)
@@ -473,10 +467,10 @@ def _dispatch(executor, own, width, base, chunks, points, coords, groups, tracke
                         "points": [(i, points[i], coords[i]) for i in chunk],
                         "seeds": [(coords[src], x, src)] if x is not None else []}
                 inflight[executor.submit(_run_chunk, task)] = chunk
-            tracker.running(inflight.values())
-            done, _ = cf.wait(list(inflight), timeout=0.3, return_when=cf.FIRST_COMPLETED)
-            for f in done:
-                chunk = inflight.pop(f)
+            done = list(cf.wait(list(inflight), timeout=0.3, return_when=cf.FIRST_COMPLETED)[0])
+            finished = [inflight.pop(f) for f in done]
+            tracker.running(inflight.values(), finished)
+            for f, chunk in zip(done, finished):
                 try:
                     res = f.result()
                 except BrokenProcessPool:
@@ -504,6 +498,13 @@ def _dispatch(executor, own, width, base, chunks, points, coords, groups, tracke
     return error
 
 
+def _ignore_sigint() -> None:
+    """Workers of the sweep's own pool leave Ctrl-C to the sweep, which ends them."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
 def _terminate(executor) -> None:
     """End the worker processes of a pool this sweep created (their in-flight points are lost)."""
     procs = list((getattr(executor, "_processes", None) or {}).values())
@@ -529,6 +530,7 @@ def _width(executor, workers) -> int:
 
 
 def _unique(points, k) -> list:
+    """The values of key ``k`` in order of first appearance."""
     out = []
     for p in points:
         if p[k] not in out:
@@ -555,20 +557,16 @@ def _groups(problem, keys, points) -> list:
     skeys = [k for k in keys if any(k == s or k.startswith(s + ".") for s in STRUCTURAL)]
     probes, out, ids = {}, [None] * len(points), {}
     for i, p in enumerate(points):
-        probe = json.dumps([p[k] for k in skeys], sort_keys=True, default=str)
-        if probe not in probes:
-            probes[probe] = []
-        probes[probe].append(i)
+        probes.setdefault(json.dumps([p[k] for k in skeys], sort_keys=True, default=str), []).append(i)
     for members in probes.values():
-        skey, build = None, members[0]
+        sid, build = f"invalid-{members[0]}", members[0]
         for i in members:  # the first point that loads names the structure and builds its solvers
             try:
-                skey = sweep_structure(problem.with_overrides(points[i]))
-                build = i
+                sid, build = hashlib.sha1(repr(sweep_structure(problem.with_overrides(points[i]))).encode()
+                                          ).hexdigest()[:12], i
                 break
             except GaitoptError:
                 continue
-        sid = hashlib.sha1(repr(skey).encode()).hexdigest()[:12] if skey is not None else f"invalid-{members[0]}"
         ids.setdefault(sid, build)
         for i in members:
             out[i] = (sid, ids[sid])
@@ -583,7 +581,7 @@ def _chunks(todo, groups, coords, width, chunk_size) -> list:
     out = []
     for members in by.values():
         members.sort(key=lambda i: (coords[i], i))
-        n = math.ceil(len(members) / chunk_size) if chunk_size else min(len(members), width)
+        n = math.ceil(len(members) / chunk_size) if chunk_size else min(len(members), 2 * width)  # for balance
         out += [list(map(int, c)) for c in np.array_split(members, max(1, n)) if len(c)]
     return out
 

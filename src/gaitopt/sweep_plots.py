@@ -285,16 +285,15 @@ class Tracker:
     def _failed(self):
         return sum(s == "failed" for s in self.states)
 
-    def running(self, chunks) -> None:
-        """Poll the folders of the in-flight ``chunks`` (lists of point indices) and update the display."""
+    def running(self, chunks, finished=()) -> None:
+        """Poll the folders of the in-flight and just ``finished`` chunks (lists of point indices); update."""
         busy = 0
-        for chunk in chunks:
-            left = False
+        for chunk in [*chunks, *finished]:
             for i in chunk:
                 if self.states[i] is None:
                     self.states[i] = point_state(self.dir / self.names[i])
-                left = left or self.states[i] is None
-            busy += left
+        for chunk in chunks:
+            busy += any(self.states[i] is None for i in chunk)
         self._emit(busy)
 
     def _emit(self, busy):
@@ -465,6 +464,10 @@ def _feasibility(rows, keys, zipped) -> Figure:
         ax.set_yticks(range(len(ys)), yl if yl else [_fmt(float(v)) for v in ys])
         ax.set_xlabel(keys[0])
         ax.set_ylabel(keys[1])
+        ax.set_xticks(np.arange(len(xs) + 1) - 0.5, minor=True)
+        ax.set_yticks(np.arange(len(ys) + 1) - 0.5, minor=True)
+        ax.grid(which="minor", color="w", lw=1.5)
+        ax.tick_params(which="minor", length=0)
         for k in _KINDS:
             ax.plot([], [], "s", color=_COLORS[k], label=k.replace("_", " "))
         ax.legend(fontsize=8, loc="center left", bbox_to_anchor=(1.01, 0.5))
