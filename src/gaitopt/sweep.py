@@ -430,7 +430,7 @@ def sweep(problem, grid, executor=None, out=None, warm_start: bool = False, prog
         coords = _coords(keys, points)
         tracker, error = None, None
         try:
-            tracker = Tracker(progress, len(points), states, d, len(points))
+            tracker = Tracker(progress, states, d)
             if todo:
                 error = _dispatch(executor, own, width, base, _chunks(todo, groups, coords, width, chunk_size),
                                   points, coords, groups, tracker, stats)

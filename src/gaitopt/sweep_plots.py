@@ -256,16 +256,14 @@ class Tracker:
     progress : bool or callable
         True: a rich progress bar on stderr (done, failed, running, ETA); a callable is called
         with ``{"total", "done", "failed", "running"}`` on every change.
-    total : int
     states : list
-        :func:`gaitopt.sweep.point_state` of every point at the start.
+        :func:`point_state` of every point at the start.
     directory : Path
-    n_points : int
     """
 
-    def __init__(self, progress, total, states, directory, n_points):
-        self.states, self.dir, self.total = list(states), Path(directory), total
-        self.names = [point_name(i, n_points) for i in range(n_points)]
+    def __init__(self, progress, states, directory):
+        self.states, self.dir, self.total = list(states), Path(directory), len(states)
+        self.names = [point_name(i, self.total) for i in range(self.total)]
         self.fn = progress if callable(progress) else None
         self.last, self.bar, self.task = None, None, None
         start = sum(s is not None for s in self.states)
@@ -279,7 +277,7 @@ class Tracker:
                                 TimeElapsedColumn(), TextColumn("ETA"), TimeRemainingColumn(),
                                 console=Console(file=sys.stderr), transient=False)
             self.bar.start()
-            self.task = self.bar.add_task("sweep", total=total, completed=start, failed=self._failed(), running=0)
+            self.task = self.bar.add_task("sweep", total=self.total, completed=start, failed=self._failed(), running=0)
         self._emit(0)
 
     def _failed(self):
@@ -287,6 +285,8 @@ class Tracker:
 
     def running(self, chunks, finished=()) -> None:
         """Poll the folders of the in-flight and just ``finished`` chunks (lists of point indices); update."""
+        if self.bar is None and self.fn is None:
+            return
         busy = 0
         for chunk in [*chunks, *finished]:
             for i in chunk:
