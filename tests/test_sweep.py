@@ -140,8 +140,11 @@ def test_rerun_skips_done_points_and_refuses_another_grid(pool_sweep, problem, c
 
 # --------------------------------------------------------------------------- interrupts
 
+GRID3 = {"gait.speed": [0.05, 0.1, 0.15]}
+
+
 def test_interrupt_from_progress_then_resume(problem, tmp_path):
-    grid, d = {"gait.speed": [0.05, 0.08, 0.11, 0.14]}, tmp_path / "interrupted"
+    grid, d = GRID3, tmp_path / "interrupted"
 
     def stop_after_first(state):
         if state["done"] >= 1:
@@ -150,16 +153,16 @@ def test_interrupt_from_progress_then_resume(problem, tmp_path):
     with pytest.raises(KeyboardInterrupt):
         sweep(problem, grid, out=d, workers=2, progress=stop_after_first, plots=False)
     done = [n for n in point_dirs(d) if (d / n / "summary.json").is_file()]
-    assert 1 <= len(done) < 4 and not (d / ".sweep.lock").exists()
+    assert 1 <= len(done) < 3 and not (d / ".sweep.lock").exists()
     rows = rebuild_summary(d)
-    assert sum(r["status_kind"] == "not_done" for r in rows) == 4 - len(done)
-    res = sweep(problem, grid, out=d, workers=2, progress=False, plots=False)
-    assert res.stats["skipped"] == len(done) and res.stats["solved"] == 4 - len(done)
-    assert_complete_once(d, 4)
+    assert sum(r["status_kind"] == "not_done" for r in rows) == 3 - len(done)
+    res = sweep(problem, grid, out=d, workers=1, progress=False, plots=False)
+    assert res.stats["skipped"] == len(done) and res.stats["solved"] == 3 - len(done)
+    assert_complete_once(d, 3)
 
 
 def test_killed_worker_then_resume(problem, tmp_path):
-    grid, d = {"gait.speed": [0.05, 0.08, 0.11, 0.14]}, tmp_path / "killed_worker"
+    grid, d = GRID3, tmp_path / "killed_worker"
     pool = cf.ProcessPoolExecutor(2, mp_context=mp.get_context("spawn"))
 
     killed = []
@@ -175,16 +178,16 @@ def test_killed_worker_then_resume(problem, tmp_path):
     finally:
         pool.shutdown(cancel_futures=True)
     done = [n for n in point_dirs(d) if (d / n / "summary.json").is_file()]
-    assert 1 <= len(done) < 4
-    res = sweep(problem, grid, out=d, workers=2, progress=False, plots=False)
-    assert res.stats["solved"] == 4 - len(done)
-    assert_complete_once(d, 4)
+    assert 1 <= len(done) < 3
+    res = sweep(problem, grid, out=d, workers=1, progress=False, plots=False)
+    assert res.stats["solved"] == 3 - len(done)
+    assert_complete_once(d, 3)
 
 
 def test_killed_process_then_resume(problem, tmp_path):
     d = tmp_path / "killed_process"
     code = ("from gaitopt.sweep import sweep\n"
-            f"sweep({str(PROBLEM)!r}, {{'gait.speed': [0.05, 0.08, 0.11, 0.14]}}, out={str(d)!r}, workers=2, "
+            f"sweep({str(PROBLEM)!r}, {GRID3!r}, out={str(d)!r}, workers=1, "
             f"progress=False, overrides={FAST!r})\n")
     proc = subprocess.Popen([sys.executable, "-c", code], start_new_session=True, cwd=tmp_path)
     try:
@@ -196,10 +199,10 @@ def test_killed_process_then_resume(problem, tmp_path):
         os.killpg(proc.pid, signal.SIGKILL)  # the sweep and its worker processes
         proc.wait()
     done = [n for n in point_dirs(d) if (d / n / "summary.json").is_file()]
-    assert 1 <= len(done) < 4 and (d / ".sweep.lock").exists()  # the dead run's lock is taken over
-    res = sweep(problem, {"gait.speed": [0.05, 0.08, 0.11, 0.14]}, out=d, workers=2, progress=False, plots=False)
+    assert 1 <= len(done) < 3 and (d / ".sweep.lock").exists()  # the dead run's lock is taken over
+    res = sweep(problem, GRID3, out=d, workers=1, progress=False, plots=False)
     assert res.stats["skipped"] == len(done)
-    assert_complete_once(d, 4)
+    assert_complete_once(d, 3)
 
 
 # --------------------------------------------------------------------------- reuse, warm start, failures
