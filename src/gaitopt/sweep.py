@@ -417,8 +417,8 @@ def sweep(problem, grid, executor=None, out=None, warm_start: bool = False, prog
         own = executor is None
         if own and todo:
             import multiprocessing as mp
-            executor = cf.ProcessPoolExecutor(max(1, workers or os.cpu_count() or 1), mp_context=mp.get_context("spawn"),
-                                              initializer=_ignore_sigint)
+            executor = cf.ProcessPoolExecutor(max(1, workers or os.cpu_count() or 1),
+                                              mp_context=mp.get_context("spawn"), initializer=_ignore_sigint)
         elif executor is not None and not isinstance(executor, cf.Executor) and hasattr(executor, "get_executor"):
             executor = executor.get_executor(pure=False)
         width = _width(executor, workers) if todo else 0
