@@ -8,6 +8,11 @@ from .errors import (GaitoptError, ModelError, ProblemFileError, URDFError, Sing
 from .model import Inertial, Joint, Leg, Link, Machine
 from .state import State
 
+__all__ = ["GaitoptError", "ModelError", "ProblemFileError", "URDFError", "SingularLegError",
+           "NoSupportBasisError", "StanceError", "GaitError", "SolveError", "SweepError", "Inertial", "Joint",
+           "Leg", "Link", "Machine", "State", "load_machine", "distribute", "distribute_batch", "load_problem",
+           "solve", "load_result", "sweep"]
+
 __version__ = "0.1.0"
 
 

@@ -20,7 +20,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import casadi as ca
-import numpy as np
 
 from .conventions import ca_axis_angle
 from .model import Machine

@@ -16,7 +16,7 @@ from functools import cached_property
 
 import numpy as np
 
-from .conventions import GRAVITY_DEFAULT, JOINT_KINDS, PRISMATIC, REVOLUTE, rpy_to_matrix
+from .conventions import GRAVITY_DEFAULT, JOINT_KINDS, REVOLUTE, rpy_to_matrix
 from .errors import ModelError
 
 

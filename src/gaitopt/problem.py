@@ -31,7 +31,7 @@ from __future__ import annotations
 
 import copy
 import tomllib
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
 

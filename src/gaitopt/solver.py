@@ -220,8 +220,7 @@ def _with_grid(tr, grid, p):
 
 
 def _violations(tr, x, lbg, ubg, top=10) -> list:
-    g = np.asarray(ca.Function("g", [tr.nlp["x"], tr.nlp["p"]], [tr.nlp["g"]])(x, tr.p)).reshape(-1) \
-        if not hasattr(tr, "_gfun") else None
+    g = np.asarray(ca.Function("g", [tr.nlp["x"], tr.nlp["p"]], [tr.nlp["g"]])(x, tr.p)).reshape(-1)
     amount = np.maximum(lbg - g, g - ubg)
     amount = np.where(np.isnan(g), np.inf, amount)
     order = np.argsort(-amount)
@@ -245,13 +244,12 @@ def _violations(tr, x, lbg, ubg, top=10) -> list:
 
 def make_result(problem: Problem, tr, x, status: dict) -> Result:
     """The Result of iterate ``x``: K + 1 rows; the last node is the periodic image of the first."""
-    from .conventions import rpy_to_matrix
     from .ik import LegIK
 
     parts = tr.unpack(x)
     ev = tr.evaluate(x)
     grid, m = tr.grid, problem.machine
-    K, n = grid.n_intervals, m.n_legs
+    K = grid.n_intervals
     X, U, q = parts["X"], parts["U"], parts["q"]
     wrap = lambda a: np.concatenate([a, a[:1]], axis=0)
     ik = LegIK(m)

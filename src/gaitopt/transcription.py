@@ -30,10 +30,10 @@ import numpy as np
 
 from .conventions import ca_rpy_to_matrix
 from .distribution import (BASIS_CHOICES, basis_quality_function, kkt_expressions, paper_elimination,
-                           paper_expressions, paper_gdf, paper_optimum)
+                           paper_expressions, paper_gdf)
 from .dynamics import dynamics_expressions
 from .errors import GaitoptError
-from .kinematics import state_size
+from .kinematics import forward
 from .model import Machine
 
 FORMULATIONS = ("analytic", "free", "full")
@@ -152,7 +152,6 @@ def node_function(machine: Machine, settings: Settings, stance, triple, basis) -
     nil = ca.SX.zeros(3)
     # exact inverse velocity and acceleration kinematics through the leg bases
     ex0 = dynamics_expressions(machine, _state_vector(X, U, q, zero, zero), nil, nil)
-    from .kinematics import forward
     _, _, _, lm0 = forward(machine, _state_vector(X, U, q, zero, zero))
     dq = ca.horzcat(*[ca.mtimes(ex0["e_recip"][:, 3 * j:3 * j + 3].T, fv[:, j] - lm0[j].foot[1]) for j in range(n)])
     _, _, _, lm1 = forward(machine, _state_vector(X, U, q, dq, zero))
@@ -368,8 +367,6 @@ def build(machine: Machine, settings: Settings, grid: Grid, symbolic: str = "MX"
         J += ca.dot(out[0], h[:, idx])
         g += [ca.vec(out[1]), ca.vec(out[2])]
         eq, ineq = node_labels(machine, settings, stance)
-        for i in idx:
-            pass
         labels += [(lab, lo, hi, i) for i in idx for (lab, lo, hi) in eq]
         labels += [(lab, lo, hi, i) for i in idx for (lab, lo, hi) in ineq]
         evals += [out[0], out[3], out[4], out[5], out[6]]
@@ -424,8 +421,7 @@ def initial_guess(tr: Transcription, X=None, U=None, q=None) -> np.ndarray:
     x0[tr.slices["U"]] = 0.0 if U is None else np.asarray(U).reshape(-1)
     x0[tr.slices["q"]] = (grid.q_guess if q is None else np.asarray(q)).reshape(-1)
     if any(info["nz"] for _, _, info in tr.groups):
-        ev = tr.evaluate(x0)  # evaluator ignores Z for analytic outputs? no: uses them; fill from analytic
-        ana = build_analytic_evaluator(tr)
+        ana = build_analytic_evaluator(tr)  # the extras start at the analytic optimum of each node
         gdf = ana(x0)
         for key, idx, info in tr.groups:
             if not info["nz"]:
