@@ -7,7 +7,8 @@ Run from the repository root::
 It prints, for a sweep of the hexapod tripod problem over ``--points`` speeds:
 
 1. the wall time of the sweep with 1 and with 2 local worker processes
-   (default process pool, fresh sweep folders, no plots) and the speed-up;
+   (default process pool, fresh sweep folders, no plots; the fastest of
+   ``--repeats`` runs) and the speed-up;
 2. the time per point solving every point with one reused Solver against
    building a new Solver for every point (in this process, no pool);
 3. the warm-started sweep with 1 worker: time per point and mean iterations.
@@ -39,12 +40,28 @@ def timed_sweep(problem, speeds, out, **kw):
     return wall, res
 
 
+def steady_rate(res) -> float:
+    """Points per second once every worker has finished its first point (so after its NLP build)."""
+    import json
+
+    done = {}
+    for row in res.rows:
+        info = json.loads((res.directory / row["point"] / "point.json").read_text())
+        done.setdefault(info["worker"], []).append((res.directory / row["point"] / "point.json").stat().st_mtime)
+    start = max(min(t) for t in done.values())
+    later = [t for ts in done.values() for t in ts if t > start]
+    return len(later) / (max(later) - start) if later else float("nan")
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--nodes-per-phase", type=int, default=2)
     ap.add_argument("--points", type=int, default=12)
     ap.add_argument("--rebuild-points", type=int, default=12, help="points solved with a new Solver each")
+    ap.add_argument("--repeats", type=int, default=2, help="runs of each parallel sweep; the fastest counts")
     args = ap.parse_args(argv)
+    for k in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):  # as in the sweep's workers
+        os.environ.setdefault(k, "1")
 
     import numpy as np
 
@@ -60,13 +77,18 @@ def main(argv=None):
 
     with tempfile.TemporaryDirectory(prefix="gaitopt-sweep-bench-") as tmp:
         tmp = Path(tmp)
-        t1, r1 = timed_sweep(problem, speeds, tmp / "w1", workers=1)
-        t2, r2 = timed_sweep(problem, speeds, tmp / "w2", workers=2)
+        runs = {w: [timed_sweep(problem, speeds, tmp / f"w{w}-{k}", workers=w) for k in range(max(1, args.repeats))]
+                for w in (1, 2)}
+        (t1, r1), (t2, r2) = (min(runs[w], key=lambda run: run[0]) for w in (1, 2))
         tw, rw = timed_sweep(problem, speeds, tmp / "warm", workers=1, warm_start=True)
-    print("\n1. parallel sweep (default process pool, wall time incl. worker start-up and NLP builds)")
+        r1_rate, r2_rate = steady_rate(r1), steady_rate(r2)
+    print(f"\n1. parallel sweep (default process pool, wall time incl. worker start-up and NLP builds; "
+          f"fastest of {max(1, args.repeats)})")
     print(f"   1 worker : {t1:7.2f} s  ({t1 / n:.2f} s/point, {r1.stats['builds']} NLP build)")
     print(f"   2 workers: {t2:7.2f} s  ({t2 / n:.2f} s/point, {r2.stats['builds']} NLP builds)")
     print(f"   speed-up of 2 workers over 1: {t1 / t2:.2f}x   (target >= 1.7x on 2 cores)")
+    print(f"   after the one-off NLP builds: {1 / r1_rate:.2f} s/point with 1 worker, {1 / r2_rate:.2f} s/point "
+          f"with 2: throughput speed-up {r2_rate / r1_rate:.2f}x")
     agree = max(abs(a["integral_J"] / b["integral_J"] - 1) for a, b in zip(r1.rows, r2.rows))
     print(f"   largest relative difference of integral J between the two: {agree:.1e}")
 
@@ -86,6 +108,10 @@ def main(argv=None):
     print(f"   reuse one Solver : {reuse:6.2f} s/point  (one {build:.2f} s build, then solves only)")
     print(f"   rebuild per point: {rebuild:6.2f} s/point")
     print(f"   reuse is {rebuild / reuse:.2f}x faster per point")
+    solve = (reuse * n - build) / n
+    print(f"   so the bound on the 2-worker speed-up of the whole sweep, with every worker building once, is "
+          f"about ({build:.2f} + {n} x {solve:.2f}) / ({build:.2f} + {n / 2:g} x {solve:.2f}) = "
+          f"{(build + n * solve) / (build + n / 2 * solve):.2f}x")
 
     cold_it = statistics.mean(r["iterations"] for r in r1.rows)
     warm_it = statistics.mean(r["iterations"] for r in rw.rows)

@@ -60,6 +60,9 @@ SCHEMA, SCHEMA_VERSION = "gaitopt.sweep", 1
 STRUCTURAL = ("machine", "gait.pattern", "gait.offsets", "gait.phases", "gait.duty_factor", "gait.n_cycles",
               "solver", "constraints.effort_limits", "constraints.velocity_limits", "constraints.attitude",
               "cost.regularization")
+#: Thread counts set to 1 for the workers of the default pool (unless set): a threaded BLAS in IPOPT's linear
+#: solver spins on the cores the other workers need, and is slower even alone.
+BLAS_THREADS = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
 #: Solvers kept per worker process (least recently used dropped first).
 CACHE_SIZE = 8
 #: Counters of this process's workers: ``builds`` (Solver constructions), ``reuses``.
@@ -377,7 +380,7 @@ def sweep(problem, grid, executor=None, out=None, warm_start: bool = False, prog
     plots : bool
         Write the sweep's PNG plots.
     chunk_size : int, optional
-        Points per dispatched task (default: each structure's points in twice as many chunks as workers).
+        Points per dispatched task (default: shrinking chunks, see :func:`_chunks`).
 
     Returns
     -------
@@ -414,11 +417,13 @@ def sweep(problem, grid, executor=None, out=None, warm_start: bool = False, prog
         states = [point_state(d / point_name(i, len(points))) for i in range(len(points))]
         todo = [i for i, s in enumerate(states) if s is None or (s == "failed" and retry_failed)]
         stats["skipped"] = len(points) - len(todo)
-        own = executor is None
+        own, blas = executor is None, {}
         if own and todo:
             import multiprocessing as mp
             executor = cf.ProcessPoolExecutor(max(1, workers or os.cpu_count() or 1),
-                                              mp_context=mp.get_context("spawn"), initializer=_ignore_sigint)
+                                              mp_context=mp.get_context("spawn"), initializer=_init_worker)
+            blas = {k: os.environ.get(k) for k in BLAS_THREADS}
+            os.environ.update({k: "1" for k, v in blas.items() if v is None})  # inherited by the spawned workers
         elif executor is not None and not isinstance(executor, cf.Executor) and hasattr(executor, "get_executor"):
             executor = executor.get_executor(pure=False)
         width = _width(executor, workers) if todo else 0
@@ -437,8 +442,10 @@ def sweep(problem, grid, executor=None, out=None, warm_start: bool = False, prog
         finally:
             if tracker is not None:
                 tracker.close()
-            if own and executor is not None:
-                executor.shutdown(wait=True, cancel_futures=True)
+            if own and executor is not None:  # the idle workers exit on their own; no need to wait for it
+                executor.shutdown(wait=False, cancel_futures=True)
+            for k in (k for k, v in blas.items() if v is None):
+                os.environ.pop(k, None)
             rows = rebuild_summary(d)
         stats["not_done"] = sum(r["status_kind"] == "not_done" for r in rows)
         stats["wall_time"] = time.perf_counter() - t_start
@@ -498,10 +505,12 @@ def _dispatch(executor, own, width, base, chunks, points, coords, groups, tracke
     return error
 
 
-def _ignore_sigint() -> None:
-    """Workers of the sweep's own pool leave Ctrl-C to the sweep, which ends them."""
+def _init_worker() -> None:
+    """A worker of the sweep's own pool: one BLAS thread, and Ctrl-C left to the sweep, which ends it."""
     import signal
 
+    for k in BLAS_THREADS:
+        os.environ.setdefault(k, "1")
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
@@ -574,15 +583,21 @@ def _groups(problem, keys, points) -> list:
 
 
 def _chunks(todo, groups, coords, width, chunk_size) -> list:
-    """The points to do, grouped by structure, ordered along the grid, split in contiguous chunks."""
+    """The points to do, grouped by structure, ordered along the grid, split in contiguous chunks.
+
+    Unless ``chunk_size`` is given, chunks shrink as the points left do (a ``2 * width``-th of them):
+    long warm-start chains first, a short tail for the balance of the workers.
+    """
     by = OrderedDict()
     for i in todo:
         by.setdefault(groups[i][0], []).append(i)
     out = []
     for members in by.values():
         members.sort(key=lambda i: (coords[i], i))
-        n = math.ceil(len(members) / chunk_size) if chunk_size else min(len(members), 2 * width)  # for balance
-        out += [list(map(int, c)) for c in np.array_split(members, max(1, n)) if len(c)]
+        while members:
+            n = chunk_size or max(1, math.ceil(len(members) / (2 * width)))
+            out.append(members[:n])
+            members = members[n:]
     return out
 
 

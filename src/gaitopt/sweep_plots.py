@@ -30,9 +30,6 @@ import uuid
 from pathlib import Path
 
 import numpy as np
-from matplotlib.backends.backend_agg import FigureCanvasAgg
-from matplotlib.colors import ListedColormap
-from matplotlib.figure import Figure
 
 from .errors import SweepError
 
@@ -319,13 +316,17 @@ class Tracker:
 
 # --------------------------------------------------------------------------- plots
 
-def _figure(width, height) -> Figure:
+def _figure(width, height):
+    """A Figure on the Agg canvas (matplotlib is imported here: the worker processes never need it)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
     fig = Figure(figsize=(width, height), layout="constrained")
     FigureCanvasAgg(fig)
     return fig
 
 
-def _save(fig: Figure, path: Path) -> Path:
+def _save(fig, path: Path) -> Path:
     tmp = path.parent / f".{path.name}.{uuid.uuid4().hex[:8]}.part"
     try:
         fig.savefig(tmp, format="png", dpi=100)
@@ -408,7 +409,7 @@ def _heatmap(fig, ax, rows, keys, column, label):
     return xs, ys
 
 
-def _metric(rows, keys, zipped, column, label, title) -> Figure:
+def _metric(rows, keys, zipped, column, label, title):
     if len(keys) == 1 or zipped:
         fig = _figure(6.5, 4.0)
         _line(fig.add_subplot(), rows, keys[0], column, label, keys, False)
@@ -423,7 +424,7 @@ def _metric(rows, keys, zipped, column, label, title) -> Figure:
     return fig
 
 
-def _joints(rows, keys, zipped) -> Figure | None:
+def _joints(rows, keys, zipped):
     cols = []
     for r in rows:
         cols += [c for c in r if c.startswith("peak_gdf_") and c != "peak_gdf_max" and c not in cols]
@@ -448,7 +449,9 @@ def _joints(rows, keys, zipped) -> Figure | None:
     return fig
 
 
-def _feasibility(rows, keys, zipped) -> Figure:
+def _feasibility(rows, keys, zipped):
+    from matplotlib.colors import ListedColormap
+
     kinds = [r["status_kind"] for r in rows]
     if len(keys) == 2 and not zipped:
         fig = _figure(7.0, 5.0)
