@@ -202,8 +202,13 @@ def rebuild_summary(directory) -> list:
         pdir = d / pt["name"]
         row = {"index": pt["index"], "point": pt["name"], **{k: pt["params"][k] for k in keys}}
         state = point_state(pdir)
+        if state is not None:
+            path = pdir / ("summary.json" if state == "solved" else FAILED_JSON)
+            try:
+                doc = json.loads(path.read_text(encoding="utf-8"))
+            except (OSError, ValueError) as e:
+                raise SweepError(f"unreadable ({e}); delete the point's folder to solve it again", file=path) from None
         if state == "solved":
-            doc = json.loads((pdir / "summary.json").read_text(encoding="utf-8"))
             solver, head, info = doc.get("solver", {}), doc.get("headline", {}), doc.get("sweep", {})
             peaks = head.get("peak_gdf") or {}
             joints = joints or list(peaks)
@@ -215,7 +220,6 @@ def rebuild_summary(directory) -> list:
                        **{f"peak_gdf_{j}": v for j, v in peaks.items()},
                        worst_friction_usage=worst.get("value"), worst_friction_leg=worst.get("leg"))
         elif state == "failed":
-            doc = json.loads((pdir / FAILED_JSON).read_text(encoding="utf-8"))
             row.update(status=doc.get("status"), success=False, iterations=doc.get("iterations"),
                        wall_time=doc.get("wall_time"), build_time=doc.get("build_time"))
         else:
