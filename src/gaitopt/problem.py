@@ -153,7 +153,8 @@ class Problem:
         s = self.settings
         return (self.machine, self.settings.formulation, self.nodes_per_phase, self.program.n_cycles,
                 tuple(tuple(map(tuple, ph.stance[None, :])) for ph in self.program.schedule.phases),
-                s.effort_limits, s.velocity_limits, bool(self.solver_options.get("expand", True)))
+                s.effort_limits, s.velocity_limits, s.regularization,
+                tuple(sorted(self.solver_options.items())))
 
     def with_overrides(self, overrides) -> "Problem":
         """A new problem from this one's raw tables with dotted overrides applied."""

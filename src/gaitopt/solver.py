@@ -82,7 +82,7 @@ class Solution:
     wall_time : float
         Seconds in the solver (building excluded).
     build_time : float
-        Seconds to build the NLP and the solver (0 when reused).
+        Seconds it took to build the solver's NLP (the same for every solve a Solver does).
     violations : list of dict
         The worst violated constraints: ``what``, ``node``, ``time``, ``amount``.
     nominal_integral : float
