@@ -215,7 +215,8 @@ def node_function(machine: Machine, settings: Settings, stance, triple, basis) -
     g_in.append(ca.dot(up, ca.mtimes(ca_rpy_to_matrix(X[3:6]), up)))
     return ca.Function("node", [X, U, ca.vec(q), Z, P],
                        [out["cost"], ca.vertcat(*g_eq), ca.vertcat(*g_in), out["gdf"], out["reactions"], dq, ddq],
-                       ["X", "U", "q", "Z", "P"], ["J", "g_eq", "g_in", "gdf", "F", "dq", "ddq"])
+                       ["X", "U", "q", "Z", "P"], ["J", "g_eq", "g_in", "gdf", "F", "dq", "ddq"],
+                       {"cse": True})  # the repeated kinematic passes share their subexpressions
 
 
 def node_labels(machine: Machine, settings: Settings, stance) -> tuple:
