@@ -421,15 +421,15 @@ def test_infeasible_is_reported(infeasible):
         assert v["what"].removeprefix("friction cone of leg ") in problem.machine.leg_names
         assert 0 <= v["node"] < K and v["amount"] > 1e-6
         assert v["time"] == pytest.approx(problem.grid.times[v["node"]])
-    # the reported amount is the program's scaled cone (mu^2 Fn^2 - Ft^2) / (M g)^2 at the final iterate
-    worst = friction[0]
-    j = problem.machine.leg_index(worst["what"].removeprefix("friction cone of leg "))
-    F = sol.result.reactions[worst["node"], j]
-    up = problem.grid.up
-    fn = F @ up
-    ft2 = float(np.sum((F - fn * up) ** 2))
-    Mg = problem.machine.total_mass * np.linalg.norm(problem.machine.gravity_array)
-    assert worst["amount"] == pytest.approx((ft2 - (problem.settings.mu * fn) ** 2) / Mg ** 2, rel=1e-6)
+    # the reported amount is |F_t| - mu F_n in newtons at the final iterate
+    for worst in friction:
+        j = problem.machine.leg_index(worst["what"].removeprefix("friction cone of leg "))
+        F = sol.result.reactions[worst["node"], j]
+        up = problem.grid.up
+        fn = F @ up
+        ft = float(np.linalg.norm(F - fn * up))
+        assert worst["unit"] == "N"
+        assert worst["amount"] == pytest.approx(ft - problem.settings.mu * fn, rel=1e-9)
     assert "friction cone of leg" in sol.report()
 
 

@@ -476,7 +476,8 @@ def _run_solve(args) -> int:
     if not sol.success:
         console.print(sol.report(), markup=False, highlight=False)
         first = sol.violations[0] if sol.violations else None
-        where = f"; worst: {first['what']} violated by {first['amount']:.3g} at t={first['time']:.4g} s" if first else ""
+        where = (f"; worst: {first['what']} violated by {first['amount']:.3g} {first.get('unit', '')} at "
+                 f"t={first['time']:.4g} s" if first else "")
         raise SolveError(f"{problem.name}: no valid result ({sol.status}){where}; nothing was written")
     out = sol.save(_result_dir(args, problem), plots=not args.no_plots)
     console.print(f"result written to {out}", markup=False, highlight=False)

@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
+from .conventions import rpy_to_matrix
 from .errors import GaitoptError, SolveError
 from .problem import Problem
 from .result import Result
@@ -112,15 +113,18 @@ class Solution:
         if not self.violations:
             lines.append("no constraint is violated at the final iterate")
         for v in self.violations:
-            lines.append(f"  {v['what']}: violated by {v['amount']:.3g} at node {v['node']} (t={v['time']:.4g} s)")
+            unit = f" {v['unit']}" if v.get("unit") else ""
+            lines.append(f"  {v['what']}: violated by {v['amount']:.3g}{unit} at node {v['node']} "
+                         f"(t={v['time']:.4g} s)")
         return "\n".join(lines)
 
     def save(self, directory, plots: bool = True):
         """Write the result folder (atomically). Refuses an unsuccessful solve: nothing invalid is written."""
         if not self.success:
             raise SolveError(f"{self.problem.name}: not saved, the solve did not succeed ({self.status}); "
-                             + (self.violations[0]["what"] + f" violated by {self.violations[0]['amount']:.3g}"
-                                if self.violations else "no feasible point"), report=self.report())
+                             + (self.violations[0]["what"] + f" violated by {self.violations[0]['amount']:.3g} "
+                                + self.violations[0].get("unit", "") if self.violations else "no feasible point"),
+                             report=self.report())
         return self.result.save(directory, plots=plots)
 
 
@@ -191,7 +195,8 @@ class Solver:
         result = make_result(problem, view, x if finite else initial_guess(view), {
             "status": status, "success": success, "iterations": iters, "wall_time": wall,
             "build_time": self.build_time, "nominal_integral_J": nominal})
-        return Solution(problem, result, success, status, iters, wall, self.build_time, violations, nominal, x)
+        return Solution(problem, result, success, status, iters, wall, self.build_time,
+                        physical_violations(violations, result, problem), nominal, x)
 
     def _bounds(self, problem):
         lbg, ubg = self.tr.lbg.copy(), self.tr.ubg.copy()
@@ -239,6 +244,46 @@ def _violations(tr, x, lbg, ubg, top=10) -> list:
     if np.any(bx > FEAS_TOL):
         i = int(np.argmax(bx))
         out.append({"what": f"variable bound (index {i})", "node": 0, "time": 0.0, "amount": float(bx[i])})
+    return out
+
+
+def physical_violations(violations, result: Result, problem: Problem) -> list:
+    """Violations in physical units (``amount`` and ``unit``), read off the result at the violating node.
+
+    Friction: |F_t| - mu F_n [N]; normal force: f_min - F_n [N]; effort and velocity: excess over the
+    limit [N m, N, rad/s, m/s]; tilt: excess angle [rad]; the others keep their own units.
+    """
+    m, st = problem.machine, problem.settings
+    up = result.up
+    joints = {j.name: (a, i, j) for a, leg in enumerate(m.legs) for i, j in enumerate(leg.joints)}
+    out = []
+    for v in violations:
+        v = dict(v)
+        k, what = min(v["node"], result.n_nodes - 1), v["what"]
+        unit = v.get("unit", "")
+        if what.startswith(("friction cone of leg ", "minimum normal force of leg ")):
+            leg = m.leg_index(what.rsplit(" ", 1)[-1])
+            F = result.reactions[k, leg]
+            fn = float(F @ up)
+            ft = float(np.linalg.norm(F - fn * up))
+            v["amount"] = ft - st.mu * fn if what.startswith("friction") else st.min_normal_force - fn
+            unit = "N"
+        elif what.startswith(("effort limit of joint ", "velocity limit of joint ")):
+            a, i, joint = joints[what.rsplit(" ", 1)[-1]]
+            if what.startswith("effort"):
+                v["amount"] = abs(float(result.gdf[k, a, i])) - joint.effort
+                unit = "N m" if joint.revolute else "N"
+            else:
+                v["amount"] = abs(float(result.dq[k, a, i])) - joint.velocity
+                unit = "rad/s" if joint.revolute else "m/s"
+        elif what.startswith("body tilt"):
+            R = rpy_to_matrix(result.base_rpy[k])
+            v["amount"] = float(np.arccos(np.clip(up @ R @ up, -1, 1))) - st.attitude_bound
+            unit = "rad"
+        elif what == "body height":
+            unit = "m"
+        v["unit"] = unit
+        out.append(v)
     return out
 
 
@@ -302,4 +347,5 @@ def analyze(problem: Problem) -> Solution:
     status = "nominal program" + ("" if ok else " (violates constraints)")
     result = make_result(problem, tr, x0, {"status": status, "success": ok, "iterations": 0, "wall_time": wall,
                                             "build_time": 0.0, "nominal_integral_J": nominal})
-    return Solution(problem, result, True, status, 0, wall, 0.0, violations, nominal, x0)
+    return Solution(problem, result, True, status, 0, wall, 0.0, physical_violations(violations, result, problem),
+                    nominal, x0)
