@@ -29,6 +29,7 @@ from typing import NamedTuple
 import numpy as np
 import pinocchio as pin
 
+from gaitopt import machines
 from gaitopt.model import Machine
 from gaitopt.state import State
 
@@ -399,3 +400,19 @@ def example_robot_urdf(relpath: str) -> Path:
             if path.is_file():
                 return path
     raise FileNotFoundError(f"{relpath} is not in example-robot-data")
+
+
+#: The machines the dynamics and distribution tests run on: real quadrupeds from example-robot-data
+#: (URDF paths inside the wheel) and the generated hexapods.
+TEST_URDFS = {
+    "solo12": "solo_description/robots/solo12.urdf",
+    "a1": "a1_description/urdf/a1.urdf",
+    "go1": "go1_description/urdf/go1.urdf",
+}
+TEST_GENERATORS = {
+    "hexapod": machines.hexapod,
+    "cartesian_z": machines.cartesian_hexapod,
+    "cartesian_y": lambda: machines.cartesian_hexapod(up="y"),
+    "mixed": machines.mixed_hexapod,
+}
+TEST_MACHINE_NAMES = sorted(TEST_GENERATORS) + sorted(TEST_URDFS)

@@ -40,18 +40,7 @@ FD_TOL = 1e-6  # against central finite differences, h = FD_H
 FD_H = 1e-5
 SEEDS = (0, 1, 2)
 
-URDFS = {
-    "solo12": "solo_description/robots/solo12.urdf",
-    "a1": "a1_description/urdf/a1.urdf",
-    "go1": "go1_description/urdf/go1.urdf",
-}
-GENERATED = {
-    "hexapod": machines.hexapod,
-    "cartesian_z": machines.cartesian_hexapod,
-    "cartesian_y": lambda: machines.cartesian_hexapod(up="y"),
-    "mixed": machines.mixed_hexapod,
-}
-MACHINE_NAMES = sorted(GENERATED) + sorted(URDFS)
+URDFS, GENERATED, MACHINE_NAMES = ref.TEST_URDFS, ref.TEST_GENERATORS, ref.TEST_MACHINE_NAMES
 
 # -- worst errors, for the report -------------------------------------------------------------
 WORST: dict = {}

@@ -147,7 +147,7 @@ class Solver:
                                  self.tr.lbg, self.tr.ubg, self._on_iteration)
             nlp_opts["iteration_callback"] = self._cb
         self.nlpsol = ca.nlpsol("gait", "ipopt", self.tr.nlp, nlp_opts)
-        self._f = ca.Function("objective", [self.tr.nlp["x"], self.tr.nlp["p"]], [self.tr.nlp["f"]])
+        self._g = _constraint_function(self.tr)
         self.build_time = time.perf_counter() - t0
 
     def _on_iteration(self, it, f, inf):
@@ -166,9 +166,10 @@ class Solver:
         grid = problem.grid
         p = parameters(problem.machine, problem.settings, grid)
         lbg, ubg = self._bounds(problem)
+        view = _with_grid(tr, grid, p)
+        x_nominal = initial_guess(view)
         if x0 is None:
-            tr_view = _with_grid(tr, grid, p)
-            x0 = initial_guess(tr_view)
+            x0 = x_nominal
         if progress is not None:
             self._progress_fn = progress
         if hasattr(self, "_cb"):
@@ -183,16 +184,15 @@ class Solver:
         except RuntimeError as e:  # an evaluation error inside IPOPT (NaN, ...)
             status, iters, x = f"solver error: {str(e).splitlines()[-1]}", -1, np.asarray(x0, dtype=float)
         wall = time.perf_counter() - t0
-        view = _with_grid(tr, grid, p)
-        nominal = self._integral(view, initial_guess(view))
-        violations = _violations(view, x, lbg, ubg)
+        nominal = self._integral(view, x_nominal)
+        violations = _violations(view, x, lbg, ubg, self._g)
         finite = np.all(np.isfinite(x))
         success = bool(finite and status in ("Solve_Succeeded", "Solved_To_Acceptable_Level") and
                        not [v for v in violations if v["amount"] > FEAS_TOL])
         if not finite:
             violations.insert(0, {"what": "the iterate is not finite (NaN)", "node": 0, "time": 0.0,
                                   "amount": float("nan")})
-        result = make_result(problem, view, x if finite else initial_guess(view), {
+        result = make_result(problem, view, x if finite else x_nominal, {
             "status": status, "success": success, "iterations": iters, "wall_time": wall,
             "build_time": self.build_time, "nominal_integral_J": nominal})
         return Solution(problem, result, success, status, iters, wall, self.build_time,
@@ -224,8 +224,13 @@ def _with_grid(tr, grid, p):
     return view
 
 
-def _violations(tr, x, lbg, ubg, top=10) -> list:
-    g = np.asarray(ca.Function("g", [tr.nlp["x"], tr.nlp["p"]], [tr.nlp["g"]])(x, tr.p)).reshape(-1)
+def _constraint_function(tr) -> ca.Function:
+    """``g(x, p)`` of the NLP, for the violation reports (built once per solver)."""
+    return ca.Function("g", [tr.nlp["x"], tr.nlp["p"]], [tr.nlp["g"]])
+
+
+def _violations(tr, x, lbg, ubg, gfun, top=10) -> list:
+    g = np.asarray(gfun(x, tr.p)).reshape(-1)
     amount = np.maximum(lbg - g, g - ubg)
     amount = np.where(np.isnan(g), np.inf, amount)
     order = np.argsort(-amount)
@@ -340,7 +345,7 @@ def analyze(problem: Problem) -> Solution:
     tr = build(problem.machine, problem.settings, problem.grid)
     x0 = tr.x0
     lbg, ubg = tr.lbg.copy(), tr.ubg.copy()
-    violations = _violations(tr, x0, lbg, ubg)
+    violations = _violations(tr, x0, lbg, ubg, _constraint_function(tr))
     nominal = float(np.dot(tr.evaluate(x0)["J"], np.diff(tr.grid.times)))
     wall = time.perf_counter() - t0
     ok = not [v for v in violations if v["amount"] > FEAS_TOL]
