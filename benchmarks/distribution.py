@@ -4,10 +4,10 @@ Run from the repository root::
 
     PYTHONPATH=src python benchmarks/distribution.py [--states 2000] [--ref-states 200] [--repeats 5]
 
-For :func:`gaitopt.machines.hexapod` in a three-support state (tripod RF, RH,
+For :func:`gaitopt.machine.generators.hexapod` in a three-support state (tripod RF, RH,
 LM) and in a six-support state it times, in one process:
 
-- gaitopt's public batched evaluation ``gaitopt.api.distribute_batch(machine,
+- gaitopt's public batched evaluation ``gaitopt.mechanics.pointwise.distribute_batch(machine,
   X, stance, method=..., backend=..., check=...)`` for the paper's method
   (three legs only) and the KKT method, with CasADi's virtual machine
   (``backend="vm"``) and with generated, compiled C (``backend="c"``), each
@@ -50,13 +50,14 @@ sys.path.insert(0, str(ROOT / "src"))
 sys.path.insert(0, str(ROOT / "tests"))
 
 import reference as ref  # noqa: E402
-from gaitopt import api, machines  # noqa: E402
-from gaitopt.api import Distributor, parse_weights  # noqa: E402
-from gaitopt.distribution import (BASIS_CHOICES, basis_quality_function, kkt_function,  # noqa: E402
+from gaitopt.mechanics import pointwise as api
+from gaitopt.machine import generators as machines  # noqa: E402
+from gaitopt.mechanics.pointwise import Distributor, parse_weights  # noqa: E402
+from gaitopt.mechanics.distribution import (BASIS_CHOICES, basis_quality_function, kkt_function,  # noqa: E402
                                   paper_function)
-from gaitopt.dynamics import dynamics_expressions, dynamics_function, state_symbols  # noqa: E402
-from gaitopt.kinematics import kinematics_function  # noqa: E402
-from gaitopt.state import stack_states  # noqa: E402
+from gaitopt.mechanics.dynamics import dynamics_expressions, dynamics_function, state_symbols  # noqa: E402
+from gaitopt.mechanics.kinematics import kinematics_function  # noqa: E402
+from gaitopt.mechanics.state import stack_states  # noqa: E402
 
 TOL = 1e-9
 TARGET_SPEEDUP = 10.0
@@ -163,7 +164,7 @@ def main(argv=None) -> int:
             v.best = min(v.best, best_time(v.call, args.inner))
 
     print()
-    print(f"best of {args.repeats} interleaved rounds x {args.inner} calls of gaitopt.api.distribute_batch; "
+    print(f"best of {args.repeats} interleaved rounds x {args.inner} calls of gaitopt.mechanics.pointwise.distribute_batch; "
           "speed-up = reference time / variant time, per state")
     header = f"{'stance':<7} {'method':<10} {'backend':<10} {'check':<6} {'states':>6} {'us/state':>10} " \
              f"{'states/s':>11} {'speed-up':>9}  target"

@@ -23,8 +23,8 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "src"))
 
-from gaitopt.problem import load_problem  # noqa: E402
-from gaitopt.solver import Solver  # noqa: E402
+from gaitopt.optimize.problem import load_problem  # noqa: E402
+from gaitopt.optimize.solver import Solver  # noqa: E402
 
 PROBLEM = ROOT / "problems" / "hexapod_tripod.toml"
 

@@ -30,7 +30,7 @@ PROBLEM = ROOT / "problems" / "hexapod_tripod.toml"
 
 
 def timed_sweep(problem, speeds, out, **kw):
-    from gaitopt.sweep import sweep
+    from gaitopt.sweeps.engine import sweep
 
     t0 = time.perf_counter()
     res = sweep(problem, {"gait.speed": speeds}, out=out, progress=False, plots=False, **kw)
@@ -65,8 +65,8 @@ def main(argv=None):
 
     import numpy as np
 
-    from gaitopt.problem import load_problem
-    from gaitopt.solver import Solver
+    from gaitopt.optimize.problem import load_problem
+    from gaitopt.optimize.solver import Solver
 
     problem = load_problem(PROBLEM, [f"solver.nodes_per_phase={args.nodes_per_phase}"])
     speeds = [float(f"{v:.6g}") for v in np.linspace(0.05, 0.16, args.points)]

@@ -29,9 +29,9 @@ from typing import NamedTuple
 import numpy as np
 import pinocchio as pin
 
-from gaitopt import machines
-from gaitopt.model import Machine
-from gaitopt.state import State
+from gaitopt.machine import generators as machines
+from gaitopt.machine.model import Machine
+from gaitopt.mechanics.state import State
 
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 _AXES = {(1.0, 0.0, 0.0): "X", (0.0, 1.0, 0.0): "Y", (0.0, 0.0, 1.0): "Z"}
@@ -343,9 +343,9 @@ class PinMachine:
 def nominal_q(machine: Machine) -> np.ndarray:
     """(N, 3) standing posture, by the joint-kind pattern of the legs, clipped to the limits.
 
-    revolute-revolute-revolute (:func:`gaitopt.machines.hexapod`): (0, 0.3, -1.9);
-    prismatic x3 (:func:`gaitopt.machines.cartesian_hexapod`): (0.1, 0.1, 0.15);
-    revolute-revolute-prismatic (:func:`gaitopt.machines.mixed_hexapod`): (0, 0, 0.07)
+    revolute-revolute-revolute (:func:`gaitopt.machine.generators.hexapod`): (0, 0.3, -1.9);
+    prismatic x3 (:func:`gaitopt.machine.generators.cartesian_hexapod`): (0.1, 0.1, 0.15);
+    revolute-revolute-prismatic (:func:`gaitopt.machine.generators.mixed_hexapod`): (0, 0, 0.07)
     (its shank points up at pitch 0, so a foot is below the hip only for pitch < -1.2);
     anything else: mid-range of finite limits, else 0.
     """

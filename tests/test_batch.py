@@ -1,5 +1,5 @@
 """The batched distribution, ``Distributor.distribute_batch`` (mapped functions evaluated through
-``casadi.Function.buffer``), against the per-state :func:`gaitopt.api.distribute`.
+``casadi.Function.buffer``), against the per-state :func:`gaitopt.mechanics.pointwise.distribute`.
 
 - The batched KKT and paper variants equal the per-state ones (to 1e-9, relative to the size of the
   forces) with CasADi's virtual machine on a hexapod and a quadruped, and with compiled C on the hexapod;
@@ -22,11 +22,12 @@ import pytest
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import reference as ref  # noqa: E402
-from gaitopt import api, machines  # noqa: E402
-from gaitopt.api import _CHUNK, _chunks, _collinear, _singular_legs  # noqa: E402
+from gaitopt.mechanics import pointwise as api
+from gaitopt.machine import generators as machines  # noqa: E402
+from gaitopt.mechanics.records import CHUNK, chunk_sizes, collinear_feet, singular_legs  # noqa: E402
 from gaitopt.errors import GaitoptError, NoSupportBasisError, SingularLegError, StanceError  # noqa: E402
-from gaitopt.io.urdf import load_urdf  # noqa: E402
-from gaitopt.state import State, stack_states  # noqa: E402
+from gaitopt.machine.urdf import load_urdf  # noqa: E402
+from gaitopt.mechanics.state import State, stack_states  # noqa: E402
 
 with warnings.catch_warnings():
     warnings.simplefilter("ignore", pytest.PytestUnknownMarkWarning)
@@ -130,17 +131,17 @@ def test_vm_mixed_stance_sets(name):
 
 def test_chunks():
     for K in (0, 1, 2, 3, 255, 511, 512, 513, 1000, 2000, 4097):
-        sizes = _chunks(K)
+        sizes = chunk_sizes(K)
         assert sum(sizes) == K
-        assert all(s <= _CHUNK and s & (s - 1) == 0 for s in sizes)
-        assert len(sizes) <= K // _CHUNK + int(np.log2(_CHUNK))
+        assert all(s <= CHUNK and s & (s - 1) == 0 for s in sizes)
+        assert len(sizes) <= K // CHUNK + int(np.log2(CHUNK))
 
 
 def test_results_do_not_depend_on_the_chunking():
     """513 states (one chunk of 512 and one of 1), state by state and in one batch: identical bits."""
     m = machine("hexapod")
     rng = np.random.default_rng(3)
-    X = stack_states([ref.random_state(m, rng) for _ in range(_CHUNK + 1)])
+    X = stack_states([ref.random_state(m, rng) for _ in range(CHUNK + 1)])
     d = api.Distributor(m, "vm")
     tri = triple_mask(m, [0, 2, 4])
     for method in ("kkt", "paper"):
@@ -210,7 +211,7 @@ def test_compiled_c_hexapod(tmp_path, monkeypatch):
                      s.base_acceleration, s.base_angular_acceleration, s.q, s.dq, s.ddq)
 
     tri = triple_mask(m, [0, 2, 4])
-    states = [near(rng) for _ in range(_CHUNK + 8)]
+    states = [near(rng) for _ in range(CHUNK + 8)]
     assert all(spread(p[tri]) > 0.05 for p in feet(m, states))
     d = api.Distributor(m, "c")
     S = np.tile(tri, (len(states), 1))
@@ -351,7 +352,7 @@ def test_paper_rejects_a_poor_basis():
 
 
 def test_vectorised_checks_match_the_scalar_check():
-    """``_singular_legs`` and ``_collinear`` flag exactly the states ``Distributor._check`` raises for,
+    """``singular_legs`` and ``collinear_feet`` flag exactly the states ``Distributor._check`` raises for,
     on random states with singular, non-finite, collinear and nearly collinear cases mixed in."""
     m = machine("hexapod")
     d = api.Distributor(m, "vm")
@@ -378,7 +379,7 @@ def test_vectorised_checks_match_the_scalar_check():
         for common in (False, True):
             if common:
                 S = np.tile(S[0], (K, 1))
-            singular, collinear = _singular_legs(S, dn), _collinear(S, f, common)
+            singular, collinear = singular_legs(S, dn), collinear_feet(S, f, common)
             for kk in range(K):
                 try:
                     d._check(S[kk], dn[kk], f[kk].T)

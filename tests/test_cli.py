@@ -12,9 +12,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from gaitopt import cli, machines
+from gaitopt.machine.urdf_writer import machine_to_urdf
+from gaitopt import cli
+import gaitopt.cli.core  # noqa: F401  (cli.core._commands)
+from gaitopt.machine import generators as machines
 from gaitopt.errors import GaitoptError, ProblemFileError, SolveError
-from gaitopt.io import dump_machine_toml, load_machine, load_urdf, load_urdf_string
+from gaitopt.machine import dump_machine_toml, load_machine, load_urdf, load_urdf_string
 
 sys.path.insert(0, str(Path(__file__).parent))
 import reference as ref  # noqa: E402
@@ -52,7 +55,7 @@ def edited_toml(tmp_path, old, new, name="m.toml"):
 
 def two_joint_leg_urdf(tmp_path):
     """The hexapod's URDF with the tibia joint of leg RF fixed: that leg has two moving joints."""
-    text = machines.hexapod().to_urdf()
+    text = machine_to_urdf(machines.hexapod())
     old = '<joint name="RF_tibia" type="revolute">'
     assert old in text
     path = tmp_path / "two.urdf"
@@ -132,19 +135,8 @@ def test_check_real_urdf_solo12(capsys):
     assert f"total mass    {m.total_mass:.6g} kg" in out
 
 
-def test_check_problem_file_without_problem_reader(tmp_path, capsys, monkeypatch):
-    """Without gaitopt.problem only [machine] is validated, and the output says so."""
-    monkeypatch.setitem(sys.modules, "gaitopt.problem", None)  # makes the import fail as if absent
-    path = tmp_path / "problem.toml"
-    path.write_text(HEXAPOD_TOML.read_text() + '\n[gait]\npattern = "tripod"\n')
-    code, out, err = run(capsys, "check", path)
-    assert code == 0 and err == ""
-    assert "total mass    5.1 kg" in out
-    assert "[gait] were not validated" in out
-
-
 def test_check_problem_file_with_problem_reader(tmp_path, capsys, monkeypatch):
-    """With gaitopt.problem the whole file is validated and the problem's own summary printed."""
+    """The whole problem file is validated and the problem's own summary printed."""
     calls = []
 
     class Problem:
@@ -157,7 +149,7 @@ def test_check_problem_file_with_problem_reader(tmp_path, capsys, monkeypatch):
             raise ProblemFileError("unknown key(s) 'patern'", file=path, key="gait")
         return Problem()
 
-    monkeypatch.setitem(sys.modules, "gaitopt.problem", types.SimpleNamespace(load_problem=load_problem))
+    monkeypatch.setitem(sys.modules, "gaitopt.optimize.problem", types.SimpleNamespace(load_problem=load_problem))
     path = tmp_path / "problem.toml"
     path.write_text(HEXAPOD_TOML.read_text() + '\n[gait]\npattern = "tripod"\n')
     code, out, err = run(capsys, "check", path)
@@ -285,7 +277,7 @@ def extra_command(monkeypatch):
         p.set_defaults(run=run_boom)
         return p
 
-    monkeypatch.setitem(cli._commands, "boom", add_boom)
+    monkeypatch.setitem(cli.core._commands, "boom", add_boom)
 
 
 @pytest.mark.parametrize("what, code, words", [
@@ -320,7 +312,7 @@ def test_exit_code_table_is_by_most_specific_class(monkeypatch):
 def test_command_names_are_unique():
     with pytest.raises(ValueError, match="twice"):
         cli.command("check")(lambda sub: None)
-    assert list(cli._commands)[:2] == ["check", "export-urdf"]
+    assert list(cli.core._commands)[:2] == ["check", "export-urdf"]
 
 
 def test_usage_errors(capsys):
@@ -345,11 +337,11 @@ def test_subprocess_errors_are_one_line_without_traceback(tmp_path):
         (["check", str(bad)], (bad, "key 'machine.legs[0].joints[1].link.mass'", "mass must be >= 0")),
         (["export-urdf", str(two_joint_leg_urdf(tmp_path))], ("two.urdf", "RF_coxa -> RF_femur")),
     ]:
-        res = subprocess.run([sys.executable, "-m", "gaitopt.cli", *argv], capture_output=True, text=True,
+        res = subprocess.run([sys.executable, "-m", "gaitopt", *argv], capture_output=True, text=True,
                              env=env, cwd=ROOT, timeout=120)
         assert res.returncode == 2, res.stderr
         assert res.stdout == ""
         assert_one_line_error(res.stderr, *words)
-    res = subprocess.run([sys.executable, "-m", "gaitopt.cli", "check", str(HEXAPOD_TOML)], capture_output=True,
+    res = subprocess.run([sys.executable, "-m", "gaitopt", "check", str(HEXAPOD_TOML)], capture_output=True,
                          text=True, env=env, cwd=ROOT, timeout=120)
     assert res.returncode == 0 and res.stderr == "" and "5.1 kg" in res.stdout

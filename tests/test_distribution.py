@@ -1,6 +1,6 @@
 """gaitopt's optimal distribution of the driving forces against the independent Pinocchio reference.
 
-- :func:`gaitopt.api.distribute` (method "kkt") equals the reference's explicit
+- :func:`gaitopt.mechanics.pointwise.distribute` (method "kkt") equals the reference's explicit
   KKT solution (:meth:`reference.PinMachine.kkt_distribution`) for every
   machine, random states and stance sets of 3 to N legs; its answer has a zero
   residual in Pinocchio's free-floating equations.
@@ -32,13 +32,14 @@ from hypothesis import strategies as st
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import reference as ref  # noqa: E402
-from gaitopt import api, machines  # noqa: E402
-from gaitopt.distribution import BASIS_CHOICES  # noqa: E402
-from gaitopt.dynamics import dynamics_function  # noqa: E402
+from gaitopt.mechanics import pointwise as api
+from gaitopt.machine import generators as machines  # noqa: E402
+from gaitopt.mechanics.distribution import BASIS_CHOICES  # noqa: E402
+from gaitopt.mechanics.dynamics import dynamics_function  # noqa: E402
 from gaitopt.errors import NoSupportBasisError, SingularLegError, StanceError  # noqa: E402
-from gaitopt.io.urdf import load_urdf  # noqa: E402
-from gaitopt.model import Leg, Machine  # noqa: E402
-from gaitopt.state import State  # noqa: E402
+from gaitopt.machine.urdf import load_urdf  # noqa: E402
+from gaitopt.machine.model import Leg, Machine  # noqa: E402
+from gaitopt.mechanics.state import State  # noqa: E402
 
 TOL = 1e-9
 # A user-given three-support basis with a small normalised |s| (down to 1e-3) makes the paper's 3x3 system (12)

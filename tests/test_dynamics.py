@@ -27,12 +27,13 @@ import pytest
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import reference as ref  # noqa: E402
-from gaitopt import machines  # noqa: E402
-from gaitopt.dynamics import dynamics_function, reactions_function  # noqa: E402
-from gaitopt.io import load_machine  # noqa: E402
-from gaitopt.io.urdf import load_urdf  # noqa: E402
-from gaitopt.kinematics import foot_position_function, forward, kinematics_function, state_size  # noqa: E402
-from gaitopt.state import State  # noqa: E402
+from gaitopt.machine.urdf_writer import machine_to_urdf
+from gaitopt.machine import generators as machines  # noqa: E402
+from gaitopt.mechanics.dynamics import dynamics_function, reactions_function  # noqa: E402
+from gaitopt.machine import load_machine  # noqa: E402
+from gaitopt.machine.urdf import load_urdf  # noqa: E402
+from gaitopt.mechanics.kinematics import foot_position_function, forward, kinematics_function, state_size  # noqa: E402
+from gaitopt.mechanics.state import State  # noqa: E402
 
 DATA = Path(__file__).resolve().parent / "data"
 TOL = 1e-9  # against Pinocchio
@@ -301,7 +302,7 @@ def test_foot_position_function(setup, seed):
 def test_toml_urdf_round_trip_keeps_dynamics(tmp_path):
     m1 = load_machine(DATA / "hexapod.toml")
     path = tmp_path / "hexapod.urdf"
-    path.write_text(m1.to_urdf())
+    path.write_text(machine_to_urdf(m1))
     m2 = load_urdf(path)
     assert m2.leg_names == m1.leg_names and m2.joint_names == m1.joint_names
     f1, f2 = dynamics_function(m1), dynamics_function(m2)

@@ -10,7 +10,7 @@ from gaitopt.conventions import rot_x
 from gaitopt.errors import GaitError
 from gaitopt.gait import (ContactSchedule, GaitParameters, GaitProgram, PhaseTable, layout_from_feet,
                           make_program, pattern)
-from gaitopt.swing import bump, min_jerk
+from gaitopt.gait.swing import bump, min_jerk
 
 HEX = ("RF", "RM", "RH", "LF", "LM", "LH")
 QUAD = ("RF", "RH", "LF", "LH")
@@ -73,7 +73,7 @@ def test_duty_factors_equal_requested(name, legs, feet, beta):
     want = default if beta is None else beta
     table = pattern(name, legs, beta)
     assert table.duty_factor == pytest.approx(want, abs=1e-15)
-    sch = table.schedule(1.7)
+    sch = ContactSchedule.from_table(table, 1.7)
     assert sch.period == pytest.approx(1.7, abs=0)
     np.testing.assert_allclose(stance_fraction(sch), want, atol=1e-12)
     np.testing.assert_allclose(sch.duty_factors(), want, atol=1e-12)
@@ -84,7 +84,7 @@ def test_duty_factors_equal_requested(name, legs, feet, beta):
 
 
 def test_tripod_two_alternating_sets_of_three():
-    sch = pattern("tripod", HEX).schedule(1.0)
+    sch = ContactSchedule.from_table(pattern("tripod", HEX), 1.0)
     assert sch.n_phases == 2
     sets = [frozenset(np.array(HEX)[ph.stance]) for ph in sch.phases]
     assert sets == [frozenset({"LF", "RM", "LH"}), frozenset({"RF", "LM", "RH"})]
@@ -100,7 +100,7 @@ def test_ripple_four_down_in_diagonal_pairs():
     table = pattern("ripple", HEX)
     assert dict(zip(HEX, table.offsets)) == pytest.approx(
         {"RF": 0.0, "LM": 0.0, "RH": 1 / 3, "LF": 1 / 3, "RM": 2 / 3, "LH": 2 / 3})
-    sch = table.schedule(0.9)
+    sch = ContactSchedule.from_table(table, 0.9)
     assert sch.n_phases == 3
     t = np.linspace(0, 0.9, 9001, endpoint=False)
     counts = sch.stance_at(t).sum(axis=1)
@@ -108,12 +108,12 @@ def test_ripple_four_down_in_diagonal_pairs():
     swinging = [frozenset(np.array(HEX)[~ph.stance]) for ph in sch.phases]
     assert swinging == [frozenset({"RF", "LM"}), frozenset({"RH", "LF"}), frozenset({"RM", "LH"})]
     assert pattern("tetrapod", HEX) == table.__class__(HEX, 2 / 3, table.offsets, "ripple")
-    assert pattern("ripple", HEX, 0.8).schedule(1.0).stance_at(t / 0.9).sum(axis=1).min() >= 4
+    assert ContactSchedule.from_table(pattern("ripple", HEX, 0.8), 1.0).stance_at(t / 0.9).sum(axis=1).min() >= 4
 
 
 def test_wave_five_down_rear_to_front_sides_half_cycle_apart():
     T = 1.2
-    sch = pattern("wave", HEX).schedule(T)
+    sch = ContactSchedule.from_table(pattern("wave", HEX), T)
     t = np.linspace(0, T, 12001, endpoint=False)
     counts = sch.stance_at(t).sum(axis=1)
     assert set(counts.tolist()) == {5}
@@ -139,10 +139,10 @@ def test_crawl_sequence_and_support():
     table = pattern("crawl", QUAD)
     assert dict(zip(QUAD, table.offsets)) == {"LH": 0.0, "LF": 0.25, "RH": 0.5, "RF": 0.75}
     for beta in (0.75, 0.8, 0.95):
-        sch = pattern("crawl", QUAD, beta).schedule(2.0)
+        sch = ContactSchedule.from_table(pattern("crawl", QUAD, beta), 2.0)
         t = np.linspace(0, 2.0, 8001, endpoint=False)
         assert sch.stance_at(t).sum(axis=1).min() >= 3
-    sch = table.schedule(2.0)
+    sch = ContactSchedule.from_table(table, 2.0)
     order = sorted(QUAD, key=lambda leg: liftoff_times(sch, leg)[0])
     assert order == ["LH", "LF", "RH", "RF"]
     with pytest.raises(GaitError, match=r"duty factor >= 0.75.*0\.7") as e:
@@ -172,7 +172,7 @@ def test_custom_phase_table():
     table = PhaseTable(HEX, 0.7, offs)
     assert table.offsets == offs
     assert table.swing_phases("RF") == pytest.approx((0.1, 0.4))
-    sch = table.schedule(2.0)
+    sch = ContactSchedule.from_table(table, 2.0)
     np.testing.assert_allclose(sch.duty_factors(), 0.7, atol=1e-12)
     assert sch.phases[0].t_start == 0.0 and sch.phases[-1].t_end == 2.0
     # RF swings during [0.2, 0.8) s
@@ -367,7 +367,7 @@ def test_y_up_program_is_the_z_up_one_rotated():
 
 
 def test_up_from_machine_gravity():
-    from gaitopt.machines import cartesian_hexapod
+    from gaitopt.machine import cartesian_hexapod
 
     m = cartesian_hexapod(up="y")
     Q = rot_x(-np.pi / 2)
@@ -456,7 +456,7 @@ def test_random_tables(beta, offsets, T, v):
     table = PhaseTable(HEX, beta, offsets)
     counts = table.in_stance((np.arange(2000) + 0.5) / 2000).sum(axis=1)
     try:
-        sch = table.schedule(T)
+        sch = ContactSchedule.from_table(table, T)
     except GaitError as e:
         assert "legs in stance" in str(e) and "t=" in str(e)
         assume(False)
@@ -488,7 +488,7 @@ def test_too_few_stance_legs_names_instant_and_legs():
     assert e.value.instant == pytest.approx(0.3)
     # the same from a phase table: RF and RM swing together with LF
     with pytest.raises(GaitError, match=r"t=0\.4 s.*only 2 legs in stance \(RH, LM\).*swinging: RF, RM, LF, LH"):
-        PhaseTable(HEX, 0.6, (0.1, 0.2, 0.6, 0.15, 0.6, 0.0)).schedule(2.0)
+        ContactSchedule.from_table(PhaseTable(HEX, 0.6, (0.1, 0.2, 0.6, 0.15, 0.6, 0.0)), 2.0)
 
 
 @pytest.mark.parametrize("call,key,match", [
@@ -519,7 +519,7 @@ def test_too_few_stance_legs_names_instant_and_legs():
     (lambda: make_program(HEX, "tripod", hex_params(nominal_feet=HEX_FEET[:4])), "gait.nominal_feet", r"\(6, 3\)"),
     (lambda: make_program(HEX, "tripod", hex_params(nominal_feet=-HEX_FEET)), "gait.body_height", "not below"),
     (lambda: make_program(HEX, pattern("tripod", HEX), hex_params(duty_factor=0.6)), "gait.duty_factor", "differs"),
-    (lambda: make_program(HEX, pattern("tripod", HEX).schedule(2.0), hex_params()), "gait.cycle_time", "lasts 2 s"),
+    (lambda: make_program(HEX, ContactSchedule.from_table(pattern("tripod", HEX), 2.0), hex_params()), "gait.cycle_time", "lasts 2 s"),
     (lambda: make_program(("RF", "RM", "RH", "LF", "LM", "XX"), pattern("tripod", HEX), hex_params()),
      "gait.legs", "missing XX, unknown LH"),
     (lambda: ContactSchedule.from_sets([(("RF", "ZZ", "RH"), 1.0)], leg_names=HEX), "gait.phases", "unknown legs ZZ"),
@@ -545,7 +545,7 @@ def test_duty_factor_in_parameters_selects_the_pattern_duty_factor():
 
 
 def test_program_from_pattern_classmethod():
-    from gaitopt.machines import hexapod
+    from gaitopt.machine import hexapod
 
     m = hexapod()
     prog = GaitProgram.from_pattern(m, "tripod", hex_params())

@@ -11,12 +11,12 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from gaitopt import machines
+from gaitopt.machine import generators as machines
 from gaitopt.conventions import axis_angle, rpy_to_matrix
 from gaitopt.errors import ProblemFileError, URDFError
-from gaitopt.io import (dump_machine_toml, load_machine, load_urdf, load_urdf_string, machine_from_table,
+from gaitopt.machine import (dump_machine_toml, load_machine, load_urdf, load_urdf_string, machine_from_table,
                         machine_to_table, machine_to_urdf)
-from gaitopt.model import Inertial, Joint, Leg, Link, Machine
+from gaitopt.machine.model import Inertial, Joint, Leg, Link, Machine
 
 DATA = os.path.join(os.path.dirname(__file__), "data")
 
@@ -107,7 +107,7 @@ def test_table_and_toml_round_trip_exact(which):
 def test_urdf_round_trip(which, tmp_path):
     m = MACHINES[which]()
     path = tmp_path / "m.urdf"
-    path.write_text(m.to_urdf())
+    path.write_text(machine_to_urdf(m))
     back = load_urdf(path)
     assert_machines_close(back, m)
     assert back.gravity == m.gravity
@@ -141,7 +141,7 @@ def test_hexapod_toml_file_equals_generator():
 def test_toml_to_urdf_to_machine(tmp_path):
     m = load_machine(os.path.join(DATA, "hexapod.toml"))
     path = tmp_path / "hexapod.urdf"
-    path.write_text(m.to_urdf())
+    path.write_text(machine_to_urdf(m))
     assert_machines_close(load_machine(path), machines.hexapod())
 
 
@@ -241,7 +241,7 @@ def test_real_robot_against_pinocchio(robot):
     assert all(j.kind == "revolute" and j.lower is not None and j.effort is not None
                for leg in m.legs for j in leg.joints)
     _check_against_pinocchio(m, path, lambda leg: leaf.format(leg.name))
-    assert_machines_close(load_urdf_string(m.to_urdf()), m)
+    assert_machines_close(load_urdf_string(machine_to_urdf(m)), m)
 
 
 def test_real_robot_base_link_and_foot_override():

@@ -11,9 +11,9 @@ import pytest
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import reference as ref  # noqa: E402
-from gaitopt import machines  # noqa: E402
-from gaitopt.model import Inertial, Joint, Leg, Link, Machine  # noqa: E402
-from gaitopt.state import State  # noqa: E402
+from gaitopt.machine import generators as machines  # noqa: E402
+from gaitopt.machine.model import Inertial, Joint, Leg, Link, Machine  # noqa: E402
+from gaitopt.mechanics.state import State  # noqa: E402
 
 MACHINES = {
     "hexapod": machines.hexapod,
@@ -338,30 +338,23 @@ def test_from_urdf_rejects_a_link_that_is_not_its_joint_frame():
         ref.PinMachine.from_urdf(path, bad)
 
 
-def _gaitopt_urdf():
-    urdf = pytest.importorskip("gaitopt.io.urdf")
-    if not hasattr(urdf, "load_urdf"):
-        pytest.skip("gaitopt.io.urdf.load_urdf is not there yet")
-    return urdf
-
-
 @pytest.mark.parametrize("relpath", ["solo_description/robots/solo12.urdf", "a1_description/urdf/a1.urdf"])
-def test_gaitopt_urdf_loader_if_present(relpath):
-    urdf = _gaitopt_urdf()
+def test_gaitopt_urdf_loader(relpath):
+    from gaitopt.machine.urdf import load_urdf
+
     path = ref.example_robot_urdf(relpath)
-    machine = urdf.load_urdf(path)
+    machine = load_urdf(path)
     pu = ref.PinMachine.from_urdf(path, machine)
     assert pu.total_mass == pytest.approx(machine.total_mass, rel=1e-9)
     s = ref.random_state(machine, np.random.default_rng(1), q0=np.tile([0.0, 0.8, -1.6], (machine.n_legs, 1)))
     _compare(pu, ref.PinMachine.from_machine(machine), s, np.array([1, 1, 1] + [0] * (machine.n_legs - 3), bool))
 
 
-def test_gaitopt_urdf_writer_if_present(pm, tmp_path):
-    urdf = _gaitopt_urdf()
-    if not hasattr(urdf, "machine_to_urdf"):
-        pytest.skip("gaitopt.io.urdf.machine_to_urdf is not there yet")
+def test_gaitopt_urdf_writer(pm, tmp_path):
+    from gaitopt.machine.urdf_writer import machine_to_urdf
+
     path = tmp_path / "written.urdf"
-    path.write_text(urdf.machine_to_urdf(pm.machine))
+    path.write_text(machine_to_urdf(pm.machine))
     _compare(pm, ref.PinMachine.from_urdf(path, pm.machine), ref.random_state(pm.machine, np.random.default_rng(2)),
              np.array(STANCES[1], bool))
 

@@ -10,13 +10,14 @@ import pytest
 from matplotlib.figure import Figure
 from PIL import Image
 
-from gaitopt import machines, plots
-from gaitopt.animation import skeleton, stick_figure_gif
+from gaitopt.machine import generators as machines
+from gaitopt.results import plots
+from gaitopt.results.animation import skeleton, stick_figure_gif
 from gaitopt.conventions import rpy_to_matrix
 from gaitopt.errors import GaitoptError
-from gaitopt.kinematics import foot_position_function
-from gaitopt.result import Result, load_result
-from gaitopt.state import State
+from gaitopt.mechanics.kinematics import foot_position_function
+from gaitopt.results.result import Result, load_result
+from gaitopt.mechanics.state import State
 
 ARRAYS = ("time", "phase", "stance", "base_position", "base_rpy", "base_velocity", "base_angular_velocity",
           "base_acceleration", "base_angular_acceleration", "q", "dq", "ddq", "gdf", "reactions",

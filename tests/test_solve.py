@@ -28,9 +28,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import reference as ref  # noqa: E402
 from gaitopt.errors import ProblemFileError, SolveError  # noqa: E402
-from gaitopt.problem import load_problem  # noqa: E402
-from gaitopt.result import SUMMARY_FILE, TRAJECTORY_FILE, load_result  # noqa: E402
-from gaitopt.solver import analyze, solve  # noqa: E402
+from gaitopt.optimize.problem import load_problem  # noqa: E402
+from gaitopt.results.result import SUMMARY_FILE, TRAJECTORY_FILE, load_result  # noqa: E402
+from gaitopt.optimize.solver import analyze, solve  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 PROBLEM_DIR = ROOT / "problems"

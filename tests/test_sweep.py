@@ -17,11 +17,11 @@ import pytest
 
 import gaitopt
 from gaitopt import cli
-from gaitopt import sweep as sweep_module
+from gaitopt.sweeps import engine as sweep_module
 from gaitopt.errors import SweepError
-from gaitopt.problem import load_problem
-from gaitopt.result import load_result
-from gaitopt.sweep import clear_cache, make_points, parse_spec, rebuild_summary, sweep
+from gaitopt.optimize.problem import load_problem
+from gaitopt.results.result import load_result
+from gaitopt.sweeps.engine import clear_cache, make_points, parse_spec, rebuild_summary, sweep
 
 ROOT = Path(__file__).resolve().parent.parent
 PROBLEM = ROOT / "problems" / "hexapod_tripod.toml"
@@ -78,11 +78,10 @@ def test_specs_and_points():
         make_points({"a": [1, 2], "b": [3]}, zip=True)
 
 
-def test_module_and_function_share_the_name():
-    assert callable(gaitopt.sweep) and callable(sweep_module)
-    assert sweep_module.sweep is sweep
-    from gaitopt import sweep as again
-    assert callable(again)
+def test_public_name_is_the_function():
+    import gaitopt.sweeps
+
+    assert gaitopt.sweep is sweep and gaitopt.sweeps.sweep is sweep and sweep_module.sweep is sweep
 
 
 # --------------------------------------------------------------------------- pool, Dask, files
@@ -186,7 +185,7 @@ def test_killed_worker_then_resume(problem, tmp_path):
 
 def test_killed_process_then_resume(problem, tmp_path):
     d = tmp_path / "killed_process"
-    code = ("from gaitopt.sweep import sweep\n"
+    code = ("from gaitopt.sweeps.engine import sweep\n"
             f"sweep({str(PROBLEM)!r}, {GRID3!r}, out={str(d)!r}, workers=1, "
             f"progress=False, overrides={FAST!r})\n")
     proc = subprocess.Popen([sys.executable, "-c", code], start_new_session=True, cwd=tmp_path)
@@ -208,7 +207,7 @@ def test_killed_process_then_resume(problem, tmp_path):
 # --------------------------------------------------------------------------- reuse, warm start, failures
 
 def test_one_worker_builds_the_nlp_once(problem, tmp_path, monkeypatch):
-    from gaitopt import solver as solver_module
+    from gaitopt.optimize import solver as solver_module
 
     built = []
     init = solver_module.Solver.__init__
@@ -270,7 +269,7 @@ def test_bad_vary_is_one_line_and_exit_2(args, words, tmp_path, capsys):
 
 
 def test_plots_of_every_grid_shape(tmp_path):
-    from gaitopt.sweep_plots import figures
+    from gaitopt.sweeps.plots import figures
 
     def rows(points):
         kinds = ["solved", "failed", "solved", "not_done"]

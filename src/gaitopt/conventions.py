@@ -28,6 +28,8 @@ JOINT_KINDS = (REVOLUTE, PRISMATIC)
 SINGULAR_TOL = 1e-6
 #: Normalised three-support determinant under which feet count as collinear.
 BASIS_TOL = 1e-6
+#: Two gait-phase events closer than this (in cycles, or relative to the period) are one event.
+PHASE_TOL = 1e-12
 
 
 def rot_x(a):

@@ -1,0 +1,220 @@
+"""The ``gaitopt`` command line.
+
+The registry, the error contract and shared helpers; the commands live in
+:mod:`~gaitopt.cli.machine_cmds` (check, export-urdf), :mod:`~gaitopt.cli.solve_cmds`
+(solve, analyze, plot) and :mod:`~gaitopt.cli.sweep_cmd` (sweep).
+
+Subcommands live in one table, :data:`_commands`, that maps a command name to
+the function adding its parser. To add a command, write that function and
+register it with :func:`command`::
+
+    @command("solve")
+    def _add_solve(subparsers):
+        p = subparsers.add_parser("solve", help="...", description="...")
+        p.add_argument("problem", type=Path, metavar="FILE")
+        p.set_defaults(run=_run_solve)
+        return p
+
+    def _run_solve(args) -> int:
+        ...            # raise a GaitoptError on any user error; return the exit code
+        return 0
+
+Error contract: :func:`main` is the only place that handles errors. A
+:class:`gaitopt.errors.GaitoptError`, an :class:`OSError` or a
+:class:`KeyboardInterrupt` raised by a command is printed as one line
+``gaitopt: error: <message>`` on stderr, never as a traceback, and mapped to an
+exit code by :data:`EXIT_CODES` (the most specific class wins: 1 for a
+:class:`~gaitopt.errors.SolveError`, 2 for other gaitopt and OS errors, 130 for
+an interrupt). Usage errors found by argparse exit with 2 as argparse does.
+Any other exception is a bug and keeps its traceback. ``--traceback`` shows
+the traceback of handled errors too.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import tempfile
+from pathlib import Path
+from typing import Callable
+
+from ..errors import GaitoptError, SolveError
+
+PROG = "gaitopt"
+
+#: Exit code of each handled exception class; the first class in an error's MRO found here applies.
+EXIT_CODES: dict[type, int] = {
+    SolveError: 1,
+    GaitoptError: 2,
+    OSError: 2,
+    KeyboardInterrupt: 130,
+}
+
+#: Command name -> function ``add_parser(subparsers) -> argparse.ArgumentParser``, in help order.
+#: The parser it adds must ``set_defaults(run=callable)``; ``run(args)`` returns the exit code.
+_commands: dict[str, Callable[[argparse._SubParsersAction], argparse.ArgumentParser]] = {}
+
+
+def command(name: str):
+    """Decorator registering ``add_parser`` as the parser builder of subcommand ``name``.
+
+    Parameters
+    ----------
+    name : str
+        The subcommand, as typed on the command line.
+
+    Returns
+    -------
+    callable
+        The decorator; it returns the function unchanged.
+
+    Raises
+    ------
+    ValueError
+        If ``name`` is already registered.
+    """
+    def register(add_parser):
+        if name in _commands:
+            raise ValueError(f"command '{name}' is registered twice")
+        _commands[name] = add_parser
+        return add_parser
+
+    return register
+
+
+def exit_code(error: BaseException) -> int | None:
+    """The exit code :data:`EXIT_CODES` gives ``error``, or None if it is not a handled error."""
+    for cls in type(error).__mro__:
+        if cls in EXIT_CODES:
+            return EXIT_CODES[cls]
+    return None
+
+
+def error_message(error: BaseException) -> str:
+    """One line describing a handled error (whitespace and newlines collapsed)."""
+    if isinstance(error, KeyboardInterrupt):
+        text = "interrupted"
+    elif isinstance(error, OSError) and not isinstance(error, GaitoptError) and error.strerror:
+        where = error.filename if error.filename is not None else None
+        text = f"{where}: {error.strerror}" if where is not None else error.strerror
+    else:
+        text = str(error) or type(error).__name__
+    return " ".join(text.split())
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser with every registered subcommand."""
+    from importlib.metadata import version
+
+    parser = argparse.ArgumentParser(
+        prog=PROG,
+        description="Gait programs and the optimal distribution of driving forces of walking machines "
+                    "with three-joint legs.")
+    parser.add_argument("--version", action="version", version=f"{PROG} {version(PROG)}")
+    parser.add_argument("--traceback", action="store_true",
+                        help="show the full traceback of errors (for debugging)")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for add_parser in _commands.values():
+        add_parser(sub)
+    return parser
+
+
+def main(argv=None) -> int:
+    """Run the command line.
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        The arguments after the program name (default ``sys.argv[1:]``).
+
+    Returns
+    -------
+    int
+        The exit code: 0 on success, see :data:`EXIT_CODES` for errors, 2 for usage errors.
+    """
+    parser = build_parser()
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as e:  # usage error (2) or --help/--version (0): argparse has printed it
+        return e.code if isinstance(e.code, int) else (0 if e.code is None else 2)
+    if getattr(args, "run", None) is None:
+        parser.print_usage(sys.stderr)
+        print(f"{PROG}: error: a command is required (one of: {', '.join(_commands)})", file=sys.stderr)
+        return 2
+    try:
+        code = args.run(args)
+        sys.stdout.flush()
+    except BrokenPipeError:  # e.g. `gaitopt check x.toml | head`: not an error of ours
+        _silence_stdout()
+        return 1
+    except (Exception, KeyboardInterrupt) as e:
+        code = exit_code(e)
+        if code is None or args.traceback:
+            raise
+        print(f"{PROG}: error: {error_message(e)}", file=sys.stderr)
+        return code
+    return 0 if code is None else int(code)
+
+
+def _silence_stdout():
+    """Point the stdout descriptor at /dev/null so that the interpreter's final flush cannot fail."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, ValueError, AttributeError):
+        pass
+
+
+# --------------------------------------------------------------------------- helpers
+
+def write_atomic(path, text: str) -> None:
+    """Write ``text`` to ``path`` through a temporary file in the same directory and ``os.replace``.
+
+    The file gets the usual permissions (0666 less the umask); a failed write
+    leaves ``path`` as it was.
+
+    Raises
+    ------
+    GaitoptError
+        If the file cannot be written, naming it.
+    """
+    path = Path(path)
+    directory = path.parent if str(path.parent) else Path(".")
+    try:
+        fd, tmp = tempfile.mkstemp(dir=directory, prefix=f".{path.name}.", suffix=".part")
+    except OSError as e:
+        raise GaitoptError(f"cannot write the file ({e.strerror})", file=path) from None
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as f:
+            f.write(text)
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)
+        os.replace(tmp, path)
+    except OSError as e:
+        try:
+            os.unlink(tmp)
+        except OSError:
+            pass
+        raise GaitoptError(f"cannot write the file ({e.strerror})", file=path) from None
+
+
+def console():
+    """A rich console on the current stdout; wide when stdout is not a terminal so that nothing is cut."""
+    from rich.console import Console
+
+    tty = sys.stdout.isatty()
+    return Console(file=sys.stdout, width=None if tty else 160, highlight=False, markup=False,
+                   soft_wrap=False, color_system="auto" if tty else None)
+
+
+def num(v, unit: str = "") -> str:
+    if v is None:
+        return "-"
+    return f"{v:.6g}" + (f" {unit}" if unit else "")
+
+
+def vec(v, digits: int = 4) -> str:
+    v = [float(x) for x in v]
+    tiny = 1e-12 * max([abs(x) for x in v] + [1.0])
+    return "(" + ", ".join(f"{(0.0 if abs(x) < tiny else x):.{digits}g}" for x in v) + ")"

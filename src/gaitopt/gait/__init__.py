@@ -1,0 +1,53 @@
+"""Gait programs: phase tables, contact schedules, footholds and swing-foot motion.
+
+Conventions
+-----------
+- Time t [s]; a cycle lasts ``T = cycle_time``; the *phase* of an instant is
+  ``(t / T) mod 1``.
+- Phase-offset convention of a :class:`PhaseTable`: leg j with offset ``phi_j``
+  and duty factor ``beta`` **lifts off at phase phi_j**, swings during
+  ``[phi_j, phi_j + 1 - beta)`` (mod 1), **touches down at phi_j + 1 - beta**
+  and stands during ``[phi_j + 1 - beta, phi_j + 1)`` (mod 1). Intervals are
+  half-open: at the instant of lift-off a leg already swings, at the instant
+  of touch-down it already stands.
+- The vertical is the unit vector ``up`` (``-gravity / |gravity|`` of the
+  machine); nothing assumes Z up. The ground is the plane through the world
+  origin perpendicular to ``up``.
+- The nominal attitude of the body is the identity (body axes = world axes), so
+  ``forward``, ``up`` and the nominal foot positions are the same vectors in the
+  body frame and in the world frame.
+- The nominal body moves at constant velocity ``speed * forward`` at the
+  constant height ``body_height`` along ``up``: ``p_b(t) = body_height up +
+  speed t forward``.
+- Legs are addressed by name and kept in the machine's order.
+- Every time-dependent quantity is periodic in the sense ``x(t + T) = x(t) +
+  L forward`` for positions (L the stride) and ``x(t + T) = x(t)`` for
+  velocities, accelerations and stance masks, for all t: the program of
+  ``n_cycles`` cycles is a window ``[0, n_cycles T]`` on that periodic motion.
+  A leg that swings at t = 0 starts mid-swing on its periodic profile.
+
+Layout
+------
+The gait layer (imports only :mod:`gaitopt.mechanics`, :mod:`gaitopt.machine` and
+the ground floor):
+
+- :mod:`~gaitopt.gait.phases`: :class:`PhaseTable`, :func:`pattern`,
+  :func:`layout_from_feet`, :data:`PATTERNS`, :data:`MIN_STANCE`;
+- :mod:`~gaitopt.gait.schedule`: :class:`Phase`, :class:`NodeGrid`,
+  :class:`ContactSchedule` (which owns the step from a phase table to a schedule);
+- :mod:`~gaitopt.gait.program`: :class:`GaitParameters`, :class:`Foothold`,
+  :class:`GaitProgram`, :func:`make_program`;
+- :mod:`~gaitopt.gait.swing`: the swing-foot profiles;
+- :mod:`~gaitopt.gait.ik`: the legs' inverse kinematics;
+- :mod:`~gaitopt.gait.checks`: the argument checks they share.
+"""
+from __future__ import annotations
+
+from ..errors import GaitError
+from .phases import MIN_STANCE, PATTERNS, PhaseTable, layout_from_feet, pattern
+from .ik import LegIK
+from .program import Foothold, GaitParameters, GaitProgram, make_program
+from .schedule import ContactSchedule, NodeGrid, Phase
+
+__all__ = ["PATTERNS", "MIN_STANCE", "PhaseTable", "pattern", "layout_from_feet", "Phase", "NodeGrid",
+           "ContactSchedule", "GaitParameters", "Foothold", "GaitProgram", "make_program", "GaitError", "LegIK"]

@@ -1,0 +1,417 @@
+"""Gait programs: the numbers of a gait (:class:`GaitParameters`) and the periodic program built
+from them and a contact schedule (:class:`GaitProgram`, :func:`make_program`): nominal body motion,
+footholds and swing-foot motion. The conventions are those of :mod:`gaitopt.gait`.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+from typing import NamedTuple
+
+import numpy as np
+
+from .checks import check_feet, check_n_cycles, check_names, check_real, check_unit
+from ..errors import GaitError
+from .phases import PhaseTable, pattern
+from .schedule import ContactSchedule, NodeGrid
+from .swing import LegPlan, leg_excursion, leg_motion, plan_leg
+
+
+# --- parameters ------------------------------------------------------------------------
+
+@dataclass(frozen=True, kw_only=True)
+class GaitParameters:
+    """Numbers of a gait program (all keyword-only).
+
+    Parameters
+    ----------
+    cycle_time : float
+        T [s] > 0, duration of one gait cycle.
+    step_height : float
+        h [m] >= 0: clearance of a swinging foot above the ground at mid-swing.
+    nominal_feet : array_like, shape (N, 3)
+        Nominal foot positions in the body frame [m], legs in the machine's
+        order. Only their horizontal part (perpendicular to ``up``) is used: it
+        sets the stance width and length; the feet stand on the ground,
+        ``body_height`` below the body.
+    speed : float, optional
+        v [m/s], body speed along ``forward`` (negative walks backwards).
+    step_length : float, optional
+        L [m], the stride: travel of each foot relative to the ground per cycle,
+        ``L = v T``. Give ``speed`` or ``step_length`` (or both, consistent); the
+        other is derived. With :func:`dataclasses.replace` set the one you change
+        and the other to None.
+    n_cycles : int
+        Number of cycles of the program, >= 1.
+    body_height : float, optional
+        Height [m] > 0 of the body origin above the ground along ``up``; by
+        default the mean depth of the nominal feet below the body.
+    duty_factor : float, optional
+        beta in (0, 1); when given it must match the phase table or schedule.
+    forward : array_like (3,)
+        Direction of travel in the body frame, normalised; perpendicular to ``up``.
+    up : array_like (3,), optional
+        Unit vertical; by default ``-gravity / |gravity|`` of the machine given to
+        :func:`make_program`, else +Z.
+    """
+
+    cycle_time: float
+    step_height: float
+    nominal_feet: tuple
+    speed: float | None = None
+    step_length: float | None = None
+    n_cycles: int = 1
+    body_height: float | None = None
+    duty_factor: float | None = None
+    forward: tuple = (1.0, 0.0, 0.0)
+    up: tuple | None = None
+
+    def __post_init__(self):
+        T = check_real(self.cycle_time, "gait.cycle_time", "cycle time")
+        if T <= 0:
+            raise GaitError(f"cycle time must be > 0 s, got {T}", key="gait.cycle_time")
+        h = check_real(self.step_height, "gait.step_height", "step height")
+        if h < 0:
+            raise GaitError(f"step height must be >= 0 m, got {h}", key="gait.step_height")
+        n = check_n_cycles(self.n_cycles)
+        v = None if self.speed is None else check_real(self.speed, "gait.speed", "speed")
+        L = None if self.step_length is None else check_real(self.step_length, "gait.step_length", "step length")
+        if v is None and L is None:
+            raise GaitError("give the body speed or the step length", key="gait.speed")
+        if v is None:
+            v = L / T
+        elif L is None:
+            L = v * T
+        elif abs(L - v * T) > 1e-9 * max(1.0, abs(L)):
+            raise GaitError(f"step length {L} m does not equal speed x cycle time = {v} m/s x {T} s = {v * T} m",
+                            key="gait.step_length")
+        feet = check_feet(self.nominal_feet, None)
+        bh = self.body_height
+        if bh is not None:
+            bh = check_real(bh, "gait.body_height", "body height")
+            if bh <= 0:
+                raise GaitError(f"body height must be > 0 m, got {bh}", key="gait.body_height")
+        beta = self.duty_factor
+        if beta is not None:
+            beta = check_real(beta, "gait.duty_factor", "duty factor")
+            if not 0.0 < beta < 1.0:
+                raise GaitError(f"duty factor must be in (0, 1), got {beta}", key="gait.duty_factor")
+        fwd = check_unit(self.forward, "gait.forward", "forward")
+        up = None if self.up is None else check_unit(self.up, "gait.up", "up")
+        if up is not None and abs(float(np.dot(fwd, up))) > 1e-9:
+            raise GaitError(f"forward {fwd.tolist()} is not perpendicular to up {up.tolist()}", key="gait.forward")
+        for name, value in (("cycle_time", T), ("step_height", h), ("n_cycles", n), ("speed", v),
+                            ("step_length", L), ("body_height", bh), ("duty_factor", beta),
+                            ("nominal_feet", tuple(tuple(r) for r in feet.tolist())),
+                            ("forward", tuple(fwd.tolist())),
+                            ("up", None if up is None else tuple(up.tolist()))):
+            object.__setattr__(self, name, value)
+
+    @property
+    def stride(self) -> float:
+        """L [m], foot travel relative to the ground per cycle (= ``step_length``)."""
+        return self.step_length
+
+    @property
+    def nominal_feet_array(self) -> np.ndarray:
+        """Nominal foot positions as given, shape (N, 3) [m]."""
+        return np.array(self.nominal_feet)
+
+    def resolved(self, up=None) -> "GaitParameters":
+        """A copy with ``up`` and ``body_height`` filled in.
+
+        Parameters
+        ----------
+        up : array_like (3,), optional
+            Used when ``self.up`` is None (e.g. ``-gravity/|gravity|``); +Z if both are None.
+        """
+        u = check_unit(self.up if self.up is not None else (up if up is not None else (0.0, 0.0, 1.0)), "gait.up", "up")
+        if abs(float(np.dot(np.array(self.forward), u))) > 1e-9:
+            raise GaitError(f"forward {list(self.forward)} is not perpendicular to up {u.tolist()}",
+                            key="gait.forward")
+        bh = self.body_height
+        if bh is None:
+            bh = -float(np.mean(self.nominal_feet_array @ u))
+            if not bh > 0:
+                raise GaitError(f"cannot derive the body height: the nominal feet are not below the body "
+                                f"(mean height {-bh:.6g} m along up); give body_height", key="gait.body_height")
+        return replace(self, up=tuple(u.tolist()), body_height=bh)
+
+
+# --- programs ------------------------------------------------------------------------------
+
+class Foothold(NamedTuple):
+    """Where a stance foot stays: leg name, stance interval ``[t_start, t_end)`` [s], position (3,) [m]."""
+
+    leg: str
+    t_start: float
+    t_end: float
+    position: np.ndarray
+
+
+@dataclass(frozen=True, eq=False)
+class GaitProgram:
+    """A periodic gait program: contact schedule, footholds, body and swing-foot motion.
+
+    Build it with :func:`make_program` or :meth:`from_pattern`.
+
+    Parameters
+    ----------
+    schedule : ContactSchedule
+        Legs in the machine's order; its period must equal ``params.cycle_time``.
+    params : GaitParameters
+        Resolved on construction (``up``, ``body_height``).
+    table : PhaseTable, optional
+        The table the schedule came from, kept for reference.
+
+    Notes
+    -----
+    - Body: ``p_b(t) = body_height up + v t forward``, identity attitude.
+    - Footholds: for every stance interval ``[t_td, t_lo)`` of leg j the foot
+      stays at ``F = n_j + v t_mid forward`` with ``t_mid = (t_td + t_lo) / 2`` and
+      ``n_j`` the horizontal part of the nominal foot position (on the ground
+      plane), so the stance foot sweeps symmetrically about its nominal place
+      relative to the body.
+    - Swing: from the foothold it leaves to the next one, by the profile of
+      :mod:`gaitopt.gait.swing` (zero velocity and acceleration at both ends,
+      clearance exactly ``step_height`` at mid-swing).
+    - Periodic for all t: ``pos(t + T) = pos(t) + L forward``.
+    """
+
+    schedule: ContactSchedule
+    params: GaitParameters
+    table: PhaseTable | None = None
+    _plans: tuple = field(init=False, repr=False)
+
+    def __post_init__(self):
+        if not isinstance(self.schedule, ContactSchedule):
+            raise GaitError("schedule must be a ContactSchedule", key="gait.phases")
+        p = self.params.resolved()
+        object.__setattr__(self, "params", p)
+        N, T = self.schedule.n_legs, p.cycle_time
+        check_feet(p.nominal_feet, N)
+        if abs(self.schedule.period - T) > 1e-9 * T:
+            raise GaitError(f"the schedule lasts {self.schedule.period:.9g} s but cycle_time is {T:.9g} s",
+                            key="gait.cycle_time")
+        duty = self.schedule.duty_factors()
+        if p.duty_factor is not None and np.any(np.abs(duty - p.duty_factor) > 1e-9):
+            bad = [f"{n} {d:.6g}" for n, d in zip(self.schedule.leg_names, duty) if abs(d - p.duty_factor) > 1e-9]
+            raise GaitError(f"duty factor {p.duty_factor:.6g} does not match the schedule's ({', '.join(bad)})",
+                            key="gait.duty_factor")
+        object.__setattr__(self, "_plans", tuple(self._plan(j) for j in range(N)))
+
+    # -- construction helpers --------------------------------------------------------------
+    @classmethod
+    def from_pattern(cls, machine_or_leg_names, name: str, params: GaitParameters, *, layout=None) -> "GaitProgram":
+        """The program of a standard pattern (see :func:`pattern`) for a machine or list of leg names."""
+        return make_program(machine_or_leg_names, name, params, layout=layout)
+
+    def _plan(self, j) -> LegPlan:
+        sch, p = self.schedule, self.params
+        runs = sch.leg_runs(j)
+        if len(runs) == 1 and runs[0][2] and abs(p.stride) > 0:
+            raise GaitError(f"leg '{sch.leg_names[j]}' stands for the whole cycle and cannot follow the body "
+                            f"moving {p.stride:.6g} m per cycle", key="gait.phases")
+        home = self.nominal_feet_body[j] + p.body_height * self.up
+        return plan_leg(runs, sch.boundaries, home, p.speed, p.stride, self.forward)
+
+    # -- numbers ---------------------------------------------------------------------------------
+    @property
+    def leg_names(self) -> tuple:
+        return self.schedule.leg_names
+
+    @property
+    def n_legs(self) -> int:
+        return self.schedule.n_legs
+
+    @property
+    def cycle_time(self) -> float:
+        """T [s]."""
+        return self.params.cycle_time
+
+    period = cycle_time
+
+    @property
+    def n_cycles(self) -> int:
+        return self.params.n_cycles
+
+    @property
+    def duration(self) -> float:
+        """``n_cycles * T`` [s]."""
+        return self.n_cycles * self.cycle_time
+
+    @property
+    def stride(self) -> float:
+        """L [m], foot and body travel per cycle."""
+        return self.params.stride
+
+    @property
+    def stride_vector(self) -> np.ndarray:
+        """``L forward`` (3,) [m]: the shift of every position after one cycle."""
+        return self.stride * self.forward
+
+    @property
+    def speed(self) -> float:
+        return self.params.speed
+
+    @property
+    def up(self) -> np.ndarray:
+        return np.array(self.params.up)
+
+    @property
+    def forward(self) -> np.ndarray:
+        return np.array(self.params.forward)
+
+    @property
+    def body_height(self) -> float:
+        return self.params.body_height
+
+    @property
+    def step_height(self) -> float:
+        return self.params.step_height
+
+    @property
+    def nominal_feet_body(self) -> np.ndarray:
+        """Nominal feet used by the program, body frame, (N, 3) [m]: the given ones projected
+        horizontally and put ``body_height`` below the body."""
+        u = self.up
+        f = np.asarray(self.params.nominal_feet)
+        return f - np.outer(f @ u, u) - self.body_height * u
+
+    # -- motion ----------------------------------------------------------------------------------
+    def body_motion(self, t):
+        """Nominal body position, velocity and acceleration, each ``t.shape + (3,)`` [m, m/s, m/s^2]."""
+        t = np.asarray(t, dtype=float)[..., None]
+        vel = self.speed * self.forward
+        pos = self.body_height * self.up + t * vel
+        return pos, np.broadcast_to(vel, pos.shape).copy(), np.zeros(pos.shape)
+
+    def stance_at(self, t) -> np.ndarray:
+        """Stance mask, ``t.shape + (N,)`` bool (see :meth:`ContactSchedule.stance_at`)."""
+        return self.schedule.stance_at(t)
+
+    def foot_motion(self, t):
+        """Foot positions, velocities, accelerations and stance mask in the world frame.
+
+        Parameters
+        ----------
+        t : float or array_like
+            Time(s) [s]; any real value (the program is periodic).
+
+        Returns
+        -------
+        pos, vel, acc : ndarray, shape ``t.shape + (N, 3)``
+            [m], [m/s], [m/s^2]. A stance foot has zero velocity and acceleration.
+        stance : ndarray of bool, shape ``t.shape + (N,)``
+        """
+        t = np.asarray(t, dtype=float)
+        tf = t.reshape(-1)
+        cyc, local, phase = self.schedule.locate(tf)
+        K, N = tf.size, self.n_legs
+        pos, vel, acc = np.zeros((K, N, 3)), np.zeros((K, N, 3)), np.zeros((K, N, 3))
+        stance = self.schedule.mask_array[phase]
+        for j, plan in enumerate(self._plans):
+            pos[:, j], vel[:, j], acc[:, j] = leg_motion(plan, tf, cyc, local, phase, self.step_height, self.up)
+        shape = t.shape
+        return (pos.reshape(shape + (N, 3)), vel.reshape(shape + (N, 3)), acc.reshape(shape + (N, 3)),
+                stance.reshape(shape + (N,)))
+
+    def feet_in_body(self, t):
+        """Foot motion relative to the nominal body, in body axes (= world axes at identity attitude).
+
+        Returns
+        -------
+        pos, vel, acc : ndarray, shape ``t.shape + (N, 3)``
+        stance : ndarray of bool, shape ``t.shape + (N,)``
+        """
+        pos, vel, acc, stance = self.foot_motion(t)
+        bp, bv, ba = self.body_motion(t)
+        return pos - bp[..., None, :], vel - bv[..., None, :], acc - ba[..., None, :], stance
+
+    @property
+    def footholds(self) -> tuple:
+        """Every stance interval overlapping ``[0, duration]``, as :class:`Foothold`, sorted by time.
+
+        The first interval of a leg standing at t = 0 starts before 0.
+        """
+        out = []
+        T, D = self.cycle_time, self.duration
+        for name, plan in zip(self.leg_names, self._plans):
+            if plan.mode == "stance":
+                out.append(Foothold(name, 0.0, D, plan.feet[0, 0].copy()))
+                continue
+            if plan.mode == "air":
+                continue
+            for r, (a, e, s) in enumerate(plan.runs):
+                if not s:
+                    continue
+                for c in range(-1, self.n_cycles + 1):
+                    t0, t1 = a + c * T, e + c * T
+                    if t1 > 1e-12 * T and t0 < D - 1e-12 * T:
+                        out.append(Foothold(name, t0, t1, plan.run_feet[r, 0] + c * self.stride_vector))
+        return tuple(sorted(out, key=lambda f: (f.t_start, self.leg_names.index(f.leg))))
+
+    def max_foot_excursion(self) -> float:
+        """Largest distance [m] of a foot from its nominal position relative to the body over the program.
+
+        Covers footholds over their whole stance and every point of every swing
+        (found exactly: the squared distance along a swing is a polynomial).
+        """
+        homes = self.nominal_feet_body + self.body_height * self.up
+        return max(leg_excursion(plan, home, self.step_height, self.up) for plan, home in zip(self._plans, homes))
+
+    def node_times(self, nodes_per_phase: int, n_cycles: int | None = None, *,
+                   key="solver.nodes_per_phase") -> NodeGrid:
+        """Multiple-shooting grid over ``n_cycles`` cycles (default: the program's).
+
+        See :meth:`ContactSchedule.node_times`; phase boundaries are grid points.
+        """
+        return self.schedule.node_times(nodes_per_phase, self.n_cycles if n_cycles is None else n_cycles, key=key)
+
+
+def make_program(machine_leg_names, table, params: GaitParameters, *, layout=None) -> GaitProgram:
+    """Build a :class:`GaitProgram`.
+
+    Parameters
+    ----------
+    machine_leg_names : Machine or sequence of str
+        The legs, in the machine's order. With a :class:`gaitopt.machine.model.Machine`
+        and ``params.up`` None, ``up = -gravity / |gravity|``.
+    table : str, PhaseTable or ContactSchedule
+        A pattern name (see :func:`pattern`; the layout is inferred from
+        ``params.nominal_feet`` unless ``layout`` is given), a phase table, or an
+        explicit schedule (its period must equal ``params.cycle_time``). Its legs
+        are put in the machine's order.
+    params : GaitParameters
+    layout : dict, optional
+        Passed to :func:`pattern`.
+
+    Returns
+    -------
+    GaitProgram
+    """
+    if not isinstance(params, GaitParameters):
+        raise GaitError("params must be GaitParameters", key="gait")
+    up = None
+    if hasattr(machine_leg_names, "leg_names") and hasattr(machine_leg_names, "gravity"):
+        up = -np.asarray(machine_leg_names.gravity, dtype=float)
+        names = tuple(machine_leg_names.leg_names)
+    else:
+        names = check_names(machine_leg_names)
+    p = params.resolved(up)
+    check_feet(p.nominal_feet, len(names))
+    src = None
+    if isinstance(table, str):
+        table = pattern(table, names, p.duty_factor, layout=layout, nominal_feet=p.nominal_feet,
+                        forward=p.forward, up=p.up)
+    if isinstance(table, PhaseTable):
+        src = table
+        if p.duty_factor is not None and abs(p.duty_factor - table.duty_factor) > 1e-12:
+            raise GaitError(f"duty factor {p.duty_factor:.6g} differs from the phase table's "
+                            f"{table.duty_factor:.6g}", key="gait.duty_factor")
+        schedule = ContactSchedule.from_table(table, p.cycle_time)
+    elif isinstance(table, ContactSchedule):
+        schedule = table
+    else:
+        raise GaitError(f"gait must be a pattern name, PhaseTable or ContactSchedule, got {type(table).__name__}",
+                        key="gait.pattern")
+    return GaitProgram(schedule.reordered(names), p, src)

@@ -1,0 +1,387 @@
+"""Problem = machine + gait program + costs + constraints + solver options, read from TOML.
+
+A problem file has the tables ``[machine]`` (see :mod:`gaitopt.machine.toml_io`),
+``[gait]``, ``[constraints]``, ``[cost]`` and ``[solver]``; every key is
+validated and an error names the file and the dotted key. ``--set key=value``
+overrides use the same dotted keys (:func:`apply_overrides`).
+
+Example::
+
+    name = "hexapod_tripod"
+    [machine]                      # ... the machine
+    [gait]
+    pattern = "tripod"             # tripod, ripple/tetrapod, wave, crawl, or offsets/phases
+    cycle_time = 1.0               # s
+    speed = 0.1                    # m/s (or step_length, m)
+    step_height = 0.03             # m
+    nominal_q = [0.0, 0.3, -1.9]   # joint guess for every leg (or a table per leg)
+    [constraints]
+    mu = 0.6                       # friction coefficient
+    min_normal_force = 2.0         # N
+    body_height = [0.08, 0.14]     # m, or height_margin = 0.02
+    attitude = 0.15                # rad, bound on |roll| and |pitch|
+    [cost]
+    weights = "effort"             # 1/effort^2 ("effort"), "uniform", a number, or {joint = k}
+    regularization = 1e-3
+    [solver]
+    formulation = "analytic"       # analytic, free, full
+    nodes_per_phase = 5
+"""
+from __future__ import annotations
+
+import copy
+import tomllib
+from dataclasses import dataclass, field
+from functools import cached_property
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import GaitError, GaitoptError, ProblemFileError
+from ..machine.model import Machine
+
+TABLES = {
+    "name": None, "description": None, "machine": None,
+    "gait": ("pattern", "duty_factor", "offsets", "phases", "cycle_time", "speed", "step_length", "step_height",
+             "n_cycles", "body_height", "nominal_q", "nominal_feet", "forward"),
+    "constraints": ("mu", "min_normal_force", "body_height", "height_margin", "attitude", "effort_limits",
+                    "velocity_limits"),
+    "cost": ("weights", "regularization"),
+    "solver": ("formulation", "nodes_per_phase", "max_iter", "tol", "expand", "print_level"),
+}
+DEFAULTS = {
+    "constraints": {"mu": 0.6, "min_normal_force": 1.0, "height_margin": 0.02, "attitude": 0.15,
+                    "effort_limits": True, "velocity_limits": True},
+    "cost": {"weights": "effort", "regularization": 1e-3},
+    "solver": {"formulation": "analytic", "nodes_per_phase": 5, "max_iter": 500, "tol": 1e-6, "expand": True,
+               "print_level": 0},
+}
+
+
+def _err(file, key, message):
+    return ProblemFileError(message, file=file, key=key)
+
+
+def _number(raw, file, key, *, positive=False, nonneg=False, integer=False):
+    if isinstance(raw, bool) or not isinstance(raw, (int, float)):
+        raise _err(file, key, f"must be a number, got {raw!r}")
+    if integer and (float(raw) != int(raw)):
+        raise _err(file, key, f"must be an integer, got {raw!r}")
+    v = int(raw) if integer else float(raw)
+    if not np.isfinite(v):
+        raise _err(file, key, f"must be finite, got {raw!r}")
+    if positive and v <= 0:
+        raise _err(file, key, f"must be > 0, got {raw!r}")
+    if nonneg and v < 0:
+        raise _err(file, key, f"must be >= 0, got {raw!r}")
+    return v
+
+
+def parse_value(text: str):
+    """A ``--set`` value: a TOML value (number, bool, string, array, inline table), else a bare string."""
+    try:
+        return tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        return text
+
+
+def apply_overrides(raw: dict, overrides, file=None) -> dict:
+    """A deep copy of ``raw`` with dotted ``key=value`` overrides (strings or a dict) applied."""
+    out = copy.deepcopy(raw)
+    items = overrides.items() if isinstance(overrides, dict) else [_split(o, file) for o in overrides]
+    for key, value in items:
+        parts = key.split(".")
+        if parts[0] not in TABLES:
+            raise _err(file, key, f"unknown key; top-level keys are {', '.join(TABLES)}")
+        allowed = TABLES[parts[0]]
+        if allowed is not None and (len(parts) < 2 or parts[1] not in allowed):
+            raise _err(file, key, f"unknown key; keys of [{parts[0]}] are {', '.join(allowed)}")
+        node = out
+        for p in parts[:-1]:
+            if p not in node or not isinstance(node[p], dict):
+                if isinstance(node.get(p), list):
+                    raise _err(file, key, "cannot set inside a list")
+                node[p] = {}
+            node = node[p]
+        node[parts[-1]] = parse_value(value) if isinstance(value, str) and not isinstance(overrides, dict) else value
+    return out
+
+
+def _split(item, file):
+    if "=" not in item:
+        raise _err(file, item, "an override must be KEY=VALUE")
+    k, v = item.split("=", 1)
+    return k.strip(), v.strip()
+
+
+@dataclass(frozen=True, eq=False)
+class Problem:
+    """A validated gait-optimisation problem.
+
+    Attributes
+    ----------
+    name : str
+    file : Path or None
+    raw : dict
+        The problem as read (after overrides), for ``summary.json``.
+    machine : Machine
+    program : gaitopt.gait.GaitProgram
+    nominal_q : (N, 3) ndarray
+        Joint-space guess of the nominal posture (inverse kinematics seed).
+    settings : gaitopt.optimize.transcription.Settings
+    nodes_per_phase : int
+    solver_options : dict
+    """
+
+    name: str
+    file: Path | None
+    raw: dict
+    machine: Machine
+    program: object
+    nominal_q: np.ndarray
+    settings: object
+    nodes_per_phase: int
+    solver_options: dict = field(default_factory=dict)
+
+    @cached_property
+    def grid(self):
+        """The program sampled on the shooting grid, with inverse kinematics (raises if a foot is out of reach)."""
+        return build_grid(self)
+
+    def structure_key(self) -> tuple:
+        """Problems with equal keys share one NLP: only parameters and bounds differ."""
+        s = self.settings
+        return (self.machine, self.settings.formulation, self.nodes_per_phase, self.program.n_cycles,
+                tuple(tuple(map(tuple, ph.stance[None, :])) for ph in self.program.schedule.phases),
+                s.effort_limits, s.velocity_limits, s.regularization,
+                tuple(sorted(self.solver_options.items())))
+
+    def with_overrides(self, overrides) -> "Problem":
+        """A new problem from this one's raw tables with dotted overrides applied."""
+        return problem_from_dict(apply_overrides(self.raw, overrides, self.file), self.file, self.name)
+
+    def describe(self) -> str:
+        p, s = self.program, self.settings
+        lo, hi = s.height_bounds
+        return "\n".join([
+            f"problem {self.name}: machine {self.machine.name}, {self.machine.n_legs} legs, "
+            f"{self.machine.total_mass:.4g} kg",
+            f"gait {p.table.name if hasattr(p.table, 'name') else 'custom'}: cycle {p.cycle_time:.4g} s x "
+            f"{p.n_cycles}, speed {p.speed:.4g} m/s, stride {p.stride:.4g} m, step height {p.step_height:.4g} m, "
+            f"body height {p.body_height:.4g} m, {p.schedule.n_phases} phases",
+            f"constraints: mu {s.mu:.3g}, min normal force {s.min_normal_force:.3g} N, body height "
+            f"[{lo:.4g}, {hi:.4g}] m, |roll|,|pitch| <= {s.attitude_bound:.3g} rad",
+            f"solver: {s.formulation}, {self.nodes_per_phase} nodes per phase",
+        ])
+
+
+def load_problem(path, overrides=()) -> Problem:
+    """Read and validate a problem TOML file; ``overrides`` are ``"key=value"`` strings or a dict."""
+    path = Path(path)
+    if not path.is_file():
+        raise ProblemFileError("file not found", file=path)
+    try:
+        raw = tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as e:
+        raise ProblemFileError(f"malformed TOML: {e}", file=path) from None
+    except UnicodeDecodeError:
+        raise ProblemFileError("not a text file", file=path) from None
+    if overrides:
+        raw = apply_overrides(raw, overrides, path)
+    return problem_from_dict(raw, path, raw.get("name", path.stem))
+
+
+def _table(raw, name, file):
+    t = raw.get(name, {})
+    if not isinstance(t, dict):
+        raise _err(file, name, f"must be a table, got {type(t).__name__}")
+    allowed = TABLES[name]
+    for k in t:
+        if k not in allowed:
+            raise _err(file, f"{name}.{k}", f"unknown key; keys of [{name}] are {', '.join(allowed)}")
+    return {**DEFAULTS.get(name, {}), **t}
+
+
+def problem_from_dict(raw: dict, file=None, name=None) -> Problem:
+    """Validate the tables of a problem (see the module docstring)."""
+    from ..machine.toml_io import machine_from_table
+    from .transcription import FORMULATIONS, Settings
+
+    for k in raw:
+        if k not in TABLES:
+            raise _err(file, k, f"unknown key; top-level keys are {', '.join(TABLES)}")
+    if "machine" not in raw:
+        raise _err(file, "machine", "no [machine] table (give the machine inline, or machine = \"file\")")
+    if isinstance(raw["machine"], str):  # machine = "path/to/machine.toml" or a URDF, relative to the problem
+        from ..machine.load import load_machine
+        mpath = Path(raw["machine"])
+        if not mpath.is_absolute() and file is not None:
+            mpath = Path(file).parent / mpath
+        try:
+            machine = load_machine(mpath)
+        except GaitoptError as e:
+            raise _err(file, "machine", str(e)) from None
+    else:
+        machine = machine_from_table(raw["machine"], file if file is not None else "<problem>")
+    gait, cons, cost, solver = (_table(raw, t, file) for t in ("gait", "constraints", "cost", "solver"))
+    nominal_q = _nominal_q(machine, gait.get("nominal_q"), file)
+    program = _program(machine, gait, nominal_q, file)
+    # constraints
+    mu = _number(cons["mu"], file, "constraints.mu", positive=True)
+    fmin = _number(cons["min_normal_force"], file, "constraints.min_normal_force", nonneg=True)
+    att = _number(cons["attitude"], file, "constraints.attitude", positive=True)
+    if "body_height" in cons:
+        bh = cons["body_height"]
+        if not (isinstance(bh, list) and len(bh) == 2):
+            raise _err(file, "constraints.body_height", "must be [min, max] in m")
+        lo, hi = (_number(v, file, "constraints.body_height") for v in bh)
+        if lo > hi:
+            raise _err(file, "constraints.body_height", f"min {lo} exceeds max {hi}")
+        if not lo <= program.body_height <= hi:
+            raise _err(file, "constraints.body_height",
+                       f"the program's body height {program.body_height:.4g} m is outside [{lo}, {hi}]")
+    else:
+        mg = _number(cons["height_margin"], file, "constraints.height_margin", nonneg=True)
+        lo, hi = program.body_height - mg, program.body_height + mg
+    for k in ("effort_limits", "velocity_limits"):
+        if not isinstance(cons[k], bool):
+            raise _err(file, f"constraints.{k}", f"must be true or false, got {cons[k]!r}")
+    # cost
+    weights = _weights(machine, cost["weights"], file)
+    reg = _number(cost["regularization"], file, "cost.regularization", nonneg=True)
+    # solver
+    form = solver["formulation"]
+    if form not in FORMULATIONS:
+        raise _err(file, "solver.formulation", f"must be one of {', '.join(FORMULATIONS)}, got {form!r}")
+    npp = _number(solver["nodes_per_phase"], file, "solver.nodes_per_phase", integer=True)
+    if npp < 1:
+        raise _err(file, "solver.nodes_per_phase", f"must be >= 1, got {npp}")
+    opts = {"max_iter": _number(solver["max_iter"], file, "solver.max_iter", integer=True, positive=True),
+            "tol": _number(solver["tol"], file, "solver.tol", positive=True),
+            "expand": bool(solver["expand"]),
+            "print_level": _number(solver["print_level"], file, "solver.print_level", integer=True, nonneg=True)}
+    settings = Settings(weights=tuple(map(tuple, weights)), formulation=form, mu=mu, min_normal_force=fmin,
+                        height_bounds=(lo, hi), attitude_bound=att, regularization=reg,
+                        effort_limits=cons["effort_limits"], velocity_limits=cons["velocity_limits"])
+    prob = Problem(str(name or (Path(file).stem if file else machine.name)), Path(file) if file else None,
+                   raw, machine, program, nominal_q, settings, int(npp), opts)
+    _ = prob.grid  # inverse kinematics of the whole program: reach errors surface here
+    return prob
+
+
+def _nominal_q(machine: Machine, value, file) -> np.ndarray:
+    n = machine.n_legs
+    if value is None:
+        lo, hi = machine.limits("lower"), machine.limits("upper")
+        mid = np.where(np.isfinite(lo) & np.isfinite(hi), 0.5 * (lo + hi), 0.0)
+        return mid
+    if isinstance(value, dict):
+        q = _nominal_q(machine, None, file)
+        for leg, v in value.items():
+            if leg not in machine.leg_names:
+                raise _err(file, f"gait.nominal_q.{leg}", f"no such leg (legs: {', '.join(machine.leg_names)})")
+            q[machine.leg_index(leg)] = _vector3(v, file, f"gait.nominal_q.{leg}")
+        return q
+    arr = np.asarray(value, dtype=object)
+    if arr.shape == (3,):
+        return np.tile(_vector3(value, file, "gait.nominal_q"), (n, 1))
+    if arr.shape == (n, 3):
+        return np.array([_vector3(v, file, f"gait.nominal_q[{j}]") for j, v in enumerate(value)])
+    raise _err(file, "gait.nominal_q", f"must be 3 numbers (every leg), {n} x 3 numbers, or a table per leg")
+
+
+def _vector3(v, file, key):
+    if not isinstance(v, list) or len(v) != 3:
+        raise _err(file, key, f"must be 3 numbers, got {v!r}")
+    return np.array([_number(x, file, key) for x in v])
+
+
+def _weights(machine: Machine, value, file) -> np.ndarray:
+    key = "cost.weights"
+    if value == "effort":
+        return machine.default_weights()
+    if value == "uniform":
+        return np.ones((machine.n_legs, 3))
+    if isinstance(value, (int, float)) and not isinstance(value, bool):
+        return np.full((machine.n_legs, 3), _number(value, file, key, positive=True))
+    if isinstance(value, dict):
+        k = machine.default_weights()
+        index = {n: (j, i) for j, leg in enumerate(machine.legs) for i, n in enumerate(leg.joint_names)}
+        for name, v in value.items():
+            if name not in index:
+                raise _err(file, f"{key}.{name}", "no joint of that name")
+            k[index[name]] = _number(v, file, f"{key}.{name}", positive=True)
+        return k
+    raise _err(file, key, f"must be 'effort', 'uniform', a positive number or a table of joints, got {value!r}")
+
+
+def _program(machine: Machine, gait: dict, nominal_q, file):
+    from ..gait import ContactSchedule, GaitParameters, PhaseTable, make_program
+    from ..gait.ik import LegIK
+
+    feet = gait.get("nominal_feet")
+    if feet is None:
+        feet = LegIK(machine).feet(np.zeros(3), np.zeros(3), nominal_q)
+    try:
+        for k in ("cycle_time", "step_height"):
+            if k not in gait:
+                raise _err(file, f"gait.{k}", "missing required key")
+        if "speed" not in gait and "step_length" not in gait:
+            raise _err(file, "gait.speed", "give the body speed (m/s) or the step length (m)")
+        params = GaitParameters(
+            cycle_time=gait["cycle_time"], step_height=gait["step_height"], nominal_feet=feet,
+            speed=gait.get("speed"), step_length=gait.get("step_length"), n_cycles=gait.get("n_cycles", 1),
+            body_height=gait.get("body_height"), duty_factor=gait.get("duty_factor"),
+            forward=gait.get("forward", (1.0, 0.0, 0.0)))
+        given = [k for k in ("pattern", "offsets", "phases") if k in gait]
+        if len(given) != 1:
+            raise _err(file, "gait.pattern", "give exactly one of pattern, offsets (with duty_factor) or phases")
+        if "pattern" in gait:
+            table = gait["pattern"]
+            if not isinstance(table, str):
+                raise _err(file, "gait.pattern", f"must be a string, got {table!r}")
+        elif "offsets" in gait:
+            off = gait["offsets"]
+            if not isinstance(off, dict) or set(off) != set(machine.leg_names):
+                raise _err(file, "gait.offsets", f"must give a phase offset for every leg: {', '.join(machine.leg_names)}")
+            if "duty_factor" not in gait:
+                raise _err(file, "gait.duty_factor", "required with offsets")
+            table = PhaseTable(machine.leg_names, gait["duty_factor"], [off[n] for n in machine.leg_names])
+        else:
+            ph = gait["phases"]
+            if not isinstance(ph, list) or not all(isinstance(p, dict) and set(p) == {"stance", "duration"} for p in ph):
+                raise _err(file, "gait.phases", "must be a list of {stance = [legs], duration = s}")
+            table = ContactSchedule.from_sets([(p["stance"], p["duration"]) for p in ph], machine.leg_names)
+        return make_program(machine, table, params)
+    except GaitError as e:
+        raise ProblemFileError(e.reason, file=file, key=e.key or "gait", instant=e.instant) from None
+
+
+def build_grid(problem: Problem):
+    """Sample the program on the shooting grid and solve the legs' inverse kinematics at every node."""
+    from ..gait.ik import LegIK
+    from .transcription import Grid
+
+    prog, m = problem.program, problem.machine
+    try:
+        ng = prog.node_times(problem.nodes_per_phase)
+    except GaitError as e:
+        raise ProblemFileError(e.reason, file=problem.file, key=e.key) from None
+    t = np.asarray(ng.times)
+    K = len(t) - 1
+    pos, vel, acc, _ = prog.foot_motion(t[:-1])
+    bp, bv, _ = prog.body_motion(t)
+    ik = LegIK(m)
+    q = np.empty((K, m.n_legs, 3))
+    qq = problem.nominal_q
+    for k in range(K):
+        qq, err = ik.solve(bp[k], np.zeros(3), pos[k], qq)
+        if err.max() > 1e-6:
+            j = int(np.argmax(err))
+            raise ProblemFileError(
+                f"leg {m.leg_names[j]} cannot reach its foot target at t={t[k]:.4g} s (miss {err[j]:.3g} m within "
+                "the joint limits): the step is longer than the leg reaches, or the body too high/low",
+                file=problem.file, key="gait.step_length")
+        q[k] = qq
+    return Grid(t, np.asarray(ng.stance, dtype=bool), np.asarray(ng.phase_index), pos, vel, acc, bp, bv, q,
+                prog.stride_vector * prog.n_cycles, prog.up)

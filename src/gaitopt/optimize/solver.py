@@ -1,0 +1,356 @@
+"""IPOPT through ``casadi.nlpsol``: building, solving, warm starts and failure reports.
+
+:class:`Solver` builds the NLP of a problem once; :meth:`Solver.solve` can then
+solve any problem with the same structure (:meth:`Problem.structure_key`),
+passing the numbers that differ as NLP parameters and bounds. This is what
+parameter sweeps reuse. :func:`solve` is the one-call form; :func:`analyze`
+evaluates the nominal program without optimising (the first problem of
+dynamics).
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+
+from ..conventions import rpy_to_matrix
+from ..errors import GaitoptError, SolveError
+from .problem import Problem
+from ..results.result import Result
+from .transcription import build, initial_guess, parameters
+
+#: Relative size of a violated bound that counts as infeasible in reports.
+FEAS_TOL = 1e-6
+
+
+class _Progress(ca.Callback):
+    """IPOPT iteration callback: calls ``fn(iteration, objective, infeasibility)``."""
+
+    def __init__(self, nx, ng, np_, lbg, ubg, fn):
+        ca.Callback.__init__(self)
+        self.nx, self.ng, self.np_, self.fn = nx, ng, np_, fn
+        self.lbg, self.ubg = lbg, ubg
+        self.iteration = 0
+        self.construct("progress", {})
+
+    def get_n_in(self):
+        return ca.nlpsol_n_out()
+
+    def get_n_out(self):
+        return 1
+
+    def get_name_in(self, i):
+        return ca.nlpsol_out(i)
+
+    def get_name_out(self, i):
+        return "ret"
+
+    def get_sparsity_in(self, i):
+        n = ca.nlpsol_out(i)
+        if n == "f":
+            return ca.Sparsity.scalar()
+        if n in ("x", "lam_x"):
+            return ca.Sparsity.dense(self.nx)
+        if n in ("g", "lam_g"):
+            return ca.Sparsity.dense(self.ng)
+        return ca.Sparsity(0, 0)
+
+    def eval(self, arg):
+        names = [ca.nlpsol_out(i) for i in range(ca.nlpsol_n_out())]
+        g = np.asarray(arg[names.index("g")]).reshape(-1)
+        inf = float(np.max(np.concatenate([[0.0], self.lbg - g, g - self.ubg])))
+        self.fn(self.iteration, float(arg[names.index("f")]), inf)
+        self.iteration += 1
+        return [0]
+
+
+@dataclass
+class Solution:
+    """The outcome of a solve.
+
+    Attributes
+    ----------
+    problem : Problem
+    result : Result
+        The trajectory at the final iterate (valid only if ``success``).
+    success : bool
+        IPOPT converged and no constraint is violated by more than FEAS_TOL.
+    status : str
+        IPOPT's return status.
+    iterations : int
+    wall_time : float
+        Seconds in the solver (building excluded).
+    build_time : float
+        Seconds it took to build the solver's NLP (the same for every solve a Solver does).
+    violations : list of dict
+        The worst violated constraints: ``what``, ``node``, ``time``, ``amount``.
+    nominal_integral : float
+        The integral of J* over the nominal program.
+    x : ndarray
+        The final iterate (for warm starts).
+    """
+
+    problem: Problem
+    result: Result
+    success: bool
+    status: str
+    iterations: int
+    wall_time: float
+    build_time: float
+    violations: list
+    nominal_integral: float
+    x: np.ndarray = field(repr=False, default=None)
+
+    @property
+    def integral(self) -> float:
+        return self.result.integral_J()
+
+    def report(self) -> str:
+        """A readable failure report: status and the violated constraints, where and by how much."""
+        lines = [f"{self.problem.name}: {self.status} after {self.iterations} iterations"]
+        if not self.violations:
+            lines.append("no constraint is violated at the final iterate")
+        for v in self.violations:
+            unit = f" {v['unit']}" if v.get("unit") else ""
+            lines.append(f"  {v['what']}: violated by {v['amount']:.3g}{unit} at node {v['node']} "
+                         f"(t={v['time']:.4g} s)")
+        return "\n".join(lines)
+
+    def save(self, directory, plots: bool = True):
+        """Write the result folder (atomically). Refuses an unsuccessful solve: nothing invalid is written."""
+        if not self.success:
+            raise SolveError(f"{self.problem.name}: not saved, the solve did not succeed ({self.status}); "
+                             + (self.violations[0]["what"] + f" violated by {self.violations[0]['amount']:.3g} "
+                                + self.violations[0].get("unit", "") if self.violations else "no feasible point"),
+                             report=self.report())
+        return self.result.save(directory, plots=plots)
+
+
+class Solver:
+    """The NLP of one problem structure and its IPOPT instance, built once."""
+
+    def __init__(self, problem: Problem, progress=None):
+        t0 = time.perf_counter()
+        self.problem = problem
+        self.key = problem.structure_key()
+        self.tr = build(problem.machine, problem.settings, problem.grid)
+        opts = problem.solver_options
+        ipopt = {"print_level": int(opts.get("print_level", 0)), "max_iter": int(opts.get("max_iter", 500)),
+                 "tol": float(opts.get("tol", 1e-6)), "sb": "yes",
+                 "acceptable_tol": 1e-6, "acceptable_iter": 10}
+        nlp_opts = {"ipopt": ipopt, "print_time": False, "expand": bool(opts.get("expand", True))}
+        self._progress_fn = progress
+        if progress is not None:
+            self._cb = _Progress(self.tr.nlp["x"].shape[0], self.tr.nlp["g"].shape[0], self.tr.nlp["p"].shape[0],
+                                 self.tr.lbg, self.tr.ubg, self._on_iteration)
+            nlp_opts["iteration_callback"] = self._cb
+        self.nlpsol = ca.nlpsol("gait", "ipopt", self.tr.nlp, nlp_opts)
+        self._g = _constraint_function(self.tr)
+        self.build_time = time.perf_counter() - t0
+
+    def _on_iteration(self, it, f, inf):
+        if self._progress_fn is not None:
+            self._progress_fn(it, f, inf)
+
+    def compatible(self, problem: Problem) -> bool:
+        return problem.structure_key() == self.key
+
+    def solve(self, problem: Problem | None = None, x0=None, progress=None) -> Solution:
+        """Solve ``problem`` (default: the one built for); ``x0`` warm-starts from a previous iterate."""
+        problem = problem or self.problem
+        if not self.compatible(problem):
+            raise GaitoptError(f"problem {problem.name} does not share this solver's NLP structure")
+        tr = self.tr
+        grid = problem.grid
+        p = parameters(problem.machine, problem.settings, grid)
+        lbg, ubg = self._bounds(problem)
+        view = _with_grid(tr, grid, p)
+        x_nominal = initial_guess(view)
+        if x0 is None:
+            x0 = x_nominal
+        if progress is not None:
+            self._progress_fn = progress
+        if hasattr(self, "_cb"):
+            self._cb.iteration = 0
+            self._cb.lbg, self._cb.ubg = lbg, ubg
+        t0 = time.perf_counter()
+        try:
+            out = self.nlpsol(x0=x0, p=p, lbx=tr.lbx, ubx=tr.ubx, lbg=lbg, ubg=ubg)
+            stats = self.nlpsol.stats()
+            status, iters = stats.get("return_status", "unknown"), int(stats.get("iter_count", -1))
+            x = np.asarray(out["x"]).reshape(-1)
+        except RuntimeError as e:  # an evaluation error inside IPOPT (NaN, ...)
+            status, iters, x = f"solver error: {str(e).splitlines()[-1]}", -1, np.asarray(x0, dtype=float)
+        wall = time.perf_counter() - t0
+        nominal = self._integral(view, x_nominal)
+        violations = _violations(view, x, lbg, ubg, self._g)
+        finite = np.all(np.isfinite(x))
+        success = bool(finite and status in ("Solve_Succeeded", "Solved_To_Acceptable_Level") and
+                       not [v for v in violations if v["amount"] > FEAS_TOL])
+        if not finite:
+            violations.insert(0, {"what": "the iterate is not finite (NaN)", "node": 0, "time": 0.0,
+                                  "amount": float("nan")})
+        result = make_result(problem, view, x if finite else x_nominal, {
+            "status": status, "success": success, "iterations": iters, "wall_time": wall,
+            "build_time": self.build_time, "nominal_integral_J": nominal})
+        return Solution(problem, result, success, status, iters, wall, self.build_time,
+                        physical_violations(violations, result, problem), nominal, x)
+
+    def _bounds(self, problem):
+        lbg, ubg = self.tr.lbg.copy(), self.tr.ubg.copy()
+        lo, hi = problem.settings.height_bounds
+        cos_tilt = float(np.cos(min(problem.settings.attitude_bound, np.pi)))
+        for i, lab in enumerate(self.tr.labels):
+            if lab[0] == "body height":
+                lbg[i], ubg[i] = lo, hi
+            elif lab[0].startswith("body tilt"):
+                lbg[i] = cos_tilt
+        return lbg, ubg
+
+    def _integral(self, tr, x):
+        ev = tr.evaluate(x)
+        h = np.diff(tr.grid.times)
+        return float(np.dot(ev["J"], h))
+
+
+def _with_grid(tr, grid, p):
+    """A shallow view of a transcription with another (structurally equal) grid and parameters."""
+    from copy import copy
+
+    view = copy(tr)
+    view.grid, view.p = grid, p
+    return view
+
+
+def _constraint_function(tr) -> ca.Function:
+    """``g(x, p)`` of the NLP, for the violation reports (built once per solver)."""
+    return ca.Function("g", [tr.nlp["x"], tr.nlp["p"]], [tr.nlp["g"]])
+
+
+def _violations(tr, x, lbg, ubg, gfun, top=10) -> list:
+    g = np.asarray(gfun(x, tr.p)).reshape(-1)
+    amount = np.maximum(lbg - g, g - ubg)
+    amount = np.where(np.isnan(g), np.inf, amount)
+    order = np.argsort(-amount)
+    out, seen = [], set()
+    for i in order:
+        if amount[i] <= FEAS_TOL or len(out) >= top:
+            break
+        what, _, _, node = tr.labels[i]
+        if (what, node) in seen:
+            continue
+        seen.add((what, node))
+        out.append({"what": what, "node": int(node), "time": float(tr.grid.times[min(node, len(tr.grid.times) - 1)]),
+                    "amount": float(amount[i])})
+    lbx, ubx = tr.lbx, tr.ubx
+    bx = np.maximum(lbx - x, x - ubx)
+    if np.any(bx > FEAS_TOL):
+        i = int(np.argmax(bx))
+        out.append({"what": f"variable bound (index {i})", "node": 0, "time": 0.0, "amount": float(bx[i])})
+    return out
+
+
+def physical_violations(violations, result: Result, problem: Problem) -> list:
+    """Violations in physical units (``amount`` and ``unit``), read off the result at the violating node.
+
+    Friction: |F_t| - mu F_n [N]; normal force: f_min - F_n [N]; effort and velocity: excess over the
+    limit [N m, N, rad/s, m/s]; tilt: excess angle [rad]; the others keep their own units.
+    """
+    m, st = problem.machine, problem.settings
+    up = result.up
+    joints = {j.name: (a, i, j) for a, leg in enumerate(m.legs) for i, j in enumerate(leg.joints)}
+    out = []
+    for v in violations:
+        v = dict(v)
+        k, what = min(v["node"], result.n_nodes - 1), v["what"]
+        unit = v.get("unit", "")
+        if what.startswith(("friction cone of leg ", "minimum normal force of leg ")):
+            leg = m.leg_index(what.rsplit(" ", 1)[-1])
+            F = result.reactions[k, leg]
+            fn = float(F @ up)
+            ft = float(np.linalg.norm(F - fn * up))
+            v["amount"] = ft - st.mu * fn if what.startswith("friction") else st.min_normal_force - fn
+            unit = "N"
+        elif what.startswith(("effort limit of joint ", "velocity limit of joint ")):
+            a, i, joint = joints[what.rsplit(" ", 1)[-1]]
+            if what.startswith("effort"):
+                v["amount"] = abs(float(result.gdf[k, a, i])) - joint.effort
+                unit = "N m" if joint.revolute else "N"
+            else:
+                v["amount"] = abs(float(result.dq[k, a, i])) - joint.velocity
+                unit = "rad/s" if joint.revolute else "m/s"
+        elif what.startswith("body tilt"):
+            R = rpy_to_matrix(result.base_rpy[k])
+            v["amount"] = float(np.arccos(np.clip(up @ R @ up, -1, 1))) - st.attitude_bound
+            unit = "rad"
+        elif what == "body height":
+            unit = "m"
+        v["unit"] = unit
+        out.append(v)
+    return out
+
+
+def make_result(problem: Problem, tr, x, status: dict) -> Result:
+    """The Result of iterate ``x``: K + 1 rows; the last node is the periodic image of the first."""
+    from ..gait.ik import LegIK
+
+    parts = tr.unpack(x)
+    ev = tr.evaluate(x)
+    grid, m = tr.grid, problem.machine
+    K = grid.n_intervals
+    X, U, q = parts["X"], parts["U"], parts["q"]
+    wrap = lambda a: np.concatenate([a, a[:1]], axis=0)
+    ik = LegIK(m)
+    feet = np.stack([ik.feet(X[k, 0:3], X[k, 3:6], q[k]) for k in range(K)])
+    feet = np.concatenate([feet, feet[:1] + grid.shift], axis=0)
+    stance = wrap(grid.stance)
+    summary = {"problem": _jsonable_problem(problem), "solver": dict(status),
+               "formulation": problem.settings.formulation, "n_nodes": K + 1}
+    res = Result(machine=m, time=grid.times, phase=wrap(grid.phase), stance=stance,
+                 base_position=X[:, 0:3], base_rpy=X[:, 3:6], base_velocity=X[:, 6:9],
+                 base_angular_velocity=X[:, 9:12], base_acceleration=wrap(U[:, 0:3]),
+                 base_angular_acceleration=wrap(U[:, 3:6]), q=wrap(q), dq=wrap(ev["dq"]), ddq=wrap(ev["ddq"]),
+                 gdf=wrap(ev["gdf"]), reactions=wrap(ev["reactions"]), foot_position=feet,
+                 cost_density=wrap(ev["J"]), mu=problem.settings.mu, up=grid.up, summary=summary)
+    return res.with_headline()
+
+
+def _jsonable_problem(problem: Problem) -> dict:
+    import json
+
+    def clean(v):
+        if isinstance(v, dict):
+            return {k: clean(x) for k, x in v.items()}
+        if isinstance(v, (list, tuple)):
+            return [clean(x) for x in v]
+        if isinstance(v, (str, int, float, bool)) or v is None:
+            return v
+        return str(v)
+
+    raw = clean(problem.raw)
+    json.dumps(raw)
+    return {"name": problem.name, "file": str(problem.file) if problem.file else None, "tables": raw}
+
+
+def solve(problem: Problem, progress=None, x0=None) -> Solution:
+    """Build and solve ``problem`` with IPOPT (see :class:`Solver`)."""
+    return Solver(problem, progress=progress).solve(x0=x0)
+
+
+def analyze(problem: Problem) -> Solution:
+    """Evaluate the nominal program (no optimisation): the first problem of dynamics at every node."""
+    t0 = time.perf_counter()
+    tr = build(problem.machine, problem.settings, problem.grid)
+    x0 = tr.x0
+    lbg, ubg = tr.lbg.copy(), tr.ubg.copy()
+    violations = _violations(tr, x0, lbg, ubg, _constraint_function(tr))
+    nominal = float(np.dot(tr.evaluate(x0)["J"], np.diff(tr.grid.times)))
+    wall = time.perf_counter() - t0
+    ok = not [v for v in violations if v["amount"] > FEAS_TOL]
+    status = "nominal program" + ("" if ok else " (violates constraints)")
+    result = make_result(problem, tr, x0, {"status": status, "success": ok, "iterations": 0, "wall_time": wall,
+                                            "build_time": 0.0, "nominal_integral_J": nominal})
+    return Solution(problem, result, True, status, 0, wall, 0.0, physical_violations(violations, result, problem),
+                    nominal, x0)

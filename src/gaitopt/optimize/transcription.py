@@ -1,0 +1,468 @@
+"""The one place the multiple-shooting NLP over the body trajectory is assembled.
+
+Decision variables (K shooting intervals, nodes k = 0..K):
+
+- body state ``X_k = [p, rpy, V, omega]`` (12) at every node: position of the
+  body frame's origin, URDF roll-pitch-yaw, world linear and angular velocity;
+- control ``U_k = [W, eps]`` (6) on every interval: the body's linear and
+  angular acceleration (world), constant on the interval;
+- joint positions ``q_k`` (3N) at nodes 0..K-1, with foot equality constraints
+  (stance feet on their footholds, swing feet on the program's profile); the
+  joint velocities and accelerations follow exactly from the foot motion by
+  the leg bases: ``dq_j = E_j^{-1} (v_foot - v_0)``, ``ddq_j = E_j^{-1} (a_foot - a_0)``;
+- formulation extras: ``"free"`` adds the independent GDF (3 per three-support
+  node, ``3m - 6`` with m stance legs), ``"full"`` all stance GDF (``3m``) with
+  the six body equations as constraints.
+
+Each node is a small unit (:func:`node_function`) that knows its cost J*,
+its constraints and their bounds; nodes sharing a stance set share one
+``casadi.Function`` evaluated through ``map``. Continuity is exact for the
+position and velocity (piecewise-constant acceleration) and RK4 for the
+roll-pitch-yaw kinematics ``d(rpy)/dt = T(rpy)^{-1} omega``.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from itertools import combinations
+
+import casadi as ca
+import numpy as np
+
+from ..conventions import ca_rpy_to_matrix
+from ..mechanics.distribution import (BASIS_CHOICES, basis_quality_function, kkt_expressions, paper_elimination,
+                           paper_expressions, paper_gdf)
+from ..mechanics.dynamics import dynamics_expressions
+from ..errors import GaitoptError
+from ..mechanics.kinematics import forward
+from ..machine.model import Machine
+
+FORMULATIONS = ("analytic", "free", "full")
+
+
+@dataclass(frozen=True, eq=False)
+class Grid:
+    """The gait program sampled on the shooting grid (K intervals, K + 1 nodes).
+
+    Attributes
+    ----------
+    times : (K + 1,) s
+    stance : (K, N) bool
+        Stance set of node k (the one of interval k).
+    phase : (K,) int
+    foot_pos, foot_vel, foot_acc : (K, N, 3)
+        World-frame foot motion demanded by the program at node k.
+    body_pos, body_vel : (K + 1, 3)
+        Nominal body-origin trajectory (the initial guess).
+    q_guess : (K, N, 3)
+        Joint positions of the nominal program (inverse kinematics).
+    shift : (3,)
+        Periodicity: ``p_K = p_0 + shift`` (the stride of the whole horizon).
+    up : (3,)
+        Unit vector against gravity (the ground normal).
+    """
+
+    times: np.ndarray
+    stance: np.ndarray
+    phase: np.ndarray
+    foot_pos: np.ndarray
+    foot_vel: np.ndarray
+    foot_acc: np.ndarray
+    body_pos: np.ndarray
+    body_vel: np.ndarray
+    q_guess: np.ndarray
+    shift: np.ndarray
+    up: np.ndarray
+
+    @property
+    def n_intervals(self) -> int:
+        return len(self.times) - 1
+
+
+@dataclass(frozen=True)
+class Settings:
+    """Numbers of the optimal-control problem (weights (N, 3), friction, bounds)."""
+
+    weights: tuple
+    formulation: str = "analytic"
+    mu: float = 0.6
+    min_normal_force: float = 1.0
+    height_bounds: tuple = (-np.inf, np.inf)
+    attitude_bound: float = 0.3
+    regularization: float = 1e-3
+    effort_limits: bool = True
+    velocity_limits: bool = True
+
+
+def rpy_rate_inverse(rpy):
+    """T(rpy)^{-1}: ``d(rpy)/dt = T^{-1} omega`` for URDF roll-pitch-yaw (singular at pitch = +-pi/2)."""
+    p, y = rpy[1], rpy[2]
+    cp, sp, cy, sy = ca.cos(p), ca.sin(p), ca.cos(y), ca.sin(y)
+    return ca.vertcat(ca.horzcat(cy / cp, sy / cp, 0), ca.horzcat(-sy, cy, 0),
+                      ca.horzcat(cy * sp / cp, sy * sp / cp, 1))
+
+
+def integrator_function(substeps: int = 2) -> ca.Function:
+    """``phi(X, U, h) -> X+``: exact for p, V, omega under constant (W, eps); RK4 for rpy."""
+    X, U, h = ca.SX.sym("X", 12), ca.SX.sym("U", 6), ca.SX.sym("h")
+    p, rpy, v, w = X[0:3], X[3:6], X[6:9], X[9:12]
+    a, e = U[0:3], U[3:6]
+    dt = h / substeps
+    r = rpy
+    for s in range(substeps):
+        t0 = s * dt
+        f = lambda rr, t: ca.mtimes(rpy_rate_inverse(rr), w + e * t)
+        k1 = f(r, t0)
+        k2 = f(r + dt / 2 * k1, t0 + dt / 2)
+        k3 = f(r + dt / 2 * k2, t0 + dt / 2)
+        k4 = f(r + dt * k3, t0 + dt)
+        r = r + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    Xn = ca.vertcat(p + v * h + a * h * h / 2, r, v + a * h, w + e * h)
+    return ca.Function("phi", [X, U, h], [Xn], ["X", "U", "h"], ["X_next"])
+
+
+def _state_vector(X, U, q, dq, ddq):
+    R = ca_rpy_to_matrix(X[3:6])
+    return ca.vertcat(X[0:3], ca.vec(R), X[6:9], X[9:12], U[0:3], U[3:6], ca.vec(q), ca.vec(dq), ca.vec(ddq))
+
+
+def node_layout(machine: Machine, stance, formulation):
+    """Number of formulation extras of a node with stance mask ``stance``."""
+    m = int(np.sum(stance))
+    return {"analytic": 0, "free": 3 * m - 6, "full": 3 * m}[formulation]
+
+
+def node_function(machine: Machine, settings: Settings, stance, triple, basis) -> ca.Function:
+    """One node: ``(X, U, q, Z, P) -> (J, g_eq, g_in, gdf, F, dq, ddq)``.
+
+    P = [foot_pos (3N), foot_vel (3N), foot_acc (3N), k (3N), mu, f_min]. g_eq
+    must be zero; g_in is bounded by :func:`node_bounds`.
+    """
+    n = machine.n_legs
+    stance = np.asarray(stance, dtype=bool)
+    legs = list(np.flatnonzero(stance))
+    nz = node_layout(machine, stance, settings.formulation)
+    X, U, q = ca.SX.sym("X", 12), ca.SX.sym("U", 6), ca.SX.sym("q", 3, n)
+    Z, P = ca.SX.sym("Z", nz), ca.SX.sym("P", 12 * n + 2)
+    fp, fv, fa = (ca.reshape(P[i * 3 * n:(i + 1) * 3 * n], 3, n) for i in range(3))
+    k = ca.reshape(P[9 * n:12 * n], 3, n)
+    mu, fmin = P[12 * n], P[12 * n + 1]
+    zero = ca.SX.zeros(3, n)
+    g_vec = ca.DM(machine.gravity)
+    up = -g_vec / ca.norm_2(g_vec)
+    nil = ca.SX.zeros(3)
+    # exact inverse velocity and acceleration kinematics through the leg bases
+    ex0 = dynamics_expressions(machine, _state_vector(X, U, q, zero, zero), nil, nil)
+    _, _, _, lm0 = forward(machine, _state_vector(X, U, q, zero, zero))
+    dq = ca.horzcat(*[ca.mtimes(ex0["e_recip"][:, 3 * j:3 * j + 3].T, fv[:, j] - lm0[j].foot[1]) for j in range(n)])
+    _, _, _, lm1 = forward(machine, _state_vector(X, U, q, dq, zero))
+    ddq = ca.horzcat(*[ca.mtimes(ex0["e_recip"][:, 3 * j:3 * j + 3].T, fa[:, j] - lm1[j].foot[2]) for j in range(n)])
+    x = _state_vector(X, U, q, dq, ddq)
+    ex = dynamics_expressions(machine, x, nil, nil)
+    g_eq = [ca.vec(ex["foot"] - fp)]
+    Mg = machine.total_mass * float(np.linalg.norm(machine.gravity))
+    if settings.formulation == "analytic":
+        out = paper_expressions(machine, ex, triple, basis, k) if len(legs) == 3 else \
+            kkt_expressions(machine, ex, ca.DM(stance.astype(float)), k)
+    elif settings.formulation == "free":
+        rest = [j for j in legs if j not in triple]
+        F_rest = []
+        for r_i, j in enumerate(rest):
+            Qj = Z[3 + 3 * r_i:6 + 3 * r_i]
+            F_rest.append((j, Qj, ca.mtimes(ex["e_recip"][:, 3 * j:3 * j + 3], ex["H"][:, j] - Qj)))
+        ex_b = dict(ex)
+        for j, _, Fj in F_rest:  # the other stance legs' reactions act on the base triple as known forces
+            ex_b["E01"] = ex_b["E01"] - Fj
+            ex_b["E11"] = ex_b["E11"] - ca.cross(ex["foot"][:, j], Fj)
+        elim = paper_elimination(machine, ex_b, triple, basis)
+        out = paper_gdf(machine, ex_b, elim, Z[0:3], k)
+        gdf_cols = [out["gdf"][:, j] for j in range(n)]
+        F_cols = [out["reactions"][:, j] for j in range(n)]
+        cost = out["cost"]
+        for j, Qj, Fj in F_rest:
+            gdf_cols[j], F_cols[j] = Qj, Fj
+            cost += ca.dot(k[:, j], Qj * Qj)
+        out = {"gdf": ca.horzcat(*gdf_cols), "reactions": ca.horzcat(*F_cols), "cost": cost}
+    else:  # full
+        gdf_cols = [ex["H"][:, j] for j in range(n)]
+        F_cols = [ca.SX.zeros(3) for _ in range(n)]
+        cost = 0
+        for r_i, j in enumerate(legs):
+            Qj = Z[3 * r_i:3 * r_i + 3]
+            gdf_cols[j] = Qj
+            F_cols[j] = ca.mtimes(ex["e_recip"][:, 3 * j:3 * j + 3], ex["H"][:, j] - Qj)  # (5)
+            cost += ca.dot(k[:, j], Qj * Qj)
+        Fsum = sum(F_cols, ca.SX.zeros(3))
+        Msum = sum((ca.cross(ex["foot"][:, j], F_cols[j]) for j in legs), ca.SX.zeros(3))
+        g_eq.append((Fsum - ex["E01"]) / Mg)
+        g_eq.append((Msum - ex["E11"]) / Mg)
+        out = {"gdf": ca.horzcat(*gdf_cols), "reactions": ca.horzcat(*F_cols), "cost": cost}
+    g_in = []
+    for j in legs:
+        F = out["reactions"][:, j]
+        Fn = ca.dot(F, up)
+        Ft2 = ca.sumsqr(F - Fn * up)
+        g_in += [(Fn - fmin) / Mg, (mu * mu * Fn * Fn - Ft2) / (Mg * Mg)]
+    eff = machine.limits("effort")
+    vel = machine.limits("velocity")
+    for j in range(n):
+        for i in range(3):
+            if settings.effort_limits and np.isfinite(eff[j, i]):
+                g_in.append(out["gdf"][i, j] / eff[j, i])
+            if settings.velocity_limits and np.isfinite(vel[j, i]):
+                g_in.append(dq[i, j] / vel[j, i])
+    g_in.append(ca.dot(X[0:3], up))
+    # tilt of the body from its nominal (level) attitude, whatever the vertical: cos(tilt) = up . R up
+    g_in.append(ca.dot(up, ca.mtimes(ca_rpy_to_matrix(X[3:6]), up)))
+    return ca.Function("node", [X, U, ca.vec(q), Z, P],
+                       [out["cost"], ca.vertcat(*g_eq), ca.vertcat(*g_in), out["gdf"], out["reactions"], dq, ddq],
+                       ["X", "U", "q", "Z", "P"], ["J", "g_eq", "g_in", "gdf", "F", "dq", "ddq"],
+                       {"cse": True})  # the repeated kinematic passes share their subexpressions
+
+
+def node_labels(machine: Machine, settings: Settings, stance) -> tuple:
+    """Labels and bounds of a node's (g_eq, g_in): lists of (label, lower, upper)."""
+    n = machine.n_legs
+    legs = list(np.flatnonzero(stance))
+    eq = [(f"foot position of leg {machine.leg_names[j]} ({'xyz'[c]})", 0.0, 0.0) for j in range(n) for c in range(3)]
+    if settings.formulation == "full":
+        eq += [(f"body force equation (1) ({'xyz'[c]})", 0.0, 0.0) for c in range(3)]
+        eq += [(f"body moment equation (2) ({'xyz'[c]})", 0.0, 0.0) for c in range(3)]
+    ineq = []
+    for j in legs:
+        name = machine.leg_names[j]
+        ineq += [(f"minimum normal force of leg {name}", 0.0, np.inf), (f"friction cone of leg {name}", 0.0, np.inf)]
+    eff, vel = machine.limits("effort"), machine.limits("velocity")
+    for j, leg in enumerate(machine.legs):
+        for i, joint in enumerate(leg.joints):
+            if settings.effort_limits and np.isfinite(eff[j, i]):
+                ineq.append((f"effort limit of joint {joint.name}", -1.0, 1.0))
+            if settings.velocity_limits and np.isfinite(vel[j, i]):
+                ineq.append((f"velocity limit of joint {joint.name}", -1.0, 1.0))
+    lo, hi = settings.height_bounds
+    ineq.append(("body height", float(lo), float(hi)))
+    ineq.append(("body tilt (attitude bound)", float(np.cos(min(settings.attitude_bound, np.pi))), 1.0))
+    return eq, ineq
+
+
+def support_triple(machine: Machine, stance, feet) -> tuple:
+    """The stance triple with the largest support triangle (feet (N, 3)), in machine order."""
+    legs = list(np.flatnonzero(stance))
+    best, area = None, -1.0
+    for t in combinations(legs, 3):
+        a = np.linalg.norm(np.cross(feet[t[1]] - feet[t[0]], feet[t[2]] - feet[t[0]]))
+        if a > area + 1e-12:
+            best, area = t, a
+    return tuple(int(i) for i in best)
+
+
+@dataclass
+class Transcription:
+    """The assembled NLP and how to read it: ``nlp`` (x, p, f, g), bounds, guess, labels, evaluator."""
+
+    machine: Machine
+    settings: Settings
+    grid: Grid
+    nlp: dict
+    lbx: np.ndarray
+    ubx: np.ndarray
+    lbg: np.ndarray
+    ubg: np.ndarray
+    x0: np.ndarray
+    p: np.ndarray
+    labels: list
+    slices: dict
+    groups: list
+    evaluator: ca.Function
+    structure: tuple = field(default=())
+
+    def unpack(self, x) -> dict:
+        """Arrays of a solution vector: X (K+1, 12), U (K, 6), q (K, N, 3)."""
+        x = np.asarray(x, dtype=float).reshape(-1)
+        K, n = self.grid.n_intervals, self.machine.n_legs
+        X = x[self.slices["X"]].reshape(K + 1, 12)
+        U = x[self.slices["U"]].reshape(K, 6)
+        q = x[self.slices["q"]].reshape(K, n, 3)
+        return {"X": X, "U": U, "q": q}
+
+    def evaluate(self, x) -> dict:
+        """Per-node J (K,), gdf, reactions, dq, ddq (K, N, 3) at a solution vector."""
+        out = self.evaluator(x, self.p)
+        K, n = self.grid.n_intervals, self.machine.n_legs
+        res = {"J": np.empty(K), "gdf": np.empty((K, n, 3)), "reactions": np.empty((K, n, 3)),
+               "dq": np.empty((K, n, 3)), "ddq": np.empty((K, n, 3))}
+        for gi, (_, idx, _) in enumerate(self.groups):
+            o = out[5 * gi:5 * gi + 5]
+            m = len(idx)
+            res["J"][idx] = np.asarray(o[0]).reshape(-1)
+            for name, M in zip(("gdf", "reactions", "dq", "ddq"), o[1:]):
+                res[name][idx] = np.asarray(M).reshape(3, m, n).transpose(1, 2, 0)
+        return res
+
+
+def parameters(machine: Machine, settings: Settings, grid: Grid) -> np.ndarray:
+    """The NLP parameter vector: per node [foot pos, vel, acc, k, mu, f_min], then h (K), then shift (3)."""
+    K = grid.n_intervals
+    k = np.asarray(settings.weights, dtype=float).reshape(-1)
+    P = [np.concatenate([grid.foot_pos[i].reshape(-1), grid.foot_vel[i].reshape(-1), grid.foot_acc[i].reshape(-1),
+                         k, [settings.mu, settings.min_normal_force]]) for i in range(K)]
+    return np.concatenate([np.concatenate(P), np.diff(grid.times), grid.shift])
+
+
+def build(machine: Machine, settings: Settings, grid: Grid, symbolic: str = "MX") -> Transcription:
+    """Assemble the multiple-shooting NLP (see the module docstring)."""
+    if settings.formulation not in FORMULATIONS:
+        raise GaitoptError(f"formulation must be one of {', '.join(FORMULATIONS)}, got {settings.formulation!r}",
+                           key="solver.formulation")
+    n, K = machine.n_legs, grid.n_intervals
+    nP = 12 * n + 2
+    SYM = ca.SX if symbolic == "SX" else ca.MX
+    Xs, Us, Qs = SYM.sym("X", 12, K + 1), SYM.sym("U", 6, K), SYM.sym("q", 3 * n, K)
+    Pall = SYM.sym("P", nP * K + K + 3)
+    Pn = ca.reshape(Pall[0:nP * K], nP, K)
+    h = Pall[nP * K:nP * K + K].T  # (1, K)
+    shift = Pall[nP * K + K:]
+    # group nodes by stance set, in order of first appearance
+    groups = []
+    seen = {}
+    for i in range(K):
+        key = tuple(bool(b) for b in grid.stance[i])
+        if key not in seen:
+            seen[key] = len(groups)
+            groups.append([key, []])
+        groups[seen[key]][1].append(i)
+    x_parts = [ca.vec(Xs), ca.vec(Us), ca.vec(Qs)]
+    nx0 = 12 * (K + 1) + 6 * K + 3 * n * K
+    slices = {"X": slice(0, 12 * (K + 1)), "U": slice(12 * (K + 1), 12 * (K + 1) + 6 * K),
+              "q": slice(12 * (K + 1) + 6 * K, nx0)}
+    offset = nx0
+    phi = integrator_function().map(K)
+    g = [ca.vec(phi(Xs[:, :K], Us, h) - Xs[:, 1:])]
+    labels = [(f"continuity of the body state at node {i + 1}", 0.0, 0.0, i + 1) for i in range(K) for _ in range(12)]
+    g.append(Xs[:, K] - ca.vertcat(Xs[0:3, 0] + shift, Xs[3:12, 0]))
+    labels += [("periodicity of the body state", 0.0, 0.0, K)] * 12
+    J = 0
+    evals = []
+    group_info = []
+    quality_cache = {}
+    for key, idx in groups:
+        stance = np.array(key)
+        legs = np.flatnonzero(stance)
+        triple = support_triple(machine, stance, grid.foot_pos[idx[0]])
+        basis = None
+        if settings.formulation == "free" or len(legs) == 3:
+            # best-conditioned basis at the nominal state of the group's first node
+            if triple not in quality_cache:
+                quality_cache[triple] = basis_quality_function(machine, triple)
+            i0 = idx[0]
+            x_nom = _nominal_state_vector(grid, i0)
+            qual = np.asarray(quality_cache[triple](x_nom)).reshape(-1)
+            basis = BASIS_CHOICES[int(np.argmax(qual))]
+        f = node_function(machine, settings, stance, triple, basis)
+        nz = node_layout(machine, stance, settings.formulation)
+        m = len(idx)
+        Zg = SYM.sym(f"Z{len(group_info)}", nz, m)
+        if nz:
+            x_parts.append(ca.vec(Zg))
+        fm = f.map(m)
+        out = fm(Xs[:, idx], Us[:, idx], Qs[:, idx], Zg, Pn[:, idx])
+        J += ca.dot(out[0], h[:, idx])
+        g += [ca.vec(out[1]), ca.vec(out[2])]
+        eq, ineq = node_labels(machine, settings, stance)
+        labels += [(lab, lo, hi, i) for i in idx for (lab, lo, hi) in eq]
+        labels += [(lab, lo, hi, i) for i in idx for (lab, lo, hi) in ineq]
+        evals += [out[0], out[3], out[4], out[5], out[6]]
+        group_info.append((key, idx, {"triple": triple, "basis": basis, "nz": nz,
+                                      "slice": slice(offset, offset + nz * m)}))
+        offset += nz * m
+    # small regulariser on the change of control (periodic)
+    g_acc = float(np.linalg.norm(machine.gravity))
+    dU = ca.horzcat(Us[:, 1:], Us[:, 0]) - Us
+    scale = ca.DM([1 / g_acc] * 3 + [0.1 / g_acc] * 3)
+    reg = settings.regularization * ca.sumsqr(ca.diag(scale) @ dU) / K
+    x = ca.vertcat(*x_parts)
+    nlp = {"x": x, "p": Pall, "f": J + reg, "g": ca.vertcat(*g)}
+    evaluator = ca.Function("evaluate", [x, Pall], evals)
+    # bounds
+    nx = x.shape[0]
+    lbx, ubx = -np.inf * np.ones(nx), np.inf * np.ones(nx)
+    lo, hi = machine.limits("lower").reshape(-1), machine.limits("upper").reshape(-1)
+    qlo = np.where(np.isfinite(lo), lo, -np.inf)
+    qhi = np.where(np.isfinite(hi), hi, np.inf)
+    lbx[slices["q"]] = np.tile(qlo, K)
+    ubx[slices["q"]] = np.tile(qhi, K)
+    # the tilt itself is a node constraint; the rpy pitch stays away from its singularity at +-pi/2
+    Xlb = -np.inf * np.ones((K + 1, 12))
+    Xub = np.inf * np.ones((K + 1, 12))
+    Xlb[:, 4], Xub[:, 4] = -1.4, 1.4
+    lbx[slices["X"]], ubx[slices["X"]] = Xlb.reshape(-1), Xub.reshape(-1)
+    lbg = np.array([l[1] for l in labels], dtype=float)
+    ubg = np.array([l[2] for l in labels], dtype=float)
+    tr = Transcription(machine, settings, grid, nlp, lbx, ubx, lbg, ubg, np.zeros(nx),
+                       parameters(machine, settings, grid), labels, slices, group_info, evaluator,
+                       structure=(K, tuple(tuple(gk) for gk, _ in groups)))
+    tr.x0 = initial_guess(tr)
+    return tr
+
+
+def _nominal_state_vector(grid: Grid, i: int) -> np.ndarray:
+    z = np.zeros(3)
+    return np.concatenate([grid.body_pos[i], np.eye(3).reshape(-1), grid.body_vel[i], z, z, z,
+                           grid.q_guess[i].reshape(-1), np.zeros(grid.q_guess[i].size), np.zeros(grid.q_guess[i].size)])
+
+
+def initial_guess(tr: Transcription, X=None, U=None, q=None) -> np.ndarray:
+    """The nominal program (constant speed, level height, IK joints); analytic GDF for the extras."""
+    grid, K = tr.grid, tr.grid.n_intervals
+    x0 = np.zeros(tr.nlp["x"].shape[0])
+    if X is None:
+        X = np.zeros((K + 1, 12))
+        X[:, 0:3] = grid.body_pos
+        X[:, 6:9] = grid.body_vel
+    x0[tr.slices["X"]] = np.asarray(X).reshape(-1)
+    x0[tr.slices["U"]] = 0.0 if U is None else np.asarray(U).reshape(-1)
+    x0[tr.slices["q"]] = (grid.q_guess if q is None else np.asarray(q)).reshape(-1)
+    if any(info["nz"] for _, _, info in tr.groups):
+        ana = build_analytic_evaluator(tr)  # the extras start at the analytic optimum of each node
+        gdf = ana(x0)
+        for key, idx, info in tr.groups:
+            if not info["nz"]:
+                continue
+            legs = list(np.flatnonzero(key))
+            Z = []
+            for i in idx:
+                if tr.settings.formulation == "full":
+                    Z.append(np.concatenate([gdf[i, j] for j in legs]))
+                else:
+                    triple = info["triple"]
+                    owner = [(triple[1], 0), (triple[1], 1), (triple[1], 2), (triple[2], 0), (triple[2], 1), (triple[2], 2)]
+                    free = [mm for mm in range(6) if mm not in info["basis"]]
+                    qc = [gdf[i, owner[mm][0], owner[mm][1]] for mm in free]
+                    rest = [gdf[i, j] for j in legs if j not in triple]
+                    Z.append(np.concatenate([qc] + rest))
+            x0[info["slice"]] = np.concatenate(Z)
+    return x0
+
+
+def build_analytic_evaluator(tr: Transcription):
+    """A function x -> (K, N, 3) optimal GDF of the analytic distribution at the nodes of ``tr``."""
+    from dataclasses import replace
+
+    s = replace(tr.settings, formulation="analytic")
+    K, n = tr.grid.n_intervals, tr.machine.n_legs
+    P = parameters(tr.machine, s, tr.grid)
+    nP = 12 * n + 2
+    funcs = {}
+
+    def run(x):
+        parts = tr.unpack(x)
+        out = np.empty((K, n, 3))
+        for key, idx, info in tr.groups:
+            if key not in funcs:
+                funcs[key] = node_function(tr.machine, s, np.array(key), info["triple"], info["basis"])
+            f = funcs[key]
+            for i in idx:
+                r = f(parts["X"][i], parts["U"][i], parts["q"][i].reshape(-1), np.zeros(0), P[i * nP:(i + 1) * nP])
+                out[i] = np.asarray(r[3]).T
+        return out
+
+    return run

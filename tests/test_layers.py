@@ -1,0 +1,141 @@
+"""The house: one subpackage per layer, each importing only the layers below it, and no import cycles.
+
+Every ``import`` and ``from ... import`` of every module under ``src/gaitopt`` is read with :mod:`ast`
+(imports inside functions included) and resolved to the gaitopt module it names.
+"""
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import pytest
+
+SRC = Path(__file__).resolve().parents[1] / "src" / "gaitopt"
+
+#: Layer of each top-level part of the package, from the ground floor up. Two parts of one rank
+#: (``optimize`` and ``simulate``) may not import each other.
+LAYERS = {
+    "conventions": 0, "errors": 0,
+    "machine": 1,
+    "mechanics": 2,
+    "gait": 3,
+    "results": 4,
+    "optimize": 5, "simulate": 5,
+    "sweeps": 6,
+    "cli": 7,
+    "__main__": 8, "": 8,  # "" is gaitopt/__init__.py
+}
+
+
+def _module_name(path: Path) -> str:
+    rel = path.relative_to(SRC).with_suffix("")
+    parts = list(rel.parts)
+    if parts[-1] == "__init__":
+        parts = parts[:-1]
+    return ".".join(parts)
+
+
+def _is_package(path: Path) -> bool:
+    return path.name == "__init__.py"
+
+
+def _imports(path: Path) -> set:
+    """gaitopt modules (dotted, relative to gaitopt) that ``path`` imports."""
+    mod = _module_name(path)
+    pkg = mod.split(".") if _is_package(path) else mod.split(".")[:-1]
+    pkg = [p for p in pkg if p]
+    out = set()
+    for node in ast.walk(ast.parse(path.read_text(), str(path))):
+        if isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = pkg[:len(pkg) - (node.level - 1)] if node.level > 1 else list(pkg)
+                target = base + (node.module.split(".") if node.module else [])
+            elif node.module and node.module.split(".")[0] == "gaitopt":
+                target = node.module.split(".")[1:]
+            else:
+                continue
+            names = [a.name for a in node.names]
+            for n in names:  # "from . import x" names a submodule when one exists
+                sub = target + [n]
+                if (SRC.joinpath(*sub).with_suffix(".py")).is_file() or (SRC.joinpath(*sub) / "__init__.py").is_file():
+                    out.add(".".join(sub))
+                else:
+                    out.add(".".join(target))
+        elif isinstance(node, ast.Import):
+            for a in node.names:
+                if a.name.split(".")[0] == "gaitopt":
+                    out.add(".".join(a.name.split(".")[1:]))
+    out.discard(mod)
+    return out
+
+
+MODULES = {(_module_name(p)): p for p in sorted(SRC.rglob("*.py"))}
+GRAPH = {m: {t for t in _imports(p)} for m, p in MODULES.items()}
+
+
+def _part(mod: str) -> str:
+    return mod.split(".")[0] if mod else ""
+
+
+def test_every_part_has_a_layer():
+    parts = {_part(m) for m in MODULES}
+    assert parts <= set(LAYERS), f"modules outside the layers: {sorted(parts - set(LAYERS))}"
+    assert {"machine", "mechanics", "gait", "optimize", "results", "sweeps", "cli"} <= parts
+
+
+def test_imports_resolve_to_modules():
+    for m, targets in GRAPH.items():
+        for t in targets:
+            assert t in MODULES, f"{m} imports gaitopt.{t}, which is not a module"
+
+
+@pytest.mark.parametrize("mod", sorted(MODULES))
+def test_no_import_from_a_layer_above(mod):
+    here = _part(mod)
+    for t in GRAPH[mod]:
+        there = _part(t)
+        if there == here:
+            continue
+        assert LAYERS[there] < LAYERS[here], \
+            f"gaitopt.{mod} (layer {here or 'gaitopt'}, {LAYERS[here]}) imports gaitopt.{t} " \
+            f"(layer {there}, {LAYERS[there]})"
+
+
+def test_no_import_cycles():
+    """Depth-first search for a cycle in the module graph (package __init__ files included)."""
+    state, stack = {}, []
+
+    def visit(m):
+        state[m] = "open"
+        stack.append(m)
+        for t in sorted(GRAPH.get(m, ())):
+            # importing gaitopt.a.b runs gaitopt/a/__init__.py first, which is not a cycle of b's making
+            if state.get(t) == "open":
+                cycle = stack[stack.index(t):] + [t]
+                pytest.fail("import cycle: " + " -> ".join("gaitopt." + c if c else "gaitopt" for c in cycle))
+            if t not in state:
+                visit(t)
+        stack.pop()
+        state[m] = "done"
+
+    for m in sorted(MODULES):
+        if m not in state:
+            visit(m)
+
+
+def test_no_private_names_shared_across_modules():
+    """A name with a leading underscore is private to its module: no other module imports it."""
+    bad = []
+    for m, p in MODULES.items():
+        for node in ast.walk(ast.parse(p.read_text())):
+            if isinstance(node, ast.ImportFrom) and (node.level or (node.module or "").startswith("gaitopt")):
+                for a in node.names:
+                    if a.name.startswith("_") and not a.name.startswith("__"):
+                        bad.append(f"gaitopt.{m} imports {a.name} from {'.' * node.level}{node.module or ''}")
+    assert not bad, "\n".join(bad)
+
+
+def test_modules_are_small():
+    """One concept per module: under about 500 lines each."""
+    big = {m: sum(1 for _ in p.open()) for m, p in MODULES.items()}
+    assert not {m: n for m, n in big.items() if n > 560}, {m: n for m, n in big.items() if n > 560}
