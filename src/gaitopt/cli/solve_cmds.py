@@ -71,6 +71,14 @@ def _print_solution(console, sol) -> None:
     worst = head.get("worst_friction_usage")
     if worst:
         t.add_row("worst friction-cone usage", f"{worst['value']:.3f} (leg {worst['leg']}, t={worst['time']:.3g} s)")
+    if sol.dense is not None:
+        d = sol.dense
+        t.add_row("between the nodes", f"{'holds' if d.holds else 'FAILS'} ({d.samples} instants per interval, "
+                                       f"tolerance {d.tol:g}); dense integral of J* {d.integral_J:.6g}")
+        for item in d.items:
+            t.add_row(f"  {item.name}", f"worst {item.value:.4g} {item.unit} ({item.where}, t={item.time:.3g} s), "
+                                        f"{'excess' if item.excess > 0 else 'margin'} {abs(item.excess):.3g} {item.unit}"
+                                        + ("" if item.holds else "  VIOLATED"))
     console.print(t)
     g = Table(title="peak |GDF| per joint")
     g.add_column("leg")

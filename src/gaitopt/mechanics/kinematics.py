@@ -178,3 +178,4 @@ def foot_position_function(machine: Machine) -> ca.Function:
             frame, _, _ = joint_step(frame, joint, q[i, j], 0, 0)
         feet.append(frame.o + ca.mtimes(frame.R, ca.DM(leg.foot)))
     return ca.Function("foot_pos", [p, rpy, q], [ca.horzcat(*feet)], ["p", "rpy", "q"], ["foot_pos"])
+

@@ -47,13 +47,15 @@ TABLES = {
     "constraints": ("mu", "min_normal_force", "body_height", "height_margin", "attitude", "effort_limits",
                     "velocity_limits"),
     "cost": ("weights", "regularization"),
-    "solver": ("formulation", "nodes_per_phase", "max_iter", "tol", "expand", "print_level"),
+    "solver": ("formulation", "nodes_per_phase", "sub_instants", "dense_samples", "dense_tol", "max_iter", "tol",
+               "expand", "print_level"),
 }
 DEFAULTS = {
     "constraints": {"mu": 0.6, "min_normal_force": 1.0, "height_margin": 0.02, "attitude": 0.15,
                     "effort_limits": True, "velocity_limits": True},
     "cost": {"weights": "effort", "regularization": 1e-3},
-    "solver": {"formulation": "analytic", "nodes_per_phase": 5, "max_iter": 500, "tol": 1e-6, "expand": True,
+    "solver": {"formulation": "analytic", "nodes_per_phase": 5, "sub_instants": 1, "dense_samples": 10,
+               "dense_tol": 0.01, "max_iter": 500, "tol": 1e-6, "expand": True,
                "print_level": 0},
 }
 
@@ -153,7 +155,7 @@ class Problem:
         s = self.settings
         return (self.machine, self.settings.formulation, self.nodes_per_phase, self.program.n_cycles,
                 tuple(tuple(map(tuple, ph.stance[None, :])) for ph in self.program.schedule.phases),
-                s.effort_limits, s.velocity_limits, s.regularization,
+                s.effort_limits, s.velocity_limits, s.regularization, s.sub_instants,
                 tuple(sorted(self.solver_options.items())))
 
     def with_overrides(self, overrides) -> "Problem":
@@ -259,10 +261,14 @@ def problem_from_dict(raw: dict, file=None, name=None) -> Problem:
     opts = {"max_iter": _number(solver["max_iter"], file, "solver.max_iter", integer=True, positive=True),
             "tol": _number(solver["tol"], file, "solver.tol", positive=True),
             "expand": bool(solver["expand"]),
+            "dense_samples": _number(solver["dense_samples"], file, "solver.dense_samples", integer=True, positive=True),
+            "dense_tol": _number(solver["dense_tol"], file, "solver.dense_tol", nonneg=True),
             "print_level": _number(solver["print_level"], file, "solver.print_level", integer=True, nonneg=True)}
     settings = Settings(weights=tuple(map(tuple, weights)), formulation=form, mu=mu, min_normal_force=fmin,
                         height_bounds=(lo, hi), attitude_bound=att, regularization=reg,
-                        effort_limits=cons["effort_limits"], velocity_limits=cons["velocity_limits"])
+                        effort_limits=cons["effort_limits"], velocity_limits=cons["velocity_limits"],
+                        sub_instants=_number(solver["sub_instants"], file, "solver.sub_instants", integer=True,
+                                             nonneg=True))
     prob = Problem(str(name or (Path(file).stem if file else machine.name)), Path(file) if file else None,
                    raw, machine, program, nominal_q, settings, int(npp), opts)
     _ = prob.grid  # inverse kinematics of the whole program: reach errors surface here
@@ -358,30 +364,7 @@ def _program(machine: Machine, gait: dict, nominal_q, file):
 
 
 def build_grid(problem: Problem):
-    """Sample the program on the shooting grid and solve the legs' inverse kinematics at every node."""
-    from ..gait.ik import LegIK
-    from .transcription import Grid
+    """The program sampled on the shooting grid (see :func:`gaitopt.optimize.grid.build_grid`)."""
+    from .grid import build_grid as build
 
-    prog, m = problem.program, problem.machine
-    try:
-        ng = prog.node_times(problem.nodes_per_phase)
-    except GaitError as e:
-        raise ProblemFileError(e.reason, file=problem.file, key=e.key) from None
-    t = np.asarray(ng.times)
-    K = len(t) - 1
-    pos, vel, acc, _ = prog.foot_motion(t[:-1])
-    bp, bv, _ = prog.body_motion(t)
-    ik = LegIK(m)
-    q = np.empty((K, m.n_legs, 3))
-    qq = problem.nominal_q
-    for k in range(K):
-        qq, err = ik.solve(bp[k], np.zeros(3), pos[k], qq)
-        if err.max() > 1e-6:
-            j = int(np.argmax(err))
-            raise ProblemFileError(
-                f"leg {m.leg_names[j]} cannot reach its foot target at t={t[k]:.4g} s (miss {err[j]:.3g} m within "
-                "the joint limits): the step is longer than the leg reaches, or the body too high/low",
-                file=problem.file, key="gait.step_length")
-        q[k] = qq
-    return Grid(t, np.asarray(ng.stance, dtype=bool), np.asarray(ng.phase_index), pos, vel, acc, bp, bv, q,
-                prog.stride_vector * prog.n_cycles, prog.up)
+    return build(problem)

@@ -102,20 +102,25 @@ class Solution:
     violations: list
     nominal_integral: float
     x: np.ndarray = field(repr=False, default=None)
+    dense: object = None
 
     @property
     def integral(self) -> float:
-        return self.result.integral_J()
+        """The integral of J* the optimiser minimised: its quadrature over the nodes and the points between
+        them (the left-point rule on every interval's ``sub_instants + 1`` sub-intervals)."""
+        return float(self.result.summary["solver"]["integral_J"])
 
     def report(self) -> str:
         """A readable failure report: status and the violated constraints, where and by how much."""
         lines = [f"{self.problem.name}: {self.status} after {self.iterations} iterations"]
         if not self.violations:
-            lines.append("no constraint is violated at the final iterate")
+            lines.append("no constraint is violated at the nodes or the points between them")
         for v in self.violations:
             unit = f" {v['unit']}" if v.get("unit") else ""
             lines.append(f"  {v['what']}: violated by {v['amount']:.3g}{unit} at node {v['node']} "
                          f"(t={v['time']:.4g} s)")
+        if self.dense is not None:
+            lines.append(self.dense.report())
         return "\n".join(lines)
 
     def save(self, directory, plots: bool = True):
@@ -168,6 +173,11 @@ class Solver:
         lbg, ubg = self._bounds(problem)
         view = _with_grid(tr, grid, p)
         x_nominal = initial_guess(view)
+        nominal = self._integral(view, x_nominal)
+        if not (np.isfinite(nominal) and nominal > 0):
+            raise SolveError(f"{problem.name}: the nominal program's integral of J* is {nominal!r}; it must be "
+                             "finite and > 0 to scale the objective (check the weights and the program)")
+        p[-1] = nominal  # objective J / J_ref: scale-free, so IPOPT's tolerance is relative
         if x0 is None:
             x0 = x_nominal
         if progress is not None:
@@ -184,7 +194,6 @@ class Solver:
         except RuntimeError as e:  # an evaluation error inside IPOPT (NaN, ...)
             status, iters, x = f"solver error: {str(e).splitlines()[-1]}", -1, np.asarray(x0, dtype=float)
         wall = time.perf_counter() - t0
-        nominal = self._integral(view, x_nominal)
         violations = _violations(view, x, lbg, ubg, self._g)
         finite = np.all(np.isfinite(x))
         success = bool(finite and status in ("Solve_Succeeded", "Solved_To_Acceptable_Level") and
@@ -192,27 +201,48 @@ class Solver:
         if not finite:
             violations.insert(0, {"what": "the iterate is not finite (NaN)", "node": 0, "time": 0.0,
                                   "amount": float("nan")})
-        result = make_result(problem, view, x if finite else x_nominal, {
+        xr = x if finite else x_nominal
+        result = make_result(problem, view, xr, {
             "status": status, "success": success, "iterations": iters, "wall_time": wall,
-            "build_time": self.build_time, "nominal_integral_J": nominal})
+            "build_time": self.build_time, "nominal_integral_J": nominal, "integral_J": self._integral(view, xr)})
+        result, dense, success = _with_dense_check(result, problem, success)
         return Solution(problem, result, success, status, iters, wall, self.build_time,
-                        physical_violations(violations, result, problem), nominal, x)
+                        physical_violations(violations, result, problem), nominal, x, dense)
 
     def _bounds(self, problem):
         lbg, ubg = self.tr.lbg.copy(), self.tr.ubg.copy()
         lo, hi = problem.settings.height_bounds
         cos_tilt = float(np.cos(min(problem.settings.attitude_bound, np.pi)))
         for i, lab in enumerate(self.tr.labels):
-            if lab[0] == "body height":
+            if lab[0].startswith("body height"):
                 lbg[i], ubg[i] = lo, hi
             elif lab[0].startswith("body tilt"):
                 lbg[i] = cos_tilt
         return lbg, ubg
 
     def _integral(self, tr, x):
-        ev = tr.evaluate(x)
-        h = np.diff(tr.grid.times)
-        return float(np.dot(ev["J"], h))
+        """The optimiser's quadrature of J* at ``x``."""
+        return tr.evaluate(x)["integral"]
+
+
+def _with_dense_check(result: Result, problem: Problem, success: bool):
+    """``(result, check, success)``: the plan checked between its nodes (:func:`gaitopt.results.checks.dense_check`,
+    in ``summary["dense_check"]``); a plan that does not hold there is not a success."""
+    import dataclasses
+
+    from ..results.checks import dense_check
+
+    opts = problem.solver_options
+    try:
+        check = dense_check(result, int(opts.get("dense_samples", 10)), float(opts.get("dense_tol", 0.01)))
+    except GaitoptError as e:
+        summary = {**result.summary, "dense_check": {"holds": False, "error": str(e)}}
+        solver = {**summary["solver"], "success": False}
+        return dataclasses.replace(result, summary={**summary, "solver": solver}), None, False
+    ok = bool(success and check.holds)
+    summary = {**result.summary, "dense_check": check.to_dict(),
+               "solver": {**result.summary["solver"], "success": ok}}
+    return dataclasses.replace(result, summary=summary), check, ok
 
 
 def _with_grid(tr, grid, p):
@@ -238,12 +268,11 @@ def _violations(tr, x, lbg, ubg, gfun, top=10) -> list:
     for i in order:
         if amount[i] <= FEAS_TOL or len(out) >= top:
             break
-        what, _, _, node = tr.labels[i]
-        if (what, node) in seen:
+        what, _, _, node, when = tr.labels[i]
+        if (what, when) in seen:
             continue
-        seen.add((what, node))
-        out.append({"what": what, "node": int(node), "time": float(tr.grid.times[min(node, len(tr.grid.times) - 1)]),
-                    "amount": float(amount[i])})
+        seen.add((what, when))
+        out.append({"what": what, "node": int(node), "time": float(when), "amount": float(amount[i])})
     lbx, ubx = tr.lbx, tr.ubx
     bx = np.maximum(lbx - x, x - ubx)
     if np.any(bx > FEAS_TOL):
@@ -266,6 +295,10 @@ def physical_violations(violations, result: Result, problem: Problem) -> list:
         v = dict(v)
         k, what = min(v["node"], result.n_nodes - 1), v["what"]
         unit = v.get("unit", "")
+        if what.endswith("(between nodes)"):  # no node row holds it: the NLP's own (normalised) amount
+            v["unit"] = "(normalised)"
+            out.append(v)
+            continue
         if what.startswith(("friction cone of leg ", "minimum normal force of leg ")):
             leg = m.leg_index(what.rsplit(" ", 1)[-1])
             F = result.reactions[k, leg]
@@ -307,7 +340,7 @@ def make_result(problem: Problem, tr, x, status: dict) -> Result:
     feet = np.concatenate([feet, feet[:1] + grid.shift], axis=0)
     stance = wrap(grid.stance)
     summary = {"problem": _jsonable_problem(problem), "solver": dict(status),
-               "formulation": problem.settings.formulation, "n_nodes": K + 1}
+               "formulation": problem.settings.formulation, "n_nodes": K + 1, "plan": plan_record(problem)}
     res = Result(machine=m, time=grid.times, phase=wrap(grid.phase), stance=stance,
                  base_position=X[:, 0:3], base_rpy=X[:, 3:6], base_velocity=X[:, 6:9],
                  base_angular_velocity=X[:, 9:12], base_acceleration=wrap(U[:, 0:3]),
@@ -315,6 +348,19 @@ def make_result(problem: Problem, tr, x, status: dict) -> Result:
                  gdf=wrap(ev["gdf"]), reactions=wrap(ev["reactions"]), foot_position=feet,
                  cost_density=wrap(ev["J"]), mu=problem.settings.mu, up=grid.up, summary=summary)
     return res.with_headline()
+
+
+def plan_record(problem: Problem) -> dict:
+    """What evaluating the plan between its nodes needs (:mod:`gaitopt.results.sampling`): the gait program,
+    the weights of J and the bounds the plan must hold."""
+    from ..gait.serialize import program_to_dict
+
+    s = problem.settings
+    lo, hi = s.height_bounds
+    return {"program": program_to_dict(problem.program), "weights": [list(map(float, r)) for r in s.weights],
+            "mu": float(s.mu), "min_normal_force": float(s.min_normal_force), "height_bounds": [float(lo), float(hi)],
+            "attitude_bound": float(s.attitude_bound), "effort_limits": bool(s.effort_limits),
+            "velocity_limits": bool(s.velocity_limits), "formulation": s.formulation}
 
 
 def _jsonable_problem(problem: Problem) -> dict:
@@ -346,11 +392,13 @@ def analyze(problem: Problem) -> Solution:
     x0 = tr.x0
     lbg, ubg = tr.lbg.copy(), tr.ubg.copy()
     violations = _violations(tr, x0, lbg, ubg, _constraint_function(tr))
-    nominal = float(np.dot(tr.evaluate(x0)["J"], np.diff(tr.grid.times)))
+    nominal = tr.evaluate(x0)["integral"]
     wall = time.perf_counter() - t0
     ok = not [v for v in violations if v["amount"] > FEAS_TOL]
+    result = make_result(problem, tr, x0, {"status": "nominal program", "success": ok, "iterations": 0,
+                                            "wall_time": wall, "build_time": 0.0, "nominal_integral_J": nominal,
+                                            "integral_J": nominal})
+    result, dense, ok = _with_dense_check(result, problem, ok)
     status = "nominal program" + ("" if ok else " (violates constraints)")
-    result = make_result(problem, tr, x0, {"status": status, "success": ok, "iterations": 0, "wall_time": wall,
-                                            "build_time": 0.0, "nominal_integral_J": nominal})
     return Solution(problem, result, True, status, 0, wall, 0.0, physical_violations(violations, result, problem),
-                    nominal, x0)
+                    nominal, x0, dense)

@@ -35,47 +35,9 @@ from ..mechanics.dynamics import dynamics_expressions
 from ..errors import GaitoptError
 from ..mechanics.kinematics import forward
 from ..machine.model import Machine
+from .grid import Grid
 
 FORMULATIONS = ("analytic", "free", "full")
-
-
-@dataclass(frozen=True, eq=False)
-class Grid:
-    """The gait program sampled on the shooting grid (K intervals, K + 1 nodes).
-
-    Attributes
-    ----------
-    times : (K + 1,) s
-    stance : (K, N) bool
-        Stance set of node k (the one of interval k).
-    phase : (K,) int
-    foot_pos, foot_vel, foot_acc : (K, N, 3)
-        World-frame foot motion demanded by the program at node k.
-    body_pos, body_vel : (K + 1, 3)
-        Nominal body-origin trajectory (the initial guess).
-    q_guess : (K, N, 3)
-        Joint positions of the nominal program (inverse kinematics).
-    shift : (3,)
-        Periodicity: ``p_K = p_0 + shift`` (the stride of the whole horizon).
-    up : (3,)
-        Unit vector against gravity (the ground normal).
-    """
-
-    times: np.ndarray
-    stance: np.ndarray
-    phase: np.ndarray
-    foot_pos: np.ndarray
-    foot_vel: np.ndarray
-    foot_acc: np.ndarray
-    body_pos: np.ndarray
-    body_vel: np.ndarray
-    q_guess: np.ndarray
-    shift: np.ndarray
-    up: np.ndarray
-
-    @property
-    def n_intervals(self) -> int:
-        return len(self.times) - 1
 
 
 @dataclass(frozen=True)
@@ -91,6 +53,7 @@ class Settings:
     regularization: float = 1e-3
     effort_limits: bool = True
     velocity_limits: bool = True
+    sub_instants: int = 1
 
 
 def rpy_rate_inverse(rpy):
@@ -284,28 +247,48 @@ class Transcription:
         q = x[self.slices["q"]].reshape(K, n, 3)
         return {"X": X, "U": U, "q": q}
 
-    def evaluate(self, x) -> dict:
-        """Per-node J (K,), gdf, reactions, dq, ddq (K, N, 3) at a solution vector."""
+    def evaluate(self, x, extra: bool = False) -> dict:
+        """Per-node J (K,), gdf, reactions, dq, ddq (K, N, 3) at a solution vector, and ``integral``: the
+        optimiser's quadrature of J*. With ``extra`` the arrays cover the K nodes then the M extra points."""
         out = self.evaluator(x, self.p)
         K, n = self.grid.n_intervals, self.machine.n_legs
-        res = {"J": np.empty(K), "gdf": np.empty((K, n, 3)), "reactions": np.empty((K, n, 3)),
-               "dq": np.empty((K, n, 3)), "ddq": np.empty((K, n, 3))}
+        NP = K + self.grid.n_extra
+        res = {"J": np.empty(NP), "gdf": np.empty((NP, n, 3)), "reactions": np.empty((NP, n, 3)),
+               "dq": np.empty((NP, n, 3)), "ddq": np.empty((NP, n, 3))}
         for gi, (_, idx, _) in enumerate(self.groups):
             o = out[5 * gi:5 * gi + 5]
             m = len(idx)
             res["J"][idx] = np.asarray(o[0]).reshape(-1)
             for name, M in zip(("gdf", "reactions", "dq", "ddq"), o[1:]):
                 res[name][idx] = np.asarray(M).reshape(3, m, n).transpose(1, 2, 0)
+        if not extra:
+            res = {k: v[:K] for k, v in res.items()}
+        res["integral"] = float(out[-1])
         return res
 
 
+def _point_arrays(grid: Grid) -> dict:
+    """Per-point arrays of the K nodes followed by the M extra points."""
+    return {"stance": np.concatenate([grid.stance, grid.extra_stance]),
+            "foot_pos": np.concatenate([grid.foot_pos, grid.extra_foot_pos]),
+            "foot_vel": np.concatenate([grid.foot_vel, grid.extra_foot_vel]),
+            "foot_acc": np.concatenate([grid.foot_acc, grid.extra_foot_acc]),
+            "q_guess": np.concatenate([grid.q_guess, grid.extra_q_guess]),
+            "interval": np.concatenate([np.arange(grid.n_intervals), grid.extra_interval]),
+            "offset": np.concatenate([np.zeros(grid.n_intervals), grid.extra_offset]),
+            "time": np.concatenate([grid.times[:-1], grid.extra_times])}
+
+
 def parameters(machine: Machine, settings: Settings, grid: Grid) -> np.ndarray:
-    """The NLP parameter vector: per node [foot pos, vel, acc, k, mu, f_min], then h (K), then shift (3)."""
-    K = grid.n_intervals
+    """The NLP parameter vector: per point (K nodes, then M extra points) [foot pos, vel, acc, k, mu, f_min],
+    then h (K), the periodic shift (3), the extra points' offsets into their intervals (M) and the scale of
+    the objective J_ref (1: :class:`~gaitopt.optimize.solver.Solver` sets it to the nominal program's integral)."""
+    pts = _point_arrays(grid)
     k = np.asarray(settings.weights, dtype=float).reshape(-1)
-    P = [np.concatenate([grid.foot_pos[i].reshape(-1), grid.foot_vel[i].reshape(-1), grid.foot_acc[i].reshape(-1),
-                         k, [settings.mu, settings.min_normal_force]]) for i in range(K)]
-    return np.concatenate([np.concatenate(P), np.diff(grid.times), grid.shift])
+    P = [np.concatenate([pts["foot_pos"][i].reshape(-1), pts["foot_vel"][i].reshape(-1),
+                         pts["foot_acc"][i].reshape(-1), k, [settings.mu, settings.min_normal_force]])
+         for i in range(len(pts["time"]))]
+    return np.concatenate([np.concatenate(P), np.diff(grid.times), grid.shift, grid.extra_offset, [1.0]])
 
 
 def build(machine: Machine, settings: Settings, grid: Grid, symbolic: str = "MX") -> Transcription:
@@ -313,33 +296,51 @@ def build(machine: Machine, settings: Settings, grid: Grid, symbolic: str = "MX"
     if settings.formulation not in FORMULATIONS:
         raise GaitoptError(f"formulation must be one of {', '.join(FORMULATIONS)}, got {settings.formulation!r}",
                            key="solver.formulation")
-    n, K = machine.n_legs, grid.n_intervals
+    n, K, M = machine.n_legs, grid.n_intervals, grid.n_extra
+    S = int(settings.sub_instants)
     nP = 12 * n + 2
+    pts = _point_arrays(grid)
+    NP = K + M
     SYM = ca.SX if symbolic == "SX" else ca.MX
-    Xs, Us, Qs = SYM.sym("X", 12, K + 1), SYM.sym("U", 6, K), SYM.sym("q", 3 * n, K)
-    Pall = SYM.sym("P", nP * K + K + 3)
-    Pn = ca.reshape(Pall[0:nP * K], nP, K)
-    h = Pall[nP * K:nP * K + K].T  # (1, K)
-    shift = Pall[nP * K + K:]
-    # group nodes by stance set, in order of first appearance
+    Xs, Us, Qs = SYM.sym("X", 12, K + 1), SYM.sym("U", 6, K), SYM.sym("q", 3 * n, NP)
+    Pall = SYM.sym("P", nP * NP + K + 3 + M + 1)
+    Pn = ca.reshape(Pall[0:nP * NP], nP, NP)
+    h = Pall[nP * NP:nP * NP + K].T  # (1, K)
+    shift = Pall[nP * NP + K:nP * NP + K + 3]
+    s_extra = Pall[nP * NP + K + 3:nP * NP + K + 3 + M].T  # (1, M)
+    J_ref = Pall[-1]  # the objective is J / J_ref: the optimum does not depend on the weights' absolute scale
+    phi = integrator_function()
+    ke = [int(k) for k in grid.extra_interval]
+    if M:  # the body state at an extra point: the interval's own integration from its node
+        Xe = phi.map(M)(Xs[:, ke], Us[:, ke], s_extra)
+        Xall, Uall = ca.horzcat(Xs[:, :K], Xe), ca.horzcat(Us, Us[:, ke])
+    else:
+        Xall, Uall = Xs[:, :K], Us
+    # quadrature of the integral of J*: the left-point rule on the intervals' S + 1 sub-intervals (nodes and
+    # interior points); the phase-end points carry constraints only
+    is_sub = np.array([0.0 < s_ < h_ - 1e-12 * h_ for s_, h_ in zip(grid.extra_offset, np.diff(grid.times)[ke])],
+                      dtype=float) if M else np.zeros(0)
+    wq = ca.horzcat(h / (S + 1), (h[:, ke] if M else ca.DM.zeros(1, 0)) * ca.DM(is_sub).T / (S + 1))
+    # group points by stance set, in order of first appearance
     groups = []
     seen = {}
-    for i in range(K):
-        key = tuple(bool(b) for b in grid.stance[i])
+    for i in range(NP):
+        key = tuple(bool(b) for b in pts["stance"][i])
         if key not in seen:
             seen[key] = len(groups)
             groups.append([key, []])
         groups[seen[key]][1].append(i)
     x_parts = [ca.vec(Xs), ca.vec(Us), ca.vec(Qs)]
-    nx0 = 12 * (K + 1) + 6 * K + 3 * n * K
-    slices = {"X": slice(0, 12 * (K + 1)), "U": slice(12 * (K + 1), 12 * (K + 1) + 6 * K),
-              "q": slice(12 * (K + 1) + 6 * K, nx0)}
+    nx0 = 12 * (K + 1) + 6 * K + 3 * n * NP
+    q0 = 12 * (K + 1) + 6 * K
+    slices = {"X": slice(0, 12 * (K + 1)), "U": slice(12 * (K + 1), q0),
+              "q": slice(q0, q0 + 3 * n * K), "q_extra": slice(q0 + 3 * n * K, nx0)}
     offset = nx0
-    phi = integrator_function().map(K)
-    g = [ca.vec(phi(Xs[:, :K], Us, h) - Xs[:, 1:])]
-    labels = [(f"continuity of the body state at node {i + 1}", 0.0, 0.0, i + 1) for i in range(K) for _ in range(12)]
+    g = [ca.vec(phi.map(K)(Xs[:, :K], Us, h) - Xs[:, 1:])]
+    labels = [(f"continuity of the body state at node {i + 1}", 0.0, 0.0, i + 1, float(grid.times[i + 1]))
+              for i in range(K) for _ in range(12)]
     g.append(Xs[:, K] - ca.vertcat(Xs[0:3, 0] + shift, Xs[3:12, 0]))
-    labels += [("periodicity of the body state", 0.0, 0.0, K)] * 12
+    labels += [("periodicity of the body state", 0.0, 0.0, K, float(grid.times[K]))] * 12
     J = 0
     evals = []
     group_info = []
@@ -347,14 +348,13 @@ def build(machine: Machine, settings: Settings, grid: Grid, symbolic: str = "MX"
     for key, idx in groups:
         stance = np.array(key)
         legs = np.flatnonzero(stance)
-        triple = support_triple(machine, stance, grid.foot_pos[idx[0]])
+        triple = support_triple(machine, stance, pts["foot_pos"][idx[0]])
         basis = None
         if settings.formulation == "free" or len(legs) == 3:
-            # best-conditioned basis at the nominal state of the group's first node
+            # best-conditioned basis at the nominal state of the group's first point
             if triple not in quality_cache:
                 quality_cache[triple] = basis_quality_function(machine, triple)
-            i0 = idx[0]
-            x_nom = _nominal_state_vector(grid, i0)
+            x_nom = _nominal_state_vector(grid, idx[0])
             qual = np.asarray(quality_cache[triple](x_nom)).reshape(-1)
             basis = BASIS_CHOICES[int(np.argmax(qual))]
         f = node_function(machine, settings, stance, triple, basis)
@@ -364,12 +364,14 @@ def build(machine: Machine, settings: Settings, grid: Grid, symbolic: str = "MX"
         if nz:
             x_parts.append(ca.vec(Zg))
         fm = f.map(m)
-        out = fm(Xs[:, idx], Us[:, idx], Qs[:, idx], Zg, Pn[:, idx])
-        J += ca.dot(out[0], h[:, idx])
+        out = fm(Xall[:, idx], Uall[:, idx], Qs[:, idx], Zg, Pn[:, idx])
+        J += ca.dot(out[0], wq[:, idx])
         g += [ca.vec(out[1]), ca.vec(out[2])]
         eq, ineq = node_labels(machine, settings, stance)
-        labels += [(lab, lo, hi, i) for i in idx for (lab, lo, hi) in eq]
-        labels += [(lab, lo, hi, i) for i in idx for (lab, lo, hi) in ineq]
+        where = lambda i: (int(pts["interval"][i]) if i < K else int(pts["interval"][i]), float(pts["time"][i]))
+        labels += [(lab if i < K else f"{lab} (between nodes)", lo, hi, *where(i)) for i in idx for (lab, lo, hi) in eq]
+        labels += [(lab if i < K else f"{lab} (between nodes)", lo, hi, *where(i)) for i in idx
+                   for (lab, lo, hi) in ineq]
         evals += [out[0], out[3], out[4], out[5], out[6]]
         group_info.append((key, idx, {"triple": triple, "basis": basis, "nz": nz,
                                       "slice": slice(offset, offset + nz * m)}))
@@ -380,16 +382,16 @@ def build(machine: Machine, settings: Settings, grid: Grid, symbolic: str = "MX"
     scale = ca.DM([1 / g_acc] * 3 + [0.1 / g_acc] * 3)
     reg = settings.regularization * ca.sumsqr(ca.diag(scale) @ dU) / K
     x = ca.vertcat(*x_parts)
-    nlp = {"x": x, "p": Pall, "f": J + reg, "g": ca.vertcat(*g)}
-    evaluator = ca.Function("evaluate", [x, Pall], evals)
+    nlp = {"x": x, "p": Pall, "f": J / J_ref + reg, "g": ca.vertcat(*g)}
+    evaluator = ca.Function("evaluate", [x, Pall], evals + [J])
     # bounds
     nx = x.shape[0]
     lbx, ubx = -np.inf * np.ones(nx), np.inf * np.ones(nx)
     lo, hi = machine.limits("lower").reshape(-1), machine.limits("upper").reshape(-1)
     qlo = np.where(np.isfinite(lo), lo, -np.inf)
     qhi = np.where(np.isfinite(hi), hi, np.inf)
-    lbx[slices["q"]] = np.tile(qlo, K)
-    ubx[slices["q"]] = np.tile(qhi, K)
+    lbx[q0:nx0] = np.tile(qlo, NP)
+    ubx[q0:nx0] = np.tile(qhi, NP)
     # the tilt itself is a node constraint; the rpy pitch stays away from its singularity at +-pi/2
     Xlb = -np.inf * np.ones((K + 1, 12))
     Xub = np.inf * np.ones((K + 1, 12))
@@ -399,15 +401,22 @@ def build(machine: Machine, settings: Settings, grid: Grid, symbolic: str = "MX"
     ubg = np.array([l[2] for l in labels], dtype=float)
     tr = Transcription(machine, settings, grid, nlp, lbx, ubx, lbg, ubg, np.zeros(nx),
                        parameters(machine, settings, grid), labels, slices, group_info, evaluator,
-                       structure=(K, tuple(tuple(gk) for gk, _ in groups)))
+                       structure=(K, M, tuple(tuple(gk) for gk, _ in groups)))
     tr.x0 = initial_guess(tr)
     return tr
 
 
 def _nominal_state_vector(grid: Grid, i: int) -> np.ndarray:
+    """The nominal state vector of point ``i`` (a node for i < K, else extra point i - K)."""
     z = np.zeros(3)
-    return np.concatenate([grid.body_pos[i], np.eye(3).reshape(-1), grid.body_vel[i], z, z, z,
-                           grid.q_guess[i].reshape(-1), np.zeros(grid.q_guess[i].size), np.zeros(grid.q_guess[i].size)])
+    K = grid.n_intervals
+    if i < K:
+        p, v, q = grid.body_pos[i], grid.body_vel[i], grid.q_guess[i]
+    else:
+        e = i - K
+        k, s = grid.extra_interval[e], grid.extra_offset[e]
+        p, v, q = grid.body_pos[k] + grid.body_vel[k] * s, grid.body_vel[k], grid.extra_q_guess[e]
+    return np.concatenate([p, np.eye(3).reshape(-1), v, z, z, z, q.reshape(-1), np.zeros(q.size), np.zeros(q.size)])
 
 
 def initial_guess(tr: Transcription, X=None, U=None, q=None) -> np.ndarray:
@@ -421,6 +430,7 @@ def initial_guess(tr: Transcription, X=None, U=None, q=None) -> np.ndarray:
     x0[tr.slices["X"]] = np.asarray(X).reshape(-1)
     x0[tr.slices["U"]] = 0.0 if U is None else np.asarray(U).reshape(-1)
     x0[tr.slices["q"]] = (grid.q_guess if q is None else np.asarray(q)).reshape(-1)
+    x0[tr.slices["q_extra"]] = grid.extra_q_guess.reshape(-1)
     if any(info["nz"] for _, _, info in tr.groups):
         ana = build_analytic_evaluator(tr)  # the extras start at the analytic optimum of each node
         gdf = ana(x0)
@@ -443,25 +453,40 @@ def initial_guess(tr: Transcription, X=None, U=None, q=None) -> np.ndarray:
     return x0
 
 
+def point_states(tr: Transcription, x):
+    """Body state X (K + M, 12), control U (K + M, 6) and joints q (K + M, N, 3) of every point at ``x``."""
+    parts = tr.unpack(x)
+    grid, K, n = tr.grid, tr.grid.n_intervals, tr.machine.n_legs
+    xv = np.asarray(x, dtype=float).reshape(-1)
+    ke = grid.extra_interval
+    phi = integrator_function()
+    Xe = np.array([np.asarray(phi(parts["X"][k], parts["U"][k], s)).reshape(-1)
+                   for k, s in zip(ke, grid.extra_offset)]).reshape(-1, 12)
+    X = np.concatenate([parts["X"][:K], Xe])
+    U = np.concatenate([parts["U"], parts["U"][ke]])
+    q = np.concatenate([parts["q"], xv[tr.slices["q_extra"]].reshape(-1, n, 3)])
+    return X, U, q
+
+
 def build_analytic_evaluator(tr: Transcription):
-    """A function x -> (K, N, 3) optimal GDF of the analytic distribution at the nodes of ``tr``."""
+    """A function x -> (K + M, N, 3) optimal GDF of the analytic distribution at the points of ``tr``."""
     from dataclasses import replace
 
     s = replace(tr.settings, formulation="analytic")
-    K, n = tr.grid.n_intervals, tr.machine.n_legs
+    n = tr.machine.n_legs
     P = parameters(tr.machine, s, tr.grid)
     nP = 12 * n + 2
     funcs = {}
 
     def run(x):
-        parts = tr.unpack(x)
-        out = np.empty((K, n, 3))
+        X, U, q = point_states(tr, x)
+        out = np.empty((len(X), n, 3))
         for key, idx, info in tr.groups:
             if key not in funcs:
                 funcs[key] = node_function(tr.machine, s, np.array(key), info["triple"], info["basis"])
             f = funcs[key]
             for i in idx:
-                r = f(parts["X"][i], parts["U"][i], parts["q"][i].reshape(-1), np.zeros(0), P[i * nP:(i + 1) * nP])
+                r = f(X[i], U[i], q[i].reshape(-1), np.zeros(0), P[i * nP:(i + 1) * nP])
                 out[i] = np.asarray(r[3]).T
         return out
 

@@ -292,6 +292,20 @@ class Result:
                                "install pandas or use Result.columns()") from None
         return pd.DataFrame({k: np.array(v) for k, v in self.columns().items()})
 
+    # -- the plan between the nodes --------------------------------------------------
+    def sample(self, times) -> "Result":
+        """The plan at any instants [s], consistent with its own dynamics (:func:`gaitopt.results.sampling.sample`)."""
+        from .sampling import sample
+
+        return sample(self, times)
+
+    def dense(self, per_interval: int = 10) -> "Result":
+        """The plan at ``per_interval`` instants of every interval and both sides of every stance switch
+        (:func:`gaitopt.results.sampling.dense`)."""
+        from .sampling import dense
+
+        return dense(self, per_interval)
+
     # -- files -----------------------------------------------------------------------
     def summary_document(self) -> dict:
         """The content of ``summary.json``: the summary plus the ``result`` block (JSON types)."""

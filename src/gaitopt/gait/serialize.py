@@ -1,0 +1,59 @@
+"""Gait programs as plain data: :func:`program_to_dict` and :func:`program_from_dict`.
+
+A result folder stores the program it was planned on (in ``summary.json``), so that the plan can be
+evaluated at any instant later (the feet between the shooting nodes) without the problem file. The
+record holds the contact schedule (leg names, phase boundaries [s], stance masks), the resolved gait
+parameters and the phase table if there was one; rebuilding it gives a program whose foot motion
+equals the original's to round-off.
+"""
+from __future__ import annotations
+
+from ..errors import GaitError
+from .phases import PhaseTable
+from .program import GaitParameters, GaitProgram
+from .schedule import ContactSchedule
+
+__all__ = ["program_to_dict", "program_from_dict", "PROGRAM_SCHEMA"]
+
+#: Version of the record; :func:`program_from_dict` reads this one.
+PROGRAM_SCHEMA = 1
+
+_PARAMS = ("cycle_time", "step_height", "nominal_feet", "speed", "step_length", "n_cycles", "body_height",
+           "duty_factor", "forward", "up")
+
+
+def program_to_dict(program: GaitProgram) -> dict:
+    """JSON-ready record of ``program`` (lists, floats, bools, strings)."""
+    sch, p, table = program.schedule, program.params, program.table
+    params = {}
+    for k in _PARAMS:
+        v = getattr(p, k)
+        params[k] = [list(r) for r in v] if k == "nominal_feet" else (list(v) if isinstance(v, tuple) else v)
+    out = {"schema": PROGRAM_SCHEMA, "leg_names": list(sch.leg_names), "boundaries": list(sch.boundaries),
+           "masks": [list(m) for m in sch.masks], "params": params}
+    if table is not None:
+        out["table"] = {"leg_names": list(table.leg_names), "duty_factor": table.duty_factor,
+                        "offsets": list(table.offsets), "name": table.name}
+    return out
+
+
+def program_from_dict(record: dict) -> GaitProgram:
+    """The :class:`GaitProgram` of a record written by :func:`program_to_dict`.
+
+    Raises
+    ------
+    GaitError
+        A record of another version, or one whose fields do not make a valid program (key ``program``).
+    """
+    if not isinstance(record, dict) or record.get("schema") != PROGRAM_SCHEMA:
+        raise GaitError(f"not a gait program record of version {PROGRAM_SCHEMA}", key="program")
+    try:
+        sch = ContactSchedule(tuple(record["leg_names"]), tuple(record["boundaries"]),
+                              tuple(tuple(m) for m in record["masks"]))
+        params = GaitParameters(**{k: record["params"][k] for k in _PARAMS})
+        t = record.get("table")
+        table = None if t is None else PhaseTable(tuple(t["leg_names"]), t["duty_factor"], tuple(t["offsets"]),
+                                                  t["name"])
+    except (KeyError, TypeError) as e:
+        raise GaitError(f"incomplete gait program record ({e})", key="program") from None
+    return GaitProgram(sch, params, table)

@@ -1,0 +1,150 @@
+"""The gait program sampled where the NLP evaluates it: the shooting nodes and the points between them.
+
+The constraints of the plan (friction cones, minimum normal force, joint and effort limits, height and
+tilt bounds) must hold at every instant, not only at the shooting nodes. Besides the K nodes the NLP
+therefore evaluates the plan at
+
+- ``sub_instants`` equally spaced interior instants of every interval (``s = j h / (S + 1)``,
+  ``j = 1..S``), where the body state follows from the interval's own integration;
+- the end of the last interval of every phase (``s = h``) with that phase's stance set: the instant a
+  leg lifts off (its last instant of stance) and the end of the horizon, which no node sees.
+
+Each such point has its own joint positions (decision variables with the feet on the program), so
+the node's unit (:func:`gaitopt.optimize.transcription.node_function`) serves it unchanged.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import GaitError, ProblemFileError
+
+__all__ = ["Grid", "build_grid"]
+
+
+@dataclass(frozen=True, eq=False)
+class Grid:
+    """The gait program sampled on the shooting grid (K intervals, K + 1 nodes) and at M extra points.
+
+    Attributes
+    ----------
+    times : (K + 1,) s
+    stance : (K, N) bool
+        Stance set of node k (the one of interval k).
+    phase : (K,) int
+    foot_pos, foot_vel, foot_acc : (K, N, 3)
+        World-frame foot motion demanded by the program at node k.
+    body_pos, body_vel : (K + 1, 3)
+        Nominal body-origin trajectory (the initial guess).
+    q_guess : (K, N, 3)
+        Joint positions of the nominal program (inverse kinematics).
+    shift : (3,)
+        Periodicity: ``p_K = p_0 + shift`` (the stride of the whole horizon).
+    up : (3,)
+        Unit vector against gravity (the ground normal).
+    extra_interval : (M,) int
+        Interval holding each extra point.
+    extra_offset : (M,) s
+        Its offset ``s`` into that interval (``0 < s <= h``).
+    extra_stance : (M, N) bool
+    extra_foot_pos, extra_foot_vel, extra_foot_acc, extra_q_guess : (M, N, 3)
+    """
+
+    times: np.ndarray
+    stance: np.ndarray
+    phase: np.ndarray
+    foot_pos: np.ndarray
+    foot_vel: np.ndarray
+    foot_acc: np.ndarray
+    body_pos: np.ndarray
+    body_vel: np.ndarray
+    q_guess: np.ndarray
+    shift: np.ndarray
+    up: np.ndarray
+    extra_interval: np.ndarray = None
+    extra_offset: np.ndarray = None
+    extra_stance: np.ndarray = None
+    extra_foot_pos: np.ndarray = None
+    extra_foot_vel: np.ndarray = None
+    extra_foot_acc: np.ndarray = None
+    extra_q_guess: np.ndarray = None
+
+    def __post_init__(self):
+        n = self.stance.shape[1]
+        if self.extra_interval is None:
+            z3 = np.zeros((0, n, 3))
+            for name, value in (("extra_interval", np.zeros(0, int)), ("extra_offset", np.zeros(0)),
+                                ("extra_stance", np.zeros((0, n), bool)), ("extra_foot_pos", z3),
+                                ("extra_foot_vel", z3), ("extra_foot_acc", z3), ("extra_q_guess", z3)):
+                object.__setattr__(self, name, value)
+
+    @property
+    def n_intervals(self) -> int:
+        return len(self.times) - 1
+
+    @property
+    def n_extra(self) -> int:
+        """M, the number of evaluation points besides the nodes."""
+        return len(self.extra_interval)
+
+    @property
+    def extra_times(self) -> np.ndarray:
+        """(M,) instants of the extra points [s]."""
+        return self.times[self.extra_interval] + self.extra_offset
+
+
+def _ik(ik, body_pos, feet, seed, times, machine, file):
+    q = np.empty((len(times), machine.n_legs, 3))
+    qq = seed
+    for k in range(len(times)):
+        qq, err = ik.solve(body_pos[k], np.zeros(3), feet[k], qq)
+        if err.max() > 1e-6:
+            j = int(np.argmax(err))
+            raise ProblemFileError(
+                f"leg {machine.leg_names[j]} cannot reach its foot target at t={times[k]:.4g} s (miss {err[j]:.3g} m "
+                "within the joint limits): the step is longer than the leg reaches, or the body too high/low",
+                file=file, key="gait.step_length")
+        q[k] = qq
+    return q
+
+
+def build_grid(problem):
+    """Sample ``problem``'s program at the nodes and the extra points; inverse kinematics at every point.
+
+    Raises
+    ------
+    ProblemFileError
+        A foot out of reach (naming the leg and the instant).
+    """
+    from ..gait.ik import LegIK
+
+    prog, m = problem.program, problem.machine
+    try:
+        ng = prog.node_times(problem.nodes_per_phase)
+    except GaitError as e:
+        raise ProblemFileError(e.reason, file=problem.file, key=e.key) from None
+    t = np.asarray(ng.times)
+    K = len(t) - 1
+    pos, vel, acc, _ = prog.foot_motion(t[:-1])
+    bp, bv, _ = prog.body_motion(t)
+    ik = LegIK(m)
+    q = _ik(ik, bp, pos, problem.nominal_q, t[:-1], m, problem.file)
+    S = int(getattr(problem.settings, "sub_instants", 0))
+    stance = np.asarray(ng.stance, dtype=bool)
+    ks, ss, st = [], [], []
+    for k in range(K):
+        h = t[k + 1] - t[k]
+        for j in range(1, S + 1):
+            ks.append(k), ss.append(j * h / (S + 1)), st.append(stance[k])
+        if k == K - 1 or np.any(stance[k + 1] != stance[k]):
+            ks.append(k), ss.append(h), st.append(stance[k])
+    ks, ss = np.array(ks, int), np.array(ss, float)
+    te = t[ks] + ss
+    epos, evel, eacc, _ = prog.foot_motion(te)
+    ebp, _, _ = prog.body_motion(te)
+    eq = np.empty((len(te), m.n_legs, 3))
+    for i, k in enumerate(ks):  # seeded from the interval's node: the IK stays on the same branch
+        eq[i] = _ik(ik, ebp[i:i + 1], epos[i:i + 1], q[k], te[i:i + 1], m, problem.file)[0]
+    return Grid(t, stance, np.asarray(ng.phase_index), pos, vel, acc, bp, bv, q, prog.stride_vector * prog.n_cycles,
+                prog.up, ks, ss, np.array(st, bool).reshape(-1, m.n_legs), epos, evel, eacc, eq)

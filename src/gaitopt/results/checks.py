@@ -1,0 +1,198 @@
+"""The dense check: does a plan hold at every instant, not only at its shooting nodes?
+
+:func:`dense_check` evaluates the plan at ``samples`` instants of every shooting interval and on both
+sides of every stance switch (:func:`gaitopt.results.sampling.dense`: body from the interval's own
+integration, feet from the program, joints by inverse kinematics, the optimal distribution at each
+instant) and reports, for every bound of the plan, the worst value, where and when it occurs and by how
+much it passes the bound, in physical units:
+
+===================  =====================================  ===========================
+check                worst value                            passes its bound when
+===================  =====================================  ===========================
+friction             max |F_t| / (mu F_n) over stance feet  usage > 1 + tol
+normal force         min F_n over stance feet [N]           F_n < f_min - tol max(f_min, 0.01 M g)
+joint position       joint nearest (or past) a stop         past a stop by > tol x range
+joint velocity       max |dq| / velocity limit              usage > 1 + tol
+effort               max |Q| / effort limit                 usage > 1 + tol
+body height          height along up [m]                    outside bounds by > tol x (hi - lo)
+body tilt            angle between body up and up [rad]     > bound (1 + tol)
+===================  =====================================  ===========================
+
+``excess`` is how far the worst value lies past the bound (negative: the margin left), in the check's
+unit; ``holds`` is ``excess <= allowance`` with the allowance of the table. The nominal tolerance
+``tol`` is relative (default 0.01).
+"""
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from ..conventions import rpy_to_matrix
+from ..errors import GaitoptError
+
+__all__ = ["DenseCheck", "CheckItem", "dense_check"]
+
+
+@dataclass(frozen=True)
+class CheckItem:
+    """One bound of the plan, checked densely.
+
+    Attributes
+    ----------
+    name : str
+        "friction", "normal force", "joint position", "joint velocity", "effort", "body height", "body tilt".
+    value : float
+        The worst value found (in ``unit``).
+    bound : float
+        The bound it is compared with (in ``unit``).
+    excess : float
+        How far ``value`` lies past ``bound`` (negative: the margin left) [``unit``].
+    allowance : float
+        The excess the tolerance allows [``unit``].
+    unit : str
+    where : str
+        The leg or joint.
+    time : float
+        The instant [s].
+    holds : bool
+    """
+
+    name: str
+    value: float
+    bound: float
+    excess: float
+    allowance: float
+    unit: str
+    where: str
+    time: float
+    holds: bool
+
+    def describe(self) -> str:
+        state = "holds" if self.holds else "VIOLATED"
+        return (f"{self.name}: worst {self.value:.4g} {self.unit} ({self.where}, t={self.time:.4g} s) against "
+                f"{self.bound:.4g} {self.unit}: {'excess' if self.excess > 0 else 'margin'} "
+                f"{abs(self.excess):.3g} {self.unit}, {state}")
+
+
+@dataclass(frozen=True)
+class DenseCheck:
+    """The result of :func:`dense_check`: ``items`` (one :class:`CheckItem` per bound), ``holds`` (all of them),
+    ``samples`` per interval, ``tol``, ``n_instants`` evaluated and ``integral_J``, the trapezoid integral of J*
+    over the dense instants (each phase on its own, so a switch adds no spurious area)."""
+
+    items: tuple
+    holds: bool
+    samples: int
+    tol: float
+    n_instants: int
+    integral_J: float
+
+    @property
+    def violations(self) -> list:
+        return [i for i in self.items if not i.holds]
+
+    def to_dict(self) -> dict:
+        return {"holds": self.holds, "samples_per_interval": self.samples, "tol": self.tol,
+                "instants": self.n_instants, "integral_J": self.integral_J,
+                "items": [asdict(i) for i in self.items]}
+
+    def report(self) -> str:
+        head = (f"dense check ({self.samples} instants per interval, {self.n_instants} in all, tolerance "
+                f"{self.tol:g}): {'holds' if self.holds else 'FAILS'} between the nodes")
+        return "\n".join([head] + ["  " + i.describe() for i in self.items])
+
+
+def _argmax(a):
+    a = np.where(np.isnan(a), -np.inf, a)
+    return np.unravel_index(int(np.argmax(a)), a.shape)
+
+
+def _item(name, value, bound, excess, allowance, unit, where, time):
+    return CheckItem(name, float(value), float(bound), float(excess), float(allowance), unit, where, float(time),
+                     bool(excess <= allowance + 1e-12 * max(1.0, abs(bound))))
+
+
+def _trapezoid(d) -> float:
+    """Trapezoid integral of J* over dense rows, phase by phase (rows at equal times split the phases)."""
+    t, c = d.time, d.cost_density
+    total = 0.0
+    for a in range(len(t) - 1):
+        if t[a + 1] > t[a] and np.array_equal(d.stance[a], d.stance[a + 1]):
+            total += 0.5 * (c[a] + c[a + 1]) * (t[a + 1] - t[a])
+        elif t[a + 1] > t[a]:  # a switch inside [t_a, t_a+1) without a left-limit row: left value holds
+            total += c[a] * (t[a + 1] - t[a])
+    return float(total)
+
+
+def dense_check(result, samples: int = 10, tol: float = 0.01, dense_result=None) -> DenseCheck:
+    """Check the plan of ``result`` at ``samples`` instants of every interval and both sides of every switch.
+
+    Parameters
+    ----------
+    result : Result
+        A node result with a plan record (written by this gaitopt's solve).
+    samples : int >= 1
+        Instants per shooting interval (>= 10 for a meaningful check).
+    tol : float >= 0
+        Relative tolerance (see the module docstring).
+    dense_result : Result, optional
+        ``result.dense(samples)``, if already computed.
+
+    Returns
+    -------
+    DenseCheck
+    """
+    if not (isinstance(tol, (int, float)) and np.isfinite(tol) and tol >= 0):
+        raise GaitoptError(f"the dense-check tolerance must be a finite number >= 0, got {tol!r}",
+                           key="solver.dense_tol")
+    d = result.dense(samples) if dense_result is None else dense_result
+    rec = result.summary["plan"]
+    m = result.machine
+    up = result.up
+    legs, joints = m.leg_names, m.joint_names
+    items = []
+    # friction and normal force (stance feet)
+    mu, fmin = rec["mu"], rec["min_normal_force"]
+    usage = d.friction_usage(mu)
+    k, j = _argmax(usage)
+    items.append(_item("friction", usage[k, j], 1.0, usage[k, j] - 1.0, tol, "", legs[j], d.time[k]))
+    fn = np.where(d.stance, d.normal_force, np.inf)
+    k, j = np.unravel_index(int(np.argmin(fn)), fn.shape)
+    Mg = m.total_mass * float(np.linalg.norm(m.gravity))
+    items.append(_item("normal force", fn[k, j], fmin, fmin - fn[k, j], tol * max(fmin, 0.01 * Mg), "N", legs[j],
+                       d.time[k]))
+    # joints
+    lo, hi = m.limits("lower"), m.limits("upper")
+    if np.any(np.isfinite(lo) | np.isfinite(hi)):
+        rng = np.where(np.isfinite(hi - lo), hi - lo, 1.0)
+        past = np.maximum(np.where(np.isfinite(hi), d.q - hi, -np.inf), np.where(np.isfinite(lo), lo - d.q, -np.inf))
+        rel = past / rng
+        k, j, i = _argmax(rel)
+        unit = "rad" if m.legs[j].joints[i].revolute else "m"
+        stop = hi[j, i] if d.q[k, j, i] - hi[j, i] >= lo[j, i] - d.q[k, j, i] else lo[j, i]
+        items.append(_item("joint position", d.q[k, j, i], stop, past[k, j, i], tol * rng[j, i], unit, joints[3 * j + i],
+                           d.time[k]))
+    for name, arr, lim_name in (("joint velocity", d.dq, "velocity"), ("effort", d.gdf, "effort")):
+        lim = m.limits(lim_name)
+        if not rec.get(f"{lim_name}_limits", True) or not np.any(np.isfinite(lim)):
+            continue
+        u = np.abs(arr) / np.where(np.isfinite(lim), lim, np.inf)
+        k, j, i = _argmax(u)
+        rev = m.legs[j].joints[i].revolute
+        unit = ("rad/s" if rev else "m/s") if lim_name == "velocity" else ("N m" if rev else "N")
+        items.append(_item(name, abs(arr[k, j, i]), lim[j, i], abs(arr[k, j, i]) - lim[j, i], tol * lim[j, i], unit,
+                           joints[3 * j + i], d.time[k]))
+    # body
+    lo_h, hi_h = rec["height_bounds"]
+    hgt = d.base_position @ up
+    past = np.maximum(hgt - hi_h, lo_h - hgt)
+    k = int(np.argmax(past))
+    span = hi_h - lo_h if np.isfinite(hi_h - lo_h) else 1.0
+    items.append(_item("body height", hgt[k], hi_h if hgt[k] - hi_h >= lo_h - hgt[k] else lo_h, past[k], tol * span,
+                       "m", "body", d.time[k]))
+    tilt = np.array([np.arccos(np.clip(up @ rpy_to_matrix(r) @ up, -1.0, 1.0)) for r in d.base_rpy])
+    k = int(np.argmax(tilt))
+    att = rec["attitude_bound"]
+    items.append(_item("body tilt", tilt[k], att, tilt[k] - att, tol * att, "rad", "body", d.time[k]))
+    return DenseCheck(tuple(items), all(i.holds for i in items), int(samples), float(tol), d.n_nodes, _trapezoid(d))
