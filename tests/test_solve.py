@@ -79,6 +79,23 @@ def reevaluate(problem, result):
     return pm, weights, kkt, np.array(feet), np.array(vel), np.array(acc)
 
 
+def pinocchio_quadrature(problem, result, node_costs, pm, weights) -> float:
+    """The NLP's quadrature of J* with Pinocchio's KKT optimum: the left-point rule on every interval's
+    ``sub_instants + 1`` sub-intervals, the interior points evaluated at the plan's states there."""
+    grid, S = problem.grid, problem.settings.sub_instants
+    h = np.diff(result.time)
+    total = float(np.dot(node_costs[:-1], h)) / (S + 1)
+    interior = [(k, s) for k, s in zip(grid.extra_interval, grid.extra_offset) if s < h[k] - 1e-12 * h[k]]
+    if interior:
+        t = np.array([result.time[k] + s for k, s in interior])
+        order = np.argsort(t)
+        smp = result.sample(t[order])
+        for row, i in enumerate(order):
+            d = pm.kkt_distribution(smp.state(row), smp.stance[row], weights)
+            total += d.cost * h[interior[i][0]] / (S + 1)
+    return total
+
+
 def solve_case(path, overrides=()):
     problem = load_problem(path, SMALL + list(overrides))
     t0 = time.perf_counter()
@@ -152,20 +169,19 @@ def test_reactions_equal_pinocchio_kkt(case):
         assert np.all(r.reactions[k][~r.stance[k]] == 0.0), f"node {k}: a swing foot carries a force"
 
 
-def test_cost_density_and_integral_equal_pinocchio(case):
+def test_cost_density_equal_pinocchio(case):
     r = case.result
     ref_cost = np.array([d.cost for d in case.kkt])
     err = np.abs(r.cost_density - ref_cost) / np.maximum(1.0, np.abs(ref_cost))
     assert err.max() <= REL, f"J* differs from the reference at node {int(err.argmax())}: {err.max():.3g}"
-    ref_integral = float(np.sum(ref_cost[:-1] * np.diff(r.time)))  # row k holds on [t_k, t_k+1)
-    assert case.solution.integral == pytest.approx(ref_integral, rel=REL)
 
 
-def test_integral_is_the_nlp_quadrature(case, request):
-    """Solution.integral is the quantity the NLP minimised (sum_k J_k h_k, stance set of node k on [t_k, t_k+1))."""
-    r = case.result
-    rect = float(np.dot([d.cost for d in case.kkt[:-1]], np.diff(r.time)))
-    assert case.solution.integral == pytest.approx(rect, rel=1e-9)
+def test_integral_is_the_nlp_quadrature_of_pinocchio_costs(case):
+    """Solution.integral is the quadrature the NLP minimised: the left-point rule on every interval's
+    ``sub_instants + 1`` sub-intervals (nodes and interior points; phase-end points carry constraints only),
+    recomputed here with Pinocchio's KKT optimum at the nodes and at the plan's states at the interior points."""
+    total = pinocchio_quadrature(case.problem, case.result, [d.cost for d in case.kkt], case.pm, case.weights)
+    assert case.solution.integral == pytest.approx(total, rel=1e-5)
 
 
 def test_feet_on_program(case):
@@ -294,22 +310,21 @@ def test_body_motion_integrates_controls(case):
 def test_optimum_not_worse_than_nominal(case):
     sol, r = case.solution, case.result
     dq, dF = gdf_deviation(r, case.kkt)
-    rect = float(np.dot(r.cost_density[:-1], np.diff(r.time)))  # the NLP's quadrature, as nominal_integral
-    gain = sol.nominal_integral - rect
+    rect = float(np.dot(r.cost_density[:-1], np.diff(r.time)))  # the nodes' left-point sum, for the record
+    gain = sol.nominal_integral - sol.integral  # both the NLP's quadrature
     figures = {"nominal_integral_J": sol.nominal_integral, "optimised_integral_J": sol.integral,
                "optimised_integral_J_left_point": rect, "improvement": gain,
                "improvement_percent": 100 * gain / sol.nominal_integral,
                "nodes": r.n_nodes, "solve_seconds": case.seconds, "iterations": sol.iterations,
                "status": sol.status, "worst_gdf_deviation_rel": dq, "worst_reaction_deviation_rel": dF,
                "worst_foot_error_m": float(np.abs(case.feet - periodic_targets(case.problem.grid, "foot_pos")).max())}
-    print(f"\n{case.problem.name}: nominal {sol.nominal_integral:.6g}, optimised {rect:.6g} "
-          f"(-{figures['improvement_percent']:.2f} %; Solution.integral {sol.integral:.6g})")
+    print(f"\n{case.problem.name}: nominal {sol.nominal_integral:.6g}, optimised {sol.integral:.6g} "
+          f"(-{figures['improvement_percent']:.2f} %; nodes' left-point sum {rect:.6g})")
     _REPORT[case.problem.name] = figures
     target = os.environ.get("GAITOPT_REPORT")
     if target:
         Path(target).write_text(json.dumps(_REPORT, indent=2) + "\n")
     assert math.isfinite(sol.nominal_integral) and sol.nominal_integral > 0
-    assert rect <= sol.nominal_integral + 1e-9
     assert sol.integral <= sol.nominal_integral + 1e-9
 
 
@@ -346,16 +361,13 @@ def test_analyze_gdf_equal_pinocchio_kkt(nominal):
 
 
 def test_analyze_integral_is_nominal_integral(nominal, case):
-    problem, sol, (_, _, kkt, _, _, _) = nominal
-    ref_cost = np.array([d.cost for d in kkt])
-    t = sol.result.time
-    # the nominal integral (left-point sum, the NLP's quadrature) is the reference's, for analyze and solve alike
-    rect = float(np.dot(ref_cost[:-1], np.diff(t)))
-    assert sol.nominal_integral == pytest.approx(rect, rel=REL)
-    assert case.solution.nominal_integral == pytest.approx(rect, rel=REL)
+    problem, sol, (pm, weights, kkt, _, _, _) = nominal
+    # the nominal integral (the NLP's quadrature) is the reference's, for analyze and solve alike
+    total = pinocchio_quadrature(problem, sol.result, [d.cost for d in kkt], pm, weights)
+    assert sol.nominal_integral == pytest.approx(total, rel=1e-5)
+    assert case.solution.nominal_integral == pytest.approx(total, rel=1e-5)
     assert sol.result.summary["solver"]["nominal_integral_J"] == sol.nominal_integral
-    # analyze's integral is the reference's sum of J_k h_k (row k holds on [t_k, t_k+1))
-    assert sol.integral == pytest.approx(float(np.sum(ref_cost[:-1] * np.diff(t))), rel=REL)
+    assert sol.integral == sol.nominal_integral
 
 
 def test_analyze_integral_equals_solve_nominal_integral(nominal, case):
@@ -418,10 +430,14 @@ def test_infeasible_is_reported(infeasible):
     assert friction, sol.report()
     K = problem.grid.n_intervals
     for v in friction:
-        assert v["what"].removeprefix("friction cone of leg ") in problem.machine.leg_names
-        assert 0 <= v["node"] < K and v["amount"] > 1e-6
-        assert v["time"] == pytest.approx(problem.grid.times[v["node"]])
-    # the reported amount is |F_t| - mu F_n in newtons at the final iterate
+        assert v["what"].removeprefix("friction cone of leg ").removesuffix(" (between nodes)") in \
+            problem.machine.leg_names
+        assert 0 <= v["node"] < K and v["amount"] > 1e-6 and v["unit"] == "N"
+        t_point = problem.grid.times[v["node"]] + (0.0 if v["point"] < K else problem.grid.extra_offset[v["point"] - K])
+        assert v["time"] == pytest.approx(t_point)
+    # the reported amount is |F_t| - mu F_n in newtons at the final iterate (checked at the nodes' rows)
+    friction = [v for v in friction if not v["what"].endswith("(between nodes)")]
+    assert friction, sol.report()
     for worst in friction:
         j = problem.machine.leg_index(worst["what"].removeprefix("friction cone of leg "))
         F = sol.result.reactions[worst["node"], j]
@@ -527,6 +543,7 @@ def test_save_load_round_trip(case, tmp_path):
                  "foot_position", "cost_density", "up"):
         assert np.array_equal(getattr(back, name), getattr(r, name)), name
     assert back.mu == r.mu
-    assert back.integral_J() == sol.integral
+    assert back.integral_J() == r.integral_J()
+    assert back.summary["headline"]["integral_J"] == sol.integral
     assert back.machine.leg_names == r.machine.leg_names
     assert back.machine.total_mass == pytest.approx(r.machine.total_mass, rel=1e-12)

@@ -92,7 +92,7 @@ def test_pool_sweep_writes_loadable_points(pool_sweep):
     assert pool_sweep.stats["solved"] == 3 and pool_sweep.stats["builds"] <= 2
     for row in pool_sweep.rows:
         res = load_result(d / row["point"])
-        assert math.isclose(res.integral_J(), row["integral_J"], rel_tol=1e-12)
+        assert math.isclose(res.summary["headline"]["integral_J"], row["integral_J"], rel_tol=1e-12)
         assert res.summary["sweep"]["params"] == {"gait.speed": row["gait.speed"]}
         info = json.loads((d / row["point"] / "point.json").read_text())
         assert info["params"] == {"gait.speed": row["gait.speed"]} and info["success"]

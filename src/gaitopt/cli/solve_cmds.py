@@ -80,6 +80,17 @@ def _print_solution(console, sol) -> None:
                                         f"{'excess' if item.excess > 0 else 'margin'} {abs(item.excess):.3g} {item.unit}"
                                         + ("" if item.holds else "  VIOLATED"))
     console.print(t)
+    active = res.summary.get("active_set") or []
+    if active:
+        a = Table(title="active bounds (share of the horizon they are active for)")
+        for col in ("bound", "side", "share", "points", "from", "to"):
+            a.add_column(col)
+        for e in active[:12]:
+            a.add_row(e["what"], e["side"], f"{100 * e['share']:.0f} %", str(e["points"]), f"{e['first']:.3g} s",
+                      f"{e['last']:.3g} s")
+        if len(active) > 12:
+            a.add_row(f"... {len(active) - 12} more in summary.json", "", "", "", "", "")
+        console.print(a)
     g = Table(title="peak |GDF| per joint")
     g.add_column("leg")
     for i in range(3):
@@ -98,7 +109,7 @@ def _run_solve(args) -> int:
 
     from ..errors import SolveError
     from ..optimize.problem import load_problem
-    from ..optimize.solver import Solver
+    from ..optimize.solver import solve
 
     problem = load_problem(args.problem, args.overrides)
     err = Console(stderr=True)
@@ -110,8 +121,7 @@ def _run_solve(args) -> int:
 
     if not quiet:
         err.print(f"building the NLP of {problem.name} ...", highlight=False)
-    solver = Solver(problem, progress=progress)
-    sol = solver.solve()
+    sol = solve(problem, progress=progress)
     console = Console()
     _print_solution(console, sol)
     if not sol.success:
@@ -119,6 +129,10 @@ def _run_solve(args) -> int:
         first = sol.violations[0] if sol.violations else None
         where = (f"; worst: {first['what']} violated by {first['amount']:.3g} {first.get('unit', '')} at "
                  f"t={first['time']:.4g} s" if first else "")
+        if not first and sol.dense is not None and not sol.dense.holds:
+            bad = sol.dense.violations[0]
+            where = (f"; it holds at its points but not between them: {bad.name} passes its bound by "
+                     f"{bad.excess:.3g} {bad.unit} at t={bad.time:.4g} s ({bad.where})")
         raise SolveError(f"{problem.name}: no valid result ({sol.status}){where}; nothing was written")
     out = sol.save(_result_dir(args, problem), plots=not args.no_plots)
     console.print(f"result written to {out}", markup=False, highlight=False)

@@ -26,13 +26,17 @@ class LegIK:
         self.lower = np.where(np.isfinite(lo), lo, -np.inf)
         self.upper = np.where(np.isfinite(hi), hi, np.inf)
 
-    def solve(self, p, rpy, targets, q0, tol=1e-10, max_iter=50):
+    def solve(self, p, rpy, targets, q0, tol=1e-10, max_iter=50, limits: bool = True):
         """Joint positions (N, 3) putting the feet at ``targets`` (N, 3) for base pose (p, rpy).
+
+        With ``limits`` the joints stay within their position limits (a target beyond them is missed);
+        without, the solution may pass a stop (to measure by how much a plan asks for that).
 
         Returns ``(q, err)`` with err (N,) the remaining foot position error [m] per leg.
         """
         n = self.machine.n_legs
-        q = np.clip(np.asarray(q0, dtype=float).reshape(n, 3), self.lower, self.upper)
+        lower, upper = (self.lower, self.upper) if limits else (-np.inf, np.inf)
+        q = np.clip(np.asarray(q0, dtype=float).reshape(n, 3), lower, upper)
         target = np.asarray(targets, dtype=float).reshape(n, 3)
         for _ in range(max_iter):
             pos, J = self._fk(p, rpy, q.reshape(-1))
@@ -46,7 +50,7 @@ class LegIK:
                 Jj = J[3 * j:3 * j + 3, 3 * j:3 * j + 3]
                 lam = 1e-6 + 1e-2 * err[j]
                 step[j] = np.linalg.solve(Jj.T @ Jj + lam * np.eye(3), Jj.T @ r[j])
-            q = np.clip(q - step, self.lower, self.upper)
+            q = np.clip(q - step, lower, upper)
         pos, _ = self._fk(p, rpy, q.reshape(-1))
         err = np.linalg.norm(np.asarray(pos).reshape(n, 3) - target, axis=1)
         return q, err

@@ -7,7 +7,9 @@ therefore evaluates the plan at
 - ``sub_instants`` equally spaced interior instants of every interval (``s = j h / (S + 1)``,
   ``j = 1..S``), where the body state follows from the interval's own integration;
 - the end of the last interval of every phase (``s = h``) with that phase's stance set: the instant a
-  leg lifts off (its last instant of stance) and the end of the horizon, which no node sees.
+  leg lifts off (its last instant of stance) and the end of the horizon, which no node sees;
+- ``settings.refine_points``: instants where a dense check of a previous solve found a bound passed
+  (:func:`gaitopt.optimize.solver.solve` adds them and solves again from the previous solution).
 
 Each such point has its own joint positions (decision variables with the feet on the program), so
 the node's unit (:func:`gaitopt.optimize.transcription.node_function`) serves it unchanged.
@@ -49,6 +51,9 @@ class Grid:
         Its offset ``s`` into that interval (``0 < s <= h``).
     extra_stance : (M, N) bool
     extra_foot_pos, extra_foot_vel, extra_foot_acc, extra_q_guess : (M, N, 3)
+    extra_weight : (M,)
+        The point's share of its interval in the quadrature of J* (``1 / (S + 1)`` for an interior instant,
+        0 for a phase end or a refinement point: those carry constraints only).
     """
 
     times: np.ndarray
@@ -69,6 +74,7 @@ class Grid:
     extra_foot_vel: np.ndarray = None
     extra_foot_acc: np.ndarray = None
     extra_q_guess: np.ndarray = None
+    extra_weight: np.ndarray = None
 
     def __post_init__(self):
         n = self.stance.shape[1]
@@ -76,7 +82,8 @@ class Grid:
             z3 = np.zeros((0, n, 3))
             for name, value in (("extra_interval", np.zeros(0, int)), ("extra_offset", np.zeros(0)),
                                 ("extra_stance", np.zeros((0, n), bool)), ("extra_foot_pos", z3),
-                                ("extra_foot_vel", z3), ("extra_foot_acc", z3), ("extra_q_guess", z3)):
+                                ("extra_foot_vel", z3), ("extra_foot_acc", z3), ("extra_q_guess", z3),
+                                ("extra_weight", np.zeros(0))):
                 object.__setattr__(self, name, value)
 
     @property
@@ -132,13 +139,18 @@ def build_grid(problem):
     q = _ik(ik, bp, pos, problem.nominal_q, t[:-1], m, problem.file)
     S = int(getattr(problem.settings, "sub_instants", 0))
     stance = np.asarray(ng.stance, dtype=bool)
-    ks, ss, st = [], [], []
+    ks, ss, st, wt = [], [], [], []
     for k in range(K):
         h = t[k + 1] - t[k]
         for j in range(1, S + 1):
-            ks.append(k), ss.append(j * h / (S + 1)), st.append(stance[k])
+            ks.append(k), ss.append(j * h / (S + 1)), st.append(stance[k]), wt.append(1.0 / (S + 1))
         if k == K - 1 or np.any(stance[k + 1] != stance[k]):
-            ks.append(k), ss.append(h), st.append(stance[k])
+            ks.append(k), ss.append(h), st.append(stance[k]), wt.append(0.0)
+    for k, s in getattr(problem.settings, "refine_points", ()):  # points a dense check asked for
+        k, s = int(k), float(s)
+        if not (0 <= k < K and 0.0 < s <= t[k + 1] - t[k]):
+            raise ProblemFileError(f"refinement point ({k}, {s}) lies outside the grid", file=problem.file)
+        ks.append(k), ss.append(s), st.append(stance[k]), wt.append(0.0)
     ks, ss = np.array(ks, int), np.array(ss, float)
     te = t[ks] + ss
     epos, evel, eacc, _ = prog.foot_motion(te)
@@ -147,4 +159,4 @@ def build_grid(problem):
     for i, k in enumerate(ks):  # seeded from the interval's node: the IK stays on the same branch
         eq[i] = _ik(ik, ebp[i:i + 1], epos[i:i + 1], q[k], te[i:i + 1], m, problem.file)[0]
     return Grid(t, stance, np.asarray(ng.phase_index), pos, vel, acc, bp, bv, q, prog.stride_vector * prog.n_cycles,
-                prog.up, ks, ss, np.array(st, bool).reshape(-1, m.n_legs), epos, evel, eacc, eq)
+                prog.up, ks, ss, np.array(st, bool).reshape(-1, m.n_legs), epos, evel, eacc, eq, np.array(wt, float))

@@ -46,16 +46,18 @@ TABLES = {
              "n_cycles", "body_height", "nominal_q", "nominal_feet", "forward"),
     "constraints": ("mu", "min_normal_force", "body_height", "height_margin", "attitude", "effort_limits",
                     "velocity_limits"),
-    "cost": ("weights", "regularization"),
-    "solver": ("formulation", "nodes_per_phase", "sub_instants", "dense_samples", "dense_tol", "max_iter", "tol",
-               "expand", "print_level"),
+    "cost": ("weights", "regularization", "angular_velocity", "linear_acceleration", "angular_acceleration",
+             "heading"),
+    "solver": ("formulation", "nodes_per_phase", "sub_instants", "dense_samples", "dense_tol", "refinements",
+               "max_iter", "tol", "expand", "print_level"),
 }
 DEFAULTS = {
     "constraints": {"mu": 0.6, "min_normal_force": 1.0, "height_margin": 0.02, "attitude": 0.15,
                     "effort_limits": True, "velocity_limits": True},
-    "cost": {"weights": "effort", "regularization": 1e-3},
+    "cost": {"weights": "effort", "regularization": 1e-3, "angular_velocity": 0.0, "linear_acceleration": 0.0,
+             "angular_acceleration": 0.0, "heading": 0.0},
     "solver": {"formulation": "analytic", "nodes_per_phase": 5, "sub_instants": 1, "dense_samples": 10,
-               "dense_tol": 0.01, "max_iter": 500, "tol": 1e-6, "expand": True,
+               "dense_tol": 0.01, "refinements": 3, "max_iter": 500, "tol": 1e-6, "expand": True,
                "print_level": 0},
 }
 
@@ -155,7 +157,7 @@ class Problem:
         s = self.settings
         return (self.machine, self.settings.formulation, self.nodes_per_phase, self.program.n_cycles,
                 tuple(tuple(map(tuple, ph.stance[None, :])) for ph in self.program.schedule.phases),
-                s.effort_limits, s.velocity_limits, s.regularization, s.sub_instants,
+                s.effort_limits, s.velocity_limits, s.regularization, s.sub_instants, s.refine_points, s.body_weights,
                 tuple(sorted(self.solver_options.items())))
 
     def with_overrides(self, overrides) -> "Problem":
@@ -251,6 +253,8 @@ def problem_from_dict(raw: dict, file=None, name=None) -> Problem:
     # cost
     weights = _weights(machine, cost["weights"], file)
     reg = _number(cost["regularization"], file, "cost.regularization", nonneg=True)
+    body_w = tuple(_number(cost[k], file, f"cost.{k}", nonneg=True)
+                   for k in ("angular_velocity", "linear_acceleration", "angular_acceleration", "heading"))
     # solver
     form = solver["formulation"]
     if form not in FORMULATIONS:
@@ -263,12 +267,13 @@ def problem_from_dict(raw: dict, file=None, name=None) -> Problem:
             "expand": bool(solver["expand"]),
             "dense_samples": _number(solver["dense_samples"], file, "solver.dense_samples", integer=True, positive=True),
             "dense_tol": _number(solver["dense_tol"], file, "solver.dense_tol", nonneg=True),
+            "refinements": _number(solver["refinements"], file, "solver.refinements", integer=True, nonneg=True),
             "print_level": _number(solver["print_level"], file, "solver.print_level", integer=True, nonneg=True)}
     settings = Settings(weights=tuple(map(tuple, weights)), formulation=form, mu=mu, min_normal_force=fmin,
                         height_bounds=(lo, hi), attitude_bound=att, regularization=reg,
                         effort_limits=cons["effort_limits"], velocity_limits=cons["velocity_limits"],
                         sub_instants=_number(solver["sub_instants"], file, "solver.sub_instants", integer=True,
-                                             nonneg=True))
+                                             nonneg=True), body_weights=body_w)
     prob = Problem(str(name or (Path(file).stem if file else machine.name)), Path(file) if file else None,
                    raw, machine, program, nominal_q, settings, int(npp), opts)
     _ = prob.grid  # inverse kinematics of the whole program: reach errors surface here

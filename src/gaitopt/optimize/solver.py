@@ -19,7 +19,7 @@ from ..conventions import rpy_to_matrix
 from ..errors import GaitoptError, SolveError
 from .problem import Problem
 from ..results.result import Result
-from .transcription import build, initial_guess, parameters
+from .transcription import build, initial_guess, parameters, point_states
 
 #: Relative size of a violated bound that counts as infeasible in reports.
 FEAS_TOL = 1e-6
@@ -126,9 +126,18 @@ class Solution:
     def save(self, directory, plots: bool = True):
         """Write the result folder (atomically). Refuses an unsuccessful solve: nothing invalid is written."""
         if not self.success:
-            raise SolveError(f"{self.problem.name}: not saved, the solve did not succeed ({self.status}); "
-                             + (self.violations[0]["what"] + f" violated by {self.violations[0]['amount']:.3g} "
-                                + self.violations[0].get("unit", "") if self.violations else "no feasible point"),
+            if self.violations:
+                why = (self.violations[0]["what"] + f" violated by {self.violations[0]['amount']:.3g} "
+                       + self.violations[0].get("unit", ""))
+            elif self.dense is not None and not self.dense.holds:
+                bad = self.dense.violations[0]
+                why = (f"the plan does not hold between its nodes: {bad.name} passes its bound by {bad.excess:.3g} "
+                       f"{bad.unit} at t={bad.time:.4g} s ({bad.where})")
+            elif self.result.summary.get("dense_check", {}).get("error"):
+                why = "the dense check failed: " + self.result.summary["dense_check"]["error"]
+            else:
+                why = "no feasible point"
+            raise SolveError(f"{self.problem.name}: not saved, the solve did not succeed ({self.status}); {why}",
                              report=self.report())
         return self.result.save(directory, plots=plots)
 
@@ -206,8 +215,18 @@ class Solver:
             "status": status, "success": success, "iterations": iters, "wall_time": wall,
             "build_time": self.build_time, "nominal_integral_J": nominal, "integral_J": self._integral(view, xr)})
         result, dense, success = _with_dense_check(result, problem, success)
+        if finite:
+            import dataclasses
+
+            act = active_set(view, x, lbg, ubg, self._g)
+            result = dataclasses.replace(result, summary={**result.summary, "active_set": act})
+        points = None
+        if finite and violations:
+            ev = view.evaluate(x, extra=True)
+            points = {"reactions": ev["reactions"], "gdf": ev["gdf"], "dq": ev["dq"],
+                      "rpy": point_states(view, x)[0][:, 3:6]}
         return Solution(problem, result, success, status, iters, wall, self.build_time,
-                        physical_violations(violations, result, problem), nominal, x, dense)
+                        physical_violations(violations, result, problem, points), nominal, x, dense)
 
     def _bounds(self, problem):
         lbg, ubg = self.tr.lbg.copy(), self.tr.ubg.copy()
@@ -223,6 +242,46 @@ class Solver:
     def _integral(self, tr, x):
         """The optimiser's quadrature of J* at ``x``."""
         return tr.evaluate(x)["integral"]
+
+
+#: A normalised inequality within this of one of its bounds counts as active.
+ACTIVE_TOL = 1e-5
+
+
+def active_set(tr, x, lbg, ubg, gfun) -> list:
+    """Which inequality bounds are active at ``x``, where, and for what share of the horizon.
+
+    Every evaluation point (node, interior instant, phase end) stands for its share of the horizon
+    (its quadrature weight; a phase-end point for none, so it only counts its instant). Returns one dict
+    per constraint that is active somewhere: ``what`` (the constraint, e.g. "friction cone of leg RF"),
+    ``side`` ("lower" or "upper"), ``points`` (how many points), ``share`` (fraction of the horizon),
+    ``first`` and ``last`` (instants) [s], sorted by share.
+    """
+    g = np.asarray(gfun(x, tr.p)).reshape(-1)
+    K, S = tr.grid.n_intervals, int(tr.settings.sub_instants)
+    h = np.diff(tr.grid.times)
+    T = float(tr.grid.times[-1] - tr.grid.times[0])
+    found = {}
+    for i, (what, lo, hi, node, when, _) in enumerate(tr.labels):
+        if lo == hi:
+            continue
+        side = "lower" if g[i] - lbg[i] <= ACTIVE_TOL * max(1.0, abs(lbg[i])) else \
+            "upper" if ubg[i] - g[i] <= ACTIVE_TOL * max(1.0, abs(ubg[i])) else None
+        if side is None:
+            continue
+        base = what.replace(" (between nodes)", "")
+        k = min(int(node), K - 1)
+        weight = 0.0 if ("between nodes" in what and abs(when - tr.grid.times[k + 1]) < 1e-12) else h[k] / (S + 1)
+        e = found.setdefault((base, side), {"what": base, "side": side, "points": 0, "time": 0.0,
+                                            "first": when, "last": when})
+        e["points"] += 1
+        e["time"] += weight
+        e["first"], e["last"] = min(e["first"], when), max(e["last"], when)
+    out = []
+    for e in found.values():
+        share = e.pop("time") / T if T > 0 else 0.0
+        out.append({**e, "share": float(share)})
+    return sorted(out, key=lambda e: (-e["share"], e["what"]))
 
 
 def _with_dense_check(result: Result, problem: Problem, success: bool):
@@ -268,11 +327,12 @@ def _violations(tr, x, lbg, ubg, gfun, top=10) -> list:
     for i in order:
         if amount[i] <= FEAS_TOL or len(out) >= top:
             break
-        what, _, _, node, when = tr.labels[i]
+        what, _, _, node, when, point = tr.labels[i]
         if (what, when) in seen:
             continue
         seen.add((what, when))
-        out.append({"what": what, "node": int(node), "time": float(when), "amount": float(amount[i])})
+        out.append({"what": what, "node": int(node), "time": float(when), "amount": float(amount[i]),
+                    "point": int(point)})
     lbx, ubx = tr.lbx, tr.ubx
     bx = np.maximum(lbx - x, x - ubx)
     if np.any(bx > FEAS_TOL):
@@ -281,8 +341,12 @@ def _violations(tr, x, lbg, ubg, gfun, top=10) -> list:
     return out
 
 
-def physical_violations(violations, result: Result, problem: Problem) -> list:
-    """Violations in physical units (``amount`` and ``unit``), read off the result at the violating node.
+def physical_violations(violations, result: Result, problem: Problem, points=None) -> list:
+    """Violations in physical units (``amount`` and ``unit``), read off the plan at the violating point.
+
+    ``points`` holds the NLP's arrays at every evaluation point (``reactions``, ``gdf``, ``dq`` (P, N, 3) and
+    ``rpy`` (P, 3)); without it, the node rows of ``result`` are used and a violation between nodes keeps
+    the NLP's normalised amount.
 
     Friction: |F_t| - mu F_n [N]; normal force: f_min - F_n [N]; effort and velocity: excess over the
     limit [N m, N, rad/s, m/s]; tilt: excess angle [rad]; the others keep their own units.
@@ -295,13 +359,17 @@ def physical_violations(violations, result: Result, problem: Problem) -> list:
         v = dict(v)
         k, what = min(v["node"], result.n_nodes - 1), v["what"]
         unit = v.get("unit", "")
-        if what.endswith("(between nodes)"):  # no node row holds it: the NLP's own (normalised) amount
+        arrays = {"reactions": result.reactions, "gdf": result.gdf, "dq": result.dq, "rpy": result.base_rpy}
+        if points is not None and v.get("point", -1) >= 0:
+            k, arrays = v["point"], points
+        elif what.endswith("(between nodes)"):  # no node row holds it: the NLP's own (normalised) amount
             v["unit"] = "(normalised)"
             out.append(v)
             continue
+        what = what.removesuffix(" (between nodes)")
         if what.startswith(("friction cone of leg ", "minimum normal force of leg ")):
             leg = m.leg_index(what.rsplit(" ", 1)[-1])
-            F = result.reactions[k, leg]
+            F = arrays["reactions"][k, leg]
             fn = float(F @ up)
             ft = float(np.linalg.norm(F - fn * up))
             v["amount"] = ft - st.mu * fn if what.startswith("friction") else st.min_normal_force - fn
@@ -309,16 +377,16 @@ def physical_violations(violations, result: Result, problem: Problem) -> list:
         elif what.startswith(("effort limit of joint ", "velocity limit of joint ")):
             a, i, joint = joints[what.rsplit(" ", 1)[-1]]
             if what.startswith("effort"):
-                v["amount"] = abs(float(result.gdf[k, a, i])) - joint.effort
+                v["amount"] = abs(float(arrays["gdf"][k, a, i])) - joint.effort
                 unit = "N m" if joint.revolute else "N"
             else:
-                v["amount"] = abs(float(result.dq[k, a, i])) - joint.velocity
+                v["amount"] = abs(float(arrays["dq"][k, a, i])) - joint.velocity
                 unit = "rad/s" if joint.revolute else "m/s"
         elif what.startswith("body tilt"):
-            R = rpy_to_matrix(result.base_rpy[k])
+            R = rpy_to_matrix(arrays["rpy"][k])
             v["amount"] = float(np.arccos(np.clip(up @ R @ up, -1, 1))) - st.attitude_bound
             unit = "rad"
-        elif what == "body height":
+        elif what.startswith("body height"):
             unit = "m"
         v["unit"] = unit
         out.append(v)
@@ -380,9 +448,53 @@ def _jsonable_problem(problem: Problem) -> dict:
     return {"name": problem.name, "file": str(problem.file) if problem.file else None, "tables": raw}
 
 
-def solve(problem: Problem, progress=None, x0=None) -> Solution:
-    """Build and solve ``problem`` with IPOPT (see :class:`Solver`)."""
-    return Solver(problem, progress=progress).solve(x0=x0)
+def solve(problem: Problem, progress=None, x0=None, refinements: int | None = None) -> Solution:
+    """Build and solve ``problem`` with IPOPT (see :class:`Solver`), refining where the plan fails between nodes.
+
+    When IPOPT converges but the dense check finds a bound passed between the points the NLP evaluated,
+    the instants of the worst excess (one per failed check and interval) become further evaluation points
+    (``settings.refine_points``) and the problem is solved again from the previous solution, up to
+    ``refinements`` times (default ``solver.refinements`` of the problem, 3).
+
+    Returns
+    -------
+    Solution
+        The last solve's; ``result.summary["solver"]`` records the refinement rounds, the added points and
+        the total build and solve times.
+    """
+    import dataclasses
+
+    n_ref = int(problem.solver_options.get("refinements", 3) if refinements is None else refinements)
+    sol = Solver(problem, progress=progress).solve(x0=x0)
+    build, wall, iters, rounds = sol.build_time, sol.wall_time, sol.iterations, 0
+    while (rounds < n_ref and not sol.success and sol.dense is not None and not sol.dense.holds and sol.dense.refine
+           and sol.status in ("Solve_Succeeded", "Solved_To_Acceptable_Level")):
+        pts = tuple(sorted(set(problem.settings.refine_points) | set(sol.dense.refine)))
+        problem = dataclasses.replace(problem, settings=dataclasses.replace(problem.settings, refine_points=pts))
+        solver = Solver(problem, progress=progress)
+        sol = solver.solve(x0=warm_start(solver.tr, sol))
+        build, wall, iters, rounds = build + sol.build_time, wall + sol.wall_time, iters + sol.iterations, rounds + 1
+    info = {"refinements": rounds, "refine_points": [list(p) for p in problem.settings.refine_points],
+            "total_build_time": build, "total_wall_time": wall, "total_iterations": iters}
+    summary = {**sol.result.summary, "solver": {**sol.result.summary["solver"], **info}}
+    return dataclasses.replace(sol, result=dataclasses.replace(sol.result, summary=summary))
+
+
+def warm_start(tr, previous: Solution) -> np.ndarray:
+    """An initial guess for ``tr`` from a previous solution on the same nodes (more points between them)."""
+    x0 = initial_guess(tr)
+    old = np.asarray(previous.x, dtype=float)
+    K, n = tr.grid.n_intervals, tr.machine.n_legs
+    for key in ("X", "U", "q"):
+        x0[tr.slices[key]] = old[tr.slices[key]]
+    # the extra points' joints: the previous plan there (inverse kinematics of its feet)
+    times = tr.grid.extra_times
+    if len(times):
+        order = np.argsort(times, kind="stable")
+        q = np.empty((len(times), n, 3))
+        q[order] = previous.result.sample(np.minimum(times[order], previous.result.time[-1])).q
+        x0[tr.slices["q_extra"]] = q.reshape(-1)
+    return x0
 
 
 def analyze(problem: Problem) -> Solution:

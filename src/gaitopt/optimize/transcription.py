@@ -54,6 +54,12 @@ class Settings:
     effort_limits: bool = True
     velocity_limits: bool = True
     sub_instants: int = 1
+    #: Further evaluation points ``((interval, offset s), ...)``, added where a dense check found a violation.
+    refine_points: tuple = ()
+    #: Weights of the optional body-motion terms of the objective, each times the mean square over the horizon:
+    #: angular velocity [s^2/rad^2], linear acceleration [s^4/m^2], angular acceleration [s^4/rad^2],
+    #: heading (yaw from the program's) [1/rad^2].
+    body_weights: tuple = (0.0, 0.0, 0.0, 0.0)
 
 
 def rpy_rate_inverse(rpy):
@@ -317,10 +323,8 @@ def build(machine: Machine, settings: Settings, grid: Grid, symbolic: str = "MX"
     else:
         Xall, Uall = Xs[:, :K], Us
     # quadrature of the integral of J*: the left-point rule on the intervals' S + 1 sub-intervals (nodes and
-    # interior points); the phase-end points carry constraints only
-    is_sub = np.array([0.0 < s_ < h_ - 1e-12 * h_ for s_, h_ in zip(grid.extra_offset, np.diff(grid.times)[ke])],
-                      dtype=float) if M else np.zeros(0)
-    wq = ca.horzcat(h / (S + 1), (h[:, ke] if M else ca.DM.zeros(1, 0)) * ca.DM(is_sub).T / (S + 1))
+    # interior points); the phase-end and refinement points carry constraints only
+    wq = ca.horzcat(h / (S + 1), (h[:, ke] if M else ca.DM.zeros(1, 0)) * ca.DM(grid.extra_weight).T)
     # group points by stance set, in order of first appearance
     groups = []
     seen = {}
@@ -337,10 +341,11 @@ def build(machine: Machine, settings: Settings, grid: Grid, symbolic: str = "MX"
               "q": slice(q0, q0 + 3 * n * K), "q_extra": slice(q0 + 3 * n * K, nx0)}
     offset = nx0
     g = [ca.vec(phi.map(K)(Xs[:, :K], Us, h) - Xs[:, 1:])]
-    labels = [(f"continuity of the body state at node {i + 1}", 0.0, 0.0, i + 1, float(grid.times[i + 1]))
+    # labels: (what, lower, upper, node or interval, time [s], point index or -1)
+    labels = [(f"continuity of the body state at node {i + 1}", 0.0, 0.0, i + 1, float(grid.times[i + 1]), -1)
               for i in range(K) for _ in range(12)]
     g.append(Xs[:, K] - ca.vertcat(Xs[0:3, 0] + shift, Xs[3:12, 0]))
-    labels += [("periodicity of the body state", 0.0, 0.0, K, float(grid.times[K]))] * 12
+    labels += [("periodicity of the body state", 0.0, 0.0, K, float(grid.times[K]), -1)] * 12
     J = 0
     evals = []
     group_info = []
@@ -368,7 +373,7 @@ def build(machine: Machine, settings: Settings, grid: Grid, symbolic: str = "MX"
         J += ca.dot(out[0], wq[:, idx])
         g += [ca.vec(out[1]), ca.vec(out[2])]
         eq, ineq = node_labels(machine, settings, stance)
-        where = lambda i: (int(pts["interval"][i]) if i < K else int(pts["interval"][i]), float(pts["time"][i]))
+        where = lambda i: (int(pts["interval"][i]), float(pts["time"][i]), int(i))
         labels += [(lab if i < K else f"{lab} (between nodes)", lo, hi, *where(i)) for i in idx for (lab, lo, hi) in eq]
         labels += [(lab if i < K else f"{lab} (between nodes)", lo, hi, *where(i)) for i in idx
                    for (lab, lo, hi) in ineq]
@@ -381,6 +386,12 @@ def build(machine: Machine, settings: Settings, grid: Grid, symbolic: str = "MX"
     dU = ca.horzcat(Us[:, 1:], Us[:, 0]) - Us
     scale = ca.DM([1 / g_acc] * 3 + [0.1 / g_acc] * 3)
     reg = settings.regularization * ca.sumsqr(ca.diag(scale) @ dU) / K
+    w_om, w_acc, w_eps, w_yaw = (float(v) for v in settings.body_weights)
+    T = float(grid.times[-1] - grid.times[0])
+    if w_om or w_acc or w_eps or w_yaw:  # a calmer body: mean squares over the horizon (left-point rule)
+        hh = ca.repmat(h, 3, 1)
+        reg += (w_om * ca.sum2(ca.sum1(Xs[9:12, :K] ** 2 * hh)) + w_acc * ca.sum2(ca.sum1(Us[0:3, :] ** 2 * hh))
+                + w_eps * ca.sum2(ca.sum1(Us[3:6, :] ** 2 * hh)) + w_yaw * ca.sum2(Xs[5, :K] ** 2 * h)) / T
     x = ca.vertcat(*x_parts)
     nlp = {"x": x, "p": Pall, "f": J / J_ref + reg, "g": ca.vertcat(*g)}
     evaluator = ca.Function("evaluate", [x, Pall], evals + [J])

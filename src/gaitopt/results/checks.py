@@ -78,8 +78,9 @@ class CheckItem:
 @dataclass(frozen=True)
 class DenseCheck:
     """The result of :func:`dense_check`: ``items`` (one :class:`CheckItem` per bound), ``holds`` (all of them),
-    ``samples`` per interval, ``tol``, ``n_instants`` evaluated and ``integral_J``, the trapezoid integral of J*
-    over the dense instants (each phase on its own, so a switch adds no spurious area)."""
+    ``samples`` per interval, ``tol``, ``n_instants`` evaluated, ``integral_J``, the trapezoid integral of J*
+    over the dense instants (each phase on its own, so a switch adds no spurious area), and ``refine``: the grid
+    points ``(interval, offset s)`` of the worst excess of each failed check in each interval."""
 
     items: tuple
     holds: bool
@@ -87,6 +88,7 @@ class DenseCheck:
     tol: float
     n_instants: int
     integral_J: float
+    refine: tuple = ()
 
     @property
     def violations(self) -> list:
@@ -151,17 +153,24 @@ def dense_check(result, samples: int = 10, tol: float = 0.01, dense_result=None)
     m = result.machine
     up = result.up
     legs, joints = m.leg_names, m.joint_names
-    items = []
+    T = d.n_nodes
+    items, rows = [], []  # rows: per check, the (T,) excess over the allowance (> 0: the bound is passed)
+
+    def add(name, value, bound, excess, allowance, unit, where, k, row_excess):
+        items.append(_item(name, value, bound, excess, allowance, unit, where, d.time[k]))
+        rows.append(row_excess)
+
     # friction and normal force (stance feet)
     mu, fmin = rec["mu"], rec["min_normal_force"]
     usage = d.friction_usage(mu)
     k, j = _argmax(usage)
-    items.append(_item("friction", usage[k, j], 1.0, usage[k, j] - 1.0, tol, "", legs[j], d.time[k]))
+    add("friction", usage[k, j], 1.0, usage[k, j] - 1.0, tol, "", legs[j], k,
+        np.nanmax(np.where(np.isnan(usage), -np.inf, usage), axis=1) - 1.0 - tol)
     fn = np.where(d.stance, d.normal_force, np.inf)
     k, j = np.unravel_index(int(np.argmin(fn)), fn.shape)
     Mg = m.total_mass * float(np.linalg.norm(m.gravity))
-    items.append(_item("normal force", fn[k, j], fmin, fmin - fn[k, j], tol * max(fmin, 0.01 * Mg), "N", legs[j],
-                       d.time[k]))
+    allow = tol * max(fmin, 0.01 * Mg)
+    add("normal force", fn[k, j], fmin, fmin - fn[k, j], allow, "N", legs[j], k, fmin - fn.min(axis=1) - allow)
     # joints
     lo, hi = m.limits("lower"), m.limits("upper")
     if np.any(np.isfinite(lo) | np.isfinite(hi)):
@@ -171,8 +180,8 @@ def dense_check(result, samples: int = 10, tol: float = 0.01, dense_result=None)
         k, j, i = _argmax(rel)
         unit = "rad" if m.legs[j].joints[i].revolute else "m"
         stop = hi[j, i] if d.q[k, j, i] - hi[j, i] >= lo[j, i] - d.q[k, j, i] else lo[j, i]
-        items.append(_item("joint position", d.q[k, j, i], stop, past[k, j, i], tol * rng[j, i], unit, joints[3 * j + i],
-                           d.time[k]))
+        add("joint position", d.q[k, j, i], stop, past[k, j, i], tol * rng[j, i], unit, joints[3 * j + i], k,
+            (rel - tol).reshape(T, -1).max(axis=1))
     for name, arr, lim_name in (("joint velocity", d.dq, "velocity"), ("effort", d.gdf, "effort")):
         lim = m.limits(lim_name)
         if not rec.get(f"{lim_name}_limits", True) or not np.any(np.isfinite(lim)):
@@ -181,18 +190,37 @@ def dense_check(result, samples: int = 10, tol: float = 0.01, dense_result=None)
         k, j, i = _argmax(u)
         rev = m.legs[j].joints[i].revolute
         unit = ("rad/s" if rev else "m/s") if lim_name == "velocity" else ("N m" if rev else "N")
-        items.append(_item(name, abs(arr[k, j, i]), lim[j, i], abs(arr[k, j, i]) - lim[j, i], tol * lim[j, i], unit,
-                           joints[3 * j + i], d.time[k]))
+        add(name, abs(arr[k, j, i]), lim[j, i], abs(arr[k, j, i]) - lim[j, i], tol * lim[j, i], unit,
+            joints[3 * j + i], k, (u - 1.0 - tol).reshape(T, -1).max(axis=1))
     # body
     lo_h, hi_h = rec["height_bounds"]
     hgt = d.base_position @ up
     past = np.maximum(hgt - hi_h, lo_h - hgt)
     k = int(np.argmax(past))
     span = hi_h - lo_h if np.isfinite(hi_h - lo_h) else 1.0
-    items.append(_item("body height", hgt[k], hi_h if hgt[k] - hi_h >= lo_h - hgt[k] else lo_h, past[k], tol * span,
-                       "m", "body", d.time[k]))
+    add("body height", hgt[k], hi_h if hgt[k] - hi_h >= lo_h - hgt[k] else lo_h, past[k], tol * span, "m", "body", k,
+        past - tol * span)
     tilt = np.array([np.arccos(np.clip(up @ rpy_to_matrix(r) @ up, -1.0, 1.0)) for r in d.base_rpy])
     k = int(np.argmax(tilt))
     att = rec["attitude_bound"]
-    items.append(_item("body tilt", tilt[k], att, tilt[k] - att, tol * att, "rad", "body", d.time[k]))
-    return DenseCheck(tuple(items), all(i.holds for i in items), int(samples), float(tol), d.n_nodes, _trapezoid(d))
+    add("body tilt", tilt[k], att, tilt[k] - att, tol * att, "rad", "body", k, tilt - att * (1 + tol))
+    return DenseCheck(tuple(items), all(i.holds for i in items), int(samples), float(tol), d.n_nodes, _trapezoid(d),
+                      _refinement(d, rows))
+
+
+def _refinement(d, rows) -> tuple:
+    """Grid points ``(interval, offset)`` to add: for every check and every interval where it passes its bound,
+    the instant of the largest excess (the last dense row, the next cycle's start, is a node already)."""
+    index = getattr(d, "grid_index", None)
+    if index is None:
+        return ()
+    ks, ss = index
+    out = set()
+    for ex in rows:
+        ex = np.asarray(ex, dtype=float)[:len(ks) - 1]
+        for k in np.unique(ks[:len(ex)][ex > 0]):
+            sel = np.flatnonzero((ks[:len(ex)] == k) & (ex > 0))
+            r = sel[int(np.argmax(ex[sel]))]
+            if ss[r] > 0:  # offset 0 is the node itself
+                out.add((int(k), float(ss[r])))
+    return tuple(sorted(out))

@@ -265,9 +265,13 @@ class Result:
         return {"value": float(u[k, j]), "leg": self.machine.leg_names[j], "time": float(self.time[k])}
 
     def headline(self) -> dict:
-        """Headline figures: ``integral_J``, ``peak_gdf``, ``worst_friction_usage``."""
-        return {"integral_J": self.integral_J(), "peak_gdf": self.peak_gdf(),
-                "worst_friction_usage": self.worst_friction_usage()}
+        """Headline figures: ``integral_J`` (the optimiser's own quadrature when the summary has it, else
+        :meth:`integral_J` of the rows), ``integral_J_nodes`` (:meth:`integral_J`), ``peak_gdf``,
+        ``worst_friction_usage``."""
+        nodes = self.integral_J()
+        own = (self.summary.get("solver") or {}).get("integral_J")
+        return {"integral_J": nodes if own is None else float(own), "integral_J_nodes": nodes,
+                "peak_gdf": self.peak_gdf(), "worst_friction_usage": self.worst_friction_usage()}
 
     def with_headline(self) -> "Result":
         """A copy whose ``summary["headline"]`` holds :meth:`headline`."""

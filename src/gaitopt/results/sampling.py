@@ -105,7 +105,7 @@ def _evaluate(result, ks, ss, times, stance) -> "object":
         h = result.time[k + 1] - result.time[k] if k < last else 1.0
         lam = 0.0 if h <= 0 else s / h
         seed = (1 - lam) * result.q[k] + lam * result.q[min(k + 1, last)]
-        qq, err = plan.ik.solve(p, rpy, pos[r], seed)
+        qq, err = plan.ik.solve(p, rpy, pos[r], seed, limits=False)  # a stop passed is measured
         if err.max() > 1e-6:
             j = int(np.argmax(err))
             raise GaitoptError(f"inverse kinematics of leg {m.leg_names[j]} misses its foot by {err[j]:.3g} m",
@@ -137,7 +137,8 @@ def _locate(result, times):
 
 
 def sample(result, times):
-    """The plan at ``times`` [s] (within ``[time[0], time[-1]]``), as a :class:`Result` with one row per instant.
+    """The plan at ``times`` [s] (non-decreasing, within ``[time[0], time[-1]]``), as a :class:`Result` with one
+    row per instant.
 
     At a stance switch an instant belongs to the new stance set (use :func:`dense` for both sides).
 
@@ -180,4 +181,7 @@ def dense(result, per_interval: int = 10):
             ks.append(k), ss.append(h), ts.append(tn[k + 1]), st.append(mask)
     ks.append(K - 1), ss.append(tn[K] - tn[K - 1]), ts.append(tn[K])
     st.append(plan.program.stance_at(np.array([tn[K]]))[0])
-    return _evaluate(result, np.array(ks), np.array(ss), np.array(ts), np.array(st, dtype=bool))
+    out = _evaluate(result, np.array(ks), np.array(ss), np.array(ts), np.array(st, dtype=bool))
+    # where each row lies on the grid: (interval, offset); the last row is the next cycle's start
+    object.__setattr__(out, "grid_index", (np.array(ks), np.array(ss)))
+    return out

@@ -1,0 +1,177 @@
+"""The plan between its shooting nodes: sampling against Pinocchio and finite differences, the dense check,
+refinement, scale invariance, and ``gaitopt verify``.
+"""
+from __future__ import annotations
+
+import dataclasses
+import sys
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+import reference as ref  # noqa: E402
+from gaitopt import cli  # noqa: E402
+from gaitopt.conventions import rpy_to_matrix  # noqa: E402
+from gaitopt.errors import GaitoptError  # noqa: E402
+from gaitopt.optimize.problem import load_problem  # noqa: E402
+from gaitopt.optimize.solver import Solver, solve  # noqa: E402
+from gaitopt.results.checks import dense_check  # noqa: E402
+from gaitopt.results.result import load_result  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+TRIPOD = ROOT / "problems" / "hexapod_tripod.toml"
+SMALL = ["solver.nodes_per_phase=2"]
+
+
+@pytest.fixture(scope="module")
+def tripod():
+    problem = load_problem(TRIPOD, SMALL)
+    return problem, solve(problem)
+
+
+@pytest.fixture(scope="module")
+def coarse():
+    """The tripod with constraints at its nodes only (no points between them, no refinement)."""
+    problem = load_problem(TRIPOD, SMALL + ["solver.sub_instants=0", "solver.refinements=0"])
+    return problem, Solver(problem).solve()
+
+
+def test_sample_at_the_nodes_is_the_node_rows(tripod):
+    _, sol = tripod
+    r = sol.result
+    s = r.sample(r.time[:-1])
+    for name in ("base_position", "base_rpy", "base_velocity", "base_angular_velocity"):
+        assert np.abs(getattr(s, name) - getattr(r, name)[:-1]).max() < 1e-12, name
+    # joints: the NLP holds the feet to IPOPT's tolerance, the sample solves the IK exactly
+    assert np.abs(s.q - r.q[:-1]).max() < 1e-4
+    assert np.abs(s.gdf - r.gdf[:-1]).max() < 1e-3 * np.abs(r.gdf).max()
+    assert np.array_equal(s.stance, r.stance[:-1])
+
+
+def test_samples_between_nodes_against_pinocchio(tripod):
+    """At instants inside the intervals: feet on the program (Pinocchio's kinematics), and the GDF and reactions
+    equal a KKT solve built from Pinocchio's RNEA and foot Jacobians."""
+    problem, sol = tripod
+    r = sol.result
+    t = np.sort(np.concatenate([0.5 * (r.time[:-1] + r.time[1:]), r.time[:-1] + 0.13 * np.diff(r.time)]))
+    s = r.sample(t)
+    pm = ref.PinMachine.from_machine(problem.machine)
+    w = np.asarray(problem.settings.weights).reshape(-1, 3)
+    pos, vel, acc, stance = problem.program.foot_motion(t)
+    assert np.array_equal(stance, s.stance)
+    worst = {"feet": 0.0, "vel": 0.0, "acc": 0.0, "gdf": 0.0, "F": 0.0}
+    for k in range(len(t)):
+        st = s.state(k)
+        worst["feet"] = max(worst["feet"], np.abs(pm.foot_positions(st) - pos[k]).max())
+        worst["vel"] = max(worst["vel"], np.abs(pm.foot_velocities(st) - vel[k]).max())
+        worst["acc"] = max(worst["acc"], np.abs(pm.foot_accelerations(st) - acc[k]).max())
+        d = pm.kkt_distribution(st, s.stance[k], w)
+        worst["gdf"] = max(worst["gdf"], np.abs(s.gdf[k] - d.gdf).max() / max(1.0, np.abs(d.gdf).max()))
+        worst["F"] = max(worst["F"], np.abs(s.reactions[k] - d.reactions).max() / max(1.0, np.abs(d.reactions).max()))
+    assert worst["feet"] < 1e-9 and worst["vel"] < 1e-9 and worst["acc"] < 1e-8, worst
+    assert worst["gdf"] < 1e-9 and worst["F"] < 1e-9, worst
+
+
+def test_body_between_nodes_is_the_interval_integration(tripod):
+    """Finite differences of the sampled body: dp/dt = v, dv/dt = W, and R(t) against an independent attitude
+    propagation dR/dt = [omega_k + eps_k s]x R."""
+    _, sol = tripod
+    r = sol.result
+    k, h = 3, r.time[4] - r.time[3]
+    dt = 1e-6
+    t = r.time[k] + np.array([0.4 * h - dt, 0.4 * h, 0.4 * h + dt])
+    s = r.sample(t)
+    assert np.allclose((s.base_position[2] - s.base_position[0]) / (2 * dt), s.base_velocity[1], atol=1e-7)
+    assert np.allclose((s.base_velocity[2] - s.base_velocity[0]) / (2 * dt), s.base_acceleration[1], atol=1e-6)
+    R = rpy_to_matrix(r.base_rpy[k])
+    steps = 2000
+    for i in range(steps):
+        R = pin.exp3((r.base_angular_velocity[k] + r.base_angular_acceleration[k] * (i + 0.5) * 0.4 * h / steps)
+                     * 0.4 * h / steps) @ R
+    assert np.abs(rpy_to_matrix(s.base_rpy[1]) - R).max() < 1e-8  # the two-step RK4 of the rpy rates
+
+
+def test_dense_rows_show_both_sides_of_every_switch(tripod):
+    _, sol = tripod
+    d = sol.result.dense(4)
+    t = d.time
+    same = np.flatnonzero(np.diff(t) == 0)
+    assert len(same) >= 2  # the tripod switches twice per cycle
+    for a in same:
+        assert not np.array_equal(d.stance[a], d.stance[a + 1])
+    assert np.all(np.diff(t) >= 0)
+
+
+def test_nodes_only_plan_fails_between_nodes_and_is_no_success(coarse):
+    """Constraints at the nodes only: the NLP holds them there, the dense check finds a bound passed between
+    them, and the solve is not a success (nothing would be written)."""
+    _, sol = coarse
+    assert sol.status in ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+    assert not [v for v in sol.violations if v["amount"] > 1e-6]
+    assert sol.dense is not None and not sol.dense.holds
+    bad = sol.dense.violations[0]
+    assert bad.excess > bad.allowance and bad.unit in ("rad", "N", "", "m", "rad/s", "N m")
+    assert not sol.success and not sol.result.summary["solver"]["success"]
+    assert sol.dense.refine  # it says where to add points
+
+
+def test_refined_plan_holds_between_nodes(tripod):
+    _, sol = tripod
+    assert sol.success, sol.report()
+    assert sol.dense.holds and sol.result.summary["dense_check"]["holds"]
+    assert sol.result.summary["dense_check"]["samples_per_interval"] >= 10
+    # with 20 instants per interval too
+    assert dense_check(sol.result, 20, sol.dense.tol).holds
+
+
+def test_dense_check_finds_an_injected_violation(tripod):
+    """Moving the body 3 cm up at one node puts it above its height bound: found, at that instant, in metres."""
+    _, sol = tripod
+    r = sol.result
+    pos = r.base_position.copy()
+    pos[4] += 0.03 * r.up
+    bad = dataclasses.replace(r, base_position=pos)
+    check = dense_check(bad, 10, 0.01)
+    item = {i.name: i for i in check.items}["body height"]
+    assert not item.holds and item.unit == "m"
+    assert item.time == pytest.approx(r.time[4], abs=0.5 * (r.time[5] - r.time[3]))
+    assert 0.015 < item.excess < 0.031
+
+
+@pytest.mark.parametrize("factor", [1e6, 1e-6])
+def test_the_optimum_does_not_depend_on_the_scale_of_the_weights(tripod, factor):
+    problem, sol = tripod
+    k = 1.0 / 36.0  # the tripod's "effort" weights: every effort limit is 6 N m
+    assert np.allclose(problem.settings.weights, k)
+    scaled = load_problem(TRIPOD, SMALL + [f"cost.weights={k * factor!r}"])
+    other = solve(scaled)
+    assert other.success
+    for name in ("base_position", "base_rpy", "base_velocity", "base_angular_velocity", "q"):
+        a, b = getattr(other.result, name), getattr(sol.result, name)
+        assert np.abs(a - b).max() <= 1e-6 * max(1.0, np.abs(b).max()), name
+    assert other.integral == pytest.approx(factor * sol.integral, rel=1e-6)
+
+
+def test_verify_command(tripod, coarse, tmp_path, capsys):
+    _, good = tripod
+    good.save(tmp_path / "good", plots=False)
+    assert cli.main(["verify", str(tmp_path / "good"), "--samples", "12"]) == 0
+    out = capsys.readouterr().out
+    assert "holds between the nodes" in out and "body tilt" in out
+    # a failing plan (written directly, since a solve refuses to save it)
+    _, bad = coarse
+    bad.result.save(tmp_path / "bad", plots=False)
+    assert load_result(tmp_path / "bad").summary["dense_check"]["holds"] is False
+    code = cli.main(["verify", str(tmp_path / "bad")])
+    err = capsys.readouterr().err
+    assert code == 1 and len(err.strip().splitlines()) == 1 and "does not hold between its nodes" in err
+
+
+def test_sample_outside_the_plan_is_an_error(tripod):
+    _, sol = tripod
+    with pytest.raises(GaitoptError, match="outside the plan"):
+        sol.result.sample([sol.result.time[-1] + 0.5])
