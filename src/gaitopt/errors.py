@@ -55,7 +55,20 @@ class NoSupportBasisError(GaitoptError, ArithmeticError):
 
 
 class StanceError(GaitoptError, ValueError):
-    """A stance set is invalid: fewer than three legs, unknown leg names, bad shape."""
+    """A stance set is invalid: unknown leg names, bad shape, or a method that needs another stance count."""
+
+
+class MotionConditionError(GaitoptError, ArithmeticError):
+    """With fewer than three stance legs the ground cannot produce the required body wrench.
+
+    Two feet cannot produce a moment about the line through them, one foot a moment about itself, and
+    in flight nothing: the body motion violates such a motion condition. ``condition`` names it,
+    ``value`` is its residual [N or N m], ``tolerance`` the bound it exceeds.
+    """
+
+    def __init__(self, message: str, *, condition=None, value=None, tolerance=None, **where):
+        super().__init__(message, **where)
+        self.condition, self.value, self.tolerance = condition, value, tolerance
 
 
 class GaitError(GaitoptError, ValueError):

@@ -23,11 +23,12 @@ import numpy as np
 from ..conventions import BASIS_TOL, SINGULAR_TOL
 from .distribution import BASIS_CHOICES, basis_quality_function, best_basis, kkt_function, paper_function
 from .dynamics import dynamics_function
+from .general import CONDITION_SIZE, general_function, stance_class
 from ..errors import GaitoptError, NoSupportBasisError, SingularLegError, StanceError
 from ..machine.model import Machine
 from .state import State
-from .records import (BatchDistribution, Distribution, as_state_matrix, chunk_sizes, collinear_feet,  # noqa: F401
-                        singular_legs, parse_stance, parse_weights)
+from .records import (MOTION_TOL, BatchDistribution, Distribution, as_state_matrix, chunk_sizes,  # noqa: F401
+                      check_few, collinear_feet, singular_error, singular_legs, parse_stance, parse_weights)
 
 METHODS = ("auto", "paper", "kkt")
 #: Bound on the cached mapped functions and buffers of one distributor.
@@ -82,6 +83,10 @@ class Distributor:
 
     def dynamics(self) -> ca.Function:
         return self._get("dynamics", lambda: dynamics_function(self.machine))
+
+    def general(self, cls: str) -> ca.Function:
+        """The distribution of stance class ``cls`` ("flight", "single", "pair"), see :mod:`.general`."""
+        return self._get(("general", cls), lambda: general_function(self.machine, cls))
 
     # -- buffered, mapped evaluation -------------------------------------------------
     def _layout(self, f: ca.Function):
@@ -145,8 +150,7 @@ class Distributor:
 
     # -- checks -------------------------------------------------------------
     def _singular_error(self, j, d, instant=None) -> SingularLegError:
-        return SingularLegError(f"singular leg basis (d_j/|e_j1||e_j2||e_j3| = {d:.3g}): the reaction is undefined",
-                                leg=self.machine.leg_names[j], instant=instant)
+        return singular_error(self.machine, j, d, instant)
 
     def _collinear_error(self, stance, instant=None) -> NoSupportBasisError:
         return NoSupportBasisError("stance feet " + ", ".join(np.array(self.machine.leg_names)[stance]) +
@@ -169,6 +173,9 @@ class Distributor:
                    default=0.0)
         if best / span ** 2 < BASIS_TOL:
             raise self._collinear_error(stance, instant)
+
+    def _check_few(self, X, S, d_norm, foot, gdf, F, cond, tol, rows=None) -> None:
+        check_few(self.machine, X, S, d_norm, foot, gdf, F, cond, tol, rows)
 
     def _check_batch(self, S, common, d_norm, foot, gdf, F, bad_basis=None, quality=None, triple_of=None) -> None:
         """Vectorised :meth:`_check` (plus the finiteness and basis checks of :meth:`distribute`) over K states.
@@ -215,7 +222,7 @@ class Distributor:
 
     # -- evaluation -------------------------------------------------------------
     def distribute(self, state: State, stance, weights=None, method="auto", basis=None,
-                   f_ext=(0, 0, 0), m_ext=(0, 0, 0)) -> Distribution:
+                   f_ext=(0, 0, 0), m_ext=(0, 0, 0), motion_tol=MOTION_TOL) -> Distribution:
         m = self.machine
         if method not in METHODS:
             raise GaitoptError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
@@ -228,6 +235,15 @@ class Distributor:
         x = state.to_vector()
         if method == "auto":
             method = "paper" if mask.sum() == 3 else "kkt"
+        if method == "kkt" and mask.sum() <= 2:
+            cls = stance_class(mask.sum())
+            gdf, F, J, cond, d_norm, foot = self.general(cls)(x, mask.astype(float), k, f_ext, m_ext)
+            gdf, F, cond = np.asarray(gdf).T, np.asarray(F).T, np.asarray(cond).reshape(-1)
+            padded = np.zeros((1, 6))
+            padded[0, :cond.size] = cond
+            self._check_few(x[None], mask[None], np.asarray(d_norm).reshape(1, -1), np.asarray(foot).T[None],
+                            gdf, F, padded, motion_tol)
+            return Distribution(gdf, F, float(J), method, mask, m.leg_names, m.joint_names, None, cond)
         if method == "paper":
             if mask.sum() != 3:
                 raise StanceError(f"the paper's method needs exactly three stance legs, got {int(mask.sum())}")
@@ -258,15 +274,12 @@ class Distributor:
             if A.shape != (K, N):
                 raise StanceError(f"a per-state stance must have shape (K, N) = ({K}, {N}), got {A.shape}")
             S = A.astype(bool)
-            few = S.sum(axis=1) < 3
-            if few.any():
-                kk = int(np.argmax(few))
-                parse_stance(m, S[kk], instant=f"state {kk}")  # raises, naming the legs and the state
             return S, (S[0].copy() if K and (S == S[0]).all() else None)
         mask = parse_stance(m, stance)
         return np.tile(mask, (K, 1)), mask
 
-    def distribute_batch(self, states, stance, weights=None, method="auto", check=True) -> BatchDistribution:
+    def distribute_batch(self, states, stance, weights=None, method="auto", check=True,
+                         motion_tol=MOTION_TOL) -> BatchDistribution:
         """Evaluate K states in one call; ``stance`` is (N,) (bools or leg names) for all or (K, N).
 
         ``method="paper"`` (or "auto" with three legs everywhere) groups the
@@ -276,8 +289,10 @@ class Distributor:
         what :meth:`distribute` raises for it: :class:`SingularLegError` for a
         singular stance leg, :class:`NoSupportBasisError` for collinear stance
         feet, a chosen basis of quality below BASIS_TOL (paper) or a non-finite
-        result. The checks are vectorised; ``check=False`` skips them (and the
-        results of such states are meaningless).
+        result; for states with at most two stance legs also :class:`MotionConditionError`
+        for a violated motion condition (see :mod:`.general`) and :class:`NoSupportBasisError`
+        for coincident feet of a pair. The checks are vectorised; ``check=False`` skips them
+        (and the results of such states are meaningless).
         """
         m = self.machine
         if method not in METHODS:
@@ -296,7 +311,10 @@ class Distributor:
         J = np.empty(K)
         dn = np.empty((K, N))
         foot = np.empty((K, N, 3))
-        if method == "kkt":
+        cond = np.zeros((K, 6))
+        if method == "kkt" and (counts <= 2).any():
+            self._mixed_batch(X, S, counts, k, check, motion_tol, gdf, F, J, cond, dn, foot)
+        elif method == "kkt":
             if common:  # one stance for all: a shared input
                 args, per = [X, mask.astype(float), k, zero, zero], (True, False, False, False, False)
             else:
@@ -311,7 +329,45 @@ class Distributor:
                 raise StanceError(f"the paper's method needs exactly three stance legs, got {int(counts[kk])}",
                                   instant=f"state {kk}")
             self._paper_batch(X, S, mask, k, check, gdf, F, J, dn, foot)
-        return BatchDistribution(gdf, F, J, method, S, m.leg_names, m.joint_names)
+        return BatchDistribution(gdf, F, J, method, S, m.leg_names, m.joint_names, cond)
+
+    def _mixed_batch(self, X, S, counts, k, check, tol, gdf, F, J, cond, dn, foot) -> None:
+        """K states of any stance counts, one mapped call per stance class, into the output arrays."""
+        zero = np.zeros(3)
+        classes = {"multi": counts >= 3, "pair": counts == 2, "single": counts == 1, "flight": counts == 0}
+        for cls, sel in classes.items():
+            idx = np.flatnonzero(sel)
+            n = idx.size
+            if not n:
+                continue
+            Xi, Si = np.ascontiguousarray(X[idx]), np.ascontiguousarray(S[idx], dtype=float)
+            out = [np.empty((n,) + gdf.shape[1:]), np.empty((n,) + F.shape[1:]), np.empty(n)]
+            tail = [np.empty((n,) + dn.shape[1:]), np.empty((n,) + foot.shape[1:])]
+            if cls == "multi":
+                self._run(self.kkt(), n, [Xi, Si, k, zero, zero], (True, True, False, False, False), out + tail)
+            else:
+                ci = np.empty((n, CONDITION_SIZE[cls]))
+                self._run(self.general(cls), n, [Xi, Si, k, zero, zero], (True, True, False, False, False),
+                          out + [ci] + tail)
+                cond[idx, :ci.shape[1]] = ci
+            for dst, src in zip((gdf, F, J, dn, foot), out + tail):
+                dst[idx] = src
+        if not check:
+            return
+        # the first offending state over both kinds of checks
+        many, few = np.flatnonzero(counts >= 3), np.flatnonzero(counts <= 2)
+        errors = []
+        for rows, run in ((many, lambda r: self._check_batch(S[r], False, dn[r], foot[r], gdf[r], F[r])),
+                          (few, lambda r: self._check_few(X[r], S[r], dn[r], foot[r], gdf[r], F[r], cond[r], tol,
+                                                          lambda kk: kk))):
+            try:
+                run(rows)
+            except GaitoptError as e:
+                local = e.instant if isinstance(e.instant, int) else int(str(e.instant).split()[-1])
+                errors.append((int(rows[local]), e))
+        if errors:
+            kk, e = min(errors, key=lambda t: t[0])
+            raise type(e)(e.reason, leg=e.leg, instant=f"state {kk}", **_extra(e))
 
     def _paper_batch(self, X, S, mask, k, check, gdf, F, J, dn, foot) -> None:
         """The paper's method at K three-support states, into ``gdf, F, J, dn, foot``; ``mask`` as from
@@ -382,6 +438,11 @@ class Distributor:
             self._check_batch(S, common, dn, foot, gdf, F, bad_basis, best, lambda kk: triples[group[kk]])
 
 
+def _extra(e) -> dict:
+    """The keyword arguments beyond the place of an error (those of MotionConditionError)."""
+    return {a: getattr(e, a) for a in ("condition", "value", "tolerance") if hasattr(e, a)}
+
+
 @lru_cache(maxsize=8)
 def distributor(machine: Machine, backend: str = "vm") -> Distributor:
     """A cached :class:`Distributor` for ``machine`` (machines compare by value)."""
@@ -389,39 +450,61 @@ def distributor(machine: Machine, backend: str = "vm") -> Distributor:
 
 
 def distribute(machine: Machine, state: State, stance, weights=None, method: str = "auto", *,
-               basis=None, f_ext=(0, 0, 0), m_ext=(0, 0, 0)) -> Distribution:
+               basis=None, f_ext=(0, 0, 0), m_ext=(0, 0, 0), motion_tol: float = MOTION_TOL) -> Distribution:
     """The optimal distribution of the driving forces at one state.
+
+    Any number 0..N of stance legs: with three or more non-collinear feet any
+    body motion can be supported; with two, one or none the ground cannot
+    produce the whole body wrench and the motion must satisfy the motion
+    conditions of :mod:`gaitopt.mechanics.general` (two feet: no moment about
+    the line through them; one: none about the foot; flight: the momentum
+    evolves under gravity alone).
 
     Parameters
     ----------
     machine : Machine
     state : State
     stance : sequence of N bools, or of leg names
-        The support legs (at least three).
+        The support legs, any number of them.
     weights : None, (N, 3) array or {joint_name: k}
         Weights k_ji of J; default 1/effort^2 where the effort limit is known, else 1.
     method : {"auto", "paper", "kkt"}
         "paper": the paper's (6)-(12), three stance legs only; "kkt": the
-        general closed form; "auto": paper for three legs, else kkt.
+        general closed form (restricted to the producible wrench for at most
+        two legs); "auto": paper for three legs, else kkt.
     basis : three indices in 0..5, optional
         A user-given three-support basis for the paper's method (default: the
         best-conditioned one).
     f_ext, m_ext : (3,)
         External force and moment (about the world origin) on the body [N, N m].
+    motion_tol : float
+        Relative tolerance of the motion conditions (force residuals against
+        ``motion_tol M |g|``, moments against ``motion_tol M |g| L``, L the
+        largest distance of a foot from the body origin).
 
     Returns
     -------
     Distribution
+
+    Raises
+    ------
+    MotionConditionError
+        At most two stance legs and a motion condition violated beyond tolerance
+        (the message names the legs, the condition and its value with units).
+    SingularLegError, NoSupportBasisError, StanceError
+        A singular stance leg; collinear feet of three or more, or coincident
+        feet of two; a bad stance.
     """
-    return distributor(machine).distribute(state, stance, weights, method, basis, f_ext, m_ext)
+    return distributor(machine).distribute(state, stance, weights, method, basis, f_ext, m_ext, motion_tol)
 
 
 def distribute_batch(machine: Machine, states, stance, weights=None, method: str = "auto",
-                     backend: str = "vm", check: bool = True) -> BatchDistribution:
+                     backend: str = "vm", check: bool = True, motion_tol: float = MOTION_TOL) -> BatchDistribution:
     """The optimal distribution at many states in one call (see :meth:`Distributor.distribute_batch`).
 
     ``check=True`` (the default, vectorised and cheap) raises for the first state
     with a singular stance leg, collinear stance feet or (paper) no usable
-    three-support basis; ``check=False`` skips these checks.
+    three-support basis, and for a violated motion condition where at most two legs
+    stand (:class:`MotionConditionError`); ``check=False`` skips these checks.
     """
-    return distributor(machine, backend).distribute_batch(states, stance, weights, method, check)
+    return distributor(machine, backend).distribute_batch(states, stance, weights, method, check, motion_tol)
