@@ -25,7 +25,8 @@ import reference as ref  # noqa: E402
 from gaitopt.mechanics import pointwise as api
 from gaitopt.machine import generators as machines  # noqa: E402
 from gaitopt.mechanics.records import CHUNK, chunk_sizes, collinear_feet, singular_legs  # noqa: E402
-from gaitopt.errors import GaitoptError, NoSupportBasisError, SingularLegError, StanceError  # noqa: E402
+from gaitopt.errors import (GaitoptError, MotionConditionError, NoSupportBasisError, SingularLegError,  # noqa: E402
+                            StanceError)
 from gaitopt.machine.urdf import load_urdf  # noqa: E402
 from gaitopt.mechanics.state import State, stack_states  # noqa: E402
 
@@ -250,17 +251,17 @@ def test_stance_errors_name_the_state():
     m = machine("hexapod")
     states = _good_states(m, 4)
     S = np.tile(triple_mask(m, [0, 2, 4]), (4, 1))
-    S[2] = triple_mask(m, [1, 5])
-    with pytest.raises(StanceError, match="fewer than three") as info:
+    S[2] = triple_mask(m, [1, 5])  # two legs standing at rest: the body tips about the line RM-LH
+    with pytest.raises(MotionConditionError, match="moment about the line through the feet") as info:
         api.distribute_batch(m, states, S)
-    assert info.value.instant == "state 2" and "RM" in str(info.value) and "LH" in str(info.value)
+    assert info.value.instant == "state 2" and "RM, LH" in str(info.value) and "RF" not in str(info.value)
     S[2] = triple_mask(m, [0, 1, 2, 3])
     with pytest.raises(StanceError, match="exactly three") as info:
         api.distribute_batch(m, states, S, method="paper")
     assert info.value.instant == "state 2"
     with pytest.raises(StanceError, match=r"\(K, N\) = \(4, 6\)"):
         api.distribute_batch(m, states, np.ones((5, 6), bool))
-    with pytest.raises(StanceError, match="fewer than three"):
+    with pytest.raises(MotionConditionError, match="at state 0: legs RF, LM"):
         api.distribute_batch(m, states, ["RF", "LM"])
 
 

@@ -36,7 +36,7 @@ from gaitopt.mechanics import pointwise as api
 from gaitopt.machine import generators as machines  # noqa: E402
 from gaitopt.mechanics.distribution import BASIS_CHOICES  # noqa: E402
 from gaitopt.mechanics.dynamics import dynamics_function  # noqa: E402
-from gaitopt.errors import NoSupportBasisError, SingularLegError, StanceError  # noqa: E402
+from gaitopt.errors import MotionConditionError, NoSupportBasisError, SingularLegError, StanceError  # noqa: E402
 from gaitopt.machine.urdf import load_urdf  # noqa: E402
 from gaitopt.machine.model import Leg, Machine  # noqa: E402
 from gaitopt.mechanics.state import State  # noqa: E402
@@ -494,19 +494,24 @@ def test_batch_compiled_c(tmp_path, monkeypatch):
 
 
 # -- errors --------------------------------------------------------------------------------------------------
-def test_fewer_than_three_stance_legs():
+def test_fewer_than_three_stance_legs_at_rest_cannot_be_supported():
+    """At rest on two feet, one foot or none the ground cannot hold the body: a motion condition fails."""
     m = machines.hexapod()
-    s = State.at_rest(ref.nominal_q(m))
+    s = State.at_rest(ref.nominal_q(m), (0.0, 0.0, 0.3))
     for stance in (["RF", "LM"], np.array([1, 0, 0, 0, 1, 0], bool)):
-        with pytest.raises(StanceError, match="fewer than three") as info:
+        with pytest.raises(MotionConditionError, match="moment about the line through the feet") as info:
             api.distribute(m, s, stance)
-        assert "RF" in str(info.value) and "LM" in str(info.value)
+        assert "RF, LM" in str(info.value) and info.value.value != 0
         for other in ("RM", "RH", "LF", "LH"):
             assert other not in str(info.value)
-    with pytest.raises(StanceError, match=r"\(none\)"):
+    with pytest.raises(MotionConditionError, match="flight.*net force") as info:
         api.distribute(m, s, [False] * 6)
-    with pytest.raises(StanceError, match="fewer than three.*LH"):
-        api.distribute_batch(m, [s], ["LH", "RF"])
+    # at rest the whole weight is unsupported: E_01 = -M g
+    assert info.value.value == pytest.approx(m.total_mass * 9.81, rel=1e-12)
+    with pytest.raises(MotionConditionError, match="at state 0: leg LH.*moment about the foot"):
+        api.distribute_batch(m, [s], ["LH"])
+    with pytest.raises(StanceError, match="exactly three"):
+        api.distribute(m, s, ["RF", "LM"], method="paper")
 
 
 def test_unknown_leg_names():
