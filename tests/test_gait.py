@@ -450,17 +450,15 @@ def test_leg_held_up_and_leg_always_down():
 # --- hypothesis ----------------------------------------------------------------------------
 
 @settings(max_examples=60, deadline=None)
-@given(beta=st.floats(0.5, 0.95), offsets=st.lists(st.floats(0, 1, exclude_max=True), min_size=6, max_size=6),
+@given(beta=st.floats(0.05, 0.95), offsets=st.lists(st.floats(0, 1, exclude_max=True), min_size=6, max_size=6),
        T=st.floats(0.3, 3.0), v=st.floats(-0.3, 0.3))
 def test_random_tables(beta, offsets, T, v):
+    """Any table plans, flight phases and phases of one or two legs included."""
     table = PhaseTable(HEX, beta, offsets)
-    counts = table.in_stance((np.arange(2000) + 0.5) / 2000).sum(axis=1)
-    try:
-        sch = ContactSchedule.from_table(table, T)
-    except GaitError as e:
-        assert "legs in stance" in str(e) and "t=" in str(e)
-        assume(False)
-    assert counts.min() >= 3
+    sch = ContactSchedule.from_table(table, T)
+    # the schedule's stance counts are the table's, sampled at the middle of each phase
+    mids = 0.5 * (np.asarray(sch.boundaries[:-1]) + np.asarray(sch.boundaries[1:])) / T
+    np.testing.assert_array_equal(sch.stance_counts(), table.in_stance(mids).sum(axis=1))
     np.testing.assert_allclose(sch.duty_factors(), beta, atol=1e-9)
     prog = make_program(HEX, table, hex_params(cycle_time=T, speed=v))
     for j, a, e in all_events(prog):
@@ -478,21 +476,33 @@ def test_random_tables(beta, offsets, T, v):
 
 # --- errors -----------------------------------------------------------------------------------
 
-def test_too_few_stance_legs_names_instant_and_legs():
-    sets = [(("RF", "RM", "RH", "LF"), 0.3), (("RF", "LM"), 0.2), (("RM", "LH", "LF", "LM"), 0.5)]
-    with pytest.raises(GaitError) as e:
-        ContactSchedule.from_sets(sets, leg_names=HEX)
-    msg = str(e.value)
-    assert "t=0.3 s" in msg and "only 2 legs in stance (RF, LM)" in msg
-    assert "swinging: RM, RH, LF, LH" in msg
-    assert e.value.instant == pytest.approx(0.3)
-    # the same from a phase table: RF and RM swing together with LF
-    with pytest.raises(GaitError, match=r"t=0\.4 s.*only 2 legs in stance \(RH, LM\).*swinging: RF, RM, LF, LH"):
-        ContactSchedule.from_table(PhaseTable(HEX, 0.6, (0.1, 0.2, 0.6, 0.15, 0.6, 0.0)), 2.0)
+def test_phases_with_fewer_than_three_legs_are_schedules():
+    sets = [(("RF", "RM", "RH", "LF"), 0.3), (("RF", "LM"), 0.2), ((), 0.1), (("LH",), 0.1),
+            (("RM", "LH", "LF", "LM"), 0.3)]
+    sch = ContactSchedule.from_sets(sets, leg_names=HEX)
+    np.testing.assert_array_equal(sch.stance_counts(), [4, 2, 0, 1, 4])
+    np.testing.assert_allclose(sch.boundaries, [0, 0.3, 0.5, 0.6, 0.7, 1.0], atol=1e-15)
+    assert not sch.stance_at(0.55).any() and sch.stance_at(0.65).tolist() == [0, 0, 0, 0, 0, 1]
+    prog = make_program(HEX, sch, hex_params(cycle_time=1.0))
+    assert_footholds_fixed(prog)
+    table = PhaseTable(HEX, 0.6, (0.1, 0.2, 0.6, 0.15, 0.6, 0.0))  # RF and RM swing together with LF
+    sch = ContactSchedule.from_table(table, 2.0)
+    k = sch.phase_index(0.45)
+    assert sch.phases[k].stance.tolist() == [0, 0, 1, 0, 1, 0]  # only RH and LM down at t = 0.45 s
+
+
+def test_a_cycle_entirely_in_flight_is_refused():
+    with pytest.raises(GaitError, match="no leg stands in any phase.*falls under gravity") as e:
+        ContactSchedule.from_sets([((), 0.4), ((), 0.6)], leg_names=HEX)
+    assert e.value.key == "gait.phases"
 
 
 @pytest.mark.parametrize("call,key,match", [
-    (lambda: pattern("gallop", HEX), "gait.pattern", "known gaits: tripod, ripple, tetrapod, wave, crawl"),
+    (lambda: pattern("canter", HEX), "gait.pattern", "known gaits: tripod, ripple, tetrapod, wave, crawl, "
+     "fast_tripod, trot, pace, bound, pronk, gallop, transverse_gallop, rotary_gallop"),
+    (lambda: pattern("gallop", HEX), "gait.pattern", "needs 4 legs"),
+    (lambda: pattern("fast_tripod", QUAD), "gait.pattern", "needs 6 legs"),
+    (lambda: pattern("trot", QUAD, 1.0), "gait.duty_factor", r"\(0, 1\)"),
     (lambda: pattern("tripod", HEX, 1.0), "gait.duty_factor", r"\(0, 1\)"),
     (lambda: pattern("tripod", HEX, 0.4), "gait.duty_factor", ">= 0.5"),
     (lambda: pattern("ripple", HEX, 0.6), "gait.duty_factor", ">= 0.666667"),
@@ -552,3 +562,82 @@ def test_program_from_pattern_classmethod():
     assert prog.leg_names == m.leg_names and prog.n_legs == 6
     np.testing.assert_allclose(prog.up, [0, 0, 1])
     assert prog.duration == pytest.approx(2.4)
+
+
+# --- dynamic gaits ---------------------------------------------------------------------------
+
+def _phase_summary(sch):
+    """(stance sets as tuples of names, durations as fractions of the period) over one cycle."""
+    sets = [tuple(n for n, on in zip(sch.leg_names, ph.stance) if on) for ph in sch.phases]
+    return sets, np.diff(sch.boundaries) / sch.period
+
+
+@pytest.mark.parametrize("name,beta,offsets,counts", [
+    ("trot", None, {"LF": 0, "RH": 0, "RF": 0.5, "LH": 0.5}, {2}),
+    ("trot", 0.4, {"LF": 0, "RH": 0, "RF": 0.5, "LH": 0.5}, {2, 0}),
+    ("trot", 0.6, {"LF": 0, "RH": 0, "RF": 0.5, "LH": 0.5}, {2, 4}),
+    ("pace", None, {"LF": 0, "LH": 0, "RF": 0.5, "RH": 0.5}, {2}),
+    ("bound", None, {"LF": 0, "RF": 0, "LH": 0.5, "RH": 0.5}, {2, 0}),
+    ("pronk", None, {"LF": 0, "RF": 0, "LH": 0, "RH": 0}, {4, 0}),
+    ("gallop", None, {"LH": 0, "RH": 0.1, "LF": 0.4, "RF": 0.5}, {0, 1, 2}),
+    ("transverse_gallop", 0.5, {"LH": 0, "RH": 0.1, "LF": 0.4, "RF": 0.5}, {1, 2, 3}),
+    ("rotary_gallop", None, {"LH": 0, "RH": 0.1, "RF": 0.4, "LF": 0.5}, {0, 1, 2}),
+])
+def test_quadruped_dynamic_gaits(name, beta, offsets, counts):
+    table = pattern(name, QUAD, beta)
+    want = {"trot": 0.5, "pace": 0.5, "bound": 0.4, "pronk": 0.4, "gallop": 0.3, "transverse_gallop": 0.3,
+            "rotary_gallop": 0.3}[name] if beta is None else beta
+    assert table.duty_factor == pytest.approx(want, abs=1e-15)
+    assert dict(zip(QUAD, table.offsets)) == pytest.approx(offsets, abs=1e-15)
+    sch = ContactSchedule.from_table(table, 0.5)
+    np.testing.assert_allclose(sch.duty_factors(), want, atol=1e-12)
+    assert set(sch.stance_counts().tolist()) == counts
+    # sampled: the stance of each leg is the interval [offset + 1 - beta, offset + 1) of the cycle
+    ph = (np.arange(10000) + 0.5) / 10000
+    S = sch.stance_at(ph * 0.5)
+    for j, leg in enumerate(QUAD):
+        np.testing.assert_array_equal(S[:, j], (ph - offsets[leg]) % 1.0 >= 1.0 - want)
+    prog = make_program(QUAD, table, quad_params(cycle_time=0.5, speed=0.5))
+    assert_footholds_fixed(prog)
+
+
+def test_trot_two_diagonal_pairs():
+    sets, dur = _phase_summary(ContactSchedule.from_table(pattern("trot", QUAD), 0.4))
+    assert sets == [("RF", "LH"), ("RH", "LF")] and dur.tolist() == [0.5, 0.5]
+
+
+def test_gallop_one_flight_and_footfall_order():
+    for name, order in (("transverse_gallop", ["LH", "RH", "LF", "RF"]), ("rotary_gallop", ["LH", "RH", "RF", "LF"])):
+        sch = ContactSchedule.from_table(pattern(name, QUAD), 1.0)
+        sets, dur = _phase_summary(sch)
+        assert sets.count(()) == 1 and dur[sets.index(())] == pytest.approx(0.2, abs=1e-12)
+        touchdowns = {leg: next(a + 0 for a, e, s in sch.leg_runs(leg) if s) % 1.0 for leg in QUAD}
+        lift = {leg: liftoff_times(sch, leg)[0] for leg in QUAD}
+        assert sorted(QUAD, key=lambda leg: lift[leg]) == order
+        assert sorted(QUAD, key=lambda leg: (touchdowns[leg] - touchdowns["LH"]) % 1.0) == order
+
+
+@pytest.mark.parametrize("beta", [0.3, 0.4, 0.45])
+def test_fast_tripod_has_flight(beta):
+    table = pattern("fast_tripod", HEX, beta)
+    sch = ContactSchedule.from_table(table, 0.6)
+    sets, dur = _phase_summary(sch)
+    tripods = {("RF", "RH", "LM"), ("RM", "LF", "LH")}
+    assert {s for s in sets if s} == tripods and sets.count(()) == 2
+    np.testing.assert_allclose(sorted(dur), sorted([0.5 - beta, 0.5 - beta, beta, beta]), atol=1e-12)
+    np.testing.assert_allclose(sch.duty_factors(), beta, atol=1e-12)
+    assert_footholds_fixed(make_program(HEX, table, hex_params(cycle_time=0.6, speed=0.3)))
+    with pytest.raises(GaitError, match=">= 0.5"):
+        pattern("tripod", HEX, beta)  # the walking tripod keeps three legs down
+
+
+def test_optimiser_refuses_fewer_than_three_stance_legs():
+    from gaitopt.errors import ProblemFileError
+    from gaitopt.optimize.problem import load_problem
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "problems" / "hexapod_tripod.toml"
+    load_problem(path)  # the walking tripod is fine
+    with pytest.raises(ProblemFileError, match="fewer than 3 stance legs are planned by distribute only") as e:
+        load_problem(path, ["gait.pattern=fast_tripod", "gait.duty_factor=0.4"])
+    assert e.value.instant is not None and "stance legs (" in str(e.value)

@@ -1,4 +1,10 @@
-"""Phase tables of periodic gaits and the standard patterns (tripod, ripple, wave, crawl).
+"""Phase tables of periodic gaits and the standard patterns.
+
+Walks, with at least three legs down at every instant: tripod, ripple
+(tetrapod), wave (hexapods), crawl (quadrupeds). Dynamic gaits, with phases of
+two, one or no legs down: fast_tripod (hexapods, duty factor below 1/2 gives
+flight), trot, pace, bound, pronk, transverse_gallop (alias gallop) and
+rotary_gallop (quadrupeds).
 
 Phase-offset convention of a :class:`PhaseTable`: leg j with offset ``phi_j`` and
 duty factor ``beta`` **lifts off at phase phi_j**, swings during ``[phi_j, phi_j
@@ -23,13 +29,33 @@ from .checks import check_feet, legs_text, check_names, check_real, check_unit
 from ..errors import GaitError
 
 
-#: Names understood by :func:`pattern` ("tetrapod" is an alias of "ripple").
-PATTERNS = ("tripod", "ripple", "tetrapod", "wave", "crawl")
-_DEFAULT_DUTY = {"tripod": 0.5, "ripple": 2.0 / 3.0, "wave": 5.0 / 6.0, "crawl": 0.75}
+#: Names understood by :func:`pattern` ("tetrapod" is an alias of "ripple", "gallop" of "transverse_gallop").
+PATTERNS = ("tripod", "ripple", "tetrapod", "wave", "crawl", "fast_tripod", "trot", "pace", "bound", "pronk",
+            "gallop", "transverse_gallop", "rotary_gallop")
+#: The walks: at least :data:`MIN_STANCE` legs down at every instant (their minimum duty factors ensure it).
+WALKS = ("tripod", "ripple", "wave", "crawl")
+_ALIASES = {"tetrapod": "ripple", "gallop": "transverse_gallop"}
+_DEFAULT_DUTY = {"tripod": 0.5, "ripple": 2.0 / 3.0, "wave": 5.0 / 6.0, "crawl": 0.75, "fast_tripod": 0.4,
+                 "trot": 0.5, "pace": 0.5, "bound": 0.4, "pronk": 0.4, "transverse_gallop": 0.3,
+                 "rotary_gallop": 0.3}
 _MIN_DUTY = {"tripod": 0.5, "ripple": 2.0 / 3.0, "wave": 0.5, "crawl": 0.75}
-_N_LEGS = {"tripod": 6, "ripple": 6, "wave": 6, "crawl": 4}
+_N_LEGS = {"tripod": 6, "ripple": 6, "wave": 6, "crawl": 4, "fast_tripod": 6, "trot": 4, "pace": 4, "bound": 4,
+           "pronk": 4, "transverse_gallop": 4, "rotary_gallop": 4}
+#: Lift-off phases by place (side + F/M/H) of the gaits with fixed offsets.
+_OFFSETS = {
+    "tripod": {"RF": 0.0, "LM": 0.0, "RH": 0.0, "LF": 0.5, "RM": 0.5, "LH": 0.5},
+    "fast_tripod": {"RF": 0.0, "LM": 0.0, "RH": 0.0, "LF": 0.5, "RM": 0.5, "LH": 0.5},
+    "ripple": {"RF": 0.0, "LM": 0.0, "RH": 1 / 3, "LF": 1 / 3, "RM": 2 / 3, "LH": 2 / 3},
+    "crawl": {"LH": 0.0, "LF": 0.25, "RH": 0.5, "RF": 0.75},
+    "trot": {"LF": 0.0, "RH": 0.0, "RF": 0.5, "LH": 0.5},
+    "pace": {"LF": 0.0, "LH": 0.0, "RF": 0.5, "RH": 0.5},
+    "bound": {"LF": 0.0, "RF": 0.0, "LH": 0.5, "RH": 0.5},
+    "pronk": {"LF": 0.0, "RF": 0.0, "LH": 0.0, "RH": 0.0},
+    "transverse_gallop": {"LH": 0.0, "RH": 0.1, "LF": 0.4, "RF": 0.5},
+    "rotary_gallop": {"LH": 0.0, "RH": 0.1, "RF": 0.4, "LF": 0.5},
+}
 _POSITIONS = {6: ("F", "M", "H"), 4: ("F", "H")}
-#: Minimum number of stance legs at every instant.
+#: Minimum number of stance legs at every instant of a walk (:data:`WALKS`).
 MIN_STANCE = 3
 
 
@@ -217,7 +243,7 @@ def pattern(name: str, leg_names, duty_factor=None, *, layout=None, nominal_feet
 
     Parameters
     ----------
-    name : {"tripod", "ripple", "tetrapod", "wave", "crawl"}
+    name : str, one of :data:`PATTERNS`
         - "tripod" (6 legs, beta = 1/2 by default, beta >= 1/2): {RF, LM, RH} lift
           off at phase 0, {LF, RM, LH} at 1/2.
         - "ripple" or "tetrapod" (6 legs, beta = 2/3 by default, beta >= 2/3):
@@ -229,6 +255,23 @@ def pattern(name: str, leg_names, duty_factor=None, *, layout=None, nominal_feet
           cycle. At beta = 5/6 five legs stand at every instant.
         - "crawl" (4 legs, beta = 3/4 by default, beta >= 3/4): LH, LF, RH, RF
           lift off at 0, 1/4, 1/2, 3/4.
+
+        Dynamic gaits (any beta in (0, 1); phases with two, one or no legs down):
+
+        - "fast_tripod" (6 legs, beta = 0.4 by default): the tripod's offsets;
+          with beta < 1/2 a flight phase follows each tripod's stance.
+        - "trot" (4 legs, beta = 1/2): diagonal pairs {LF, RH} at 0, {RF, LH} at 1/2.
+        - "pace" (4 legs, beta = 1/2): lateral pairs {LF, LH} at 0, {RF, RH} at 1/2.
+        - "bound" (4 legs, beta = 0.4): {LF, RF} at 0, {LH, RH} at 1/2.
+        - "pronk" (4 legs, beta = 0.4): all four at 0, then flight for 1 - beta.
+        - "transverse_gallop" or "gallop" (4 legs, beta = 0.3): LH, RH, LF, RF
+          at 0, 0.1, 0.4, 0.5 (the right leg leads in both pairs); at beta =
+          0.3 one flight phase of 0.2 cycle.
+        - "rotary_gallop" (4 legs, beta = 0.3): LH, RH, RF, LF at 0, 0.1, 0.4, 0.5
+          (the footfalls go round the body).
+
+        With beta below 1/2 the two-beat gaits (trot, pace, bound,
+        fast_tripod) have flight phases; above it, phases with all legs down.
     leg_names : sequence of str
         The machine's leg names, in its order.
     duty_factor : float, optional
@@ -258,8 +301,7 @@ def pattern(name: str, leg_names, duty_factor=None, *, layout=None, nominal_feet
     key = str(name).strip().lower()
     if key not in PATTERNS:
         raise GaitError(f"unknown gait '{name}'; known gaits: {', '.join(PATTERNS)}", key="gait.pattern")
-    if key == "tetrapod":
-        key = "ripple"
+    key = _ALIASES.get(key, key)
     names = check_names(leg_names)
     if len(names) != _N_LEGS[key]:
         raise GaitError(f"the {name} gait needs {_N_LEGS[key]} legs, the machine has {len(names)} "
@@ -267,7 +309,7 @@ def pattern(name: str, leg_names, duty_factor=None, *, layout=None, nominal_feet
     beta = _DEFAULT_DUTY[key] if duty_factor is None else check_real(duty_factor, "gait.duty_factor", "duty factor")
     if not 0.0 < beta < 1.0:
         raise GaitError(f"duty factor must be in (0, 1), got {beta}", key="gait.duty_factor")
-    if beta < _MIN_DUTY[key] - 1e-12:
+    if beta < _MIN_DUTY.get(key, 0.0) - 1e-12:
         raise GaitError(f"the {name} gait needs a duty factor >= {_MIN_DUTY[key]:.6g}, got {beta:.6g}",
                         key="gait.duty_factor")
     if layout is None and nominal_feet is not None:
@@ -278,11 +320,7 @@ def pattern(name: str, leg_names, duty_factor=None, *, layout=None, nominal_feet
             raise GaitError(f"cannot tell front/rear and left/right of legs {legs_text(names)}: "
                             "pass layout or nominal_feet", key="gait.layout")
     roles = _roles(names, layout)
-    if key == "tripod":
-        by_role = {"RF": 0.0, "LM": 0.0, "RH": 0.0, "LF": 0.5, "RM": 0.5, "LH": 0.5}
-    elif key == "ripple":
-        by_role = {"RF": 0.0, "LM": 0.0, "RH": 1 / 3, "LF": 1 / 3, "RM": 2 / 3, "LH": 2 / 3}
-    elif key == "wave":
+    if key == "wave":
         # exact arithmetic where beta is a simple fraction (5/6 -> offsets k/6 exactly)
         fb = Fraction(beta).limit_denominator(10**6)
         d = 1 - (fb if abs(float(fb) - beta) < 1e-15 else Fraction(beta))
@@ -290,11 +328,11 @@ def pattern(name: str, leg_names, duty_factor=None, *, layout=None, nominal_feet
                    (("RH", 0, 0), ("RM", 1, 0), ("RF", 2, 0),
                     ("LH", 0, Fraction(1, 2)), ("LM", 1, Fraction(1, 2)), ("LF", 2, Fraction(1, 2)))}
     else:
-        by_role = {"LH": 0.0, "LF": 0.25, "RH": 0.5, "RF": 0.75}
+        by_role = _OFFSETS[key]
     offsets = {roles[r]: o for r, o in by_role.items()}
     table = PhaseTable(names, beta, tuple(offsets[n] for n in names), name=key)
     counts = table.in_stance(mid_phases(table.events())).sum(axis=-1)
-    if counts.min() < MIN_STANCE:
+    if key in WALKS and counts.min() < MIN_STANCE:
         at = float(table.events()[int(np.argmin(counts))])
         raise GaitError(f"the {name} gait with duty factor {beta:.6g} leaves only {int(counts.min())} legs "
                         f"in stance at phase {at:.6g}", key="gait.duty_factor")

@@ -1,9 +1,9 @@
 """Contact schedules: which legs stand when over one periodic cycle, and shooting grids over them.
 
 A :class:`ContactSchedule` is a sequence of half-open phases ``[t_start, t_end)``
-[s] of constant stance set, covering one period; at least
-:data:`gaitopt.gait.phases.MIN_STANCE` legs stand at every instant. Times of any
-value map into the cycle periodically (:meth:`ContactSchedule.locate`).
+[s] of constant stance set, covering one period. Any number of legs may stand
+in a phase, none included (a flight phase), but not none in every phase. Times
+of any value map into the cycle periodically (:meth:`ContactSchedule.locate`).
 :meth:`ContactSchedule.node_times` lays a :class:`NodeGrid` of equal intervals
 in every phase, so phase boundaries are grid points.
 """
@@ -17,7 +17,7 @@ import numpy as np
 from .checks import legs_text, check_n_cycles, check_names, check_real
 from ..errors import GaitError
 from ..conventions import PHASE_TOL
-from .phases import MIN_STANCE, PhaseTable, mid_phases
+from .phases import PhaseTable, mid_phases
 
 
 class Phase(NamedTuple):
@@ -85,9 +85,8 @@ class ContactSchedule:
     Raises
     ------
     GaitError
-        Bad shapes or times, or fewer than three legs in stance at some
-        instant; that message names the instant, the stance legs and the
-        swinging legs.
+        Bad shapes or times, or no leg standing in any phase (the body would
+        fall under gravity for ever: no periodic program exists).
     """
 
     leg_names: tuple
@@ -109,13 +108,9 @@ class ContactSchedule:
         keep = np.concatenate([[True], np.any(m[1:] != m[:-1], axis=1)])
         b = np.concatenate([b[:-1][keep], b[-1:]])
         m = m[keep]
-        for k in range(len(m)):
-            if m[k].sum() < MIN_STANCE:
-                stance = [n for n, s in zip(names, m[k]) if s]
-                swing = [n for n, s in zip(names, m[k]) if not s]
-                raise GaitError(
-                    f"only {len(stance)} legs in stance ({legs_text(stance)}); swinging: {legs_text(swing)}; "
-                    f"at least {MIN_STANCE} legs must stand at every instant", instant=float(b[k]))
+        if not m.any():
+            raise GaitError("no leg stands in any phase: the whole cycle is a flight, the body falls under "
+                            "gravity for ever and no periodic program exists", key="gait.phases")
         object.__setattr__(self, "leg_names", names)
         object.__setattr__(self, "boundaries", tuple(float(x) for x in b))
         object.__setattr__(self, "masks", tuple(tuple(bool(x) for x in row) for row in m))
@@ -239,6 +234,10 @@ class ContactSchedule:
     def stance_at(self, t) -> np.ndarray:
         """Stance mask at time(s) ``t`` [s]: shape ``t.shape + (N,)``, bool."""
         return self.mask_array[self.phase_index(t)]
+
+    def stance_counts(self) -> np.ndarray:
+        """Number of stance legs in each phase, shape (P,)."""
+        return self.mask_array.sum(axis=1)
 
     def duty_factors(self) -> np.ndarray:
         """Fraction of the cycle each leg stands, shape (N,)."""

@@ -352,9 +352,25 @@ def _program(machine: Machine, gait: dict, nominal_q, file):
             if not isinstance(ph, list) or not all(isinstance(p, dict) and set(p) == {"stance", "duration"} for p in ph):
                 raise _err(file, "gait.phases", "must be a list of {stance = [legs], duration = s}")
             table = ContactSchedule.from_sets([(p["stance"], p["duration"]) for p in ph], machine.leg_names)
-        return make_program(machine, table, params)
+        program = make_program(machine, table, params)
     except GaitError as e:
         raise ProblemFileError(e.reason, file=file, key=e.key or "gait", instant=e.instant) from None
+    refuse_fewer_than_three_stance_legs(program, file)
+    return program
+
+
+def refuse_fewer_than_three_stance_legs(program, file=None) -> None:
+    """Raise ProblemFileError at the first phase of ``program`` with fewer than three stance legs.
+
+    The distribution handles any stance count (:mod:`gaitopt.mechanics.general`); the optimiser does
+    not impose the motion conditions of two-, one- and no-leg phases yet, so it refuses them here.
+    """
+    for t0, _, stance in program.schedule.phases:
+        if stance.sum() < 3:
+            legs = ", ".join(n for n, on in zip(program.leg_names, stance) if on) or "none"
+            raise ProblemFileError(f"phase with {int(stance.sum())} stance legs ({legs}): phases with fewer "
+                                   "than 3 stance legs are planned by distribute only, not yet by the optimiser",
+                                   file=file, key="gait", instant=float(t0))
 
 
 def build_grid(problem: Problem):
