@@ -641,3 +641,66 @@ def test_optimiser_refuses_fewer_than_three_stance_legs():
     with pytest.raises(ProblemFileError, match="fewer than 3 stance legs are planned by distribute only") as e:
         load_problem(path, ["gait.pattern=fast_tripod", "gait.duty_factor=0.4"])
     assert e.value.instant is not None and "stance legs (" in str(e.value)
+
+
+# --- ballistic body motion in flight ------------------------------------------------------------
+
+@pytest.mark.parametrize("name,legs,beta,T,n_flights", [
+    ("pronk", QUAD, 0.4, 0.5, 1), ("bound", QUAD, 0.3, 0.4, 2), ("trot", QUAD, 0.35, 0.4, 2),
+    ("gallop", QUAD, None, 0.6, 1), ("fast_tripod", HEX, 0.4, 0.6, 2)])
+def test_body_is_ballistic_in_flight(name, legs, beta, T, n_flights):
+    params = (quad_params if legs == QUAD else hex_params)(cycle_time=T, speed=0.5, n_cycles=2, gravity=9.5)
+    prog = make_program(legs, pattern(name, legs, beta), params)
+    sch, g, up = prog.schedule, 9.5, prog.up
+    flights = prog.flight_phases
+    assert len(flights) == n_flights
+    for a, e in flights:
+        tau = e - a
+        s = np.linspace(0, tau, 41)[1:-1]
+        for c in range(-1, 3):
+            t = a + c * T + s
+            assert not prog.stance_at(t).any()
+            pos, vel, acc = prog.body_motion(t)
+            np.testing.assert_allclose(acc, np.broadcast_to(-g * up, acc.shape), rtol=0, atol=1e-9)
+            # the exact parabola through the lift-off point with the lift-off velocity
+            p0, v0, _ = prog.body_motion(np.array(a + c * T))
+            np.testing.assert_allclose(pos, p0 + np.outer(s, v0) - 0.5 * g * np.outer(s ** 2, up), atol=1e-12)
+            np.testing.assert_allclose(vel @ prog.forward, 0.5, rtol=1e-12)
+        # lift-off and touch-down at the nominal height, apex g tau^2 / 8 above it
+        z = prog.body_motion(np.array([a, e, a + tau / 2]))[0] @ up - prog.body_height
+        np.testing.assert_allclose(z, [0, 0, g * tau ** 2 / 8], atol=1e-12)
+    # continuous position, velocity and acceleration everywhere (checked across every phase boundary)
+    for tb in np.asarray(sch.boundaries[:-1]):
+        p, v, acc = prog.body_motion(np.array([tb - 1e-7, tb + 1e-7]))
+        assert np.abs(p[1] - p[0]).max() < 1e-6 and np.abs(v[1] - v[0]).max() < 1e-5
+        assert np.abs(acc[1] - acc[0]).max() < 1e-4
+    # periodic, and without horizontal change; feet on fixed footholds
+    t = np.linspace(0, T, 101)
+    np.testing.assert_allclose(prog.body_motion(t + T)[0], prog.body_motion(t)[0] + prog.stride_vector, atol=1e-12)
+    assert_footholds_fixed(prog)
+    # the velocity is the derivative of the position
+    h = 1e-6
+    np.testing.assert_allclose((prog.body_motion(t + h)[0] - prog.body_motion(t - h)[0]) / (2 * h),
+                               prog.body_motion(t)[1], atol=1e-6)
+
+
+def test_no_flight_keeps_the_body_level():
+    prog = make_program(QUAD, "trot", quad_params(cycle_time=0.5, speed=0.4))
+    assert prog.flight_phases == ()
+    t = np.linspace(-1, 2, 301)
+    pos, vel, acc = prog.body_motion(t)
+    np.testing.assert_array_equal(pos @ prog.up, np.full(t.size, prog.body_height))
+    np.testing.assert_array_equal(acc, 0.0)
+
+
+def test_gravity_of_the_machine_sets_the_arc():
+    from gaitopt.machine import hexapod
+
+    m = hexapod().with_gravity((0.0, 0.0, -3.7))
+    prog = make_program(m, "fast_tripod", hex_params(cycle_time=0.6, speed=0.3))
+    assert prog.params.gravity == pytest.approx(3.7)
+    a, e = prog.flight_phases[0]
+    np.testing.assert_allclose(prog.body_motion(np.array(0.5 * (a + e)))[2], [0, 0, -3.7], atol=1e-12)
+    with pytest.raises(GaitError, match="gravity must be > 0") as err:
+        hex_params(gravity=0.0)
+    assert err.value.key == "gait.gravity"

@@ -52,6 +52,9 @@ class GaitParameters:
     up : array_like (3,), optional
         Unit vertical; by default ``-gravity / |gravity|`` of the machine given to
         :func:`make_program`, else +Z.
+    gravity : float, optional
+        |g| [m/s^2] > 0, for the ballistic body motion of flight phases; by default
+        that of the machine given to :func:`make_program`, else 9.81.
     """
 
     cycle_time: float
@@ -64,6 +67,7 @@ class GaitParameters:
     duty_factor: float | None = None
     forward: tuple = (1.0, 0.0, 0.0)
     up: tuple | None = None
+    gravity: float | None = None
 
     def __post_init__(self):
         T = check_real(self.cycle_time, "gait.cycle_time", "cycle time")
@@ -95,6 +99,11 @@ class GaitParameters:
             beta = check_real(beta, "gait.duty_factor", "duty factor")
             if not 0.0 < beta < 1.0:
                 raise GaitError(f"duty factor must be in (0, 1), got {beta}", key="gait.duty_factor")
+        grav = self.gravity
+        if grav is not None:
+            grav = check_real(grav, "gait.gravity", "gravity")
+            if grav <= 0:
+                raise GaitError(f"gravity must be > 0 m/s^2, got {grav}", key="gait.gravity")
         fwd = check_unit(self.forward, "gait.forward", "forward")
         up = None if self.up is None else check_unit(self.up, "gait.up", "up")
         if up is not None and abs(float(np.dot(fwd, up))) > 1e-9:
@@ -102,7 +111,7 @@ class GaitParameters:
         for name, value in (("cycle_time", T), ("step_height", h), ("n_cycles", n), ("speed", v),
                             ("step_length", L), ("body_height", bh), ("duty_factor", beta),
                             ("nominal_feet", tuple(tuple(r) for r in feet.tolist())),
-                            ("forward", tuple(fwd.tolist())),
+                            ("forward", tuple(fwd.tolist())), ("gravity", grav),
                             ("up", None if up is None else tuple(up.tolist()))):
             object.__setattr__(self, name, value)
 
@@ -116,13 +125,15 @@ class GaitParameters:
         """Nominal foot positions as given, shape (N, 3) [m]."""
         return np.array(self.nominal_feet)
 
-    def resolved(self, up=None) -> "GaitParameters":
-        """A copy with ``up`` and ``body_height`` filled in.
+    def resolved(self, up=None, gravity=None) -> "GaitParameters":
+        """A copy with ``up``, ``body_height`` and ``gravity`` filled in.
 
         Parameters
         ----------
         up : array_like (3,), optional
             Used when ``self.up`` is None (e.g. ``-gravity/|gravity|``); +Z if both are None.
+        gravity : float, optional
+            |g| [m/s^2] used when ``self.gravity`` is None; 9.81 if both are None.
         """
         u = check_unit(self.up if self.up is not None else (up if up is not None else (0.0, 0.0, 1.0)), "gait.up", "up")
         if abs(float(np.dot(np.array(self.forward), u))) > 1e-9:
@@ -134,7 +145,8 @@ class GaitParameters:
             if not bh > 0:
                 raise GaitError(f"cannot derive the body height: the nominal feet are not below the body "
                                 f"(mean height {-bh:.6g} m along up); give body_height", key="gait.body_height")
-        return replace(self, up=tuple(u.tolist()), body_height=bh)
+        g = self.gravity if self.gravity is not None else (9.81 if gravity is None else float(gravity))
+        return replace(self, up=tuple(u.tolist()), body_height=bh, gravity=g)
 
 
 # --- programs ------------------------------------------------------------------------------
@@ -165,7 +177,15 @@ class GaitProgram:
 
     Notes
     -----
-    - Body: ``p_b(t) = body_height up + v t forward``, identity attitude.
+    - Body: ``p_b(t) = body_height up + v t forward + z(t) up``, identity
+      attitude. ``z = 0`` without flight phases (no leg down). In a flight
+      phase of duration tau the body is ballistic, ``z'' = -|g|`` exactly, from
+      ``z = 0`` at lift-off to ``z = 0`` at touch-down (apex ``|g| tau^2 / 8``);
+      between flights, while some leg stands, ``z`` is the quintic matching
+      the flights' position, velocity and acceleration at both ends, so the
+      body's acceleration is continuous (the ground force starts and ends at
+      zero). The nominal body is the body origin: the optimiser imposes the
+      exact conditions on the whole machine.
     - Footholds: for every stance interval ``[t_td, t_lo)`` of leg j the foot
       stays at ``F = n_j + v t_mid forward`` with ``t_mid = (t_td + t_lo) / 2`` and
       ``n_j`` the horizontal part of the nominal foot position (on the ground
@@ -181,6 +201,7 @@ class GaitProgram:
     params: GaitParameters
     table: PhaseTable | None = None
     _plans: tuple = field(init=False, repr=False)
+    _vertical: tuple = field(init=False, repr=False)
 
     def __post_init__(self):
         if not isinstance(self.schedule, ContactSchedule):
@@ -198,6 +219,7 @@ class GaitProgram:
             raise GaitError(f"duty factor {p.duty_factor:.6g} does not match the schedule's ({', '.join(bad)})",
                             key="gait.duty_factor")
         object.__setattr__(self, "_plans", tuple(self._plan(j) for j in range(N)))
+        object.__setattr__(self, "_vertical", vertical_profile(self.schedule, p.gravity))
 
     # -- construction helpers --------------------------------------------------------------
     @classmethod
@@ -279,11 +301,21 @@ class GaitProgram:
 
     # -- motion ----------------------------------------------------------------------------------
     def body_motion(self, t):
-        """Nominal body position, velocity and acceleration, each ``t.shape + (3,)`` [m, m/s, m/s^2]."""
-        t = np.asarray(t, dtype=float)[..., None]
+        """Nominal body position, velocity and acceleration, each ``t.shape + (3,)`` [m, m/s, m/s^2].
+
+        Ballistic in flight phases (see the class notes)."""
+        t = np.asarray(t, dtype=float)
         vel = self.speed * self.forward
-        pos = self.body_height * self.up + t * vel
-        return pos, np.broadcast_to(vel, pos.shape).copy(), np.zeros(pos.shape)
+        z, dz, ddz = vertical_motion(self._vertical, t, self.cycle_time)
+        u = self.up
+        pos = self.body_height * u + t[..., None] * vel + z[..., None] * u
+        return pos, vel + dz[..., None] * u, ddz[..., None] * u
+
+    @property
+    def flight_phases(self) -> tuple:
+        """``(t_start, t_end)`` [s] of every flight (no leg down) of one cycle; a flight may end after T."""
+        starts, ends, flight, _ = self._vertical
+        return tuple((float(a), float(e)) for a, e, f in zip(starts, ends, flight) if f)
 
     def stance_at(self, t) -> np.ndarray:
         """Stance mask, ``t.shape + (N,)`` bool (see :meth:`ContactSchedule.stance_at`)."""
@@ -368,6 +400,59 @@ class GaitProgram:
         return self.schedule.node_times(nodes_per_phase, self.n_cycles if n_cycles is None else n_cycles, key=key)
 
 
+def vertical_profile(schedule: ContactSchedule, gravity: float) -> tuple:
+    """The periodic vertical offset ``z(t)`` of the nominal body, as polynomial pieces over one cycle.
+
+    Returns ``(starts, ends, flight, coeffs)``: runs of flight (no leg down) and of support covering
+    ``[starts[0], starts[0] + T)``, and each run's coefficients (6,) of ``z`` in powers of ``t - start``.
+    Flight: ``z = (g tau / 2) s - (g / 2) s^2``; support between flights: the quintic matching the
+    landing (``z = 0``, ``z' = -g tau_before / 2``, ``z'' = -g``) and the take-off
+    (``0``, ``g tau_after / 2``, ``-g``). Without flight one support run with ``z = 0``.
+    """
+    b = np.asarray(schedule.boundaries)
+    T = schedule.period
+    fl = schedule.stance_counts() == 0
+    if not fl.any():
+        return np.array([0.0]), np.array([T]), np.array([False]), np.zeros((1, 6))
+    k0 = int(np.flatnonzero(fl != np.roll(fl, 1))[0])  # a change of kind: the first run starts here
+    starts, kinds = [], []
+    for k in list(range(k0, len(fl))) + list(range(k0)):
+        if not kinds or kinds[-1] != fl[k]:
+            starts.append(b[k] + (T if k < k0 else 0.0))
+            kinds.append(bool(fl[k]))
+    starts = np.array(starts)
+    ends = np.r_[starts[1:], starts[0] + T]
+    dur = ends - starts
+    g = float(gravity)
+    n = len(starts)
+    coeffs = np.zeros((n, 6))
+    for r in range(n):
+        if kinds[r]:
+            coeffs[r, 1:3] = 0.5 * g * dur[r], -0.5 * g
+            continue
+        before, after = dur[(r - 1) % n], dur[(r + 1) % n]  # the flights around this support run
+        D = dur[r]
+        A = np.array([[1, 0, 0, 0, 0, 0], [0, 1, 0, 0, 0, 0], [0, 0, 2, 0, 0, 0],
+                      [1, D, D ** 2, D ** 3, D ** 4, D ** 5], [0, 1, 2 * D, 3 * D ** 2, 4 * D ** 3, 5 * D ** 4],
+                      [0, 0, 2, 6 * D, 12 * D ** 2, 20 * D ** 3]])
+        coeffs[r] = np.linalg.solve(A, [0.0, -0.5 * g * before, -g, 0.0, 0.5 * g * after, -g])
+    return starts, ends, np.array(kinds), coeffs
+
+
+def vertical_motion(profile: tuple, t, period: float):
+    """``(z, z', z'')`` of :func:`vertical_profile` at times ``t`` (any real, periodic) [m, m/s, m/s^2]."""
+    starts, _, _, coeffs = profile
+    t = np.asarray(t, dtype=float)
+    local = starts[0] + (t - starts[0]) % period
+    r = np.clip(np.searchsorted(starts, local, side="right") - 1, 0, len(starts) - 1)
+    s = local - starts[r]
+    c = coeffs[r]
+    z = sum(c[..., i] * s ** i for i in range(6))
+    dz = sum(i * c[..., i] * s ** (i - 1) for i in range(1, 6))
+    ddz = sum(i * (i - 1) * c[..., i] * s ** (i - 2) for i in range(2, 6))
+    return z, dz, ddz
+
+
 def make_program(machine_leg_names, table, params: GaitParameters, *, layout=None) -> GaitProgram:
     """Build a :class:`GaitProgram`.
 
@@ -391,13 +476,14 @@ def make_program(machine_leg_names, table, params: GaitParameters, *, layout=Non
     """
     if not isinstance(params, GaitParameters):
         raise GaitError("params must be GaitParameters", key="gait")
-    up = None
+    up = grav = None
     if hasattr(machine_leg_names, "leg_names") and hasattr(machine_leg_names, "gravity"):
         up = -np.asarray(machine_leg_names.gravity, dtype=float)
+        grav = float(np.linalg.norm(up))
         names = tuple(machine_leg_names.leg_names)
     else:
         names = check_names(machine_leg_names)
-    p = params.resolved(up)
+    p = params.resolved(up, grav)
     check_feet(p.nominal_feet, len(names))
     src = None
     if isinstance(table, str):
