@@ -79,13 +79,13 @@ def build(name):
 
 
 # -- the reference -----------------------------------------------------------------------------------
-def reference(pm, s, stance, k):
+def reference(pm, s, stance, k, f_ext=np.zeros(3), m_ext=np.zeros(3)):
     """Distribution and unproducible wrench from Pinocchio's quantities (see the module docstring).
 
     Returns ``(gdf (N, 3), reactions (N, 3), cost, unproducible (6,), rank)``; the unproducible wrench is
     ``(force, moment)`` with moments about the first stance foot (about the world origin in flight).
     """
-    H, E01, E11, _ = pm.rnea(s)
+    H, E01, E11, _ = pm.rnea(s, f_ext, m_ext)
     legs = np.flatnonzero(stance)
     feet = pm.foot_positions(s)
     E = pm.foot_jacobians(s)
@@ -129,7 +129,7 @@ def expected_conditions(pm, s, stance, unprod):
     return unprod, unprod
 
 
-def supported(pm, s, stance):
+def supported(pm, s, stance, f_ext=np.zeros(3), m_ext=np.zeros(3)):
     """``s`` with body accelerations corrected (by Pinocchio) so that the motion conditions hold.
 
     Two feet: the angular acceleration along a fixed direction; one foot: the angular acceleration;
@@ -144,8 +144,8 @@ def supported(pm, s, stance):
                        base_angular_acceleration=s.base_angular_acceleration + d[3:])
 
     def residual(t):
-        c, _ = expected_conditions(pm, moved(t), stance, reference(pm, moved(t), stance, np.ones((pm.machine.n_legs,
-                                                                                                     3)))[3])
+        ones = np.ones((pm.machine.n_legs, 3))
+        c, _ = expected_conditions(pm, moved(t), stance, reference(pm, moved(t), stance, ones, f_ext, m_ext)[3])
         return np.atleast_1d(c)
 
     r0 = residual(np.zeros(n_par))
@@ -235,6 +235,29 @@ def test_conditions_are_the_unproducible_wrench(name, seed):
         # the reactions produce exactly the rest of the wrench, optimally
         check(f"{tag} violated: gdf", gdf, rg)
         check(f"{tag} violated: reactions", F, rF)
+
+
+@pytest.mark.parametrize("name", ["hexapod", "a1"])
+def test_external_wrench(name):
+    m, pm = build(name)
+    rng = np.random.default_rng(8)
+    f, mo = rng.normal(0, 0.3 * m.total_mass * 9.81, 3), rng.normal(0, 2.0, 3)
+    k = m.default_weights()
+    for stance in stance_sets(m):
+        tag = stance_class(stance.sum())
+        s = supported(pm, ref.random_state(m, rng), stance, f, mo)
+        out = general_function(m, tag)(s.to_vector(), stance.astype(float), k.T, f, mo)
+        rg, rF, _, unprod, _ = reference(pm, s, stance, k, f, mo)
+        check(f"{tag} gdf with f_ext", np.asarray(out[0]).T, rg)
+        check(f"{tag} reactions with f_ext", np.asarray(out[1]).T, rF)
+        check(f"{tag} conditions with f_ext", np.asarray(out[3]).ravel(), np.zeros(CONDITION_SIZE[tag]),
+              scale=m.total_mass * 9.81)
+        res = pm.residual(s, stance, np.asarray(out[0]).T, np.asarray(out[1]).T, f, mo)
+        check(f"{tag} residual with f_ext", res, np.zeros_like(res), scale=max(1.0, np.abs(pm.rnea(s, f, mo).tau).max()))
+        d = api.distribute(m, s, stance, f_ext=f, m_ext=mo)
+        check(f"{tag} distribute with f_ext", d.gdf, rg)
+        with pytest.raises(MotionConditionError):  # without the wrench the same state is not supported
+            api.distribute(m, s, stance)
 
 
 @pytest.mark.parametrize("name", MACHINES)

@@ -1,7 +1,8 @@
 """The public pointwise API: ``distribute`` one state, ``distribute_batch`` many.
 
 A :class:`Distributor` holds the named CasADi functions built once for one
-machine (the KKT form, and the paper's form per stance triple and basis) and
+machine (the KKT form, the paper's form per stance triple and basis, and the
+forms of :mod:`.general` for two, one and no stance legs) and
 evaluates them with CasADi's virtual machine (``backend="vm"``) or as generated,
 compiled C (``backend="c"``). :func:`distribute` keeps a few distributors in a
 small cache so that repeated calls on one machine build nothing.
