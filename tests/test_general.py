@@ -35,7 +35,8 @@ from gaitopt.machine.urdf import load_urdf  # noqa: E402
 from gaitopt.mechanics import pointwise as api  # noqa: E402
 from gaitopt.mechanics import records  # noqa: E402
 from gaitopt.mechanics.distribution import kkt_function  # noqa: E402
-from gaitopt.mechanics.general import CONDITION_SIZE, general_function, stance_class  # noqa: E402
+from gaitopt.mechanics.general import (CONDITION_SIZE, condition_scale, general_function,  # noqa: E402
+                                       stance_class)
 from gaitopt.mechanics.state import State  # noqa: E402
 
 TOL = 1e-9
@@ -260,6 +261,55 @@ def test_external_wrench(name):
             api.distribute(m, s, stance)
 
 
+@pytest.mark.parametrize("name", ["hexapod", "mixed"])
+def test_rigid_motion_of_the_scene(name):
+    """Rotating and shifting the whole scene (gravity included) keeps J and the GDF, rotates the reactions
+    and the vector conditions and keeps the scalar one (with the line's direction rotated along)."""
+    m, pm = build(name)
+    rng = np.random.default_rng(9)
+    Rg = ref.random_rotation(rng)
+    t = rng.normal(0, 2.0, 3)
+    moved = m.with_gravity(Rg @ m.gravity_array)
+    k = m.default_weights()
+    for stance in stance_sets(m):
+        s = ref.random_state(m, rng)
+        s2 = State(Rg @ s.base_position + t, Rg @ s.base_rotation, Rg @ s.base_velocity,
+                   Rg @ s.base_angular_velocity, Rg @ s.base_acceleration, Rg @ s.base_angular_acceleration,
+                   s.q, s.dq, s.ddq)
+        a, b = evaluate(m, s, stance, k), evaluate(moved, s2, stance, k)
+        tag = stance_class(stance.sum())
+        check(f"{tag} rigid motion gdf", b[0], a[0])
+        check(f"{tag} rigid motion reactions", b[1], a[1] @ Rg.T)
+        check(f"{tag} rigid motion cost", b[2], a[2], scale=max(1.0, a[2]))
+        if tag == "pair":
+            check("pair rigid motion condition", b[3], a[3])
+        elif tag == "single":
+            check("single rigid motion conditions", b[3], Rg @ a[3])
+        else:  # E_11 is about the world origin: it moves with the origin shift
+            check("flight rigid motion force", b[3][:3], Rg @ a[3][:3])
+            check("flight rigid motion moment", b[3][3:], Rg @ a[3][3:] + np.cross(t, b[3][:3]))
+
+
+@pytest.mark.compiled
+def test_compiled_backend_few_legs(tmp_path, monkeypatch):
+    monkeypatch.setenv("GAITOPT_CACHE", str(tmp_path))
+    m, pm = build("a1")
+    rng = np.random.default_rng(12)
+    sets = stance_sets(m)
+    S = np.array([sets[kk % len(sets)] for kk in range(12)])
+    states = [supported(pm, ref.random_state(m, rng), st) for st in S]
+    api.distributor.cache_clear()
+    try:
+        b = api.distribute_batch(m, states, S, backend="c")
+        assert any(p.suffix == ".so" for p in tmp_path.iterdir()), "nothing was compiled"
+        for kk, s in enumerate(states):
+            d = api.distribute(m, s, S[kk])
+            check("compiled few legs gdf", b.gdf[kk], d.gdf)
+            check("compiled few legs reactions", b.reactions[kk], d.reactions)
+    finally:
+        api.distributor.cache_clear()
+
+
 @pytest.mark.parametrize("name", MACHINES)
 def test_conditions_independent_of_world_origin(name):
     """A shift of the whole scene changes E_11 about O but not the moments about feet or lines."""
@@ -287,6 +337,15 @@ def test_multi_class_is_the_kkt_function(name):
     for i, j in ((0, 0), (1, 1), (2, 2), (4, 3), (5, 4)):
         np.testing.assert_array_equal(np.asarray(a[i]), np.asarray(b[j]))
     assert a[3].shape == (0, 1)
+
+
+def test_condition_scale():
+    m, _ = build("hexapod")
+    w = m.total_mass * 9.81
+    assert condition_scale(m, 2, 0.5) == pytest.approx((0.5 * w,), rel=1e-12)
+    assert condition_scale(m, "single", 0.5) == pytest.approx((0.5 * w,) * 3, rel=1e-12)
+    assert condition_scale(m, 0, 0.5) == pytest.approx((w,) * 3 + (0.5 * w,) * 3, rel=1e-12)
+    assert condition_scale(m, 5, 0.5) == ()
 
 
 # -- derivatives ---------------------------------------------------------------------------------------

@@ -74,6 +74,17 @@ OUTPUTS = ("gdf", "reactions", "cost", "conditions", "d_norm", "foot")
 INPUTS = ("x", "stance", "k", "f_ext", "m_ext")
 
 
+def condition_scale(machine: Machine, cls, length: float):
+    """Natural scale of each motion condition of class ``cls``: ``M |g|`` [N] for a force, ``M |g| L``
+    [N m] for a moment (M the machine's mass, ``length`` L [m] a size of the support, e.g. the largest
+    distance of a foot from the body). Returns a tuple of ``CONDITION_SIZE[cls]`` floats, for scaling
+    the conditions as constraints or judging their residuals."""
+    if not isinstance(cls, str):
+        cls = stance_class(cls)
+    w = machine.total_mass * float(sum(g * g for g in machine.gravity_array) ** 0.5)
+    return tuple(w if u == "N" else w * float(length) for u in CONDITION_UNITS[cls])
+
+
 def stance_class(n_stance: int) -> str:
     """The class of a stance count: "flight" (0), "single" (1), "pair" (2) or "multi" (3 or more)."""
     n = int(n_stance)
