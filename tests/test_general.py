@@ -21,6 +21,7 @@ import json
 import os
 import sys
 from dataclasses import replace
+from itertools import combinations
 from pathlib import Path
 
 import casadi as ca
@@ -159,14 +160,15 @@ def stance_of(machine, legs):
 
 
 def stance_sets(machine):
-    """Pairs (diagonal, lateral, front), single legs and flight."""
+    """Pairs (diagonal, lateral, front), single legs and flight, in this order."""
     names = machine.leg_names
-    if machine.n_legs == 4:
-        pairs = [(names[0], names[3]), (names[0], names[1]), (names[1], names[2])]
+    if machine.n_legs == 4:  # every pair (diagonal, lateral, front, hind) and every single leg
+        pairs = list(combinations(names, 2))
+        singles = [(n,) for n in names]
     else:
         pairs = [("RF", "LH"), ("RF", "RH"), ("LM", "RM")]
-    return [stance_of(machine, p) for p in pairs] + [stance_of(machine, [names[0]]), stance_of(machine, [names[-1]]),
-                                                     np.zeros(machine.n_legs, bool)]
+        singles = [(names[0],), (names[-1],)]
+    return [stance_of(machine, p) for p in pairs + singles] + [np.zeros(machine.n_legs, bool)]
 
 
 def evaluate(machine, s, stance, k):
