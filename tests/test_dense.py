@@ -92,7 +92,9 @@ def test_body_between_nodes_is_the_interval_integration(tripod):
     for i in range(steps):
         R = pin.exp3((r.base_angular_velocity[k] + r.base_angular_acceleration[k] * (i + 0.5) * 0.4 * h / steps)
                      * 0.4 * h / steps) @ R
-    assert np.abs(rpy_to_matrix(s.base_rpy[1]) - R).max() < 1e-8  # the two-step RK4 of the rpy rates
+    # the optimiser's own integration of the rpy rates (two RK4 steps per interval) against the exact rotation:
+    # 1.6e-7 on the main job's grid
+    assert np.abs(rpy_to_matrix(s.base_rpy[1]) - R).max() < 1e-6
 
 
 def test_dense_rows_show_both_sides_of_every_switch(tripod):
@@ -132,13 +134,14 @@ def test_dense_check_finds_an_injected_violation(tripod):
     """Moving the body 3 cm up at one node puts it above its height bound: found, at that instant, in metres."""
     _, sol = tripod
     r = sol.result
+    k = 2
     pos = r.base_position.copy()
-    pos[4] += 0.03 * r.up
+    pos[k] += 0.03 * r.up
     bad = dataclasses.replace(r, base_position=pos)
     check = dense_check(bad, 10, 0.01)
     item = {i.name: i for i in check.items}["body height"]
     assert not item.holds and item.unit == "m"
-    assert item.time == pytest.approx(r.time[4], abs=0.5 * (r.time[5] - r.time[3]))
+    assert item.time == pytest.approx(r.time[k], abs=0.5 * (r.time[k + 1] - r.time[k]))
     assert 0.015 < item.excess < 0.031
 
 

@@ -449,12 +449,18 @@ def _jsonable_problem(problem: Problem) -> dict:
 
 
 def solve(problem: Problem, progress=None, x0=None, refinements: int | None = None) -> Solution:
-    """Build and solve ``problem`` with IPOPT (see :class:`Solver`), refining where the plan fails between nodes.
+    """Build and solve ``problem`` with IPOPT (see :class:`Solver`), refining where the plan fails between nodes
+    (see :func:`refine`)."""
+    return refine(Solver(problem, progress=progress).solve(x0=x0), progress, refinements)
 
-    When IPOPT converges but the dense check finds a bound passed between the points the NLP evaluated,
-    the instants of the worst excess (one per failed check and interval) become further evaluation points
-    (``settings.refine_points``) and the problem is solved again from the previous solution, up to
-    ``refinements`` times (default ``solver.refinements`` of the problem, 3).
+
+def refine(sol: Solution, progress=None, refinements: int | None = None) -> Solution:
+    """Solve again where a converged plan passes a bound between the points the NLP evaluated.
+
+    When IPOPT converged but the dense check finds a bound passed, the instants of the worst excess (one per
+    failed check and interval) become further evaluation points (``settings.refine_points``) and the problem
+    is solved again from the previous solution, up to ``refinements`` times (default ``solver.refinements``
+    of the problem, 3). Each round builds a new NLP (its structure changed).
 
     Returns
     -------
@@ -464,11 +470,11 @@ def solve(problem: Problem, progress=None, x0=None, refinements: int | None = No
     """
     import dataclasses
 
+    problem = sol.problem
     n_ref = int(problem.solver_options.get("refinements", 3) if refinements is None else refinements)
-    sol = Solver(problem, progress=progress).solve(x0=x0)
     build, wall, iters, rounds = sol.build_time, sol.wall_time, sol.iterations, 0
     while (rounds < n_ref and not sol.success and sol.dense is not None and not sol.dense.holds and sol.dense.refine
-           and sol.status in ("Solve_Succeeded", "Solved_To_Acceptable_Level")):
+           and not sol.violations and sol.status in ("Solve_Succeeded", "Solved_To_Acceptable_Level")):
         pts = tuple(sorted(set(problem.settings.refine_points) | set(sol.dense.refine)))
         problem = dataclasses.replace(problem, settings=dataclasses.replace(problem.settings, refine_points=pts))
         solver = Solver(problem, progress=progress)

@@ -172,6 +172,10 @@ def _run_point(task, index, params, coords, pdir, seeds, out) -> dict:
         x0, source = _nearest(seeds, coords) if task["warm_start"] else (None, None)
         with lock:
             sol = solver.solve(variant, x0=x0)
+        if not sol.success:  # converged but not holding between the nodes: refined with solvers of its own
+            from ..optimize.solver import refine
+
+            sol = refine(sol)
     except Exception as e:  # a build or evaluation error of this point: recorded, the sweep goes on
         write_failed(pdir, {**info, "status": "error", "success": False, "build_time": build_time,
                              "reason": f"{type(e).__name__}: {e}", "traceback": traceback.format_exc()})
