@@ -421,7 +421,7 @@ def test_urdf_malformed_and_missing(tmp_path):
     with pytest.raises(URDFError, match="line 4") as e:
         load_urdf(path)
     assert str(path) in str(e.value)
-    with pytest.raises(URDFError, match="cannot read") as e:
+    with pytest.raises(URDFError, match="file not found") as e:
         load_urdf(tmp_path / "nope.urdf")
     assert "nope.urdf" in str(e.value)
 

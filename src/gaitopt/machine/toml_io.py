@@ -55,6 +55,7 @@ import numpy as np
 
 from ..conventions import GRAVITY_DEFAULT
 from ..errors import ModelError, ProblemFileError, URDFError
+from .checks import check_machine_ranges, read_regular_file
 from .generators import box_inertial, rod_inertial
 from .model import Inertial, Joint, Leg, Link, Machine
 
@@ -68,6 +69,9 @@ _LEG_KEYS = ("name", "like", "foot", "joints", "xyz", "rpy")
 _JOINT_KEYS = ("name", "type", "axis", "xyz", "rpy", "lower", "upper", "velocity", "effort", "link")
 _JOINT_TYPES = ("revolute", "continuous", "prismatic")
 _AXES = ("x", "y", "z")
+#: Largest magnitude of any number of a [machine] table (the ranges of :data:`gaitopt.machine.checks.RANGES`
+#: are checked on the machine too).
+MAX_MAGNITUDE = 1e9
 
 
 class _Reader:
@@ -97,9 +101,17 @@ class _Reader:
         return value
 
     def number(self, value, key):
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or not np.isfinite(value):
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise self.error(f"must be a finite number, got {_kind(value)}", key)
-        return float(value)
+        try:
+            v = float(value)
+        except OverflowError:
+            v = float("inf")
+        if not np.isfinite(v):
+            raise self.error(f"must be a finite number, got {_kind(value)}", key)
+        if abs(v) > MAX_MAGNITUDE:
+            raise self.error(f"must be within +-{MAX_MAGNITUDE:g}, got {v:g}", key)
+        return v
 
     def vec3(self, value, key):
         if not isinstance(value, list) or len(value) != 3:
@@ -419,16 +431,19 @@ def load_machine_toml(path) -> Machine:
         ``[machine]`` table, or the table is invalid.
     """
     path = Path(path)
+    data = read_regular_file(path, ProblemFileError)
     try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise ProblemFileError("file not found", file=path) from None
-    except (OSError, UnicodeDecodeError) as e:
-        raise ProblemFileError(f"cannot read the file ({e})", file=path) from None
+        text = data.decode("utf-8")
+    except UnicodeDecodeError:
+        raise ProblemFileError("not a text file (not UTF-8)", file=path) from None
     try:
         doc = tomllib.loads(text)
     except tomllib.TOMLDecodeError as e:
         raise ProblemFileError(f"malformed TOML: {e}", file=path) from None
+    except RecursionError:
+        raise ProblemFileError("arrays or tables nested too deeply", file=path) from None
     if "machine" not in doc:
         raise ProblemFileError(f"no [machine] table (top-level keys: {', '.join(doc) or 'none'})", file=path)
-    return machine_from_table(doc["machine"], path)
+    machine = machine_from_table(doc["machine"], path)
+    check_machine_ranges(machine, path, "machine")
+    return machine

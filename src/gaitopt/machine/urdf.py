@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import io
 import os
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -25,6 +26,8 @@ from lxml import etree
 
 from ..conventions import GRAVITY_DEFAULT, matrix_to_rpy, rpy_to_matrix
 from ..errors import ModelError, URDFError
+from .checks import check_machine_ranges, read_regular_file
+from .urdf_checks import check_elements
 from .model import Inertial, Joint, Leg, Link, Machine
 
 _MOVING = ("revolute", "continuous", "prismatic")
@@ -55,15 +58,21 @@ def _safe_tree(data: bytes, file) -> etree._Element:
 
 
 def _yourdfpy_robot(root, file):
-    """The yourdfpy ``Robot`` of an already sanitised tree."""
+    """The yourdfpy ``Robot`` of an already sanitised and checked tree."""
+    import logging
+
     import yourdfpy
 
+    logger = logging.getLogger("yourdfpy")
+    if not logger.handlers:  # its warnings would reach stderr through logging's last-resort handler
+        logger.addHandler(logging.NullHandler())
     buf = io.BytesIO(etree.tostring(root))
     try:
         urdf = yourdfpy.URDF.load(buf, build_scene_graph=False, build_collision_scene_graph=False,
                                   load_meshes=False, load_collision_meshes=False)
-    except Exception as e:  # yourdfpy raises bare KeyError/AttributeError on missing tags
-        raise URDFError(f"not a valid URDF ({type(e).__name__}: {e})", file=file) from None
+    except Exception as e:  # anything _check_elements did not foresee
+        raise URDFError(f"not a valid URDF ({' '.join(str(e).split()) or 'unreadable element'})",
+                        file=file) from None
     return urdf.robot
 
 
@@ -176,6 +185,16 @@ class _Tree:
             raise URDFError(f"the links must form one tree; root links: {roots or 'none (a cycle)'}",
                             file=file)
         self.root = roots[0]
+        reached, stack = {self.root}, [self.root]
+        while stack:
+            for j in self.children[stack.pop()]:
+                if j.child not in reached:
+                    reached.add(j.child)
+                    stack.append(j.child)
+        detached = [n for n in self.links if n not in reached]
+        if detached:
+            raise URDFError(f"links {', '.join(detached)} form a cycle of joints detached from the root link "
+                            f"'{self.root}'", file=file)
 
     def joint(self, name):
         return next(j for j in self.joints if j.name == name)
@@ -365,9 +384,17 @@ def load_urdf_string(text, feet=None, base=None, file="<string>") -> Machine:
         Name used in error messages.
     """
     data = text.encode("utf-8") if isinstance(text, str) else bytes(text)
-    root = _safe_tree(data, file)
-    tree = _Tree(_yourdfpy_robot(root, file), file)
-    return _machine_from_tree(tree, root, file, feet, base)
+    with warnings.catch_warnings(), np.errstate(all="raise"):
+        warnings.simplefilter("ignore")
+        try:
+            root = _safe_tree(data, file)
+            check_elements(root, file)
+            tree = _Tree(_yourdfpy_robot(root, file), file)
+            machine = _machine_from_tree(tree, root, file, feet, base)
+        except (FloatingPointError, OverflowError) as e:
+            raise URDFError(f"numbers out of range in the machine's links or joints ({e})", file=file) from None
+    check_machine_ranges(machine, file, error=URDFError)
+    return machine
 
 
 def load_urdf(path, feet=None, base=None) -> Machine:
@@ -402,10 +429,7 @@ def load_urdf(path, feet=None, base=None) -> Machine:
         an invalid inertia, an unknown ``feet`` leg or link.
     """
     path = Path(path)
-    try:
-        data = path.read_bytes()
-    except OSError as e:
-        raise URDFError(f"cannot read the file ({e.strerror})", file=path) from None
+    data = read_regular_file(path, URDFError)
     return load_urdf_string(data, feet=feet, base=base, file=path)
 
 

@@ -38,7 +38,9 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import GaitError, GaitoptError, ProblemFileError
+from ..machine.checks import check_machine_ranges
 from ..machine.model import Machine
+from .keys import KEYS, MAX_DEPTH, check_depth, check_name, check_number, check_size, check_value
 
 TABLES = {
     "name": None, "description": None, "machine": None,
@@ -62,27 +64,27 @@ def _err(file, key, message):
     return ProblemFileError(message, file=file, key=key)
 
 
-def _number(raw, file, key, *, positive=False, nonneg=False, integer=False):
-    if isinstance(raw, bool) or not isinstance(raw, (int, float)):
-        raise _err(file, key, f"must be a number, got {raw!r}")
-    if integer and (float(raw) != int(raw)):
-        raise _err(file, key, f"must be an integer, got {raw!r}")
-    v = int(raw) if integer else float(raw)
-    if not np.isfinite(v):
-        raise _err(file, key, f"must be finite, got {raw!r}")
-    if positive and v <= 0:
-        raise _err(file, key, f"must be > 0, got {raw!r}")
-    if nonneg and v < 0:
-        raise _err(file, key, f"must be >= 0, got {raw!r}")
-    return v
+def _number(raw, file, key):
+    """A number checked against the key table (:func:`gaitopt.optimize.keys.check_number`)."""
+    return check_number(raw, key, file)
 
 
-def parse_value(text: str):
-    """A ``--set`` value: a TOML value (number, bool, string, array, inline table), else a bare string."""
+def parse_value(text: str, key=None):
+    """A ``--set`` value: a TOML value (number, bool, string, array, inline table), else a bare string.
+
+    Raises
+    ------
+    ProblemFileError
+        For arrays or tables nested deeper than :data:`gaitopt.optimize.keys.MAX_DEPTH` (naming ``key``).
+    """
+    if text.count("[") + text.count("{") > 4 * MAX_DEPTH:
+        raise _err(None, key, f"arrays or tables nested more than {MAX_DEPTH} deep")
     try:
         return tomllib.loads(f"v = {text}")["v"]
     except tomllib.TOMLDecodeError:
         return text
+    except RecursionError:
+        raise _err(None, key, f"arrays or tables nested more than {MAX_DEPTH} deep") from None
 
 
 def apply_overrides(raw: dict, overrides, file=None) -> dict:
@@ -103,7 +105,13 @@ def apply_overrides(raw: dict, overrides, file=None) -> dict:
                     raise _err(file, key, "cannot set inside a list")
                 node[p] = {}
             node = node[p]
-        node[parts[-1]] = parse_value(value) if isinstance(value, str) and not isinstance(overrides, dict) else value
+        if isinstance(value, str) and not isinstance(overrides, dict):
+            try:
+                value = parse_value(value, key)
+            except ProblemFileError as e:
+                raise _err(file, key, e.reason) from None
+        check_value(key, value, file)
+        node[parts[-1]] = value
     return out
 
 
@@ -177,15 +185,18 @@ class Problem:
 
 def load_problem(path, overrides=()) -> Problem:
     """Read and validate a problem TOML file; ``overrides`` are ``"key=value"`` strings or a dict."""
+    from ..machine.checks import read_regular_file
+
     path = Path(path)
-    if not path.is_file():
-        raise ProblemFileError("file not found", file=path)
+    data = read_regular_file(path, ProblemFileError)
     try:
-        raw = tomllib.loads(path.read_text())
+        raw = tomllib.loads(data.decode("utf-8"))
     except tomllib.TOMLDecodeError as e:
         raise ProblemFileError(f"malformed TOML: {e}", file=path) from None
     except UnicodeDecodeError:
         raise ProblemFileError("not a text file", file=path) from None
+    except RecursionError:
+        raise ProblemFileError(f"arrays or tables nested more than {MAX_DEPTH} deep", file=path) from None
     if overrides:
         raw = apply_overrides(raw, overrides, path)
     return problem_from_dict(raw, path, raw.get("name", path.stem))
@@ -199,6 +210,8 @@ def _table(raw, name, file):
     for k in t:
         if k not in allowed:
             raise _err(file, f"{name}.{k}", f"unknown key; keys of [{name}] are {', '.join(allowed)}")
+    for k, v in t.items():
+        check_value(f"{name}.{k}", v, file)
     return {**DEFAULTS.get(name, {}), **t}
 
 
@@ -207,9 +220,18 @@ def problem_from_dict(raw: dict, file=None, name=None) -> Problem:
     from ..machine.toml_io import machine_from_table
     from .transcription import FORMULATIONS, Settings
 
+    if not isinstance(raw, dict):
+        raise _err(file, None, f"a problem must be a table, got {type(raw).__name__}")
     for k in raw:
         if k not in TABLES:
             raise _err(file, k, f"unknown key; top-level keys are {', '.join(TABLES)}")
+    for k, v in raw.items():
+        check_depth(v, k, file)
+        if k in KEYS:
+            check_value(k, v, file)
+    gait, cons, cost, solver = (_table(raw, t, file) for t in ("gait", "constraints", "cost", "solver"))
+    if "name" in raw:
+        name = raw["name"]
     if "machine" not in raw:
         raise _err(file, "machine", "no [machine] table (give the machine inline, or machine = \"file\")")
     if isinstance(raw["machine"], str):  # machine = "path/to/machine.toml" or a URDF, relative to the problem
@@ -223,13 +245,14 @@ def problem_from_dict(raw: dict, file=None, name=None) -> Problem:
             raise _err(file, "machine", str(e)) from None
     else:
         machine = machine_from_table(raw["machine"], file if file is not None else "<problem>")
-    gait, cons, cost, solver = (_table(raw, t, file) for t in ("gait", "constraints", "cost", "solver"))
+    check_machine_ranges(machine, file, "machine")
+    name = check_name(str(name or (Path(file).stem if file else machine.name)), "name", file)
     nominal_q = _nominal_q(machine, gait.get("nominal_q"), file)
     program = _program(machine, gait, nominal_q, file)
     # constraints
-    mu = _number(cons["mu"], file, "constraints.mu", positive=True)
-    fmin = _number(cons["min_normal_force"], file, "constraints.min_normal_force", nonneg=True)
-    att = _number(cons["attitude"], file, "constraints.attitude", positive=True)
+    mu = _number(cons["mu"], file, "constraints.mu")
+    fmin = _number(cons["min_normal_force"], file, "constraints.min_normal_force")
+    att = _number(cons["attitude"], file, "constraints.attitude")
     if "body_height" in cons:
         bh = cons["body_height"]
         if not (isinstance(bh, list) and len(bh) == 2):
@@ -241,30 +264,29 @@ def problem_from_dict(raw: dict, file=None, name=None) -> Problem:
             raise _err(file, "constraints.body_height",
                        f"the program's body height {program.body_height:.4g} m is outside [{lo}, {hi}]")
     else:
-        mg = _number(cons["height_margin"], file, "constraints.height_margin", nonneg=True)
+        mg = _number(cons["height_margin"], file, "constraints.height_margin")
         lo, hi = program.body_height - mg, program.body_height + mg
     for k in ("effort_limits", "velocity_limits"):
-        if not isinstance(cons[k], bool):
-            raise _err(file, f"constraints.{k}", f"must be true or false, got {cons[k]!r}")
+        check_value(f"constraints.{k}", cons[k], file)
     # cost
     weights = _weights(machine, cost["weights"], file)
-    reg = _number(cost["regularization"], file, "cost.regularization", nonneg=True)
+    reg = _number(cost["regularization"], file, "cost.regularization")
     # solver
     form = solver["formulation"]
     if form not in FORMULATIONS:
         raise _err(file, "solver.formulation", f"must be one of {', '.join(FORMULATIONS)}, got {form!r}")
-    npp = _number(solver["nodes_per_phase"], file, "solver.nodes_per_phase", integer=True)
-    if npp < 1:
-        raise _err(file, "solver.nodes_per_phase", f"must be >= 1, got {npp}")
-    opts = {"max_iter": _number(solver["max_iter"], file, "solver.max_iter", integer=True, positive=True),
-            "tol": _number(solver["tol"], file, "solver.tol", positive=True),
-            "expand": bool(solver["expand"]),
-            "print_level": _number(solver["print_level"], file, "solver.print_level", integer=True, nonneg=True)}
+    npp = _number(solver["nodes_per_phase"], file, "solver.nodes_per_phase")
+    n_phases, n_cycles = program.schedule.n_phases, program.n_cycles
+    check_size(npp * n_phases * n_cycles, machine.n_legs, file,
+               f" ({npp} per phase x {n_phases} phases x {n_cycles} cycles)")
+    opts = {"max_iter": _number(solver["max_iter"], file, "solver.max_iter"),
+            "tol": _number(solver["tol"], file, "solver.tol"),
+            "expand": check_value("solver.expand", solver["expand"], file),
+            "print_level": _number(solver["print_level"], file, "solver.print_level")}
     settings = Settings(weights=tuple(map(tuple, weights)), formulation=form, mu=mu, min_normal_force=fmin,
                         height_bounds=(lo, hi), attitude_bound=att, regularization=reg,
                         effort_limits=cons["effort_limits"], velocity_limits=cons["velocity_limits"])
-    prob = Problem(str(name or (Path(file).stem if file else machine.name)), Path(file) if file else None,
-                   raw, machine, program, nominal_q, settings, int(npp), opts)
+    prob = Problem(name, Path(file) if file else None, raw, machine, program, nominal_q, settings, int(npp), opts)
     _ = prob.grid  # inverse kinematics of the whole program: reach errors surface here
     return prob
 
@@ -303,14 +325,14 @@ def _weights(machine: Machine, value, file) -> np.ndarray:
     if value == "uniform":
         return np.ones((machine.n_legs, 3))
     if isinstance(value, (int, float)) and not isinstance(value, bool):
-        return np.full((machine.n_legs, 3), _number(value, file, key, positive=True))
+        return np.full((machine.n_legs, 3), _number(value, file, key))
     if isinstance(value, dict):
         k = machine.default_weights()
         index = {n: (j, i) for j, leg in enumerate(machine.legs) for i, n in enumerate(leg.joint_names)}
         for name, v in value.items():
             if name not in index:
                 raise _err(file, f"{key}.{name}", "no joint of that name")
-            k[index[name]] = _number(v, file, f"{key}.{name}", positive=True)
+            k[index[name]] = _number(v, file, f"{key}.{name}")
         return k
     raise _err(file, key, f"must be 'effort', 'uniform', a positive number or a table of joints, got {value!r}")
 
