@@ -26,6 +26,11 @@ Error contract: :func:`main` is the only place that handles errors. A
 exit code by :data:`EXIT_CODES` (the most specific class wins: 1 for a
 :class:`~gaitopt.errors.SolveError`, 2 for other gaitopt and OS errors, 130 for
 an interrupt). Usage errors found by argparse exit with 2 as argparse does.
+An interrupt (Ctrl-C) at any moment prints ``interrupted; nothing written``
+(a sweep: the points in flight are not written) and exits 130, also when it
+arrives while native code runs (a solver build or IPOPT iterations), where
+Python cannot raise: :class:`InterruptGuard` then exits after
+:data:`INTERRUPT_GRACE` seconds, waiting for a result folder being written.
 Any other exception is a bug and keeps its traceback. ``--traceback`` shows
 the traceback of handled errors too.
 """
@@ -33,8 +38,11 @@ from __future__ import annotations
 
 import argparse
 import os
+import signal
 import sys
 import tempfile
+import threading
+import time
 from pathlib import Path
 from typing import Callable
 
@@ -102,6 +110,103 @@ def error_message(error: BaseException) -> str:
     return " ".join(text.split())
 
 
+#: Seconds an interrupt may wait for Python to handle it before the process exits with 130 on its own.
+INTERRUPT_GRACE = 1.0
+_INTERRUPTED = threading.Event()
+_CLAIM = threading.Lock()
+
+
+def interrupted() -> bool:
+    """Whether SIGINT arrived during this command (a solver may have swallowed the KeyboardInterrupt)."""
+    return _INTERRUPTED.is_set()
+
+
+def interrupt_message(command) -> str:
+    if command == "sweep":
+        return "interrupted; the points in flight are not written (rerun the same sweep to resume)"
+    return "interrupted; nothing written"
+
+
+class InterruptGuard:
+    """SIGINT handling of a command run (main thread only; elsewhere a no-op).
+
+    The handler records the interrupt (:func:`interrupted`) and raises
+    KeyboardInterrupt as Python's does. A watchdog thread wakes on the signal
+    (through :func:`signal.set_wakeup_fd`, which works while the main thread is in
+    native code); if the interrupt is not handled within :data:`INTERRUPT_GRACE`
+    seconds and no result folder is being written, it prints the one-line message
+    and ends the process with exit code 130.
+    """
+
+    def __init__(self, message: str):
+        self.message = message
+        self.done = threading.Event()
+        self.active = False
+
+    def __enter__(self):
+        if threading.current_thread() is not threading.main_thread():
+            return self
+        _INTERRUPTED.clear()
+        self.r, self.w = os.pipe()
+        os.set_blocking(self.w, False)
+        try:
+            self.prev_fd = signal.set_wakeup_fd(self.w, warn_on_full_buffer=False)
+            self.prev = signal.signal(signal.SIGINT, self._handler)
+        except (ValueError, OSError):
+            os.close(self.r)
+            os.close(self.w)
+            return self
+        self.active = True
+        threading.Thread(target=self._watch, name="gaitopt-interrupt", daemon=True).start()
+        return self
+
+    @staticmethod
+    def _handler(signum, frame):
+        _INTERRUPTED.set()
+        raise KeyboardInterrupt
+
+    def _watch(self):
+        from ..results.files import writes_in_progress
+
+        while True:
+            try:
+                data = os.read(self.r, 64)
+            except OSError:
+                return
+            if not data or self.done.is_set():
+                return
+            if signal.SIGINT not in data:
+                continue
+            _INTERRUPTED.set()
+            while not self.done.wait(INTERRUPT_GRACE):
+                if writes_in_progress():
+                    continue
+                if not _CLAIM.acquire(blocking=False):
+                    return
+                try:
+                    os.write(2, f"{PROG}: error: {self.message}\n".encode())
+                finally:
+                    os._exit(130)
+            return
+
+    def claim(self) -> bool:
+        """Take the right to report the interrupt (False: the watchdog is reporting it and ends the process)."""
+        self.claimed = _CLAIM.acquire(blocking=False)
+        return self.claimed
+
+    def __exit__(self, *exc):
+        self.done.set()
+        if getattr(self, "claimed", False):
+            _CLAIM.release()
+            self.claimed = False
+        if self.active:
+            signal.signal(signal.SIGINT, self.prev)
+            signal.set_wakeup_fd(self.prev_fd)
+            os.close(self.w)
+            os.close(self.r)
+        return False
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser with every registered subcommand."""
     from importlib.metadata import version
@@ -141,18 +246,29 @@ def main(argv=None) -> int:
         parser.print_usage(sys.stderr)
         print(f"{PROG}: error: a command is required (one of: {', '.join(_commands)})", file=sys.stderr)
         return 2
-    try:
-        code = args.run(args)
-        sys.stdout.flush()
-    except BrokenPipeError:  # e.g. `gaitopt check x.toml | head`: not an error of ours
-        _silence_stdout()
-        return 1
-    except (Exception, KeyboardInterrupt) as e:
-        code = exit_code(e)
-        if code is None or args.traceback:
-            raise
-        print(f"{PROG}: error: {error_message(e)}", file=sys.stderr)
-        return code
+    guard = InterruptGuard(interrupt_message(args.command))
+    with guard:
+        try:
+            code = args.run(args)
+            sys.stdout.flush()
+            if interrupted():  # a solver swallowed the KeyboardInterrupt
+                raise KeyboardInterrupt
+        except BrokenPipeError:  # e.g. `gaitopt check x.toml | head`: not an error of ours
+            _silence_stdout()
+            return 1
+        except (Exception, KeyboardInterrupt) as e:
+            if interrupted() or isinstance(e, KeyboardInterrupt):
+                if args.traceback:
+                    raise
+                if not guard.claim():  # the watchdog is reporting it and ending the process
+                    time.sleep(60)
+                print(f"{PROG}: error: {guard.message}", file=sys.stderr)
+                return EXIT_CODES[KeyboardInterrupt]
+            code = exit_code(e)
+            if code is None or args.traceback:
+                raise
+            print(f"{PROG}: error: {error_message(e)}", file=sys.stderr)
+            return code
     return 0 if code is None else int(code)
 
 

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from .core import command
+from .core import command, interrupted
 
 
 # --------------------------------------------------------------------------- solve, analyze, plot
@@ -54,6 +54,19 @@ def _result_dir(args, problem) -> Path:
     return args.out if args.out is not None else Path("results") / problem.name
 
 
+def _checked_output(path) -> Path:
+    """Recover an interrupted replacement of ``path`` (saying so on stderr), then check it can be written."""
+    import sys
+
+    from ..results.files import check_output_dir, recover
+
+    note = recover(path)
+    if note:
+        print(f"gaitopt: note: {note}", file=sys.stderr)
+    check_output_dir(path)
+    return path
+
+
 def _print_solution(console, sol) -> None:
     from rich.table import Table
 
@@ -93,6 +106,7 @@ def _run_solve(args) -> int:
     from ..optimize.solver import Solver
 
     problem = load_problem(args.problem, args.overrides)
+    out = _checked_output(_result_dir(args, problem))  # before the solve: a bad place fails at once
     err = Console(stderr=True)
     quiet = args.quiet or not err.is_terminal
 
@@ -104,6 +118,8 @@ def _run_solve(args) -> int:
         err.print(f"building the NLP of {problem.name} ...", highlight=False)
     solver = Solver(problem, progress=progress)
     sol = solver.solve()
+    if interrupted():  # IPOPT's callback turned Ctrl-C into a status
+        raise KeyboardInterrupt
     console = Console()
     _print_solution(console, sol)
     if not sol.success:
@@ -112,7 +128,7 @@ def _run_solve(args) -> int:
         where = (f"; worst: {first['what']} violated by {first['amount']:.3g} {first.get('unit', '')} at "
                  f"t={first['time']:.4g} s" if first else "")
         raise SolveError(f"{problem.name}: no valid result ({sol.status}){where}; nothing was written")
-    out = sol.save(_result_dir(args, problem), plots=not args.no_plots)
+    out = sol.save(out, plots=not args.no_plots)
     console.print(f"result written to {out}", markup=False, highlight=False)
     return 0
 
@@ -124,14 +140,17 @@ def _run_analyze(args) -> int:
     from ..optimize.solver import analyze
 
     problem = load_problem(args.problem, args.overrides)
+    default = _result_dir(args, problem)
+    out = _checked_output(default.with_name(default.name + "_nominal") if args.out is None else args.out)
     sol = analyze(problem)
+    if interrupted():
+        raise KeyboardInterrupt
     console = Console()
     _print_solution(console, sol)
     if sol.violations:
         console.print("the nominal program violates constraints:", markup=False)
         console.print(sol.report(), markup=False, highlight=False)
-    out = sol.result.save(_result_dir(args, problem).with_name(_result_dir(args, problem).name + "_nominal")
-                          if args.out is None else args.out, plots=not args.no_plots)
+    out = sol.result.save(out, plots=not args.no_plots)
     console.print(f"result written to {out}", markup=False, highlight=False)
     return 0
 

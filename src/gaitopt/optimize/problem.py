@@ -225,6 +225,8 @@ def problem_from_dict(raw: dict, file=None, name=None) -> Problem:
     for k in raw:
         if k not in TABLES:
             raise _err(file, k, f"unknown key; top-level keys are {', '.join(TABLES)}")
+    if "machine" not in raw:
+        raise _err(file, "machine", "no [machine] table (give the machine inline, or machine = \"file\")")
     for k, v in raw.items():
         check_depth(v, k, file)
         if k in KEYS:
@@ -232,8 +234,6 @@ def problem_from_dict(raw: dict, file=None, name=None) -> Problem:
     gait, cons, cost, solver = (_table(raw, t, file) for t in ("gait", "constraints", "cost", "solver"))
     if "name" in raw:
         name = raw["name"]
-    if "machine" not in raw:
-        raise _err(file, "machine", "no [machine] table (give the machine inline, or machine = \"file\")")
     if isinstance(raw["machine"], str):  # machine = "path/to/machine.toml" or a URDF, relative to the problem
         from ..machine.load import load_machine
         mpath = Path(raw["machine"])
@@ -405,5 +405,13 @@ def build_grid(problem: Problem):
                 "the joint limits): the step is longer than the leg reaches, or the body too high/low",
                 file=problem.file, key="gait.step_length")
         q[k] = qq
+    for what, arr in (("node times", t), ("foot positions", pos), ("foot velocities", vel),
+                      ("foot accelerations", acc), ("body positions", bp), ("body velocities", bv),
+                      ("joint angles", q)):
+        bad = ~np.isfinite(np.asarray(arr, dtype=float))
+        if np.any(bad):
+            k = int(np.argwhere(bad)[0][0])
+            raise ProblemFileError(f"the program's {what} are not finite at node {k} (t={t[min(k, K)]:.4g} s)",
+                                   file=problem.file, key="gait")
     return Grid(t, np.asarray(ng.stance, dtype=bool), np.asarray(ng.phase_index), pos, vel, acc, bp, bv, q,
                 prog.stride_vector * prog.n_cycles, prog.up)

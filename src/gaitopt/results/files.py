@@ -70,6 +70,27 @@ def jsonable(value, key):
     raise GaitoptError(f"is not JSON-serialisable ({type(value).__name__})", key=key)
 
 
+#: How many result folders this process is writing now (see :func:`writing`).
+_WRITING = [0]
+
+
+class writing:
+    """Context manager marking a result write in progress (an interrupt watchdog waits for its end)."""
+
+    def __enter__(self):
+        _WRITING[0] += 1
+        return self
+
+    def __exit__(self, *exc):
+        _WRITING[0] -= 1
+        return False
+
+
+def writes_in_progress() -> int:
+    """The number of result folders this process is writing now."""
+    return _WRITING[0]
+
+
 def write_text(path: Path, text: str):
     with open(path, "w", encoding="utf-8", newline="") as f:
         f.write(text)
@@ -88,18 +109,184 @@ def write_csv(path: Path, columns: dict):
         os.fsync(f.fileno())
 
 
+def _fsync_dir(path: Path):
+    """Make a rename or unlink in ``path`` durable (no-op where directories cannot be opened)."""
+    try:
+        fd = os.open(path, os.O_RDONLY | getattr(os, "O_DIRECTORY", 0))
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass
+    finally:
+        os.close(fd)
+
+
+def journal_path(target: Path) -> Path:
+    """The journal of an in-progress replacement of the result folder ``target``."""
+    return target.parent / f".{target.name}.replacing.json"
+
+
 def move_into_place(tmp: Path, target: Path):
+    """Rename the finished folder ``tmp`` to ``target``, replacing a previous folder crash-safely.
+
+    A replacement is journalled: ``.<name>.replacing.json`` (written atomically and
+    made durable first) names the previous folder's hidden ``.old`` name and the new
+    ``.partial`` folder; then ``target -> .old``, ``.partial -> target``, the journal
+    is removed and the old folder deleted. After a crash (even SIGKILL) at any
+    instant, :func:`recover` finds the journal and either restores the previous
+    folder or completes the replacement; without a journal, ``target`` was never
+    moved.
+    """
+    target, tmp = Path(target), Path(tmp)
+    parent = target.parent
     if not target.exists():
         os.rename(tmp, target)
+        _fsync_dir(parent)
         return
-    old = target.parent / f".{target.name}.{uuid.uuid4().hex[:12]}.old"
-    os.rename(target, old)
+    old = parent / f".{target.name}.{uuid.uuid4().hex[:12]}.old"
+    journal = journal_path(target)
+    staged = parent / f"{journal.name}.{uuid.uuid4().hex[:8]}.tmp"
+    write_text(staged, json.dumps({"target": target.name, "old": old.name, "new": tmp.name}) + "\n")
+    os.rename(staged, journal)
+    _fsync_dir(parent)
     try:
+        os.rename(target, old)
         os.rename(tmp, target)
-    except BaseException:
-        os.rename(old, target)
+    except BaseException:  # an error or an interrupt: put the previous folder back
+        if not target.exists() and old.exists():
+            os.rename(old, target)
+        journal.unlink(missing_ok=True)
+        _fsync_dir(parent)
         raise
+    _fsync_dir(parent)
+    journal.unlink()
+    _fsync_dir(parent)
     shutil.rmtree(old, ignore_errors=True)
+
+
+def recover(target) -> str | None:
+    """Finish or undo a replacement of ``target`` that a crash interrupted (see :func:`move_into_place`).
+
+    Returns
+    -------
+    str or None
+        What was done (the previous folder restored, or the replacement completed), or None if
+        there was nothing to recover.
+
+    Raises
+    ------
+    GaitoptError
+        If the journal cannot be read or the previous folder cannot be moved back (naming both).
+    """
+    target = Path(os.path.abspath(target))
+    journal = journal_path(target)
+    if not journal.exists():
+        return None
+    try:
+        doc = json.loads(journal.read_text(encoding="utf-8"))
+        old, new = target.parent / doc["old"], target.parent / doc["new"]
+        if doc.get("target") != target.name or "/" in doc["old"] + doc["new"]:
+            raise ValueError("names do not match")
+    except (OSError, ValueError, KeyError, TypeError, UnicodeDecodeError) as e:
+        raise GaitoptError(f"an interrupted replacement left this journal, which cannot be read ({e}); the "
+                           f"previous result may be in a hidden .{target.name}.*.old folder", file=journal) from None
+    try:
+        if target.exists():
+            shutil.rmtree(old, ignore_errors=True)
+            note = f"{target}: completed a replacement that was interrupted"
+        elif old.is_dir():
+            os.rename(old, target)
+            shutil.rmtree(new, ignore_errors=True)
+            note = f"{target}: restored the previous result after an interrupted replacement"
+        else:
+            shutil.rmtree(new, ignore_errors=True)
+            note = None
+        journal.unlink()
+        _fsync_dir(target.parent)
+    except OSError as e:
+        raise GaitoptError(f"cannot recover an interrupted replacement ({e.strerror}); the previous result is "
+                           f"{old}", file=target) from None
+    return note
+
+
+def check_output_dir(directory, overwrite: bool = True) -> Path:
+    """Check that a result folder can be written at ``directory`` (before any work is done).
+
+    An interrupted replacement of it is recovered first (:func:`recover`). The place
+    must be a missing path or a gaitopt result folder (an empty folder too), and
+    its nearest existing parent a directory where a folder can be created (tried
+    with a hidden probe folder, removed at once).
+
+    Returns
+    -------
+    Path
+        The absolute result folder.
+
+    Raises
+    ------
+    GaitoptError
+        Naming the place: an existing file, a folder that is not a result (never
+        replaced), an existing result when ``overwrite`` is False, a parent that is a
+        file, or a place where nothing can be written.
+    """
+    target = Path(os.path.abspath(directory))
+    recover(target)
+    if target.exists() or target.is_symlink():
+        if not target.is_dir():
+            raise GaitoptError("exists and is not a directory", file=target)
+        if not overwrite:
+            raise GaitoptError("exists (pass overwrite=True to replace it)", file=target)
+        try:
+            names = set(os.listdir(target))
+        except OSError as e:
+            raise GaitoptError(f"cannot read the folder ({e.strerror})", file=target) from None
+        if names and not names & {SUMMARY_FILE, TRAJECTORY_FILE}:
+            raise GaitoptError("exists and is not a gaitopt result directory; refusing to replace it",
+                               file=target)
+    parent = target.parent
+    while not parent.exists() and parent != parent.parent:
+        if parent.is_symlink():
+            break
+        parent = parent.parent
+    if not parent.is_dir():
+        raise GaitoptError(f"cannot create the result folder: {parent} is not a directory", file=target)
+    probe = parent / f".{target.name}.{uuid.uuid4().hex[:12]}.probe"
+    try:
+        probe.mkdir()
+        probe.rmdir()
+    except OSError as e:
+        raise GaitoptError(f"cannot write in {parent} ({e.strerror})", file=target) from None
+    return target
+
+
+def first_non_finite(columns: dict):
+    """``(column, node)`` of the first NaN or infinite value of ``{name: (K,) array}``, or None."""
+    for name, col in columns.items():
+        bad = ~np.isfinite(np.asarray(col, dtype=float))
+        if np.any(bad):
+            return name, int(np.argmax(bad))
+    return None
+
+
+def non_finite_key(value, key="summary", allowed=()):
+    """The dotted key of the first NaN (or infinity, except at ``allowed`` keys) in a summary, or None."""
+    if isinstance(value, (float, np.floating)) and not math.isfinite(value):
+        return None if (key in allowed and not math.isnan(value)) else key
+    if isinstance(value, dict):
+        items = ((f"{key}.{k}", v) for k, v in value.items())
+    elif isinstance(value, (list, tuple)):
+        items = ((f"{key}[{i}]", v) for i, v in enumerate(value))
+    elif isinstance(value, np.ndarray):
+        items = ((f"{key}[{i}]", v) for i, v in enumerate(value.reshape(-1).tolist()))
+    else:
+        return None
+    for k, v in items:
+        found = non_finite_key(v, k, allowed)
+        if found is not None:
+            return found
+    return None
 
 
 def read_summary(path: Path) -> dict:

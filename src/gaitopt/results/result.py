@@ -43,7 +43,8 @@ from ..conventions import rpy_to_matrix
 from ..errors import GaitoptError
 from ..machine.model import Machine
 from .files import (BASE_COLUMNS, PER_LEG_ARRAYS, GIF_FILE, SCHEMA, SCHEMA_VERSION, SUMMARY_FILE, TRAJECTORY_FILE,
-                        jsonable, column_layout, move_into_place, read_csv, read_summary, write_csv, write_text)
+                        check_output_dir, first_non_finite, jsonable, column_layout, move_into_place,
+                        non_finite_key, read_csv, read_summary, recover, write_csv, write_text, writing)
 from ..mechanics.state import State
 
 __all__ = ["Result", "load_result", "SCHEMA", "SCHEMA_VERSION", "TRAJECTORY_FILE", "SUMMARY_FILE"]
@@ -310,8 +311,12 @@ class Result:
 
         Everything is built in a hidden sibling ``.<name>.<random>.partial``
         (``summary.json`` last) and renamed into place; a previous result is moved
-        aside, replaced, then deleted. On any failure (KeyboardInterrupt too) the
-        partial directory is removed and a previous result stays as it was.
+        aside, replaced, then deleted, under a journal that makes the replacement
+        crash-safe (:func:`gaitopt.results.files.move_into_place`; a replacement a
+        crash interrupted is recovered first). On any failure (KeyboardInterrupt too)
+        the partial directory is removed and a previous result stays as it was. A
+        result with a NaN or an infinity in any column (or a NaN in its summary) is
+        refused: nothing is written.
 
         Parameters
         ----------
@@ -330,22 +335,26 @@ class Result:
         ------
         GaitoptError
             ``directory`` exists and is not a result directory (or ``overwrite``
-            is False), or the summary is not JSON-serialisable.
+            is False), its parent is not writable, the result is not finite (naming
+            the column and the node), or the summary is not JSON-serialisable.
         """
-        target = Path(os.path.abspath(directory))
-        if target.exists():
-            if not target.is_dir():
-                raise GaitoptError("exists and is not a directory", file=target)
-            if not overwrite:
-                raise GaitoptError("exists (pass overwrite=True to replace it)", file=target)
-            names = {p.name for p in target.iterdir()}
-            if names and not names & {SUMMARY_FILE, TRAJECTORY_FILE}:
-                raise GaitoptError("exists and is not a gaitopt result directory; refusing to replace it",
-                                   file=target)
-        document = json.dumps(self.summary_document(), indent=2, allow_nan=False) + "\n"
+        target = check_output_dir(directory, overwrite)
         columns = self.columns()
+        bad = first_non_finite(columns)
+        if bad is not None:
+            name, k = bad
+            raise GaitoptError(f"not written: the result is not finite ({columns[name][k]} in column '{name}' at "
+                               f"node {k}, t={self.time[k]:.6g} s)", file=target)
+        key = non_finite_key(self.summary, allowed=("summary.headline.worst_friction_usage.value",))
+        if key is not None:
+            raise GaitoptError(f"not written: the result is not finite (NaN at {key})", file=target)
+        document = json.dumps(self.summary_document(), indent=2, allow_nan=False) + "\n"
         target.parent.mkdir(parents=True, exist_ok=True)
         tmp = target.parent / f".{target.name}.{uuid.uuid4().hex[:12]}.partial"
+        with writing():
+            return self._write(tmp, target, columns, document, plots)
+
+    def _write(self, tmp, target, columns, document, plots) -> Path:
         tmp.mkdir()  # unlike mkdtemp, honours the umask
         try:
             write_csv(tmp / TRAJECTORY_FILE, columns)
@@ -386,6 +395,7 @@ def load_result(directory) -> Result:
     from ..machine.toml_io import machine_from_table
 
     root = Path(directory)
+    recover(root)
     if not root.is_dir():
         raise GaitoptError("no such result directory", file=root)
     spath = root / SUMMARY_FILE

@@ -79,13 +79,22 @@ def validate(problem: Problem, keys, points) -> None:
             apply_overrides(problem.raw, {k: values[k][0]}, problem.file)
         except GaitoptError as e:
             raise SweepError(f"cannot vary it: {e.reason}", key=k) from None
-        for v in values[k]:
+        for v in _spread(values[k]):
             try:
                 problem.with_overrides({k: v})
             except GaitoptError as e:
                 ekey = getattr(e, "key", None)
                 if ekey is not None and (ekey == k or k.startswith(ekey + ".") or ekey.startswith(k + ".")):
                     raise SweepError(f"value {v!r}: {e.reason}", key=k) from None
+
+
+def _spread(values, n=16) -> list:
+    """At most ``n`` of ``values``, evenly spread, first and last included: every value has passed the key
+    table already, so a whole problem is built for a sample only."""
+    if len(values) <= n:
+        return list(values)
+    idx = sorted({round(i * (len(values) - 1) / (n - 1)) for i in range(n)})
+    return [values[i] for i in idx]
 
 
 # --------------------------------------------------------------------------- worker side

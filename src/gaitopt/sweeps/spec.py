@@ -13,7 +13,8 @@ import math
 
 import numpy as np
 
-from ..errors import SweepError
+from ..errors import ProblemFileError, SweepError
+from ..optimize.keys import KEYS, MAX_SWEEP_POINTS, check_value
 from ..optimize.problem import parse_value
 from .folder import plain
 
@@ -26,33 +27,68 @@ def parse_spec(key: str, spec: str) -> list:
     Raises
     ------
     SweepError
-        Naming the key: empty spec, count not an integer >= 1, non-numeric start/stop, duplicate values.
+        Naming the key: empty spec, count not an integer >= 1 or above
+        :data:`~gaitopt.optimize.keys.MAX_SWEEP_POINTS`, non-finite start/stop, a value the key table
+        refuses (type, range), duplicate values.
     """
     spec = spec.strip()
     if not spec:
         raise SweepError("empty range: give start:stop:count or a comma list", key=key)
     if spec.count(":") == 2 and spec[0] not in "[{\"'":
-        a, b, n = (parse_value(s.strip()) for s in spec.split(":"))
-        for name, v in (("start", a), ("stop", b)):
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-                raise SweepError(f"{name} of {spec!r} must be a number, got {v!r}", key=key)
+        a, b, n = (_parse(key, s.strip()) for s in spec.split(":"))
         if isinstance(n, bool) or not isinstance(n, int):
             raise SweepError(f"count of {spec!r} must be an integer, got {n!r}", key=key)
         if n < 1:
             raise SweepError(f"empty range {spec!r}: count must be >= 1, got {n}", key=key)
-        values = [float(f"{v:.12g}") for v in np.linspace(a, b, n)]
+        if n > MAX_SWEEP_POINTS:
+            raise SweepError(f"range {_short(spec)} asks for {n} values; a sweep has at most {MAX_SWEEP_POINTS} "
+                             "points", key=key)
+        for name, v in (("start", a), ("stop", b)):
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+                raise SweepError(f"{name} of {spec!r} must be a finite number, got {v!r}", key=key)
+            _check(key, v, f"{name} of {_short(spec)}")
+        values = [float(f"{v:.12g}") for v in np.linspace(float(a), float(b), n)]
         if isinstance(a, int) and isinstance(b, int) and all(v == int(v) for v in values):
             values = [int(v) for v in values]
     elif ":" in spec and spec[0] not in "[{\"'":
-        raise SweepError(f"range {spec!r} must be start:stop:count", key=key)
+        raise SweepError(f"range {_short(spec)} must be start:stop:count", key=key)
     else:
-        values = [parse_value(s.strip()) for s in _split_top(spec)]
+        parts = _split_top(spec)
+        if len(parts) > MAX_SWEEP_POINTS:
+            raise SweepError(f"the list has {len(parts)} values; a sweep has at most {MAX_SWEEP_POINTS} points",
+                             key=key)
+        values = [_parse(key, s.strip()) for s in parts]
         if any(isinstance(v, str) and not v for v in values):
-            raise SweepError(f"empty value in the list {spec!r}", key=key)
+            raise SweepError(f"empty value in the list {_short(spec)}", key=key)
+    for v in values:
+        _check(key, v, "value")
     texts = [json.dumps(v, sort_keys=True) for v in values]
     if len(set(texts)) != len(texts):
-        raise SweepError(f"duplicate values in {spec!r}", key=key)
+        raise SweepError(f"duplicate values in {_short(spec)}", key=key)
     return values
+
+
+def _short(text: str) -> str:
+    return repr(text) if len(text) <= 60 else repr(text[:57] + "...")
+
+
+def _parse(key, text):
+    try:
+        return parse_value(text, key)
+    except ProblemFileError as e:
+        raise SweepError(e.reason, key=key) from None
+
+
+def _check(key, value, what):
+    """A swept value through the key table (:func:`gaitopt.optimize.keys.check_value`); other keys:
+    numbers must be finite."""
+    try:
+        if key in KEYS:
+            check_value(key, value, None)
+        elif isinstance(value, float) and not math.isfinite(value):
+            raise SweepError(f"{what} must be finite, got {value!r}", key=key)
+    except ProblemFileError as e:
+        raise SweepError(f"{what} {e.reason}", key=key) from None
 
 
 def _split_top(text: str) -> list:
@@ -98,9 +134,12 @@ def make_points(grid, zip: bool = False) -> tuple:
     Raises
     ------
     SweepError
-        Empty grid or values, zipped ranges of different lengths, points with different keys.
+        Empty grid or values, zipped ranges of different lengths, points with different keys, more
+        than :data:`~gaitopt.optimize.keys.MAX_SWEEP_POINTS` points (checked before they are made).
     """
     if isinstance(grid, (list, tuple)):
+        if len(grid) > MAX_SWEEP_POINTS:
+            raise SweepError(f"the sweep has {len(grid)} points; the limit is {MAX_SWEEP_POINTS}")
         points = [dict(p) for p in grid]
         if not points or not all(isinstance(p, dict) and p for p in points):
             raise SweepError("an explicit sweep must be a non-empty list of non-empty {key: value} dicts")
@@ -117,6 +156,10 @@ def make_points(grid, zip: bool = False) -> tuple:
             raise SweepError("empty range: no values", key=k)
         cols[k] = v
     keys = tuple(cols)
+    total = len(next(iter(cols.values()))) if zip else math.prod(len(v) for v in cols.values())
+    if total > MAX_SWEEP_POINTS:
+        sizes = " x ".join(str(len(v)) for v in cols.values())
+        raise SweepError(f"the sweep has {total} points ({sizes}); the limit is {MAX_SWEEP_POINTS}")
     if zip:
         lengths = {k: len(v) for k, v in cols.items()}
         if len(set(lengths.values())) != 1:
