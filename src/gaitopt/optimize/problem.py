@@ -295,7 +295,8 @@ def _nominal_q(machine: Machine, value, file) -> np.ndarray:
     n = machine.n_legs
     if value is None:
         lo, hi = machine.limits("lower"), machine.limits("upper")
-        mid = np.where(np.isfinite(lo) & np.isfinite(hi), 0.5 * (lo + hi), 0.0)
+        known = np.isfinite(lo) & np.isfinite(hi) & (np.abs(lo) < 1e6) & (np.abs(hi) < 1e6)  # 1e16: "none"
+        mid = np.where(known, 0.5 * (np.where(known, lo, 0.0) + np.where(known, hi, 0.0)), 0.0)
         return mid
     if isinstance(value, dict):
         q = _nominal_q(machine, None, file)

@@ -11,6 +11,7 @@ import json
 import math
 import os
 import shutil
+import socket
 import uuid
 from pathlib import Path
 
@@ -148,7 +149,8 @@ def move_into_place(tmp: Path, target: Path):
     old = parent / f".{target.name}.{uuid.uuid4().hex[:12]}.old"
     journal = journal_path(target)
     staged = parent / f"{journal.name}.{uuid.uuid4().hex[:8]}.tmp"
-    write_text(staged, json.dumps({"target": target.name, "old": old.name, "new": tmp.name}) + "\n")
+    write_text(staged, json.dumps({"target": target.name, "old": old.name, "new": tmp.name, "pid": os.getpid(),
+                                   "host": socket.gethostname()}) + "\n")
     os.rename(staged, journal)
     _fsync_dir(parent)
     try:
@@ -192,6 +194,9 @@ def recover(target) -> str | None:
     except (OSError, ValueError, KeyError, TypeError, UnicodeDecodeError) as e:
         raise GaitoptError(f"an interrupted replacement left this journal, which cannot be read ({e}); the "
                            f"previous result may be in a hidden .{target.name}.*.old folder", file=journal) from None
+    if _alive(doc.get("pid"), doc.get("host")):
+        return (f"{target}: process {doc['pid']} is replacing this folder (journal {journal.name}); the previous "
+                f"result is {old.name} until it finishes")
     try:
         if target.exists():
             shutil.rmtree(old, ignore_errors=True)
@@ -209,6 +214,19 @@ def recover(target) -> str | None:
         raise GaitoptError(f"cannot recover an interrupted replacement ({e.strerror}); the previous result is "
                            f"{old}", file=target) from None
     return note
+
+
+def _alive(pid, host) -> bool:
+    """Whether ``pid`` is another live process of this host."""
+    if not isinstance(pid, int) or isinstance(pid, bool) or pid == os.getpid() or host != socket.gethostname():
+        return False
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except OSError:
+        return True
+    return True
 
 
 def check_output_dir(directory, overwrite: bool = True) -> Path:

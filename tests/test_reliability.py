@@ -1,0 +1,469 @@
+"""Bad and odd inputs: validated numbers, bounded sizes, finite results, result folders that stay in place
+and survive a crash, URDF errors in URDF terms, regular files only, interrupts and output paths."""
+from __future__ import annotations
+
+import json
+import math
+import os
+import re
+import signal
+import subprocess
+import sys
+import textwrap
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from gaitopt import cli
+import gaitopt.cli.core as core
+from gaitopt.errors import GaitoptError, ProblemFileError, SweepError, URDFError
+from gaitopt.machine import generators as machines
+from gaitopt.machine import load_machine, load_urdf, load_urdf_string, dump_machine_toml
+from gaitopt.machine.urdf_writer import machine_to_urdf
+from gaitopt.optimize import problem as problem_mod
+from gaitopt.optimize.keys import KEYS, MAX_NODES, MAX_SWEEP_POINTS, check_value, key_reference
+from gaitopt.optimize.problem import TABLES, load_problem
+from gaitopt.results import files
+from gaitopt.results.result import load_result
+from gaitopt.sweeps.spec import make_points, parse_spec, parse_vary
+
+ROOT = Path(__file__).resolve().parent.parent
+PROBLEM = ROOT / "problems" / "hexapod_tripod.toml"
+GAITOPT = [sys.executable, "-c", "import sys; from gaitopt.cli import main; sys.exit(main())"]
+
+
+def one_line(err: str) -> str:
+    lines = err.splitlines()
+    assert len(lines) == 1 and lines[0].startswith("gaitopt: error: ") and "Traceback" not in err, repr(err)
+    return lines[0]
+
+
+@pytest.fixture(scope="module")
+def nominal():
+    from gaitopt.optimize.solver import analyze
+
+    return analyze(load_problem(PROBLEM)).result
+
+
+# --------------------------------------------------------------------------- 1. one validation layer
+
+def test_key_table_covers_every_key_with_unit_range_default_description():
+    dotted = {k for k, v in TABLES.items() if v is None} | {f"{t}.{k}" for t, ks in TABLES.items() if ks
+                                                             for k in ks}
+    assert dotted == set(KEYS)
+    for key, entry in KEYS.items():
+        assert entry.description and entry.kind
+        if set(entry.kinds()) & {"int", "float"}:
+            assert entry.range_text(), key
+    for table, defaults in problem_mod.DEFAULTS.items():
+        for k, v in defaults.items():
+            assert KEYS[f"{table}.{k}"].default == v, (table, k)
+    rows = {r[0]: r for r in key_reference()}
+    assert rows["gait.cycle_time"][2:4] == ("s", "(0, 60]")
+    assert rows["solver.nodes_per_phase"][3] == "[1, 200]" and rows["gait.n_cycles"][3] == "[1, 50]"
+
+
+@pytest.mark.parametrize("override, key, words", [
+    ("gait.speed=1e300", "gait.speed", "[-10, 10] m/s"),
+    ("gait.cycle_time=1e300", "gait.cycle_time", "(0, 60] s"),
+    ("gait.step_height=1e300", "gait.step_height", "[0, 1] m"),
+    ("gait.body_height=1e300", "gait.body_height", "(0, 10] m"),
+    ("gait.cycle_time=true", "gait.cycle_time", "boolean"),
+    ("gait.speed=true", "gait.speed", "boolean"),
+    ("gait.n_cycles=100000", "gait.n_cycles", "[1, 50]"),
+    ("gait.n_cycles=1e9", "gait.n_cycles", "integer"),
+    ("gait.n_cycles=2.0", "gait.n_cycles", "integer"),
+    ("solver.nodes_per_phase=100000", "solver.nodes_per_phase", "[1, 200]"),
+    ("solver.nodes_per_phase=1000000000000000000", "solver.nodes_per_phase", "[1, 200]"),
+    ("solver.nodes_per_phase=nan", "solver.nodes_per_phase", "finite"),
+    ("solver.nodes_per_phase=inf", "solver.nodes_per_phase", "finite"),
+    ("solver.nodes_per_phase=1e300", "solver.nodes_per_phase", "integer"),
+    ("solver.max_iter=nan", "solver.max_iter", "finite"),
+    ("solver.max_iter=1e300", "solver.max_iter", "integer"),
+    ("solver.max_iter=" + "9" * 400, "solver.max_iter", "[1, 100000]"),
+    ("gait.speed=" + "9" * 400, "gait.speed", "too large"),
+    ("solver.expand=1", "solver.expand", "true or false"),
+    ('solver.expand="no"', "solver.expand", "true or false"),
+    ("solver.expand=nan", "solver.expand", "true or false"),
+    ("solver.expand=[true]", "solver.expand", "true or false"),
+    ("gait.forward=[[1], 0, 0]", "gait.forward[0]", "nested"),
+    ("gait.forward=[true, 0, 0]", "gait.forward[0]", "boolean"),
+    ("gait.forward=" + "[" * 5000 + "]" * 5000, "gait.forward", "nested more than"),
+    ("constraints.body_height=[0.1, nan]", "constraints.body_height[1]", "finite"),
+    ("constraints.mu=0", "constraints.mu", "(0, 10]"),
+    ("constraints.effort_limits=1", "constraints.effort_limits", "true or false"),
+    ("cost.weights=true", "cost.weights", "boolean"),
+    ("cost.weights={RF_coxa = inf}", "cost.weights.RF_coxa", "finite"),
+    ("gait.nominal_q=[0, 0.3, [1]]", "gait.nominal_q", "number"),
+    ('name="../../x"', "name", "file name"),
+    ('name="/tmp/x"', "name", "file name"),
+    ('name=""', "name", "file name"),
+    ('name=".hidden"', "name", "file name"),
+    ("name=3", "name", "string"),
+])
+def test_bad_values_name_the_key(override, key, words):
+    with pytest.raises(ProblemFileError) as e:
+        load_problem(PROBLEM, [override])
+    assert e.value.key == key and words in str(e.value), str(e.value)
+
+
+def test_bad_values_in_a_problem_file_too(tmp_path):
+    text = PROBLEM.read_text().replace('machine = "machines/', f'machine = "{PROBLEM.parent}/machines/')
+    for old, new, key in (("cycle_time = 1.0", "cycle_time = true", "gait.cycle_time"),
+                          ("n_cycles = 1", "n_cycles = 1e9", "gait.n_cycles"),
+                          ('name = "hexapod_tripod"', 'name = "../../escape"', "name")):
+        path = tmp_path / "p.toml"
+        path.write_text(text.replace(old, new))
+        with pytest.raises(ProblemFileError) as e:
+            load_problem(path)
+        assert e.value.key == key and str(path) in str(e.value)
+    path.write_text(text.replace("[gait]", "[gait]\nbogus = " + "[" * 3000 + "]" * 3000))
+    with pytest.raises(ProblemFileError, match="nested"):  # tomllib's recursion, not a RecursionError
+        load_problem(path)
+
+
+def test_size_limit_says_how_big():
+    with pytest.raises(ProblemFileError) as e:
+        load_problem(PROBLEM, ["gait.n_cycles=50", "solver.nodes_per_phase=200"])
+    msg = str(e.value)
+    assert "20000 shooting nodes" in msg and "200 per phase x 2 phases x 50 cycles" in msg
+    assert f"{MAX_NODES} nodes" in msg and e.value.key == "solver.nodes_per_phase"
+    assert load_problem(PROBLEM, ["solver.nodes_per_phase=12"]).grid.times.shape == (25,)
+
+
+def test_sweep_values_through_the_layer_and_points_bounded():
+    t0 = time.perf_counter()
+    for spec, words in (("0:1:1000000000", "asks for 1000000000 values"),
+                        ("0:1:" + "9" * 30, "a sweep has at most"),
+                        ("0:1e300:3", "[-10, 10] m/s"), ("0:nan:3", "finite"), ("true,0.1", "boolean")):
+        with pytest.raises(SweepError) as e:
+            parse_spec("gait.speed", spec)
+        assert words in str(e.value) and e.value.key == "gait.speed", str(e.value)
+    with pytest.raises(SweepError, match="integer"):
+        parse_spec("solver.nodes_per_phase", "2:10:4")
+    assert parse_spec("solver.nodes_per_phase", "2:10:5") == [2, 4, 6, 8, 10]
+    with pytest.raises(SweepError, match=r"10000000000 points \(100000 x 100000\)"):
+        make_points({"gait.speed": list(np.linspace(0, 1, 100000)), "constraints.mu": list(np.linspace(0.1, 1, 100000))})
+    with pytest.raises(SweepError, match=r"10201 points \(101 x 101\)"):
+        make_points(parse_vary(["gait.speed=0:0.2:101", "constraints.mu=0.1:1:101"]))
+    assert len(make_points(parse_vary(["gait.speed=0:0.2:100", "constraints.mu=0.1:1:100"]))[1]) == MAX_SWEEP_POINTS
+    assert time.perf_counter() - t0 < 10
+
+
+# --------------------------------------------------------------------------- 2. finite results only
+
+def test_non_finite_result_is_not_written(tmp_path, nominal):
+    import dataclasses
+
+    q = np.array(nominal.q)
+    q[3, 1, 2] = np.nan
+    bad = dataclasses.replace(nominal, q=q)
+    with pytest.raises(GaitoptError) as e:
+        bad.save(tmp_path / "r", plots=False)
+    msg = str(e.value)
+    name = nominal.machine.legs[1].joints[2].name
+    assert f"'{name}_q'" in msg and "node 3" in msg and "not written" in msg
+    assert list(tmp_path.iterdir()) == []
+    bad = dataclasses.replace(nominal, summary={**nominal.summary, "solver": {"nominal_integral_J": math.nan}})
+    with pytest.raises(GaitoptError, match="summary.solver.nominal_integral_J"):
+        bad.save(tmp_path / "r", plots=False)
+    assert list(tmp_path.iterdir()) == []
+    nominal.save(tmp_path / "r", plots=False)
+    assert np.all(np.isfinite(load_result(tmp_path / "r").gdf))
+
+
+def test_overflowing_machine_numbers_are_refused(tmp_path):
+    text = machine_to_urdf(machines.hexapod())
+    axis = re.search(r'<axis xyz="[^"]*"', text).group(0)
+    with pytest.raises(URDFError, match=r"joint 'RF_coxa' <axis>: attribute xyz='1e300 0 0' must be finite"):
+        load_urdf_string(text.replace(axis, '<axis xyz="1e300 0 0"', 1))
+    ixx = re.search(r'ixx="[^"]*"', text).group(0)
+    with pytest.raises(URDFError, match=r"<inertia>: attribute ixx='1e300'"):
+        load_urdf_string(text.replace(ixx, 'ixx="1e300"', 1))
+    toml = dump_machine_toml(machines.hexapod())
+    path = tmp_path / "m.toml"
+    path.write_text(toml.replace("mass = 3.0", "mass = 1e300", 1))
+    with pytest.raises(ProblemFileError, match=r"machine.body.mass.*within"):
+        load_machine(path)
+    path.write_text(toml.replace("mass = 3.0", "mass = " + "9" * 400, 1))
+    with pytest.raises(ProblemFileError, match=r"machine.body.mass"):
+        load_machine(path)
+
+
+# --------------------------------------------------------------------------- 3. folders stay in place, crash-safe
+
+def test_default_result_folder_stays_under_results(tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    code = cli.main(["analyze", str(PROBLEM), "--no-plots", "--set", 'name="../escape"'])
+    assert code == 2 and "file name" in one_line(capsys.readouterr().err)
+    assert not (tmp_path.parent / "escape_nominal").exists() and list(tmp_path.iterdir()) == []
+
+
+def _crash_state(tmp_path, nominal, after_second_rename=False):
+    """The disk as a SIGKILL between (or after) the two renames of a replacement leaves it."""
+    target = tmp_path / "res"
+    nominal.save(target, plots=False)
+    (target / "marker.txt").write_text("old")
+    new = tmp_path / ".res.abc.partial"
+    nominal.save(tmp_path / "staging", plots=False)
+    os.rename(tmp_path / "staging", new)
+    old = tmp_path / ".res.def.old"
+    files.journal_path(target).write_text(json.dumps({"target": "res", "old": old.name, "new": new.name,
+                                                      "pid": 2 ** 22 + 12345, "host": os.uname().nodename}))
+    os.rename(target, old)
+    if after_second_rename:
+        os.rename(new, target)
+    return target, old, new
+
+
+def test_crash_between_renames_is_recovered(tmp_path, nominal):
+    target, old, new = _crash_state(tmp_path, nominal)
+    assert not target.exists()
+    res = load_result(target)  # the next reader restores the previous folder
+    assert (target / "marker.txt").read_text() == "old" and res.n_nodes == nominal.n_nodes
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["res"]
+
+
+def test_crash_after_second_rename_completes(tmp_path, nominal):
+    target, old, new = _crash_state(tmp_path, nominal, after_second_rename=True)
+    note = files.recover(target)
+    assert "completed" in note and not (target / "marker.txt").exists()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["res"]
+
+
+def test_crash_state_reported_by_the_next_run(tmp_path, nominal, capsys):
+    target, old, new = _crash_state(tmp_path, nominal)
+    code = cli.main(["analyze", str(PROBLEM), "--no-plots", "--out", str(target)])
+    err = capsys.readouterr().err
+    assert code == 0 and "restored the previous result" in err, err
+    assert not (target / "marker.txt").exists()  # then replaced by this run's result
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["res"]
+
+
+def test_sigkill_mid_replace_loses_nothing(tmp_path, nominal):
+    """A real process killed by SIGKILL right after the previous folder was moved aside."""
+    target = tmp_path / "res"
+    nominal.save(target, plots=False)
+    (target / "marker.txt").write_text("old")
+    script = textwrap.dedent(f"""
+        import os, signal
+        from gaitopt.results import files
+        from gaitopt.results.result import load_result
+        res = load_result({str(target)!r})
+        real = os.rename
+        def rename(a, b):
+            real(a, b)
+            if str(b).endswith(".old"):
+                os.kill(os.getpid(), signal.SIGKILL)
+        files.os.rename = rename
+        res.save({str(target)!r}, plots=False)
+    """)
+    p = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120)
+    assert p.returncode == -signal.SIGKILL, p.stderr
+    assert not target.exists() and files.journal_path(target).exists()
+    load_result(target)
+    assert (target / "marker.txt").read_text() == "old"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["res"]
+
+
+def test_replace_interrupted_in_process_restores(tmp_path, nominal, monkeypatch):
+    target = tmp_path / "res"
+    nominal.save(target, plots=False)
+    (target / "marker.txt").write_text("old")
+    real = os.rename
+
+    def rename(a, b):
+        real(a, b)
+        if str(b).endswith(".old"):
+            raise KeyboardInterrupt
+
+    monkeypatch.setattr(files.os, "rename", rename)
+    with pytest.raises(KeyboardInterrupt):
+        nominal.save(target, plots=False)
+    monkeypatch.undo()
+    assert (target / "marker.txt").read_text() == "old"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["res"]
+
+
+# --------------------------------------------------------------------------- 4. URDF in URDF terms, regular files
+
+def _solo():
+    from gaitopt.machine.urdf import example_robot_data_path
+
+    try:
+        return example_robot_data_path("solo_description/robots/solo12.urdf").read_text()
+    except URDFError:
+        pytest.skip("example-robot-data is not installed")
+
+
+@pytest.mark.parametrize("pattern, repl, words", [
+    (r'effort="[^"]*"', 'effort="strong"', "joint 'FL_HAA' <limit>: attribute effort='strong' must be a number"),
+    (r'<joint name="[^"]*"', "<joint", "<joint>: missing attribute 'name'"),
+    (r'<link name="[^"]*"', "<link", "<link>: missing attribute 'name'"),
+    (r'<parent link="[^"]*"\s*/>', "", "joint 'FL_HAA': needs exactly one <parent link=...> element, found 0"),
+    (r'<origin rpy="[^"]*"', '<origin rpy="0 0"', "attribute rpy='0 0' must be 3 numbers"),
+    (r'<mass value="[^"]*"', '<mass value="nan"', "<inertial><mass>: attribute value='nan' must be finite"),
+])
+def test_urdf_errors_name_element_and_attribute(pattern, repl, words, capfd):
+    src = _solo()
+    text = re.sub(pattern, repl, src, count=1)
+    assert text != src
+    with pytest.raises(URDFError) as e:
+        load_urdf_string(text, file="solo.urdf")
+    msg = str(e.value)
+    assert words in msg and msg.startswith("solo.urdf: "), msg
+    assert "Error:" not in msg and "NoneType" not in msg
+    assert capfd.readouterr().err == ""
+
+
+def test_urdf_self_parent_and_detached_cycle():
+    text = machine_to_urdf(machines.hexapod())
+    self_parent = text.replace('<child link="RF_coxa_link"/>', '<child link="body"/>', 1)
+    assert self_parent != text
+    with pytest.raises(URDFError, match="link 'body' is its own parent"):
+        load_urdf_string(self_parent)
+    cycle = text.replace("</robot>", '<link name="a"/><link name="b"/>'
+                         '<joint name="ab" type="fixed"><parent link="a"/><child link="b"/></joint>'
+                         '<joint name="ba" type="fixed"><parent link="b"/><child link="a"/></joint></robot>')
+    with pytest.raises(URDFError, match="links a, b form a cycle of joints detached from the root link 'body'"):
+        load_urdf_string(cycle)
+
+
+def test_urdf_overflow_prints_no_python_warning(capfd):
+    """Huge inertias and masses once printed numpy RuntimeWarnings before the error line."""
+    import warnings
+
+    text = machine_to_urdf(machines.hexapod())
+    text = re.sub(r'ixx="[^"]*"', 'ixx="1e300"', text)
+    text = re.sub(r'<mass value="[^"]*"', '<mass value="1e300"', text)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with pytest.raises(URDFError, match="must be finite and within"):
+            load_urdf_string(text)
+    assert capfd.readouterr().err == ""
+
+
+def _within(seconds, fn):
+    box = {}
+    t = threading.Thread(target=lambda: box.setdefault("r", _catch(fn)), daemon=True)
+    t.start()
+    t.join(seconds)
+    assert not t.is_alive(), "hung"
+    return box["r"]
+
+
+def _catch(fn):
+    try:
+        fn()
+    except GaitoptError as e:
+        return e
+    return None
+
+
+@pytest.mark.parametrize("suffix", [".urdf", ".toml"])
+def test_machine_paths_that_are_not_regular_files(tmp_path, suffix):
+    fifo = tmp_path / f"pipe{suffix}"
+    os.mkfifo(fifo)
+    folder = tmp_path / f"dir{suffix}"
+    folder.mkdir()
+    zero = tmp_path / f"zero{suffix}"
+    zero.symlink_to("/dev/zero")
+    for path, words in ((fifo, "is a named pipe (FIFO), not a regular file"),
+                        (folder, "is a directory, not a regular file"),
+                        (zero, "is a character device (a link to /dev/zero), not a regular file")):
+        for reader in (load_machine, load_urdf if suffix == ".urdf" else load_problem):
+            e = _within(10, lambda: reader(path))
+            assert e is not None and words in str(e) and str(path) in str(e), (reader, e)
+    e = _within(10, lambda: load_problem(tmp_path / "missing.toml"))
+    assert "file not found" in str(e)
+
+
+def test_problem_naming_a_fifo_machine(tmp_path, capsys):
+    fifo = tmp_path / "m.toml"
+    os.mkfifo(fifo)
+    p = tmp_path / "p.toml"
+    p.write_text('machine = "m.toml"\n[gait]\npattern = "tripod"\ncycle_time = 1.0\nspeed = 0.1\nstep_height = 0.03\n')
+    code = _within(10, lambda: cli.main(["check", str(p)]))
+    assert code is None
+    err = one_line(capsys.readouterr().err)
+    assert "key 'machine'" in err and "named pipe" in err
+
+
+# --------------------------------------------------------------------------- 5./6. interrupts, output paths
+
+def test_interrupt_is_exit_130(monkeypatch, capsys):
+    def run(args):
+        raise KeyboardInterrupt
+
+    import gaitopt.cli.solve_cmds as sc
+
+    monkeypatch.setattr(sc, "_run_analyze", run)
+    parser_run = core.build_parser().parse_args(["analyze", str(PROBLEM)]).run
+    assert parser_run is run
+    code = cli.main(["analyze", str(PROBLEM)])
+    assert code == 130 and one_line(capsys.readouterr().err) == "gaitopt: error: interrupted; nothing written"
+
+
+def test_swallowed_interrupt_is_still_exit_130(monkeypatch, capsys, tmp_path):
+    """A solver that catches the KeyboardInterrupt and reports a failure: still 130, nothing written."""
+    import gaitopt.cli.solve_cmds as sc
+    from gaitopt.errors import SolveError
+
+    def run(args):
+        try:
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(1)
+        except KeyboardInterrupt:
+            pass  # what casadi does with an exception in a callback
+        raise SolveError("no valid result (NonIpopt_Exception_Thrown)")
+
+    monkeypatch.setattr(sc, "_run_analyze", run)
+    code = cli.main(["analyze", str(PROBLEM), "--out", str(tmp_path / "r")])
+    assert code == 130 and "interrupted; nothing written" in one_line(capsys.readouterr().err)
+    previous = signal.getsignal(signal.SIGINT)
+    assert cli.main(["check", str(PROBLEM)]) == 0 and signal.getsignal(signal.SIGINT) is previous
+
+
+def test_ctrl_c_during_native_solve_exits_130_at_once(tmp_path):
+    """SIGINT while IPOPT or the NLP build runs in native code: exit 130 within the grace time."""
+    out = tmp_path / "r"
+    p = subprocess.Popen(GAITOPT + ["solve", str(PROBLEM), "--out", str(out), "--no-plots",
+                                    "--set", "solver.nodes_per_phase=20"],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    time.sleep(6)  # imports and problem loading done; building or solving
+    assert p.poll() is None
+    t0 = time.perf_counter()
+    p.send_signal(signal.SIGINT)
+    _, err = p.communicate(timeout=60)
+    elapsed = time.perf_counter() - t0
+    assert p.returncode == 130, err
+    assert one_line(err) == "gaitopt: error: interrupted; nothing written"
+    assert elapsed < core.INTERRUPT_GRACE + 4, elapsed
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("make, words", [
+    (lambda d: (d / "file").write_text("x") and d / "file", "exists and is not a directory"),
+    (lambda d: ((d / "mine").mkdir(), (d / "mine" / "thesis.tex").write_text("x"), d / "mine")[2],
+     "is not a gaitopt result directory"),
+    (lambda d: ((d / "f").write_text("x"), d / "f" / "sub" / "r")[1], "is not a directory"),
+    (lambda d: Path("/proc/gaitopt-nowhere/r"), "cannot write in /proc"),
+])
+def test_bad_out_is_refused_before_the_solve(make, words, tmp_path, monkeypatch, capsys):
+    import gaitopt.optimize.solver as solver
+
+    def no_solve(*a, **k):
+        raise AssertionError("the solve started")
+
+    monkeypatch.setattr(solver, "Solver", no_solve)
+    monkeypatch.setattr(solver, "analyze", no_solve)
+    out = make(tmp_path)
+    before = sorted(p.name for p in tmp_path.iterdir())
+    for command in ("solve", "analyze"):
+        code = cli.main([command, str(PROBLEM), "--out", str(out)])
+        assert code == 2 and words in one_line(capsys.readouterr().err)
+    assert sorted(p.name for p in tmp_path.iterdir()) == before
