@@ -95,7 +95,7 @@ def _run_check(args) -> int:
     path = args.file
     try:
         others = _other_tables(path) if path.suffix.lower() == ".toml" and path.is_file() else []
-    except (ValueError, UnicodeDecodeError):  # malformed TOML: the machine reader reports it with its line
+    except (ValueError, UnicodeDecodeError, RecursionError):  # malformed TOML: the reader reports it
         others = []
     problem = None
     if others:
