@@ -144,7 +144,9 @@ def test_set_override(key, text):
     except ProblemFileError:
         table_ok = False
     try:
-        prob = load_problem(PROBLEM, [f"{key}={text}"])
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")  # no numpy warning on the way either
+            prob = load_problem(PROBLEM, [f"{key}={text}"])
     except ProblemFileError as e:
         assert e.key is not None and "\n" not in str(e)
         if not table_ok:

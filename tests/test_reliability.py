@@ -62,15 +62,16 @@ def test_key_table_covers_every_key_with_unit_range_default_description():
         for k, v in defaults.items():
             assert KEYS[f"{table}.{k}"].default == v, (table, k)
     rows = {r[0]: r for r in key_reference()}
-    assert rows["gait.cycle_time"][2:4] == ("s", "(0, 60]")
+    assert rows["gait.cycle_time"][2:4] == ("s", "[0.01, 60]")
     assert rows["solver.nodes_per_phase"][3] == "[1, 200]" and rows["gait.n_cycles"][3] == "[1, 50]"
 
 
 @pytest.mark.parametrize("override, key, words", [
     ("gait.speed=1e300", "gait.speed", "[-10, 10] m/s"),
-    ("gait.cycle_time=1e300", "gait.cycle_time", "(0, 60] s"),
+    ("gait.cycle_time=1e300", "gait.cycle_time", "[0.01, 60] s"),
+    ("gait.cycle_time=1e-200", "gait.cycle_time", "[0.01, 60] s"),
     ("gait.step_height=1e300", "gait.step_height", "[0, 1] m"),
-    ("gait.body_height=1e300", "gait.body_height", "(0, 10] m"),
+    ("gait.body_height=1e300", "gait.body_height", "[0.001, 10] m"),
     ("gait.cycle_time=true", "gait.cycle_time", "boolean"),
     ("gait.speed=true", "gait.speed", "boolean"),
     ("gait.n_cycles=100000", "gait.n_cycles", "[1, 50]"),
@@ -93,7 +94,7 @@ def test_key_table_covers_every_key_with_unit_range_default_description():
     ("gait.forward=[true, 0, 0]", "gait.forward[0]", "boolean"),
     ("gait.forward=" + "[" * 5000 + "]" * 5000, "gait.forward", "nested more than"),
     ("constraints.body_height=[0.1, nan]", "constraints.body_height[1]", "finite"),
-    ("constraints.mu=0", "constraints.mu", "(0, 10]"),
+    ("constraints.mu=0", "constraints.mu", "[0.001, 10]"),
     ("constraints.effort_limits=1", "constraints.effort_limits", "true or false"),
     ("cost.weights=true", "cost.weights", "boolean"),
     ("cost.weights={RF_coxa = inf}", "cost.weights.RF_coxa", "finite"),

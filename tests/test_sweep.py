@@ -256,7 +256,7 @@ def test_failed_points_are_recorded_and_retried(problem, tmp_path):
     (["--vary", "gait.speed"], ["gait.speed", "KEY=SPEC"]),
     (["--vary", "gait.speed=fast:0.2:3"], ["gait.speed", "start"]),
     (["--vary", "gait.speed="], ["gait.speed", "empty range"]),
-    (["--vary", "constraints.mu=-1,0.5"], ["constraints.mu", "must be in (0, 10]"]),
+    (["--vary", "constraints.mu=-1,0.5"], ["constraints.mu", "must be in [0.001, 10]"]),
     (["--vary", "gait.speed=0.1:0.2:3", "--vary", "constraints.mu=0.5,0.6", "--zip"], ["equal length"]),
     ([], ["nothing to vary"]),
 ])

@@ -43,6 +43,7 @@ import sys
 import tempfile
 import threading
 import time
+import warnings
 from pathlib import Path
 from typing import Callable
 
@@ -247,7 +248,10 @@ def main(argv=None) -> int:
         print(f"{PROG}: error: a command is required (one of: {', '.join(_commands)})", file=sys.stderr)
         return 2
     guard = InterruptGuard(interrupt_message(args.command))
-    with guard:
+    with guard, warnings.catch_warnings():
+        # numpy's floating-point warnings are never the message: non-finite numbers are refused where they
+        # would be written (one error line), and nothing else may reach stderr
+        warnings.simplefilter("ignore", RuntimeWarning)
         try:
             code = args.run(args)
             sys.stdout.flush()

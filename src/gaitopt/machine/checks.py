@@ -56,6 +56,8 @@ def read_regular_file(path, error=ProblemFileError, limit: int = MAX_FILE_BYTES)
         (the message says which; through a link it names the target), too large, unreadable.
     """
     path = Path(path)
+    if "\0" in str(path):
+        raise error("a file name cannot hold a NUL character", file=repr(str(path)))
     try:
         st = os.stat(path)
     except FileNotFoundError:

@@ -51,6 +51,8 @@ def load_machine(path, **kw):
 
 def _check_regular(path: Path, error) -> None:
     """Refuse at once a path that is missing or not a regular file, saying what it is."""
+    if "\0" in str(path):
+        raise error("a file name cannot hold a NUL character", file=repr(str(path)))
     try:
         mode = os.stat(path).st_mode
     except FileNotFoundError:

@@ -102,20 +102,18 @@ KEYS: dict[str, Key] = {k.name: k for k in (
     # gait
     _k("gait.pattern", "str", "", None, None, "named gait: tripod, ripple/tetrapod, wave, crawl (or give "
        "offsets or phases)"),
-    _k("gait.duty_factor", "float", "", (0.0, 1.0), None, "fraction of the cycle each foot stands; required "
-       "with offsets", low_open=True, high_open=True),
+    _k("gait.duty_factor", "float", "", (0.01, 0.99), None, "fraction of the cycle each foot stands; required "
+       "with offsets"),
     _k("gait.offsets", "table", "", (0.0, 1.0), None, "phase offset of every leg's touchdown, in cycles, "
        "{leg = offset}", high_open=True),
-    _k("gait.phases", "array", "s", (0.0, 60.0), None, "explicit schedule: [{stance = [legs], duration = s}]",
-       low_open=True),
-    _k("gait.cycle_time", "float", "s", (0.0, 60.0), None, "duration T of one gait cycle (required)",
-       low_open=True),
+    _k("gait.phases", "array", "s", (0.001, 60.0), None, "explicit schedule: [{stance = [legs], duration = s}]"),
+    _k("gait.cycle_time", "float", "s", (0.01, 60.0), None, "duration T of one gait cycle (required)"),
     _k("gait.speed", "float", "m/s", (-10.0, 10.0), None, "body speed along forward (or give step_length)"),
     _k("gait.step_length", "float", "m", (-10.0, 10.0), None, "stride L = speed x cycle_time (or give speed)"),
     _k("gait.step_height", "float", "m", (0.0, 1.0), None, "swing-foot clearance at mid-swing (required)"),
     _k("gait.n_cycles", "int", "", (1, 50), 1, "number of gait cycles of the program"),
-    _k("gait.body_height", "float", "m", (0.0, 10.0), None, "body origin above the ground; default the mean "
-       "depth of the nominal feet", low_open=True),
+    _k("gait.body_height", "float", "m", (0.001, 10.0), None, "body origin above the ground; default the mean "
+       "depth of the nominal feet"),
     _k("gait.nominal_q", "array|table", "rad or m", (-100.0, 100.0), None, "joint guess: 3 numbers (every "
        "leg), N x 3, or {leg = [3 numbers]}; default the middle of the joint limits"),
     _k("gait.nominal_feet", "array", "m", (-10.0, 10.0), None, "N x 3 nominal foot positions in the body "
@@ -123,19 +121,17 @@ KEYS: dict[str, Key] = {k.name: k for k in (
     _k("gait.forward", "array", "", (-1e3, 1e3), [1.0, 0.0, 0.0], "direction of travel in the body frame "
        "(3 numbers, normalised)"),
     # constraints
-    _k("constraints.mu", "float", "", (0.0, 10.0), 0.6, "friction coefficient of the ground", low_open=True),
+    _k("constraints.mu", "float", "", (0.001, 10.0), 0.6, "friction coefficient of the ground"),
     _k("constraints.min_normal_force", "float", "N", (0.0, 1e6), 1.0, "least normal force on a stance foot"),
     _k("constraints.body_height", "array", "m", (-10.0, 10.0), None, "[min, max] body height; default "
        "nominal +- height_margin"),
     _k("constraints.height_margin", "float", "m", (0.0, 10.0), 0.02, "body height within nominal +- margin"),
-    _k("constraints.attitude", "float", "rad", (0.0, _PI), 0.15, "bound on |roll| and |pitch|",
-       low_open=True),
+    _k("constraints.attitude", "float", "rad", (1e-4, _PI), 0.15, "bound on |roll| and |pitch|"),
     _k("constraints.effort_limits", "bool", "", None, True, "enforce the joints' effort limits"),
     _k("constraints.velocity_limits", "bool", "", None, True, "enforce the joints' velocity limits"),
     # cost
-    _k("cost.weights", "str|float|table", "1/(N m)^2 or 1/N^2", (0.0, 1e12), "effort", "weights k of J: "
-       "'effort' (1/effort^2), 'uniform', a number, or {joint = k}", low_open=True,
-       choices=("effort", "uniform")),
+    _k("cost.weights", "str|float|table", "1/(N m)^2 or 1/N^2", (1e-12, 1e12), "effort", "weights k of J: "
+       "'effort' (1/effort^2), 'uniform', a number, or {joint = k}", choices=("effort", "uniform")),
     _k("cost.regularization", "float", "", (0.0, 1e6), 1e-3, "weight of the smoothness term"),
     # solver
     _k("solver.formulation", "str", "", None, "analytic", "analytic, free or full",

@@ -249,6 +249,8 @@ def check_output_dir(directory, overwrite: bool = True) -> Path:
         replaced), an existing result when ``overwrite`` is False, a parent that is a
         file, or a place where nothing can be written.
     """
+    if "\0" in os.fspath(directory):
+        raise GaitoptError("a folder name cannot hold a NUL character", file=repr(os.fspath(directory)))
     target = Path(os.path.abspath(directory))
     recover(target)
     if target.exists() or target.is_symlink():
