@@ -206,10 +206,24 @@ def test_analyze_writes_finite_loadable_results(tmp_path_factory, key, text):
 
 # --------------------------------------------------------------------------- URDF mutations
 
-URDF = machine_to_urdf(machines.hexapod())
-_ATTRS = [(m.start(1), m.end(1)) for m in re.finditer(r'="([^"]*)"', URDF)]
-_ELEMENTS = [(m.start(), m.end()) for m in re.finditer(r"<(?:parent|child|origin|axis|limit|mass|inertia)[^>]*/>",
-                                                       URDF)]
+def _real_urdfs() -> list:
+    """The generated hexapod and the real robots of example-robot-data (when installed), as text."""
+    from gaitopt.machine.urdf import example_robot_data_path
+
+    out = [machine_to_urdf(machines.hexapod())]
+    for rel in ("solo_description/robots/solo12.urdf", "a1_description/urdf/a1.urdf", "go1_description/urdf/go1.urdf",
+                "anymal_c_simple_description/urdf/anymal.urdf", "hyq_description/robots/hyq_no_sensors.urdf"):
+        try:
+            out.append(example_robot_data_path(rel).read_text())
+        except (URDFError, OSError):
+            pass
+    return out
+
+
+URDFS = _real_urdfs()
+_ATTRS = [[(m.start(1), m.end(1)) for m in re.finditer(r'="([^"]*)"', u)] for u in URDFS]
+_ELEMENTS = [[(m.start(), m.end()) for m in re.finditer(r"<(?:parent|child|origin|axis|limit|mass|inertia)[^>]*/>", u)]
+             for u in URDFS]
 ODD_TEXT = st.one_of(st.sampled_from(["", "strong", "nan", "inf", "-inf", "1e300", "0 0", "0 0 0", "1 2 3 4",
                                       "1e300 0 0", "nan 0 0", "body", "RF_coxa_link", "-1e16", "0"]),
                      st.floats().map(repr),
@@ -221,13 +235,15 @@ ODD_TEXT = st.one_of(st.sampled_from(["", "strong", "nan", "inf", "-inf", "1e300
 def test_urdf_mutation(data, capfd):
     """A URDF with one attribute value replaced, or one element deleted or duplicated: a machine whose
     numbers are finite and in range, or one URDFError in URDF terms; nothing on stderr."""
+    i = data.draw(st.integers(0, len(URDFS) - 1))
+    urdf = URDFS[i]
     kind = data.draw(st.sampled_from(["attribute", "attribute", "delete", "duplicate"]))
     if kind == "attribute":
-        a, b = data.draw(st.sampled_from(_ATTRS))
-        text = URDF[:a] + data.draw(ODD_TEXT) + URDF[b:]
+        a, b = data.draw(st.sampled_from(_ATTRS[i]))
+        text = urdf[:a] + data.draw(ODD_TEXT) + urdf[b:]
     else:
-        a, b = data.draw(st.sampled_from(_ELEMENTS))
-        text = URDF[:a] + ("" if kind == "delete" else URDF[a:b] * 2) + URDF[b:]
+        a, b = data.draw(st.sampled_from(_ELEMENTS[i]))
+        text = urdf[:a] + ("" if kind == "delete" else urdf[a:b] * 2) + urdf[b:]
     t0 = time.perf_counter()
     with warnings.catch_warnings():
         warnings.simplefilter("error")
@@ -242,3 +258,27 @@ def test_urdf_mutation(data, capfd):
             check_machine_ranges(m, error=URDFError)
     assert time.perf_counter() - t0 < TIME_BOUND
     assert capfd.readouterr().err == ""
+
+
+# --------------------------------------------------------------------------- [machine] tables
+
+MACHINE_TOML = (ROOT / "tests" / "data" / "hexapod.toml").read_text()
+_NUMBER_TOKENS = [(m.start(), m.end()) for m in re.finditer(r"(?<=[=\[, ])-?\d+(?:\.\d+)?(?:e-?\d+)?(?=[\],\n ])",
+                                                            MACHINE_TOML)]
+
+
+@FUZZ
+@given(where=st.sampled_from(_NUMBER_TOKENS), text=VALUES)
+def test_machine_table_mutation(tmp_path_factory, where, text):
+    """`gaitopt check` of a machine TOML with one number replaced: exit 0, or exit 2 with one line
+    naming a key of the [machine] table."""
+    a, b = where
+    path = tmp_path_factory.mktemp("m") / "m.toml"
+    path.write_text(MACHINE_TOML[:a] + text + MACHINE_TOML[b:])
+    code, out, err = _run(["check", path])
+    if code == 0:
+        assert err == "" and "total mass" in out
+    else:
+        assert code == 2, (code, err)
+        line = _one_line(err)
+        assert str(path) in line and ("key 'machine" in line or "malformed TOML" in line or "nested" in line), line
