@@ -468,3 +468,27 @@ def test_bad_out_is_refused_before_the_solve(make, words, tmp_path, monkeypatch,
         code = cli.main([command, str(PROBLEM), "--out", str(out)])
         assert code == 2 and words in one_line(capsys.readouterr().err)
     assert sorted(p.name for p in tmp_path.iterdir()) == before
+
+
+def test_sweep_interrupt_message(monkeypatch, capsys, tmp_path):
+    import gaitopt.sweeps.engine as engine
+
+    def sweep(*a, **k):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(engine, "sweep", sweep)
+    code = cli.main(["sweep", str(PROBLEM), "--vary", "gait.speed=0.05,0.1", "--out", str(tmp_path / "s")])
+    line = one_line(capsys.readouterr().err)
+    assert code == 130 and "interrupted; the points in flight are not written" in line
+
+
+def test_a_live_replacement_is_left_alone(tmp_path, nominal):
+    """A journal of a process that still runs is reported, not undone under its feet."""
+    target, old, new = _crash_state(tmp_path, nominal)
+    doc = json.loads(files.journal_path(target).read_text())
+    files.journal_path(target).write_text(json.dumps({**doc, "pid": os.getppid()}))
+    note = files.recover(target)
+    assert f"process {os.getppid()} is replacing this folder" in note
+    assert old.is_dir() and not target.exists()
+    files.journal_path(target).write_text(json.dumps(doc))
+    assert "restored" in files.recover(target) and (target / "marker.txt").read_text() == "old"
