@@ -492,3 +492,16 @@ def test_a_live_replacement_is_left_alone(tmp_path, nominal):
     assert old.is_dir() and not target.exists()
     files.journal_path(target).write_text(json.dumps(doc))
     assert "restored" in files.recover(target) and (target / "marker.txt").read_text() == "old"
+
+
+def test_interrupt_after_the_result_was_written_says_so(monkeypatch, capsys, tmp_path, nominal):
+    import gaitopt.cli.solve_cmds as sc
+
+    def run(args):
+        nominal.save(tmp_path / "r", plots=False)
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(sc, "_run_analyze", run)
+    code = cli.main(["analyze", str(PROBLEM)])
+    line = one_line(capsys.readouterr().err)
+    assert code == 130 and line.endswith(f"interrupted after the result was written to {tmp_path / 'r'}")

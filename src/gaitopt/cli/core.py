@@ -139,10 +139,18 @@ class InterruptGuard:
     and ends the process with exit code 130.
     """
 
-    def __init__(self, message: str):
-        self.message = message
+    def __init__(self, message: str, sweep: bool = False):
+        self.message, self.sweep = message, sweep
         self.done = threading.Event()
         self.active = False
+        self.written = len(_committed())
+
+    def final_message(self) -> str:
+        """The message, or where the result went if this command wrote one before the interrupt."""
+        done = _committed()[self.written:]
+        if done and not self.sweep:
+            return f"interrupted after the result was written to {done[-1]}"
+        return self.message
 
     def __enter__(self):
         if threading.current_thread() is not threading.main_thread():
@@ -185,7 +193,7 @@ class InterruptGuard:
                 if not _CLAIM.acquire(blocking=False):
                     return
                 try:
-                    os.write(2, f"{PROG}: error: {self.message}\n".encode())
+                    os.write(2, f"{PROG}: error: {self.final_message()}\n".encode())
                 finally:
                     os._exit(130)
             return
@@ -247,7 +255,7 @@ def main(argv=None) -> int:
         parser.print_usage(sys.stderr)
         print(f"{PROG}: error: a command is required (one of: {', '.join(_commands)})", file=sys.stderr)
         return 2
-    guard = InterruptGuard(interrupt_message(args.command))
+    guard = InterruptGuard(interrupt_message(args.command), sweep=args.command == "sweep")
     with guard, warnings.catch_warnings():
         # numpy's floating-point warnings are never the message: non-finite numbers are refused where they
         # would be written (one error line), and nothing else may reach stderr
@@ -266,7 +274,7 @@ def main(argv=None) -> int:
                     raise
                 if not guard.claim():  # the watchdog is reporting it and ending the process
                     time.sleep(60)
-                print(f"{PROG}: error: {guard.message}", file=sys.stderr)
+                print(f"{PROG}: error: {guard.final_message()}", file=sys.stderr)
                 return EXIT_CODES[KeyboardInterrupt]
             code = exit_code(e)
             if code is None or args.traceback:
@@ -274,6 +282,12 @@ def main(argv=None) -> int:
             print(f"{PROG}: error: {error_message(e)}", file=sys.stderr)
             return code
     return 0 if code is None else int(code)
+
+
+def _committed() -> list:
+    """The result folders this process has written (none if the results layer is not loaded yet)."""
+    files = sys.modules.get("gaitopt.results.files")
+    return list(files.COMMITTED) if files is not None else []
 
 
 def _silence_stdout():

@@ -71,6 +71,8 @@ def jsonable(value, key):
     raise GaitoptError(f"is not JSON-serialisable ({type(value).__name__})", key=key)
 
 
+#: Result folders this process has moved into place, in order (an interrupt report names the last).
+COMMITTED: list = []
 #: How many result folders this process is writing now (see :func:`writing`).
 _WRITING = [0]
 
@@ -144,6 +146,7 @@ def move_into_place(tmp: Path, target: Path):
     parent = target.parent
     if not target.exists():
         os.rename(tmp, target)
+        COMMITTED.append(str(target))
         _fsync_dir(parent)
         return
     old = parent / f".{target.name}.{uuid.uuid4().hex[:12]}.old"
@@ -156,6 +159,7 @@ def move_into_place(tmp: Path, target: Path):
     try:
         os.rename(target, old)
         os.rename(tmp, target)
+        COMMITTED.append(str(target))
     except BaseException:  # an error or an interrupt: put the previous folder back
         if not target.exists() and old.exists():
             os.rename(old, target)
