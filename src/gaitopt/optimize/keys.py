@@ -134,8 +134,8 @@ KEYS: dict[str, Key] = {k.name: k for k in (
        "'effort' (1/effort^2), 'uniform', a number, or {joint = k}", choices=("effort", "uniform")),
     _k("cost.regularization", "float", "", (0.0, 1e6), 1e-3, "weight of the smoothness term"),
     # solver
-    _k("solver.formulation", "str", "", None, "analytic", "analytic, free or full",
-       choices=("analytic", "free", "full")),
+    _k("solver.formulation", "str", "", None, "analytic", "NLP formulation: analytic, free or full (see "
+       "gaitopt.optimize.transcription.FORMULATIONS)"),
     _k("solver.nodes_per_phase", "int", "", (1, 200), 5, "shooting nodes per gait phase"),
     _k("solver.max_iter", "int", "", (1, 100_000), 500, "IPOPT iteration limit"),
     _k("solver.tol", "float", "", (1e-12, 1.0), 1e-6, "IPOPT convergence tolerance"),
