@@ -130,8 +130,10 @@ def test_size_limit_says_how_big():
     with pytest.raises(ProblemFileError) as e:
         load_problem(PROBLEM, ["gait.n_cycles=50", "solver.nodes_per_phase=200"])
     msg = str(e.value)
-    assert "20000 shooting nodes" in msg and "200 per phase x 2 phases x 50 cycles" in msg
-    assert f"{MAX_NODES} nodes" in msg and e.value.key == "solver.nodes_per_phase"
+    assert "40000 points (200 per phase x 2 phases x 50 cycles x 2 for the sub-instants)" in msg
+    assert f"{MAX_NODES} points" in msg and e.value.key == "solver.nodes_per_phase"
+    with pytest.raises(ProblemFileError, match=r"20000 points \(200 per phase x 2 phases x 50 cycles\)"):
+        load_problem(PROBLEM, ["gait.n_cycles=50", "solver.nodes_per_phase=200", "solver.sub_instants=0"])
     assert load_problem(PROBLEM, ["solver.nodes_per_phase=12"]).grid.times.shape == (25,)
 
 

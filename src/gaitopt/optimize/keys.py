@@ -11,7 +11,7 @@ table is described in :mod:`gaitopt.machine.toml_io`). Problem files,
 - every number is finite and within the key's range;
 - arrays and tables hold numbers (not nested arrays, not booleans) where numbers belong.
 
-Sizes are bounded too: :data:`MAX_NODES` shooting nodes and
+Sizes are bounded too: :data:`MAX_NODES` points (shooting nodes and sub-instants) and
 :data:`MAX_VARIABLES` NLP variables per problem (:func:`check_size`),
 :data:`MAX_SWEEP_POINTS` points per sweep, :data:`MAX_DEPTH` levels of
 nested arrays and tables in any value.
@@ -27,7 +27,8 @@ __all__ = ["Key", "KEYS", "MAX_NODES", "MAX_VARIABLES", "MAX_SWEEP_POINTS", "MAX
            "check_number", "check_bool", "check_name", "check_depth", "check_size", "variables_per_node",
            "key_reference"]
 
-#: Largest number of shooting nodes of one problem (nodes per phase x phases per cycle x cycles).
+#: Largest number of points of one problem: shooting nodes and their sub-instants (nodes per phase x phases per
+#: cycle x cycles x (1 + sub-instants)).
 MAX_NODES = 5000
 #: Largest (estimated) number of NLP variables of one problem.
 MAX_VARIABLES = 500_000
@@ -137,6 +138,11 @@ KEYS: dict[str, Key] = {k.name: k for k in (
     _k("solver.formulation", "str", "", None, "analytic", "NLP formulation: analytic, free or full (see "
        "gaitopt.optimize.transcription.FORMULATIONS)"),
     _k("solver.nodes_per_phase", "int", "", (1, 200), 5, "shooting nodes per gait phase"),
+    _k("solver.sub_instants", "int", "", (0, 10), 1, "interior instants of every interval where the "
+       "constraints are imposed too"),
+    _k("solver.dense_samples", "int", "", (1, 1000), 10, "instants per interval of the dense check of a "
+       "solved plan"),
+    _k("solver.dense_tol", "float", "", (0.0, 1e3), 0.01, "relative tolerance of the dense check"),
     _k("solver.max_iter", "int", "", (1, 100_000), 500, "IPOPT iteration limit"),
     _k("solver.tol", "float", "", (1e-12, 1.0), 1e-6, "IPOPT convergence tolerance"),
     _k("solver.expand", "bool", "", None, True, "expand the NLP to scalar operations (faster, more memory)"),
@@ -318,7 +324,8 @@ def variables_per_node(n_legs: int) -> int:
 
 
 def check_size(n_nodes: int, n_legs: int, file=None, detail: str = "") -> None:
-    """Refuse a problem of more than :data:`MAX_NODES` nodes or :data:`MAX_VARIABLES` NLP variables.
+    """Refuse a problem of more than :data:`MAX_NODES` points (shooting nodes and sub-instants) or
+    :data:`MAX_VARIABLES` NLP variables.
 
     Raises
     ------
@@ -328,8 +335,8 @@ def check_size(n_nodes: int, n_legs: int, file=None, detail: str = "") -> None:
     nvar = n_nodes * variables_per_node(n_legs)
     if n_nodes > MAX_NODES or nvar > MAX_VARIABLES:
         raise _err(file, "solver.nodes_per_phase",
-                   f"the problem is too big: {n_nodes} shooting nodes{detail} and about {nvar} NLP variables; "
-                   f"the limits are {MAX_NODES} nodes and {MAX_VARIABLES} variables")
+                   f"the problem is too big: {n_nodes} points{detail} and about {nvar} NLP variables; "
+                   f"the limits are {MAX_NODES} points and {MAX_VARIABLES} variables")
 
 
 def key_reference() -> list:

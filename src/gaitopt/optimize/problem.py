@@ -49,13 +49,15 @@ TABLES = {
     "constraints": ("mu", "min_normal_force", "body_height", "height_margin", "attitude", "effort_limits",
                     "velocity_limits"),
     "cost": ("weights", "regularization"),
-    "solver": ("formulation", "nodes_per_phase", "max_iter", "tol", "expand", "print_level"),
+    "solver": ("formulation", "nodes_per_phase", "sub_instants", "dense_samples", "dense_tol", "max_iter", "tol",
+               "expand", "print_level"),
 }
 DEFAULTS = {
     "constraints": {"mu": 0.6, "min_normal_force": 1.0, "height_margin": 0.02, "attitude": 0.15,
                     "effort_limits": True, "velocity_limits": True},
     "cost": {"weights": "effort", "regularization": 1e-3},
-    "solver": {"formulation": "analytic", "nodes_per_phase": 5, "max_iter": 500, "tol": 1e-6, "expand": True,
+    "solver": {"formulation": "analytic", "nodes_per_phase": 5, "sub_instants": 1, "dense_samples": 10,
+               "dense_tol": 0.01, "max_iter": 500, "tol": 1e-6, "expand": True,
                "print_level": 0},
 }
 
@@ -161,7 +163,7 @@ class Problem:
         s = self.settings
         return (self.machine, self.settings.formulation, self.nodes_per_phase, self.program.n_cycles,
                 tuple(tuple(map(tuple, ph.stance[None, :])) for ph in self.program.schedule.phases),
-                s.effort_limits, s.velocity_limits, s.regularization,
+                s.effort_limits, s.velocity_limits, s.regularization, s.sub_instants,
                 tuple(sorted(self.solver_options.items())))
 
     def with_overrides(self, overrides) -> "Problem":
@@ -276,16 +278,21 @@ def problem_from_dict(raw: dict, file=None, name=None) -> Problem:
     if form not in FORMULATIONS:
         raise _err(file, "solver.formulation", f"must be one of {', '.join(FORMULATIONS)}, got {form!r}")
     npp = _number(solver["nodes_per_phase"], file, "solver.nodes_per_phase")
+    sub = _number(solver["sub_instants"], file, "solver.sub_instants")
     n_phases, n_cycles = program.schedule.n_phases, program.n_cycles
-    check_size(npp * n_phases * n_cycles, machine.n_legs, file,
-               f" ({npp} per phase x {n_phases} phases x {n_cycles} cycles)")
+    check_size(npp * n_phases * n_cycles * (1 + sub), machine.n_legs, file,
+               f" ({npp} per phase x {n_phases} phases x {n_cycles} cycles"
+               + (f" x {1 + sub} for the sub-instants" if sub else "") + ")")
     opts = {"max_iter": _number(solver["max_iter"], file, "solver.max_iter"),
             "tol": _number(solver["tol"], file, "solver.tol"),
             "expand": check_value("solver.expand", solver["expand"], file),
+            "dense_samples": _number(solver["dense_samples"], file, "solver.dense_samples"),
+            "dense_tol": _number(solver["dense_tol"], file, "solver.dense_tol"),
             "print_level": _number(solver["print_level"], file, "solver.print_level")}
     settings = Settings(weights=tuple(map(tuple, weights)), formulation=form, mu=mu, min_normal_force=fmin,
                         height_bounds=(lo, hi), attitude_bound=att, regularization=reg,
-                        effort_limits=cons["effort_limits"], velocity_limits=cons["velocity_limits"])
+                        effort_limits=cons["effort_limits"], velocity_limits=cons["velocity_limits"],
+                        sub_instants=sub)
     prob = Problem(name, Path(file) if file else None, raw, machine, program, nominal_q, settings, int(npp), opts)
     _ = prob.grid  # inverse kinematics of the whole program: reach errors surface here
     return prob
@@ -381,38 +388,18 @@ def _program(machine: Machine, gait: dict, nominal_q, file):
 
 
 def build_grid(problem: Problem):
-    """Sample the program on the shooting grid and solve the legs' inverse kinematics at every node."""
-    from ..gait.ik import LegIK
-    from .transcription import Grid
+    """The program sampled on the shooting grid (see :func:`gaitopt.optimize.grid.build_grid`)."""
+    from .grid import build_grid as build
 
-    prog, m = problem.program, problem.machine
-    try:
-        ng = prog.node_times(problem.nodes_per_phase)
-    except GaitError as e:
-        raise ProblemFileError(e.reason, file=problem.file, key=e.key) from None
-    t = np.asarray(ng.times)
-    K = len(t) - 1
-    pos, vel, acc, _ = prog.foot_motion(t[:-1])
-    bp, bv, _ = prog.body_motion(t)
-    ik = LegIK(m)
-    q = np.empty((K, m.n_legs, 3))
-    qq = problem.nominal_q
-    for k in range(K):
-        qq, err = ik.solve(bp[k], np.zeros(3), pos[k], qq)
-        if err.max() > 1e-6:
-            j = int(np.argmax(err))
-            raise ProblemFileError(
-                f"leg {m.leg_names[j]} cannot reach its foot target at t={t[k]:.4g} s (miss {err[j]:.3g} m within "
-                "the joint limits): the step is longer than the leg reaches, or the body too high/low",
-                file=problem.file, key="gait.step_length")
-        q[k] = qq
-    for what, arr in (("node times", t), ("foot positions", pos), ("foot velocities", vel),
-                      ("foot accelerations", acc), ("body positions", bp), ("body velocities", bv),
-                      ("joint angles", q)):
-        bad = ~np.isfinite(np.asarray(arr, dtype=float))
+    grid = build(problem)
+    for what, attr in (("node times", "times"), ("foot positions", "foot_pos"), ("foot velocities", "foot_vel"),
+                       ("foot accelerations", "foot_acc"), ("body positions", "body_pos"),
+                       ("body velocities", "body_vel"), ("joint angles", "q_guess")):
+        arr = np.asarray(getattr(grid, attr), dtype=float)
+        bad = ~np.isfinite(arr)
         if np.any(bad):
             k = int(np.argwhere(bad)[0][0])
-            raise ProblemFileError(f"the program's {what} are not finite at node {k} (t={t[min(k, K)]:.4g} s)",
+            t = np.asarray(grid.times, dtype=float)
+            raise ProblemFileError(f"the program's {what} are not finite at node {k} (t={t[min(k, len(t) - 1)]:.4g} s)",
                                    file=problem.file, key="gait")
-    return Grid(t, np.asarray(ng.stance, dtype=bool), np.asarray(ng.phase_index), pos, vel, acc, bp, bv, q,
-                prog.stride_vector * prog.n_cycles, prog.up)
+    return grid
