@@ -15,6 +15,45 @@ def _add_problem_args(p):
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                    help="override a value of the problem file by its dotted key, e.g. gait.speed=0.2")
     p.add_argument("--no-plots", action="store_true", help="write trajectory.csv and summary.json only")
+    _add_output_args(p)
+
+
+def _add_output_args(p):
+    """Options of the plots, the animation and the report."""
+    g = p.add_argument_group("plots and animation")
+    g.add_argument("--format", dest="plot_format", choices=("png", "svg", "pdf"), default="png",
+                   help="file format of the plots (default png)")
+    g.add_argument("--dpi", type=_positive_int, default=None, metavar="N",
+                   help="resolution of raster plots and of the animation [dots per inch] (default 150)")
+    g.add_argument("--fps", type=_positive_int, default=None, metavar="N",
+                   help="frames per second of the animation (default 20)")
+    g.add_argument("--width", type=_positive_int, default=None, metavar="PX",
+                   help="width of the animation [pixels] (default 800)")
+    g.add_argument("--view", choices=("3d", "side", "top"), default="3d",
+                   help="camera of the animation: 3-D perspective (default), side or top view")
+
+
+def _positive_int(text):
+    import argparse
+
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text!r}") from None
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text!r}")
+    return v
+
+
+def _plot_options(args) -> dict:
+    """The keyword arguments of :func:`gaitopt.results.report.write_outputs` given on the command line."""
+    opts = {"fmt": args.plot_format, "view": args.view}
+    for k in ("dpi", "fps", "width"):
+        if getattr(args, k) is not None:
+            opts[k] = getattr(args, k)
+    if getattr(args, "no_animation", False):
+        opts["animation"] = False
+    return opts
 
 
 @command("solve")
@@ -43,15 +82,29 @@ def _add_analyze(subparsers):
 @command("plot")
 def _add_plot(subparsers):
     p = subparsers.add_parser("plot", help="redraw the plots of a result folder",
-                              description="Redraw the PNG plots and the animation of RESULT_DIR.")
+                              description="Redraw the plots, the animation and report.html of RESULT_DIR.")
     p.add_argument("result", type=Path, metavar="RESULT_DIR")
     p.add_argument("--no-animation", action="store_true", help="skip the GIF")
+    _add_output_args(p)
     p.set_defaults(run=_run_plot)
     return p
 
 
 def _result_dir(args, problem) -> Path:
-    return args.out if args.out is not None else Path("results") / problem.name
+    """``--out``, else ``results/<name>``; with ``--set`` overrides ``results/<name>-<6 hex digits>``.
+
+    The suffix is a hash of the overrides (in the order given, whitespace
+    around ``=`` ignored), so solves of one problem with different ``--set``
+    values get different folders and the same values the same folder.
+    """
+    if args.out is not None:
+        return args.out
+    if not args.overrides:
+        return Path("results") / problem.name
+    import hashlib
+
+    text = "\n".join("=".join(part.strip() for part in o.split("=", 1)) for o in args.overrides)
+    return Path("results") / f"{problem.name}-{hashlib.sha1(text.encode()).hexdigest()[:6]}"
 
 
 def _print_solution(console, sol) -> None:
@@ -94,16 +147,12 @@ def _run_solve(args) -> int:
 
     problem = load_problem(args.problem, args.overrides)
     err = Console(stderr=True)
-    quiet = args.quiet or not err.is_terminal
-
-    def progress(it, f, inf):
-        if not quiet:
-            err.print(f"  iter {it:4d}  objective {f:.6e}  infeasibility {inf:.2e}", highlight=False)
-
-    if not quiet:
-        err.print(f"building the NLP of {problem.name} ...", highlight=False)
+    progress = None if args.quiet else _progress_printer(problem.name, err)
+    if progress is not None:
+        progress.say(f"building the NLP of {problem.name} ...")
     solver = Solver(problem, progress=progress)
     sol = solver.solve()
+    sol = _with_nominal_profile(sol, solver)
     console = Console()
     _print_solution(console, sol)
     if not sol.success:
@@ -112,9 +161,63 @@ def _run_solve(args) -> int:
         where = (f"; worst: {first['what']} violated by {first['amount']:.3g} {first.get('unit', '')} at "
                  f"t={first['time']:.4g} s" if first else "")
         raise SolveError(f"{problem.name}: no valid result ({sol.status}){where}; nothing was written")
-    out = sol.save(_result_dir(args, problem), plots=not args.no_plots)
+    out = sol.result.save(_result_dir(args, problem), plots=not args.no_plots, plot_options=_plot_options(args))
     console.print(f"result written to {out}", markup=False, highlight=False)
     return 0
+
+
+class _progress_printer:
+    """IPOPT progress on stderr: every iteration on a terminal, one plain line per
+    :attr:`EVERY` iterations otherwise (logs, CI, nohup), flushed at once."""
+
+    EVERY = 5
+
+    def __init__(self, name, console):
+        import sys
+
+        self.name, self.console, self.tty = name, console, console.is_terminal
+        self.stream = sys.stderr
+
+    def say(self, text):
+        if self.tty:
+            self.console.print(text, highlight=False)
+        else:
+            print(f"gaitopt: {text}", file=self.stream, flush=True)
+
+    def __call__(self, it, f, inf):
+        if self.tty:
+            self.console.print(f"  iter {it:4d}  objective {f:.6e}  infeasibility {inf:.2e}", highlight=False)
+        elif it % self.EVERY == 0:
+            print(f"gaitopt: {self.name}: iteration {it}, objective {f:.6e}, infeasibility {inf:.2e}",
+                  file=self.stream, flush=True)
+
+
+def _with_nominal_profile(sol, solver):
+    """``sol`` whose result summary holds the nominal program's J* per node (``summary["nominal"]``,
+    drawn by the cost plot) and the problem's bounds (``summary["bounds"]``, drawn by the plots);
+    unchanged if the solver does not expose its nominal iterate."""
+    import dataclasses
+
+    import numpy as np
+
+    res = sol.result
+    if "nominal" in res.summary:
+        return sol
+    try:
+        J = np.asarray(solver.tr.evaluate(solver.tr.x0)["J"], dtype=float).reshape(-1)
+    except (AttributeError, KeyError, TypeError, ValueError):
+        return sol
+    if J.size == res.n_nodes - 1:  # the last node is the periodic image of the first
+        J = np.concatenate([J, J[:1]])
+    if J.size != res.n_nodes:
+        return sol
+    nominal = {"cost_density": [float(v) for v in J], "integral_J": sol.nominal_integral}
+    st = sol.problem.settings
+    bounds = {"min_normal_force": float(st.min_normal_force), "body_height": [float(v) for v in st.height_bounds],
+              "attitude": float(st.attitude_bound), "effort_limits": bool(st.effort_limits),
+              "velocity_limits": bool(st.velocity_limits)}
+    summary = {**res.summary, "nominal": nominal, "bounds": bounds}
+    return dataclasses.replace(sol, result=dataclasses.replace(res, summary=summary))
 
 
 def _run_analyze(args) -> int:
@@ -131,20 +234,17 @@ def _run_analyze(args) -> int:
         console.print("the nominal program violates constraints:", markup=False)
         console.print(sol.report(), markup=False, highlight=False)
     out = sol.result.save(_result_dir(args, problem).with_name(_result_dir(args, problem).name + "_nominal")
-                          if args.out is None else args.out, plots=not args.no_plots)
+                          if args.out is None else args.out, plots=not args.no_plots,
+                          plot_options=_plot_options(args))
     console.print(f"result written to {out}", markup=False, highlight=False)
     return 0
 
 
 def _run_plot(args) -> int:
-    from ..results.animation import stick_figure_gif
-    from ..results.plots import save_all
+    from ..results.report import write_outputs
     from ..results.result import load_result
 
     res = load_result(args.result)
-    paths = save_all(res, args.result)
-    if not args.no_animation:
-        paths.append(stick_figure_gif(res, Path(args.result) / "animation.gif"))
-    for p in paths:
+    for p in write_outputs(res, args.result, **_plot_options(args)):
         print(p)
     return 0

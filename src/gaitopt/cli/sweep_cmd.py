@@ -58,9 +58,10 @@ def _run_sweep(args) -> int:
             client = Client(args.scheduler, timeout="20s")
         except (OSError, ValueError) as e:
             raise SweepError(f"cannot connect to the Dask scheduler {args.scheduler}: {e}") from None
+    progress = False if args.quiet else (True if sys.stderr.isatty() else _plain_progress())
     try:
         res = sweep(problem, grid, executor=client, out=args.out, warm_start=args.warm_start,
-                    progress=not args.quiet and sys.stderr.isatty(), zip=args.zip, workers=args.workers,
+                    progress=progress, zip=args.zip, workers=args.workers,
                     retry_failed=args.retry_failed, point_plots=args.point_plots, plots=not args.no_plots)
     finally:
         if client is not None:
@@ -73,3 +74,16 @@ def _run_sweep(args) -> int:
     for path in res.plots:
         print(f"plot: {path}")
     return 0
+
+
+def _plain_progress():
+    """A progress callable for a non-terminal stderr: one plain line per finished point."""
+    seen = {"done": None}
+
+    def report(state):
+        if state["done"] != seen["done"]:
+            seen["done"] = state["done"]
+            print(f"sweep: {state['done']}/{state['total']} points done, {state['failed']} failed, "
+                  f"{state['running']} running", file=sys.stderr, flush=True)
+
+    return report

@@ -1,24 +1,115 @@
-"""Read a machine from a file of any supported kind (:func:`load_machine`)."""
+"""Read a machine from a file of any supported kind (:func:`load_machine`), and resolve the
+``machine`` key of a problem file (:func:`resolve_machine`).
+
+A problem file gives its machine either inline (a ``[machine]`` table) or as a
+string: the path of a machine ``.toml`` or ``.urdf`` file, relative to the
+problem file's folder unless absolute, or ``"example-robot-data:<path>"`` for
+a URDF shipped with the example-robot-data package. Both ``gaitopt check``,
+``gaitopt export-urdf``, :func:`load_machine` and the problem reader use
+:func:`resolve_machine`, so they accept the same files.
+"""
 from __future__ import annotations
 
+import tomllib
 from pathlib import Path
 
-from ..errors import ProblemFileError
-from .toml_io import load_machine_toml
+from ..errors import GaitoptError, ProblemFileError, URDFError
+from .toml_io import machine_from_table
 from .urdf import load_urdf
 
-__all__ = ["load_machine"]
+__all__ = ["load_machine", "resolve_machine", "machine_path"]
+
+#: Prefix of a machine string naming a URDF inside the example-robot-data package.
+ROBOT_DATA = "example-robot-data:"
 
 
-def load_machine(path, **kw):
+def machine_path(value: str, file=None) -> Path:
+    """The file a machine string of a problem file names.
+
+    Parameters
+    ----------
+    value : str
+        ``"path/to/machine.toml"``, ``"robot.urdf"`` (relative to the folder of
+        ``file`` unless absolute) or ``"example-robot-data:<package path>"``.
+    file : str or Path, optional
+        The problem file holding the string (None: relative to the working folder).
+
+    Returns
+    -------
+    Path
+
+    Raises
+    ------
+    ProblemFileError
+        An example-robot-data path that the installed package does not hold.
+    """
+    if value.startswith(ROBOT_DATA):
+        from .urdf import example_robot_data_path
+
+        try:
+            return Path(example_robot_data_path(value))
+        except URDFError as e:
+            raise ProblemFileError(e.reason, file=file, key="machine") from None
+    p = Path(value).expanduser()
+    if not p.is_absolute() and file is not None:
+        p = Path(file).parent / p
+    return p
+
+
+def resolve_machine(value, file=None, *, _depth: int = 0):
+    """The machine of a problem file's ``machine`` key.
+
+    Parameters
+    ----------
+    value : str or dict
+        A ``[machine]`` table, or a string naming a machine file (see
+        :func:`machine_path`).
+    file : str or Path, optional
+        The problem file: named in errors, and the folder relative paths start from.
+
+    Returns
+    -------
+    Machine
+
+    Raises
+    ------
+    ProblemFileError
+        Naming ``file`` and the key ``machine``. A relative path that does not
+        exist is reported with the place it was resolved to and how to fix it.
+    URDFError, ModelError
+        From the machine file itself.
+    """
+    where = file if file is not None else "<problem>"
+    if isinstance(value, dict):
+        return machine_from_table(value, where)
+    if not isinstance(value, str):
+        raise ProblemFileError(f"must be a [machine] table or a file name, got {type(value).__name__}",
+                               file=file, key="machine")
+    path = machine_path(value, file)
+    if not path.exists() and not value.startswith(ROBOT_DATA):
+        relative = not Path(value).expanduser().is_absolute() and file is not None
+        how = (f"resolved relative to the problem file's folder as {path}, which does not exist; copy the "
+               "machine file there, or give an absolute path or 'example-robot-data:<path>'"
+               if relative else f"{path} does not exist")
+        raise ProblemFileError(f"machine file {value!r} not found: {how}", file=file, key="machine")
+    if _depth > 4:
+        raise ProblemFileError(f"machine file {value!r} refers to further machine files more than 4 deep",
+                               file=file, key="machine")
+    try:
+        return load_machine(path, _depth=_depth + 1)
+    except GaitoptError as e:
+        raise ProblemFileError(str(e), file=file, key="machine") from None
+
+
+def load_machine(path, *, _depth: int = 0, **kw):
     """Read a machine from a file, by extension.
 
     Parameters
     ----------
     path : str or Path
         A ``.urdf`` file (read by :func:`load_urdf`), or a ``.toml`` machine or
-        problem file whose ``[machine]`` table describes the machine (read by
-        :func:`machine_from_table`).
+        problem file whose ``machine`` key is a ``[machine]`` table or names a
+        machine file (see :func:`resolve_machine`).
     **kw
         For ``.urdf`` only: ``feet`` and ``base`` of :func:`load_urdf`.
 
@@ -43,4 +134,12 @@ def load_machine(path, **kw):
         return load_urdf(path, **kw)
     if kw:
         raise TypeError(f"load_machine: options {sorted(kw)} apply to URDF files only")
-    return load_machine_toml(path)
+    try:
+        doc = tomllib.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError) as e:
+        raise ProblemFileError(f"cannot read the file ({e})", file=path) from None
+    except tomllib.TOMLDecodeError as e:
+        raise ProblemFileError(f"malformed TOML: {e}", file=path) from None
+    if "machine" not in doc:
+        raise ProblemFileError(f"no [machine] table (top-level keys: {', '.join(doc) or 'none'})", file=path)
+    return resolve_machine(doc["machine"], path, _depth=_depth)

@@ -204,7 +204,6 @@ def _table(raw, name, file):
 
 def problem_from_dict(raw: dict, file=None, name=None) -> Problem:
     """Validate the tables of a problem (see the module docstring)."""
-    from ..machine.toml_io import machine_from_table
     from .transcription import FORMULATIONS, Settings
 
     for k in raw:
@@ -212,17 +211,8 @@ def problem_from_dict(raw: dict, file=None, name=None) -> Problem:
             raise _err(file, k, f"unknown key; top-level keys are {', '.join(TABLES)}")
     if "machine" not in raw:
         raise _err(file, "machine", "no [machine] table (give the machine inline, or machine = \"file\")")
-    if isinstance(raw["machine"], str):  # machine = "path/to/machine.toml" or a URDF, relative to the problem
-        from ..machine.load import load_machine
-        mpath = Path(raw["machine"])
-        if not mpath.is_absolute() and file is not None:
-            mpath = Path(file).parent / mpath
-        try:
-            machine = load_machine(mpath)
-        except GaitoptError as e:
-            raise _err(file, "machine", str(e)) from None
-    else:
-        machine = machine_from_table(raw["machine"], file if file is not None else "<problem>")
+    from ..machine.load import resolve_machine  # a table, or a file name relative to the problem file
+    machine = resolve_machine(raw["machine"], file)
     gait, cons, cost, solver = (_table(raw, t, file) for t in ("gait", "constraints", "cost", "solver"))
     nominal_q = _nominal_q(machine, gait.get("nominal_q"), file)
     program = _program(machine, gait, nominal_q, file)
@@ -328,6 +318,11 @@ def _program(machine: Machine, gait: dict, nominal_q, file):
                 raise _err(file, f"gait.{k}", "missing required key")
         if "speed" not in gait and "step_length" not in gait:
             raise _err(file, "gait.speed", "give the body speed (m/s) or the step length (m)")
+        for k in ("speed", "step_length"):  # a negative value would walk backwards without saying so
+            v = gait.get(k)
+            if isinstance(v, (int, float)) and not isinstance(v, bool) and v < 0:
+                raise _err(file, f"gait.{k}", f"is negative ({v}), which walks backwards; give a positive "
+                           "value and reverse gait.forward instead (e.g. forward = [-1, 0, 0])")
         params = GaitParameters(
             cycle_time=gait["cycle_time"], step_height=gait["step_height"], nominal_feet=feet,
             speed=gait.get("speed"), step_length=gait.get("step_length"), n_cycles=gait.get("n_cycles", 1),
@@ -381,7 +376,13 @@ def build_grid(problem: Problem):
             raise ProblemFileError(
                 f"leg {m.leg_names[j]} cannot reach its foot target at t={t[k]:.4g} s (miss {err[j]:.3g} m within "
                 "the joint limits): the step is longer than the leg reaches, or the body too high/low",
-                file=problem.file, key="gait.step_length")
+                file=problem.file, key=_stride_key(problem))
         q[k] = qq
     return Grid(t, np.asarray(ng.stance, dtype=bool), np.asarray(ng.phase_index), pos, vel, acc, bp, bv, q,
                 prog.stride_vector * prog.n_cycles, prog.up)
+
+
+def _stride_key(problem: Problem) -> str:
+    """The key the user set that fixes the stride: ``gait.speed`` if given, else ``gait.step_length``."""
+    gait = problem.raw.get("gait", {}) if isinstance(problem.raw, dict) else {}
+    return "gait.speed" if isinstance(gait, dict) and "speed" in gait else "gait.step_length"

@@ -128,14 +128,20 @@ def _nice_step(span) -> float:
     return float(mag * min((1, 2, 5, 10), key=lambda m: abs(m * mag - raw)))
 
 
-def stick_figure_gif(result, path, *, fps: float = 12, max_frames: int = 48, size=(4.8, 3.0),
-                     dpi: int = 72, elev: float = 25.0, azim: float = -60.0) -> Path:
+#: Camera of each view: (elevation, azimuth) [deg] in the display frame (x = travel, z = up).
+VIEWS = {"3d": (25.0, -60.0), "side": (0.0, -90.0), "top": (90.0, -90.0)}
+
+
+def stick_figure_gif(result, path, *, fps: float = 20, max_frames: int = 240, width: int = 800,
+                     height: int | None = None, dpi: int = 100, view: str = "3d", elev: float | None = None,
+                     azim: float | None = None, size=None) -> Path:
     """Write a GIF of the machine walking as a stick figure.
 
     Frames are equally spaced in time (``duration * fps + 1`` of them, at most
-    ``max_frames``; so a long program plays faster than real time), with the
-    body pose and joint positions interpolated linearly between nodes. The
-    camera follows the body; the ground grid shows the travel.
+    ``max_frames``; so a very long program plays faster than real time), with
+    the body pose and joint positions interpolated linearly between nodes. The
+    camera follows the body; the ground grid shows the travel. A legend names
+    the colour of each leg and the markers of stance (filled) and swing (open) feet.
 
     Parameters
     ----------
@@ -146,16 +152,28 @@ def stick_figure_gif(result, path, *, fps: float = 12, max_frames: int = 48, siz
         Frames per second of the GIF.
     max_frames : int
         Cap on the number of frames (keeps the file small).
-    size : (float, float)
-        Figure size [inch]; with ``dpi`` gives the pixel size.
+    width, height : int
+        Size of the picture [pixels]; ``height`` defaults to 0.6 ``width``.
     dpi : int
-    elev, azim : float
-        Camera elevation and azimuth [deg].
+        Dots per inch (scales the lines and the text relative to the picture).
+    view : {"3d", "side", "top"}
+        A 3-D perspective from the front left, or orthographic-like views from
+        the side (travel to the right) or from above.
+    elev, azim : float, optional
+        Camera elevation and azimuth [deg], overriding ``view``.
+    size : (float, float), optional
+        Figure size [inch], overriding ``width`` and ``height``.
 
     Returns
     -------
     Path
     """
+    if view not in VIEWS:
+        raise ValueError(f"view must be one of {', '.join(VIEWS)}, got {view!r}")
+    if size is None:
+        size = (width / dpi, (height if height is not None else round(0.6 * width)) / dpi)
+    elev = VIEWS[view][0] if elev is None else elev
+    azim = VIEWS[view][1] if azim is None else azim
     path = Path(path)
     machine, N = result.machine, result.n_legs
     n_frames = 1 if result.duration <= 0 else int(np.clip(round(result.duration * fps) + 1, 2, max_frames))
@@ -175,20 +193,31 @@ def stick_figure_gif(result, path, *, fps: float = 12, max_frames: int = 48, siz
 
     fig = Figure(figsize=size, facecolor="white")
     FigureCanvasAgg(fig)
-    fig.subplots_adjust(0, 0, 1, 0.92)
+    fig.subplots_adjust(0, 0, 0.8, 0.92)
     ax = fig.add_subplot(projection="3d")
     ax.set_axis_off()
     ax.view_init(elev=elev, azim=azim)
+    if view != "3d" and elev in (0.0, 90.0):
+        ax.set_proj_type("ortho")
     ax.set_box_aspect((half[0], half[1], (zlim[1] - zlim[0]) / 2), zoom=1.3)
     ax.set_zlim(*zlim)
     # ground grid: lines at multiples of ``step`` inside the current view, redrawn every frame
     step = _nice_step(2 * max(half))
     grid = [[ax.plot([], [], [], color="0.85", lw=0.6)[0] for _ in range(int(2 * h / step) + 2)] for h in half]
     body, = ax.plot([], [], [], color="k", lw=2.0)
-    legs = [ax.plot([], [], [], color=f"C{j % 10}", lw=1.5)[0] for j in range(N)]
-    feet_st, = ax.plot([], [], [], ls="", marker="o", ms=4, color="k")
-    feet_sw, = ax.plot([], [], [], ls="", marker="o", ms=4, mfc="none", color="0.4")
-    title = fig.suptitle("", fontsize=9)
+    legs = [ax.plot([], [], [], color=f"C{j % 10}", lw=2.0)[0] for j in range(N)]
+    feet_st, = ax.plot([], [], [], ls="", marker="o", ms=6, color="k")
+    feet_sw, = ax.plot([], [], [], ls="", marker="o", ms=6, mfc="none", color="0.4")
+    title = fig.suptitle("", fontsize=10)
+    from matplotlib.lines import Line2D
+
+    handles = [Line2D([], [], color=f"C{j % 10}", lw=2.0, label=name) for j, name in enumerate(machine.leg_names)]
+    handles += [Line2D([], [], ls="", marker="o", ms=6, color="k", label="stance foot"),
+                Line2D([], [], ls="", marker="o", ms=6, mfc="none", color="0.4", label="swing foot"),
+                Line2D([], [], color="k", lw=2.0, label="body")]
+    fig.legend(handles=handles, loc="center right", fontsize=8, frameon=False)
+    name = result.summary.get("problem", {}).get("name") if isinstance(result.summary.get("problem"), dict) else None
+    label = f"{name} ({machine.name})" if name else machine.name
 
     def draw(f):
         P = pts[f]
@@ -212,7 +241,7 @@ def stick_figure_gif(result, path, *, fps: float = 12, max_frames: int = 48, siz
                 xy = np.empty((2, 2))
                 xy[:, d], xy[:, e] = at[n], (c[e] - half[e], c[e] + half[e])
                 line.set_data_3d(xy[:, 0], xy[:, 1], [0.0, 0.0])
-        title.set_text(f"{machine.name}   t = {ts[f]:.2f} s")
+        title.set_text(f"{label}   t = {ts[f]:.2f} s")
 
     tmp = path.with_name(f".{path.stem}.partial{path.suffix or '.gif'}")
     try:

@@ -2,22 +2,47 @@
 
 Every function takes a Result and returns a :class:`matplotlib.figure.Figure`
 built without pyplot (no global state, no window); the figures render with the
-Agg canvas. :func:`save_all` writes them all as PNG files.
+Agg canvas. :func:`save_all` writes them all as PNG, SVG or PDF files.
+
+What the figures show:
+
+- curves are drawn from :meth:`Result.dense` when the result has it (several
+  rows per shooting interval and both sides of every stance switch), else from
+  the node rows. Two rows with the same time are the two sides of a jump: the
+  line is broken there, never drawn as a ramp (:func:`broken`). Drawn from
+  node rows, force curves break between two nodes of different stance sets
+  (the rows do not hold the value just before the switch);
+- stance intervals are shaded; one legend per figure, outside the axes;
+- the bounds of the problem as far as the summary records them: friction-cone
+  usage 1, the minimum normal force, the joints' effort limits, the body-height
+  interval and the tilt bound; the nominal program's J* (``summary["nominal"]``)
+  on the cost plot;
+- titles give the problem's name and its key numbers (gait, speed, cycle, integral of J*).
 """
 from __future__ import annotations
 
+import os
+import uuid
 from pathlib import Path
 
 import numpy as np
+from matplotlib import rc_context
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
+from matplotlib.patches import Patch
 
 __all__ = ["force_profiles", "foot_reactions", "gait_diagram", "body_motion", "cost_profile", "save_all",
-           "PLOTS", "DPI"]
+           "broken", "switches", "tilt", "plot_rows", "bounds", "title", "PLOTS", "DPI", "FORMATS"]
 
-#: Resolution of the PNG files [dots per inch].
-DPI = 100
+#: Default resolution of raster files [dots per inch].
+DPI = 150
+#: File formats :func:`save_all` writes.
+FORMATS = ("png", "svg", "pdf")
+#: Sub-instants per shooting interval of the drawn curves (when the result has ``dense``).
+PER_INTERVAL = 10
 _STANCE = dict(color="0.5", alpha=0.15, linewidth=0)
+_BOUND = dict(color="C3", ls="--", lw=1.0)
 
 
 def _figure(width, height) -> Figure:
@@ -26,17 +51,132 @@ def _figure(width, height) -> Figure:
     return fig
 
 
-def _shade_stance(ax, result, j):
-    for k, (a, b) in enumerate(result.stance_intervals(j)):
-        ax.axvspan(a, b, label="stance" if k == 0 else None, **_STANCE)
+def broken(t, y, cut=None):
+    """``(t, y)`` with a NaN inserted between two rows of equal time, so that a line breaks there.
+
+    Parameters
+    ----------
+    t : (M,) s
+        Non-decreasing times; a repeated time is a jump (left limit first).
+    y : (M, ...) values
+    cut : (M,) bool, optional
+        Also break before row i where ``cut[i]`` (e.g. a stance switch between
+        two node rows, whose left limit the rows do not hold).
+
+    Returns
+    -------
+    t, y : (M + J,) and (M + J, ...)
+        J = the number of breaks.
+    """
+    t, y = np.asarray(t, dtype=float), np.asarray(y, dtype=float)
+    at = np.diff(t) == 0
+    if cut is not None:
+        at = at | np.asarray(cut, dtype=bool)[1:]
+    jumps = np.flatnonzero(at) + 1
+    if jumps.size == 0:
+        return t, y
+    return np.insert(t, jumps, t[jumps]), np.insert(y, jumps, np.nan, axis=0)
+
+
+def switches(rows) -> np.ndarray:
+    """(M,) bool: row i starts another stance set than row i - 1 (where forces may jump)."""
+    st = np.asarray(rows.stance, dtype=bool)
+    out = np.zeros(len(st), dtype=bool)
+    out[1:] = np.any(st[1:] != st[:-1], axis=1)
+    return out
+
+
+def plot_rows(result):
+    """The rows curves are drawn from: ``result.dense(PER_INTERVAL)`` if available, else ``result``."""
+    dense = getattr(result, "dense", None)
+    if dense is None or result.n_nodes < 2:
+        return result
+    return dense(per_interval=PER_INTERVAL)
+
+
+def _tables(result) -> dict:
+    tables = result.summary.get("problem", {}).get("tables", {}) if isinstance(result.summary, dict) else {}
+    return tables if isinstance(tables, dict) else {}
+
+
+def bounds(result) -> dict:
+    """The bounds of the solved problem known to the summary.
+
+    ``summary["bounds"]`` (written by ``gaitopt solve``) is preferred; else the
+    problem's tables as given. Keys (each optional): ``min_normal_force`` [N],
+    ``body_height`` ([lo, hi] m), ``attitude`` [rad], ``effort_limits`` (bool).
+    """
+    out = {}
+    b = result.summary.get("bounds")
+    if isinstance(b, dict):
+        out.update({k: v for k, v in b.items() if v is not None})
+    cons = _tables(result).get("constraints", {})
+    if isinstance(cons, dict):
+        for k in ("min_normal_force", "attitude", "effort_limits"):
+            if k not in out and k in cons:
+                out[k] = cons[k]
+        if "body_height" not in out and isinstance(cons.get("body_height"), list):
+            out["body_height"] = cons["body_height"]
+        elif "body_height" not in out and "height_margin" in cons and result.n_nodes:
+            h = float(result.base_position[0] @ result.up)
+            out["body_height"] = [h - cons["height_margin"], h + cons["height_margin"]]
+    out.setdefault("effort_limits", True)
+    return out
+
+
+def title(result, what: str) -> str:
+    """``"<problem>: <what>"`` and a second line of key numbers (machine, gait, speed, cycle, integral of J*)."""
+    s = result.summary if isinstance(result.summary, dict) else {}
+    name = s.get("problem", {}).get("name") if isinstance(s.get("problem"), dict) else None
+    gait = _tables(result).get("gait", {})
+    bits = [f"{result.machine.name}, {result.machine.total_mass:.3g} kg"]
+    if isinstance(gait, dict):
+        if "pattern" in gait:
+            bits.append(str(gait["pattern"]))
+        if "speed" in gait:
+            bits.append(f"{gait['speed']:g} m/s")
+        elif "step_length" in gait:
+            bits.append(f"step {gait['step_length']:g} m")
+        if "cycle_time" in gait:
+            bits.append(f"cycle {gait['cycle_time']:g} s")
+    bits.append(f"\u222bJ* dt = {result.integral_J():.4g}")
+    nominal = s.get("solver", {}).get("nominal_integral_J") if isinstance(s.get("solver"), dict) else None
+    if isinstance(nominal, (int, float)) and nominal and s.get("solver", {}).get("iterations", 0):
+        bits[-1] += f" ({100 * (result.integral_J() / nominal - 1):+.1f} % vs nominal)"
+    return f"{name or result.machine.name}: {what}\n" + ", ".join(bits)
+
+
+def _shade_stance(ax, rows, j):
+    for a, b in rows.stance_intervals(j):
+        ax.axvspan(a, b, **_STANCE)
 
 
 def _unit(joint) -> str:
     return "N m" if joint.revolute else "N"
 
 
+def _joint_labels(machine) -> list:
+    """A label per joint position (1..3): the name suffix the legs share (``coxa``), else ``joint i``."""
+    labels = []
+    for i in range(3):
+        suffixes = {leg.joints[i].name[len(leg.name):].strip("_ ") if leg.joints[i].name.startswith(leg.name)
+                    else None for leg in machine.legs}
+        s = suffixes.pop() if len(suffixes) == 1 else None
+        labels.append(f"joint {i + 1}" + (f" ({s})" if s else ""))
+    return labels
+
+
+def _legend(fig, handles):
+    fig.legend(handles=handles, loc="outside lower center", ncols=min(len(handles), 4), fontsize=8, frameon=False)
+
+
+def _time_axis(ax, result):
+    if result.duration > 0:
+        ax.set_xlim(result.time[0], result.time[-1])
+
+
 def force_profiles(result) -> Figure:
-    """GDF against time: one subplot per leg with its three joints, stance shaded.
+    """GDF against time: one subplot per leg with its three joints, stance shaded, effort limits dashed.
 
     Parameters
     ----------
@@ -45,69 +185,95 @@ def force_profiles(result) -> Figure:
     Returns
     -------
     Figure
-        N axes (legs in the machine's order), 3 lines each, labelled
-        ``"<joint> [N m]"`` (revolute) or ``"<joint> [N]"`` (prismatic).
+        N axes (legs in the machine's order), 3 curves each (joint 1..3, the
+        same colour in every panel), broken at jumps; the effort limits
+        ``+-effort`` as dashed lines in the joint's colour when the problem
+        bounds them; one legend.
     """
-    machine = result.machine
-    fig = _figure(9.0, 1.0 + 1.35 * machine.n_legs)
+    machine, rows = result.machine, plot_rows(result)
+    show_limits = bool(bounds(result).get("effort_limits", True))
+    cut = switches(rows)
+    fig = _figure(10.0, 1.2 + 1.35 * machine.n_legs)
     axes = fig.subplots(machine.n_legs, 1, sharex=True, squeeze=False)[:, 0]
     for j, (ax, leg) in enumerate(zip(axes, machine.legs)):
-        _shade_stance(ax, result, j)
+        _shade_stance(ax, rows, j)
+        lim = 0.0
         for i, joint in enumerate(leg.joints):
-            ax.plot(result.time, result.gdf[:, j, i], label=f"{joint.name} [{_unit(joint)}]", lw=1.2)
+            ax.plot(*broken(rows.time, rows.gdf[:, j, i], cut), color=f"C{i}", lw=1.2)
+            if show_limits and joint.effort is not None and np.isfinite(joint.effort):
+                lim = max(lim, joint.effort)
+                for sign in (1, -1):
+                    ax.axhline(sign * joint.effort, color=f"C{i}", ls="--", lw=0.8, alpha=0.7)
+        peak = float(np.nanmax(np.abs(rows.gdf[:, j]), initial=0.0))
+        if lim > 0:  # the limits in view
+            ax.set_ylim(-1.08 * max(peak, lim), 1.08 * max(peak, lim))
         units = sorted({_unit(jt) for jt in leg.joints})
         ax.set_ylabel(f"{leg.name}\nGDF [{', '.join(units)}]", fontsize=8)
         ax.axhline(0.0, color="0.6", lw=0.5, zorder=0)
-        ax.legend(fontsize=7, loc="center left", bbox_to_anchor=(1.01, 0.5), frameon=False)
         ax.tick_params(labelsize=7)
+        _time_axis(ax, result)
     axes[-1].set_xlabel("time [s]")
-    fig.suptitle(f"{machine.name}: joint driving forces")
+    handles = [Line2D([], [], color=f"C{i}", lw=1.2, label=lab) for i, lab in enumerate(_joint_labels(machine))]
+    if show_limits:
+        handles.append(Line2D([], [], color="0.3", ls="--", lw=0.8, label="effort limit (joint colour)"))
+    handles.append(Patch(label="stance", **_STANCE))
+    _legend(fig, handles)
+    fig.suptitle(title(result, "joint driving forces (GDF)"), fontsize=10)
     return fig
 
 
 def foot_reactions(result) -> Figure:
     """Ground reactions per leg and friction-cone usage.
 
-    Left column: normal force ``F . up`` and tangential magnitude [N]. Right
-    column: ``|F_t| / (mu F_n)`` with the cone limit 1.0 (two lines), or, when
-    the result has no ``mu``, the friction coefficient needed ``|F_t| / F_n``
-    (one line). Swing intervals are blank (NaN); stance is shaded.
+    Left column: normal force ``F . up`` and tangential magnitude [N], with the
+    minimum normal force dashed. Right column: ``|F_t| / (mu F_n)`` with the
+    cone limit 1.0, or, when the result has no ``mu``, the friction coefficient
+    needed ``|F_t| / F_n``. Swing is blank; stance is shaded; curves break at jumps.
 
     Returns
     -------
     Figure
-        2N axes, row j = leg j.
+        2N axes, row j = leg j; one legend.
     """
-    machine = result.machine
-    fn, ft = result.normal_force, result.tangential_force
-    if result.mu is not None:
-        usage, ulabel = result.friction_usage(), f"|F_t| / (mu F_n), mu = {result.mu:g}"
+    machine, rows = result.machine, plot_rows(result)
+    fn, ft = rows.normal_force, rows.tangential_force
+    if rows.mu is not None:
+        usage, ulabel = rows.friction_usage(), f"friction usage |F_t| / (mu F_n), mu = {rows.mu:g}"
     else:
         with np.errstate(divide="ignore", invalid="ignore"):
-            usage = np.where(result.stance, np.where(fn > 0, ft / np.where(fn > 0, fn, 1.0), np.inf), np.nan)
+            usage = np.where(rows.stance, np.where(fn > 0, ft / np.where(fn > 0, fn, 1.0), np.inf), np.nan)
         ulabel = "needed mu = |F_t| / F_n"
     usage = np.where(np.isinf(usage), np.nan, usage)  # F_n <= 0: off the chart (gap in the line)
-    fig = _figure(9.0, 1.0 + 1.35 * machine.n_legs)
+    fmin = bounds(result).get("min_normal_force")
+    cut = switches(rows)
+    fig = _figure(10.0, 1.2 + 1.35 * machine.n_legs)
     axes = fig.subplots(machine.n_legs, 2, sharex=True, squeeze=False)
     for j, leg in enumerate(machine.legs):
         left, right = axes[j]
         for ax in (left, right):
-            _shade_stance(ax, result, j)
+            _shade_stance(ax, rows, j)
             ax.tick_params(labelsize=7)
-        left.plot(result.time, fn[:, j], label="normal F_n", lw=1.2)
-        left.plot(result.time, ft[:, j], label="tangential |F_t|", lw=1.2)
+            _time_axis(ax, result)
+        left.plot(*broken(rows.time, fn[:, j], cut), color="C0", lw=1.2)
+        left.plot(*broken(rows.time, ft[:, j], cut), color="C1", lw=1.2)
+        if fmin is not None:
+            left.axhline(float(fmin), **_BOUND)
         left.set_ylabel(f"{leg.name}\nforce [N]", fontsize=8)
-        right.plot(result.time, usage[:, j], color="C2", lw=1.2, label=ulabel)
-        if result.mu is not None:
-            right.axhline(1.0, color="C3", ls="--", lw=1.0, label="cone limit")
+        right.plot(*broken(rows.time, usage[:, j], cut), color="C2", lw=1.2)
+        if rows.mu is not None:
+            right.axhline(1.0, **_BOUND)
             right.set_ylim(0.0, max(1.1, float(np.nanmax(usage[:, j], initial=0.0)) * 1.05))
         right.set_ylabel("friction usage", fontsize=8)
-        if j == 0:
-            left.legend(fontsize=7, loc="upper right", framealpha=0.6)
-            right.legend(fontsize=7, loc="upper right", framealpha=0.6)
     for ax in axes[-1]:
         ax.set_xlabel("time [s]")
-    fig.suptitle(f"{machine.name}: foot reactions and friction cone")
+    handles = [Line2D([], [], color="C0", lw=1.2, label="normal force F_n"),
+               Line2D([], [], color="C1", lw=1.2, label="tangential |F_t|"),
+               Line2D([], [], color="C2", lw=1.2, label=ulabel)]
+    if fmin is not None:
+        handles.append(Line2D([], [], label=f"bound: F_n >= {float(fmin):g} N; usage <= 1", **_BOUND))
+    handles.append(Patch(label="stance", **_STANCE))
+    _legend(fig, handles)
+    fig.suptitle(title(result, "foot reactions and friction cone"), fontsize=10)
     return fig
 
 
@@ -120,7 +286,7 @@ def gait_diagram(result) -> Figure:
         One axes with one bar collection per leg.
     """
     machine = result.machine
-    fig = _figure(8.0, 0.8 + 0.35 * machine.n_legs)
+    fig = _figure(8.0, 1.2 + 0.35 * machine.n_legs)
     ax = fig.add_subplot()
     n = machine.n_legs
     for j in range(n):
@@ -130,62 +296,96 @@ def gait_diagram(result) -> Figure:
     ax.set_ylim(-0.6, n - 0.4)
     ax.set_xlim(result.time[0], result.time[-1] if result.duration > 0 else result.time[0] + 1.0)
     ax.set_xlabel("time [s]")
-    ax.set_title(f"{machine.name}: gait diagram (bars = stance)")
+    _legend(fig, [Patch(color="C0", label="stance"), Patch(facecolor="white", edgecolor="0.6", label="swing")])
+    ax.set_title(title(result, "gait diagram"), fontsize=10)
     ax.grid(axis="x", lw=0.4, alpha=0.5)
     return fig
 
 
+def tilt(rows) -> np.ndarray:
+    """(M,) angle between the body's up axis and the world's up [rad]."""
+    from ..conventions import rpy_to_matrix
+
+    up = rows.up
+    return np.array([np.arccos(np.clip(up @ rpy_to_matrix(r) @ up, -1.0, 1.0)) for r in rows.base_rpy])
+
+
 def body_motion(result) -> Figure:
-    """Body position, roll-pitch-yaw, velocity and angular velocity against time.
+    """Body motion against time: position, attitude, height and tilt with their bounds, velocities.
 
     Returns
     -------
     Figure
-        4 axes, 3 lines each (world-frame components x, y, z; roll, pitch, yaw).
+        6 axes: position (x, y, z) [m], roll-pitch-yaw [rad], height along
+        ``up`` [m] with the height interval, tilt [rad] with the attitude
+        bound, velocity [m/s], angular velocity [rad/s]; one legend.
     """
-    fig = _figure(9.0, 5.5)
-    axes = fig.subplots(2, 2, sharex=True).ravel()
-    panels = ((result.base_position, ("x", "y", "z"), "position [m]"),
-              (result.base_rpy, ("roll", "pitch", "yaw"), "attitude (URDF rpy) [rad]"),
-              (result.base_velocity, ("v_x", "v_y", "v_z"), "velocity [m/s]"),
-              (result.base_angular_velocity, ("w_x", "w_y", "w_z"), "angular velocity [rad/s]"))
-    for ax, (data, labels, title) in zip(axes, panels):
-        for i, lab in enumerate(labels):
-            ax.plot(result.time, data[:, i], label=lab, lw=1.2)
-        ax.set_title(title, fontsize=9)
-        ax.legend(fontsize=7, loc="best", framealpha=0.6)
+    rows = plot_rows(result)
+    b = bounds(result)
+    fig = _figure(10.0, 7.0)
+    axes = fig.subplots(3, 2, sharex=True).ravel()
+    height = rows.base_position @ rows.up
+    panels = ((rows.base_position, "position [m]"), (rows.base_rpy, "attitude (URDF rpy) [rad]"),
+              (height[:, None], "height along up [m]"), (tilt(rows)[:, None], "tilt |angle(body up, up)| [rad]"),
+              (rows.base_velocity, "velocity [m/s]"), (rows.base_angular_velocity, "angular velocity [rad/s]"))
+    for n, (ax, (data, name)) in enumerate(zip(axes, panels)):
+        for i in range(data.shape[1]):
+            ax.plot(*broken(rows.time, data[:, i]), color=f"C{i}" if data.shape[1] > 1 else "k", lw=1.2)
+        ax.set_title(name, fontsize=9)
         ax.tick_params(labelsize=7)
         ax.grid(lw=0.4, alpha=0.5)
-    for ax in axes[2:]:
+        _time_axis(ax, result)
+    if isinstance(b.get("body_height"), (list, tuple)) and len(b["body_height"]) == 2:
+        for v in b["body_height"]:
+            axes[2].axhline(float(v), **_BOUND)
+    if b.get("attitude") is not None:
+        axes[3].axhline(float(b["attitude"]), **_BOUND)
+        axes[3].set_ylim(0.0, 1.1 * max(float(b["attitude"]), float(np.nanmax(tilt(rows), initial=0.0))))
+    for ax in axes[4:]:
         ax.set_xlabel("time [s]")
-    fig.suptitle(f"{result.machine.name}: body motion (world frame)")
+    handles = [Line2D([], [], color=f"C{i}", lw=1.2, label=lab) for i, lab in
+               enumerate(("x / roll", "y / pitch", "z / yaw"))]
+    handles += [Line2D([], [], color="k", lw=1.2, label="height, tilt"), Line2D([], [], label="bound", **_BOUND)]
+    _legend(fig, handles)
+    fig.suptitle(title(result, "body motion (world frame)"), fontsize=10)
     return fig
 
 
 def cost_profile(result) -> Figure:
-    """The optimal criterion J* against time, with its integral in the title.
+    """The optimal criterion J* against time, with the nominal program's J* when the summary holds it.
 
     Returns
     -------
     Figure
-        One axes with one line.
+        One axes: J* of the result (broken at jumps) and, dashed, the nominal
+        program's J* at the nodes (``summary["nominal"]["cost_density"]``).
     """
-    fig = _figure(8.0, 3.0)
+    rows = plot_rows(result)
+    fig = _figure(9.0, 3.4)
     ax = fig.add_subplot()
-    ax.plot(result.time, result.cost_density, color="C0", lw=1.4)
+    ax.plot(*broken(rows.time, rows.cost_density, switches(rows)), color="C0", lw=1.4)
+    handles = [Line2D([], [], color="C0", lw=1.4, label="J* (this result)")]
+    nominal = result.summary.get("nominal", {}).get("cost_density") \
+        if isinstance(result.summary.get("nominal"), dict) else None
+    if isinstance(nominal, list) and len(nominal) == result.n_nodes:
+        Jn = np.array([np.nan if v is None else v for v in nominal], dtype=float)
+        ax.plot(*broken(result.time, Jn, switches(result)), color="0.35", ls="--", marker=".", lw=1.0)
+        handles.append(Line2D([], [], color="0.35", ls="--", marker=".", lw=1.0, label="J* (nominal program)"))
     ax.set_xlabel("time [s]")
     ax.set_ylabel("J*")
     ax.grid(lw=0.4, alpha=0.5)
-    ax.set_title(f"{result.machine.name}: optimal criterion, integral of J* dt = {result.integral_J():.6g}")
+    _time_axis(ax, result)
+    _legend(fig, handles)
+    ax.set_title(title(result, "optimal criterion J*"), fontsize=10)
     return fig
 
 
-#: Names of the plotting functions written by :func:`save_all` (also the PNG file stems).
+#: Names of the plotting functions written by :func:`save_all` (also the file stems).
 PLOTS = ("force_profiles", "foot_reactions", "gait_diagram", "body_motion", "cost_profile")
 
 
-def save_all(result, directory, *, dpi: int = DPI) -> list:
-    """Write every plot as ``<directory>/<name>.png``.
+def save_all(result, directory, *, dpi: int = DPI, fmt: str = "png") -> list:
+    """Write every plot as ``<directory>/<name>.<fmt>`` (each file atomically).
 
     Parameters
     ----------
@@ -193,18 +393,33 @@ def save_all(result, directory, *, dpi: int = DPI) -> list:
     directory : str or Path
         Created if missing.
     dpi : int
+        Resolution of PNG files (and of raster parts of SVG/PDF).
+    fmt : {"png", "svg", "pdf"}
 
     Returns
     -------
     list of Path
         In the order of :data:`PLOTS`.
+
+    Notes
+    -----
+    The files carry no date, so that the same result gives the same bytes.
     """
+    if fmt not in FORMATS:
+        raise ValueError(f"fmt must be one of {FORMATS}, got {fmt!r}")
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
+    meta = {"png": None, "svg": {"Date": None}, "pdf": {"CreationDate": None}}[fmt]
     paths = []
     for name in PLOTS:
         fig = globals()[name](result)  # looked up at call time
-        path = directory / f"{name}.png"
-        fig.savefig(path, dpi=dpi)
+        path = directory / f"{name}.{fmt}"
+        tmp = directory / f".{path.name}.{uuid.uuid4().hex[:8]}.part"
+        try:
+            with rc_context({"svg.hashsalt": "gaitopt"}):  # fixed SVG ids: the same result, the same bytes
+                fig.savefig(tmp, dpi=dpi, format=fmt, metadata=meta)
+            os.replace(tmp, path)
+        finally:
+            tmp.unlink(missing_ok=True)
         paths.append(path)
     return paths

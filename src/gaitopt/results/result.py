@@ -46,7 +46,12 @@ from .files import (BASE_COLUMNS, PER_LEG_ARRAYS, GIF_FILE, SCHEMA, SCHEMA_VERSI
                         jsonable, column_layout, move_into_place, read_csv, read_summary, write_csv, write_text)
 from ..mechanics.state import State
 
-__all__ = ["Result", "load_result", "SCHEMA", "SCHEMA_VERSION", "TRAJECTORY_FILE", "SUMMARY_FILE"]
+__all__ = ["Result", "load_result", "SCHEMA", "SCHEMA_VERSION", "TRAJECTORY_FILE", "SUMMARY_FILE", "TIMING_FILE"]
+
+#: Wall-clock timings [s] of the summary's ``solver`` block, written to :data:`TIMING_FILE` rather than
+#: ``summary.json`` so that solving the same problem again reproduces ``summary.json`` byte for byte.
+TIMING_FILE = "timing.json"
+TIMING_KEYS = ("wall_time", "build_time")
 
 
 def _float_array(value, shape, name):
@@ -293,6 +298,14 @@ class Result:
         return pd.DataFrame({k: np.array(v) for k, v in self.columns().items()})
 
     # -- files -----------------------------------------------------------------------
+    def timing_document(self) -> dict:
+        """The content of ``timing.json``: the wall-clock timings [s] of the summary's ``solver`` block."""
+        solver = self.summary.get("solver")
+        if not isinstance(solver, dict):
+            return {}
+        timing = {k: solver[k] for k in TIMING_KEYS if k in solver}
+        return {"solver": jsonable(timing, "solver")} if timing else {}
+
     def summary_document(self) -> dict:
         """The content of ``summary.json``: the summary plus the ``result`` block (JSON types)."""
         from ..machine.toml_io import machine_to_table
@@ -300,12 +313,14 @@ class Result:
         if "result" in self.summary:
             raise GaitoptError("summary key 'result' is reserved for the result block", key="result")
         doc = jsonable(self.summary, "summary")
+        if isinstance(doc.get("solver"), dict):
+            doc["solver"] = {k: v for k, v in doc["solver"].items() if k not in TIMING_KEYS}
         doc["result"] = {"schema": SCHEMA, "version": SCHEMA_VERSION, "n_nodes": self.n_nodes,
                          "mu": self.mu, "up": [float(v) for v in self.up],
                          "machine": jsonable(machine_to_table(self.machine), "machine")}
         return doc
 
-    def save(self, directory, *, plots: bool = True, overwrite: bool = True) -> Path:
+    def save(self, directory, *, plots: bool = True, overwrite: bool = True, plot_options=None) -> Path:
         """Write the result directory atomically (see the module docstring for its files).
 
         Everything is built in a hidden sibling ``.<name>.<random>.partial``
@@ -317,9 +332,12 @@ class Result:
         ----------
         directory : str or Path
         plots : bool
-            Also write the PNG plots and ``animation.gif``.
+            Also write the plots, ``animation.gif`` and ``report.html``
+            (:func:`gaitopt.results.report.write_outputs`).
         overwrite : bool
             Replace an existing result at ``directory``; if False, that is an error.
+        plot_options : dict, optional
+            Keyword arguments of :func:`gaitopt.results.report.write_outputs` (format, dpi, fps, width, view).
 
         Returns
         -------
@@ -350,11 +368,12 @@ class Result:
         try:
             write_csv(tmp / TRAJECTORY_FILE, columns)
             if plots:
-                from . import animation
-                from . import plots as plotting
+                from .report import write_outputs
 
-                plotting.save_all(self, tmp)
-                animation.stick_figure_gif(self, tmp / GIF_FILE)
+                write_outputs(self, tmp, **(plot_options or {}))
+            timing = self.timing_document()
+            if timing:
+                write_text(tmp / TIMING_FILE, json.dumps(timing, indent=2, allow_nan=False) + "\n")
             write_text(tmp / SUMMARY_FILE, document)
             move_into_place(tmp, target)
         except BaseException:
@@ -391,6 +410,9 @@ def load_result(directory) -> Result:
     spath = root / SUMMARY_FILE
     doc = read_summary(spath)
     block = doc.pop("result")
+    timing = _read_timing(root / TIMING_FILE)
+    if timing and isinstance(doc.get("solver"), dict):
+        doc["solver"] = {**doc["solver"], **timing}
     machine = machine_from_table(block["machine"], spath, key_prefix="result.machine")
     n_nodes = block["n_nodes"]
     if isinstance(n_nodes, bool) or not isinstance(n_nodes, int) or n_nodes < 1:
@@ -411,3 +433,13 @@ def load_result(directory) -> Result:
         return Result(machine=machine, mu=block.get("mu"), up=block["up"], summary=doc, **kw)
     except GaitoptError as e:
         raise GaitoptError(e.reason, file=root) from None
+
+
+def _read_timing(path: Path) -> dict:
+    """The ``solver`` timings of ``timing.json`` ({} when absent or unreadable: timings are informative only)."""
+    try:
+        doc = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return {}
+    solver = doc.get("solver") if isinstance(doc, dict) else None
+    return {k: v for k, v in solver.items() if k in TIMING_KEYS} if isinstance(solver, dict) else {}

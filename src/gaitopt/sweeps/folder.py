@@ -206,6 +206,11 @@ def rebuild_summary(directory) -> list:
             joints = joints or list(peaks)
             worst = head.get("worst_friction_usage") or {}
             vals = [v for v in peaks.values() if v is not None]
+            if "wall_time" not in solver:  # kept in timing.json, out of summary.json
+                try:
+                    solver = {**solver, **json.loads((pdir / "timing.json").read_text(encoding="utf-8"))["solver"]}
+                except (OSError, ValueError, KeyError, TypeError):
+                    pass
             row.update(status=solver.get("status"), success=True, iterations=solver.get("iterations"),
                        wall_time=solver.get("wall_time"), build_time=info.get("build_time"),
                        integral_J=head.get("integral_J"), peak_gdf_max=max(vals) if vals else None,

@@ -1,0 +1,259 @@
+"""The outputs of a result folder besides its data: plots, animation and ``report.html``.
+
+:func:`write_outputs` writes them all (it is what :meth:`Result.save` and
+``gaitopt plot`` call); :func:`report_html` builds the report: one
+self-contained HTML file (no network, no external files needed) with the
+summary table, the constraints the solution reaches or violates, every plot
+and the animation embedded as base64 data, and relative links to the data
+files. Nothing in it depends on the clock, so the same result gives the same bytes.
+"""
+from __future__ import annotations
+
+import base64
+import html
+import io
+import os
+import uuid
+from pathlib import Path
+
+import numpy as np
+
+from . import plots as plotting
+
+__all__ = ["write_outputs", "report_html", "bounds_reached", "REPORT_FILE"]
+
+REPORT_FILE = "report.html"
+GIF_FILE = "animation.gif"
+
+
+def write_outputs(result, directory, *, fmt: str = "png", dpi: int = plotting.DPI, fps: int = 20,
+                  width: int = 800, view: str = "3d", animation: bool = True, report: bool = True) -> list:
+    """Write the plots, ``animation.gif`` and ``report.html`` of ``result`` into ``directory``.
+
+    Parameters
+    ----------
+    result : Result
+    directory : str or Path
+    fmt : {"png", "svg", "pdf"}
+        Format of the plot files.
+    dpi : int
+        Resolution of the plot files and of the animation [dots per inch].
+    fps, width : int
+        Frame rate [1/s] and width [pixels] of the animation.
+    view : {"3d", "side", "top"}
+        Camera of the animation.
+    animation, report : bool
+        Write ``animation.gif`` / ``report.html``.
+
+    Returns
+    -------
+    list of Path
+        Plot files in the order of :data:`gaitopt.results.plots.PLOTS`, then the GIF and the report.
+    """
+    from .animation import stick_figure_gif
+
+    directory = Path(directory)
+    paths = plotting.save_all(result, directory, dpi=dpi, fmt=fmt)
+    gif = None
+    if animation:
+        gif = stick_figure_gif(result, directory / GIF_FILE, fps=fps, width=width, view=view)
+        paths.append(gif)
+    elif (directory / GIF_FILE).is_file():
+        gif = directory / GIF_FILE
+    if report:
+        text = report_html(result, gif=gif)
+        path = directory / REPORT_FILE
+        tmp = directory / f".{REPORT_FILE}.{uuid.uuid4().hex[:8]}.part"
+        try:
+            tmp.write_text(text, encoding="utf-8")
+            os.replace(tmp, path)
+        finally:
+            tmp.unlink(missing_ok=True)
+        paths.append(path)
+    return paths
+
+
+def bounds_reached(result, rel: float = 0.01) -> list:
+    """The constraints the result reaches (within ``rel`` of the bound) or violates.
+
+    Returns
+    -------
+    list of dict
+        ``what``, ``leg`` (or joint, or ""), ``time`` [s], ``value``, ``bound``
+        and ``unit``, the worst instant of each constraint and leg; ``status``
+        is ``"violated"`` or ``"active"``.
+    """
+    out = []
+    b = plotting.bounds(result)
+
+    def add(what, who, values, bound, unit, upper=True):
+        v = np.asarray(values, dtype=float)
+        if not np.any(np.isfinite(v)):
+            return
+        k = int(np.nanargmax(v) if upper else np.nanargmin(v))
+        x = float(v[k])
+        slack = (bound - x) if upper else (x - bound)
+        if slack <= rel * max(abs(bound), 1e-12):
+            out.append({"what": what, "who": who, "time": float(result.time[k]), "value": x, "bound": float(bound),
+                        "unit": unit, "status": "violated" if slack < -1e-6 * max(abs(bound), 1.0) else "active"})
+
+    names = result.machine.leg_names
+    if result.mu is not None:
+        u = result.friction_usage()
+        for j, leg in enumerate(names):
+            add("friction-cone usage", leg, u[:, j], 1.0, "")
+    if b.get("min_normal_force") is not None:
+        fn = np.where(result.stance, result.normal_force, np.nan)
+        for j, leg in enumerate(names):
+            add("normal force", leg, fn[:, j], float(b["min_normal_force"]), "N", upper=False)
+    if b.get("effort_limits", True):
+        for j, leg in enumerate(result.machine.legs):
+            for i, joint in enumerate(leg.joints):
+                if joint.effort is not None and np.isfinite(joint.effort):
+                    add("effort", joint.name, np.abs(result.gdf[:, j, i]), joint.effort,
+                        "N m" if joint.revolute else "N")
+    if isinstance(b.get("body_height"), (list, tuple)) and len(b["body_height"]) == 2:
+        h = result.base_position @ result.up
+        add("body height (max)", "", h, float(b["body_height"][1]), "m")
+        add("body height (min)", "", h, float(b["body_height"][0]), "m", upper=False)
+    if b.get("attitude") is not None:
+        add("body tilt", "", plotting.tilt(result), float(b["attitude"]), "rad")
+    return out
+
+
+def _b64(data: bytes) -> str:
+    return base64.b64encode(data).decode("ascii")
+
+
+def _figure_png(fig, dpi=110) -> bytes:
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=dpi, metadata={"Software": None})
+    return buf.getvalue()
+
+
+def _fmt(v) -> str:
+    if v is None:
+        return "-"
+    if isinstance(v, bool):
+        return "yes" if v else "no"
+    if isinstance(v, float):
+        return f"{v:.6g}"
+    return str(v)
+
+
+def _table(rows, header=None, cls="") -> str:
+    e = html.escape
+    out = [f'<table class="{cls}">']
+    if header:
+        out.append("<tr>" + "".join(f"<th>{e(str(h))}</th>" for h in header) + "</tr>")
+    for r in rows:
+        out.append("<tr>" + "".join(f"<td>{e(_fmt(c))}</td>" for c in r) + "</tr>")
+    out.append("</table>")
+    return "\n".join(out)
+
+
+_CSS = """
+body { font-family: system-ui, -apple-system, 'Segoe UI', Roboto, sans-serif; margin: 2em auto; max-width: 1150px;
+       color: #222; padding: 0 1em; }
+h1 { font-size: 1.6em; margin-bottom: 0.1em; } h2 { font-size: 1.25em; border-bottom: 1px solid #ccc; }
+.sub { color: #555; margin-top: 0; }
+table { border-collapse: collapse; margin: 0.5em 0 1em 0; font-size: 0.9em; }
+td, th { border: 1px solid #ddd; padding: 3px 8px; text-align: left; }
+th { background: #f3f3f3; }
+table.kv td:first-child { font-weight: 600; background: #fafafa; }
+.violated { color: #b00; font-weight: 600; } .ok { color: #070; }
+figure { margin: 1em 0; } figure img { max-width: 100%; border: 1px solid #eee; }
+figcaption { color: #555; font-size: 0.9em; }
+nav a { margin-right: 1em; }
+"""
+
+
+def report_html(result, *, gif=None) -> str:
+    """The HTML text of ``report.html`` (self-contained; see the module docstring).
+
+    Parameters
+    ----------
+    result : Result
+    gif : str or Path, optional
+        An animation to embed.
+
+    Returns
+    -------
+    str
+    """
+    e = html.escape
+    s = result.summary if isinstance(result.summary, dict) else {}
+    problem = s.get("problem", {}) if isinstance(s.get("problem"), dict) else {}
+    tables = problem.get("tables", {}) if isinstance(problem.get("tables"), dict) else {}
+    gait = tables.get("gait", {}) if isinstance(tables.get("gait"), dict) else {}
+    solver = s.get("solver", {}) if isinstance(s.get("solver"), dict) else {}
+    name = problem.get("name") or result.machine.name
+    m = result.machine
+
+    rows = [("problem", name), ("description", tables.get("description")), ("problem file", problem.get("file")),
+            ("machine", f"{m.name}: {m.n_legs} legs ({', '.join(m.leg_names)}), {m.total_mass:.4g} kg"),
+            ("gait", gait.get("pattern", "custom table" if ("phases" in gait or "offsets" in gait) else None)),
+            ("speed", f"{gait['speed']:g} m/s" if "speed" in gait else None),
+            ("step length", f"{gait['step_length']:g} m" if "step_length" in gait else None),
+            ("cycle time", f"{gait['cycle_time']:g} s" if "cycle_time" in gait else None),
+            ("duration", f"{result.duration:.4g} s, {result.n_nodes} nodes"),
+            ("formulation", s.get("formulation")),
+            ("solver status", solver.get("status")), ("iterations", solver.get("iterations"))]
+    nominal = solver.get("nominal_integral_J")
+    J = result.integral_J()
+    rows.append(("integral of J*", f"{J:.6g}" + (f" (nominal program {nominal:.6g}, {100 * (J / nominal - 1):+.2f} %)"
+                                                 if isinstance(nominal, (int, float)) and nominal else "")))
+    worst = result.worst_friction_usage()
+    if worst:
+        rows.append(("worst friction-cone usage", f"{worst['value']:.3f} (leg {worst['leg']}, t = {worst['time']:.3g} s)"))
+    rows = [r for r in rows if r[1] is not None]
+
+    peaks = result.peak_gdf()
+    gdf_rows = [[leg.name] + [f"{j.name}: {peaks[j.name]:.4g} {'N m' if j.revolute else 'N'}" for j in leg.joints]
+                for leg in m.legs]
+
+    reached = bounds_reached(result)
+    listed = [v for v in (s.get("violations") or []) if isinstance(v, dict)]
+    parts = [f"<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n"
+             f"<title>{e(name)}: gaitopt result</title>\n<style>{_CSS}</style>\n</head>\n<body>",
+             f"<h1>{e(name)}</h1>",
+             f"<p class=\"sub\">{e(str(tables.get('description') or ''))}</p>",
+             "<nav><a href=\"#summary\">summary</a><a href=\"#constraints\">constraints</a>"
+             "<a href=\"#plots\">plots</a><a href=\"#animation\">animation</a><a href=\"#files\">files</a></nav>",
+             "<h2 id=\"summary\">Summary</h2>", _table(rows, cls="kv"),
+             "<h3>Peak |GDF| per joint</h3>", _table(gdf_rows, ["leg", "joint 1", "joint 2", "joint 3"]),
+             "<h2 id=\"constraints\">Constraints at or beyond their bounds</h2>"]
+    if listed:
+        keys = [k for k in ("what", "node", "time", "amount", "unit") if any(k in v for v in listed)]
+        parts += ["<p class=\"violated\">The solver reported these violations:</p>",
+                  _table([[v.get(k) for k in keys] for v in listed], keys)]
+    if reached:
+        parts.append(_table([[r["what"], r["who"], f"{r['time']:.4g}", f"{r['value']:.4g}", f"{r['bound']:.4g}",
+                              r["unit"], r["status"]] for r in reached],
+                            ["constraint", "leg / joint", "t [s]", "worst value", "bound", "unit", "status"]))
+        parts.append("<p>Active: within 1 % of the bound at the worst node; violated: beyond it.</p>")
+    else:
+        parts.append("<p class=\"ok\">No constraint is within 1 % of its bound at the nodes.</p>")
+
+    parts.append("<h2 id=\"plots\">Plots</h2>")
+    captions = {"force_profiles": "Joint driving forces (GDF) per leg, effort limits dashed, stance shaded.",
+                "foot_reactions": "Normal and tangential foot forces and friction-cone usage, bounds dashed.",
+                "gait_diagram": "Stance (bars) and swing of every leg.",
+                "body_motion": "Body position, attitude, height and tilt with their bounds, velocities.",
+                "cost_profile": "The optimal criterion J* along the motion, and the nominal program's."}
+    for pname in plotting.PLOTS:
+        fig = getattr(plotting, pname)(result)
+        parts.append(f"<figure id=\"{pname}\"><img alt=\"{pname}\" src=\"data:image/png;base64,"
+                     f"{_b64(_figure_png(fig))}\"><figcaption>{e(captions.get(pname, pname))}</figcaption></figure>")
+    parts.append("<h2 id=\"animation\">Animation</h2>")
+    if gif is not None and Path(gif).is_file():
+        parts.append(f"<figure><img alt=\"animation\" src=\"data:image/gif;base64,{_b64(Path(gif).read_bytes())}\">"
+                     "<figcaption>Stick figure: leg colours and stance (filled) / swing (open) feet in the legend."
+                     "</figcaption></figure>")
+    else:
+        parts.append("<p>No animation was written.</p>")
+    parts += ["<h2 id=\"files\">Files</h2>",
+              "<ul><li><a href=\"trajectory.csv\">trajectory.csv</a>: one row per node</li>"
+              "<li><a href=\"summary.json\">summary.json</a>: the problem as solved, the solver's status</li></ul>",
+              "</body>\n</html>\n"]
+    return "\n".join(parts)
