@@ -165,13 +165,15 @@ def test_headline_and_intervals():
 
 def test_to_pandas_without_pandas(result, monkeypatch):
     monkeypatch.setitem(sys.modules, "pandas", None)
-    with pytest.raises(GaitoptError, match="pandas"):
+    with pytest.raises(GaitoptError, match=r"gaitopt\[pandas\]"):
         result.to_pandas()
 
 
 def test_to_pandas(result):
-    pytest.importorskip("pandas")
+    import pandas  # noqa: F401  (in the test extra: a missing pandas is a failure, not a skip)
+
     df = result.to_pandas()
+    assert len(df) == result.n_nodes and df["stance_RM"].dtype.kind == "i"
     assert list(df.columns) == list(result.columns())
     np.testing.assert_array_equal(df["RF_coxa_q"].to_numpy(), result.q[:, 0, 0])
 
@@ -182,7 +184,7 @@ def test_save_load_round_trip(result, tmp_path):
     out = result.save(tmp_path / "run")
     assert out == tmp_path / "run"
     names = sorted(p.name for p in out.iterdir())
-    assert names == sorted(["trajectory.csv", "summary.json", "animation.gif"] + [f"{p}.png" for p in PNGS])
+    assert names == sorted(["trajectory.csv", "summary.json", "animation.gif", "report.html"] + [f"{p}.png" for p in PNGS])
     back = load_result(out)
     assert_same(result, back)
     assert leftovers(tmp_path) == []
@@ -338,43 +340,78 @@ def test_load_bad_summary(saved):
 
 # ------------------------------------------------------------------------------ plots and GIF
 
+def _lines(ax, label=None):
+    return [ln for ln in ax.lines if (ln.get_label() == label if label else not ln.get_label().startswith("_"))]
+
+
 def test_plots_structure():
     r = make_result(machines.mixed_hexapod(), K=21, seed=5)
     N = r.n_legs
+    cut = plots.switches(r)
     fig = plots.force_profiles(r)
-    assert isinstance(fig, Figure) and len(fig.axes) == N
+    assert isinstance(fig, Figure) and len(fig.axes) == N and len(fig.legends) == 1
     for ax, leg in zip(fig.axes, r.machine.legs):
-        labels = [ln.get_label() for ln in ax.lines if not ln.get_label().startswith("_")]
+        labels = [ln.get_label() for ln in _lines(ax) if "limit" not in ln.get_label()]
         assert labels == [f"{leg.joints[0].name} [N m]", f"{leg.joints[1].name} [N m]",
                           f"{leg.joints[2].name} [N]"]
-    np.testing.assert_array_equal(fig.axes[3].lines[2].get_ydata(), r.gdf[:, 3, 2])
+        for i, joint in enumerate(leg.joints):  # +-effort drawn for every joint with a limit
+            ys = sorted(ln.get_ydata()[0] for ln in _lines(ax, f"{joint.name} effort limit"))
+            assert ys == ([-joint.effort, joint.effort] if joint.effort else [])
+    y = np.asarray(_lines(fig.axes[3], f"{r.machine.legs[3].joints[2].name} [N]")[0].get_ydata(), float)
+    np.testing.assert_array_equal(y, plots.broken(r.time, r.gdf[:, 3, 2], cut)[1])
+    assert np.isnan(y).sum() == cut.sum() > 0  # a break at every stance switch, no ramp across it
     fig = plots.foot_reactions(r)
-    assert len(fig.axes) == 2 * N
-    assert [len(ax.lines) for ax in fig.axes] == [2, 2] * N
-    assert fig.axes[1].lines[1].get_ydata()[0] == 1.0
-    u = np.asarray(fig.axes[2 * 2 + 1].lines[0].get_ydata(), float)
-    np.testing.assert_allclose(u, r.friction_usage()[:, 2], equal_nan=True)
+    assert len(fig.axes) == 2 * N and len(fig.legends) == 1
+    assert _lines(fig.axes[1], "cone limit")[0].get_ydata()[0] == 1.0
+    u = np.asarray(_lines(fig.axes[2 * 2 + 1], "friction usage")[0].get_ydata(), float)
+    np.testing.assert_allclose(u, plots.broken(r.time, r.friction_usage()[:, 2], cut)[1], equal_nan=True)
     no_mu = plots.foot_reactions(Result(**{**_fields(r), "mu": None}))
-    assert [len(ax.lines) for ax in no_mu.axes] == [2, 1] * N
+    assert [len(_lines(ax)) for ax in no_mu.axes] == [2, 1] * N
+    bounded = Result(**{**_fields(r), "summary": {"problem": {"name": "walk", "tables": {"constraints": {
+        "min_normal_force": 3.5, "attitude": 0.2, "body_height": [0.1, 0.15]}}}}})
+    fig = plots.foot_reactions(bounded)
+    assert _lines(fig.axes[0], "min normal force")[0].get_ydata()[0] == 3.5
+    assert fig.get_suptitle().startswith("walk: foot reactions")
     fig = plots.gait_diagram(r)
     assert len(fig.axes) == 1 and len(fig.axes[0].collections) == N
     assert [t.get_text() for t in fig.axes[0].get_yticklabels()] == list(reversed(r.machine.leg_names))
-    fig = plots.body_motion(r)
-    assert len(fig.axes) == 4 and all(len(ax.lines) == 3 for ax in fig.axes)
+    fig = plots.body_motion(bounded)
+    assert len(fig.axes) == 6 and [len(_lines(ax)) for ax in fig.axes] == [3, 3, 3, 2, 3, 3]
+    assert sorted(ln.get_ydata()[0] for ln in _lines(fig.axes[2], "height bound")) == [0.1, 0.15]
+    assert _lines(fig.axes[3], "tilt bound")[0].get_ydata()[0] == 0.2
+    np.testing.assert_allclose(_lines(fig.axes[3], "tilt")[0].get_ydata(), 0.0, atol=1e-12)  # yaw only
     fig = plots.cost_profile(r)
-    assert len(fig.axes) == 1 and len(fig.axes[0].lines) == 1
-    assert f"{r.integral_J():.6g}" in fig.axes[0].get_title()
+    assert len(fig.axes) == 1 and len(_lines(fig.axes[0])) == 1
+    assert f"{r.integral_J():.4g}" in fig.axes[0].get_title()
+    nominal = 1.5 * np.asarray(r.cost_density)
+    fig = plots.cost_profile(Result(**{**_fields(r), "summary": {"nominal": {"cost_density": list(nominal)}}}))
+    np.testing.assert_allclose(_lines(fig.axes[0], "J* nominal")[0].get_ydata(),
+                               plots.broken(r.time, nominal, cut)[1], equal_nan=True)
 
 
-def test_save_all_png(result, tmp_path):
-    paths = plots.save_all(result, tmp_path / "png")
-    assert [p.name for p in paths] == [f"{n}.png" for n in PNGS]
-    for p in paths:
-        with Image.open(p) as im:
-            assert im.format == "PNG" and 300 <= im.width <= 1000
-        assert p.stat().st_size < 400_000
-    with Image.open(paths[0]) as im:
-        assert im.width == 900  # 9 in at 100 dpi
+def test_broken_lines_at_repeated_times():
+    t = np.array([0.0, 0.5, 0.5, 1.0])
+    y = np.array([1.0, 2.0, 7.0, 8.0])
+    tb, yb = plots.broken(t, y)
+    np.testing.assert_array_equal(tb, [0.0, 0.5, 0.5, 0.5, 1.0])
+    np.testing.assert_array_equal(yb, [1.0, 2.0, np.nan, 7.0, 8.0])
+    tb, yb = plots.broken(t[[0, 1, 3]], y[[0, 1, 3]], cut=[False, False, True])
+    np.testing.assert_array_equal(yb, [1.0, 2.0, np.nan, 8.0])
+    assert plots.broken(t[[0, 3]], y[[0, 3]])[1].tolist() == [1.0, 8.0]
+
+
+@pytest.mark.parametrize("fmt", ["png", "svg", "pdf"])
+def test_save_all_formats(result, tmp_path, fmt):
+    paths = plots.save_all(result, tmp_path / fmt, fmt=fmt, dpi=80)
+    assert [p.name for p in paths] == [f"{n}.{fmt}" for n in PNGS]
+    head = {"png": b"\x89PNG", "svg": b"<?xml", "pdf": b"%PDF"}[fmt]
+    assert all(p.read_bytes().startswith(head) for p in paths)
+    again = plots.save_all(result, tmp_path / "again", fmt=fmt, dpi=80)  # no date, fixed ids: same bytes
+    assert [p.read_bytes() for p in paths] == [p.read_bytes() for p in again]
+    if fmt == "png":
+        with Image.open(paths[0]) as im:
+            assert im.width == 800  # 10 in at 80 dpi
+    assert leftovers(tmp_path) == []
 
 
 @pytest.mark.parametrize("machine", [machines.hexapod, lambda: machines.cartesian_hexapod(up="y")])
@@ -383,6 +420,11 @@ def test_gif(tmp_path, machine):
     path = stick_figure_gif(r, tmp_path / "walk.gif", fps=10)
     with Image.open(path) as im:
         assert im.format == "GIF" and im.n_frames == 31
-        assert im.size == (345, 216)
+        assert im.size == (800, 480)
+    side = stick_figure_gif(r, tmp_path / "side.gif", fps=4, width=640, view="side")
+    with Image.open(side) as im:
+        assert im.n_frames == 13 and im.size == (640, 384)
+    with pytest.raises(ValueError, match="view"):
+        stick_figure_gif(r, tmp_path / "x.gif", view="front")
     assert path.stat().st_size < 1_500_000
     assert leftovers(tmp_path) == []

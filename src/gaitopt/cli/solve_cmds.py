@@ -162,7 +162,7 @@ def _run_solve(args) -> int:
                  f"t={first['time']:.4g} s" if first else "")
         raise SolveError(f"{problem.name}: no valid result ({sol.status}){where}; nothing was written")
     out = sol.result.save(_result_dir(args, problem), plots=not args.no_plots, plot_options=_plot_options(args))
-    console.print(f"result written to {out}", markup=False, highlight=False)
+    print(f"result written to {out}", flush=True)  # one line, never wrapped (logs, scripts)
     return 0
 
 
@@ -236,7 +236,7 @@ def _run_analyze(args) -> int:
     out = sol.result.save(_result_dir(args, problem).with_name(_result_dir(args, problem).name + "_nominal")
                           if args.out is None else args.out, plots=not args.no_plots,
                           plot_options=_plot_options(args))
-    console.print(f"result written to {out}", markup=False, highlight=False)
+    print(f"result written to {out}", flush=True)  # one line, never wrapped (logs, scripts)
     return 0
 
 

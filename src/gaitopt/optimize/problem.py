@@ -385,4 +385,4 @@ def build_grid(problem: Problem):
 def _stride_key(problem: Problem) -> str:
     """The key the user set that fixes the stride: ``gait.speed`` if given, else ``gait.step_length``."""
     gait = problem.raw.get("gait", {}) if isinstance(problem.raw, dict) else {}
-    return "gait.speed" if isinstance(gait, dict) and "speed" in gait else "gait.step_length"
+    return "gait.speed" if isinstance(gait, dict) and gait.get("speed") is not None else "gait.step_length"

@@ -199,11 +199,13 @@ def force_profiles(result) -> Figure:
         _shade_stance(ax, rows, j)
         lim = 0.0
         for i, joint in enumerate(leg.joints):
-            ax.plot(*broken(rows.time, rows.gdf[:, j, i], cut), color=f"C{i}", lw=1.2)
+            ax.plot(*broken(rows.time, rows.gdf[:, j, i], cut), color=f"C{i}", lw=1.2,
+                    label=f"{joint.name} [{_unit(joint)}]")
             if show_limits and joint.effort is not None and np.isfinite(joint.effort):
                 lim = max(lim, joint.effort)
                 for sign in (1, -1):
-                    ax.axhline(sign * joint.effort, color=f"C{i}", ls="--", lw=0.8, alpha=0.7)
+                    ax.axhline(sign * joint.effort, color=f"C{i}", ls="--", lw=0.8, alpha=0.7,
+                               label=f"{joint.name} effort limit")
         peak = float(np.nanmax(np.abs(rows.gdf[:, j]), initial=0.0))
         if lim > 0:  # the limits in view
             ax.set_ylim(-1.08 * max(peak, lim), 1.08 * max(peak, lim))
@@ -254,14 +256,14 @@ def foot_reactions(result) -> Figure:
             _shade_stance(ax, rows, j)
             ax.tick_params(labelsize=7)
             _time_axis(ax, result)
-        left.plot(*broken(rows.time, fn[:, j], cut), color="C0", lw=1.2)
-        left.plot(*broken(rows.time, ft[:, j], cut), color="C1", lw=1.2)
+        left.plot(*broken(rows.time, fn[:, j], cut), color="C0", lw=1.2, label="normal F_n")
+        left.plot(*broken(rows.time, ft[:, j], cut), color="C1", lw=1.2, label="tangential |F_t|")
         if fmin is not None:
-            left.axhline(float(fmin), **_BOUND)
+            left.axhline(float(fmin), label="min normal force", **_BOUND)
         left.set_ylabel(f"{leg.name}\nforce [N]", fontsize=8)
-        right.plot(*broken(rows.time, usage[:, j], cut), color="C2", lw=1.2)
+        right.plot(*broken(rows.time, usage[:, j], cut), color="C2", lw=1.2, label="friction usage")
         if rows.mu is not None:
-            right.axhline(1.0, **_BOUND)
+            right.axhline(1.0, label="cone limit", **_BOUND)
             right.set_ylim(0.0, max(1.1, float(np.nanmax(usage[:, j], initial=0.0)) * 1.05))
         right.set_ylabel("friction usage", fontsize=8)
     for ax in axes[-1]:
@@ -325,21 +327,25 @@ def body_motion(result) -> Figure:
     fig = _figure(10.0, 7.0)
     axes = fig.subplots(3, 2, sharex=True).ravel()
     height = rows.base_position @ rows.up
-    panels = ((rows.base_position, "position [m]"), (rows.base_rpy, "attitude (URDF rpy) [rad]"),
-              (height[:, None], "height along up [m]"), (tilt(rows)[:, None], "tilt |angle(body up, up)| [rad]"),
-              (rows.base_velocity, "velocity [m/s]"), (rows.base_angular_velocity, "angular velocity [rad/s]"))
-    for n, (ax, (data, name)) in enumerate(zip(axes, panels)):
+    panels = ((rows.base_position, "position [m]", "xyz"), (rows.base_rpy, "attitude (URDF rpy) [rad]",
+                                                               ("roll", "pitch", "yaw")),
+              (height[:, None], "height along up [m]", ("height",)),
+              (tilt(rows)[:, None], "tilt |angle(body up, up)| [rad]", ("tilt",)),
+              (rows.base_velocity, "velocity [m/s]", ("v_x", "v_y", "v_z")),
+              (rows.base_angular_velocity, "angular velocity [rad/s]", ("w_x", "w_y", "w_z")))
+    for n, (ax, (data, name, labels)) in enumerate(zip(axes, panels)):
         for i in range(data.shape[1]):
-            ax.plot(*broken(rows.time, data[:, i]), color=f"C{i}" if data.shape[1] > 1 else "k", lw=1.2)
+            ax.plot(*broken(rows.time, data[:, i]), color=f"C{i}" if data.shape[1] > 1 else "k", lw=1.2,
+                    label=labels[i])
         ax.set_title(name, fontsize=9)
         ax.tick_params(labelsize=7)
         ax.grid(lw=0.4, alpha=0.5)
         _time_axis(ax, result)
     if isinstance(b.get("body_height"), (list, tuple)) and len(b["body_height"]) == 2:
         for v in b["body_height"]:
-            axes[2].axhline(float(v), **_BOUND)
+            axes[2].axhline(float(v), label="height bound", **_BOUND)
     if b.get("attitude") is not None:
-        axes[3].axhline(float(b["attitude"]), **_BOUND)
+        axes[3].axhline(float(b["attitude"]), label="tilt bound", **_BOUND)
         axes[3].set_ylim(0.0, 1.1 * max(float(b["attitude"]), float(np.nanmax(tilt(rows), initial=0.0))))
     for ax in axes[4:]:
         ax.set_xlabel("time [s]")
@@ -363,13 +369,14 @@ def cost_profile(result) -> Figure:
     rows = plot_rows(result)
     fig = _figure(9.0, 3.4)
     ax = fig.add_subplot()
-    ax.plot(*broken(rows.time, rows.cost_density, switches(rows)), color="C0", lw=1.4)
+    ax.plot(*broken(rows.time, rows.cost_density, switches(rows)), color="C0", lw=1.4, label="J*")
     handles = [Line2D([], [], color="C0", lw=1.4, label="J* (this result)")]
     nominal = result.summary.get("nominal", {}).get("cost_density") \
         if isinstance(result.summary.get("nominal"), dict) else None
     if isinstance(nominal, list) and len(nominal) == result.n_nodes:
         Jn = np.array([np.nan if v is None else v for v in nominal], dtype=float)
-        ax.plot(*broken(result.time, Jn, switches(result)), color="0.35", ls="--", marker=".", lw=1.0)
+        ax.plot(*broken(result.time, Jn, switches(result)), color="0.35", ls="--", marker=".", lw=1.0,
+                label="J* nominal")
         handles.append(Line2D([], [], color="0.35", ls="--", marker=".", lw=1.0, label="J* (nominal program)"))
     ax.set_xlabel("time [s]")
     ax.set_ylabel("J*")

@@ -294,7 +294,7 @@ class Result:
             import pandas as pd
         except ImportError:
             raise GaitoptError("Result.to_pandas() needs pandas, which is not installed; "
-                               "install pandas or use Result.columns()") from None
+                               "pip install 'gaitopt[pandas]', or use Result.columns()") from None
         return pd.DataFrame({k: np.array(v) for k, v in self.columns().items()})
 
     # -- files -----------------------------------------------------------------------

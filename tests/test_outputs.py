@@ -1,0 +1,226 @@
+"""What a user gets out of a solve: the result folder, report.html (checked in a real headless browser),
+plot options, progress without a terminal, reproducible files, and the machine paths of problem files."""
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from PIL import Image
+
+import gaitopt
+from gaitopt import cli
+from gaitopt.errors import ProblemFileError
+
+ROOT = Path(__file__).resolve().parents[1]
+PROBLEMS = ROOT / "problems"
+GAITOPT = [sys.executable, "-m", "gaitopt"]
+SMALL = ["--set", "solver.nodes_per_phase=3", "--fps", "6", "--width", "480", "--dpi", "60"]
+
+
+def run(argv, cwd, **kw):
+    env = {**os.environ, "MPLBACKEND": "Agg"}
+    return subprocess.run(GAITOPT + [str(a) for a in argv], cwd=cwd, capture_output=True, text=True, env=env,
+                          timeout=600, **kw)
+
+
+@pytest.fixture(scope="module")
+def solved(tmp_path_factory):
+    """The main job at 3 nodes per phase, solved twice from a fresh folder with stderr a pipe."""
+    cwd = tmp_path_factory.mktemp("job")
+    first = run(["solve", PROBLEMS / "hexapod_tripod.toml", *SMALL], cwd)
+    assert first.returncode == 0, first.stderr
+    folders = sorted((cwd / "results").iterdir())
+    snapshot = {p.name: p.read_bytes() for p in folders[0].iterdir()}
+    second = run(["solve", PROBLEMS / "hexapod_tripod.toml", *SMALL], cwd)
+    assert second.returncode == 0, second.stderr
+    return cwd, folders, first, second, snapshot
+
+
+# ------------------------------------------------------------------------------ result folder
+
+def test_overrides_get_their_own_folder_named_in_the_output(solved, tmp_path):
+    cwd, folders, first, _, _ = solved
+    assert [p.name for p in folders] == ["hexapod_tripod-" + folders[0].name.split("-")[1]]
+    assert len(folders[0].name.split("-")[1]) == 6
+    assert f"result written to {folders[0]}" in first.stdout
+    other = run(["analyze", PROBLEMS / "hexapod_tripod.toml", "--set", "gait.speed=0.08", "--no-plots"], cwd)
+    assert other.returncode == 0, other.stderr
+    names = sorted(p.name for p in (cwd / "results").iterdir())
+    assert len(names) == 2 and names[0].endswith("_nominal") and names[0] != folders[0].name + "_nominal"
+
+
+def test_rerun_reproduces_every_committed_file_byte_for_byte(solved):
+    _, folders, _, _, snapshot = solved
+    now = {p.name: p.read_bytes() for p in folders[0].iterdir()}
+    assert set(now) == set(snapshot) >= {"summary.json", "trajectory.csv", "report.html", "animation.gif",
+                                         "timing.json", "force_profiles.png"}
+    differ = sorted(n for n in now if now[n] != snapshot[n])
+    assert differ == ["timing.json"]  # only wall-clock timings differ, and they are kept apart
+    doc = json.loads(now["summary.json"])
+    assert "wall_time" not in doc["solver"] and "build_time" not in doc["solver"]
+    timing = json.loads(now["timing.json"])["solver"]
+    assert timing["wall_time"] > 0 and timing["build_time"] > 0
+    back = gaitopt.load_result(folders[0])
+    assert back.summary["solver"]["wall_time"] == timing["wall_time"]
+
+
+def test_timing_file_is_not_committed():
+    out = subprocess.run(["git", "check-ignore", "results/hexapod_tripod/timing.json"], cwd=ROOT,
+                         capture_output=True, text=True)
+    assert out.returncode == 0 and "timing.json" in out.stdout
+
+
+def test_progress_lines_without_a_terminal(solved):
+    _, _, first, _, _ = solved
+    lines = first.stderr.strip().splitlines()
+    assert lines[0] == "gaitopt: building the NLP of hexapod_tripod ..."
+    iters = [ln for ln in lines if ": iteration " in ln]
+    its = [int(ln.split("iteration ")[1].split(",")[0]) for ln in iters]
+    assert its[:3] == [0, 5, 10] and all(i % 5 == 0 for i in its) and len(its) >= 3
+    assert all(ln.startswith("gaitopt: hexapod_tripod: iteration") for ln in iters)
+    assert "\x1b[" not in first.stderr  # plain text, no terminal escapes
+
+
+def test_summary_holds_nominal_profile_and_bounds(solved):
+    _, folders, _, _, _ = solved
+    res = gaitopt.load_result(folders[0])
+    nominal = res.summary["nominal"]
+    assert len(nominal["cost_density"]) == res.n_nodes
+    h = np.diff(res.time)
+    assert np.dot(nominal["cost_density"][:-1], h) == pytest.approx(res.summary["solver"]["nominal_integral_J"],
+                                                                    rel=1e-9)
+    assert nominal["integral_J"] > res.integral_J()
+    assert res.summary["bounds"]["min_normal_force"] == 2.0
+    lo, hi = res.summary["bounds"]["body_height"]
+    assert hi - lo == pytest.approx(0.04)
+
+
+def test_animation_size_and_frames(solved):
+    _, folders, _, _, _ = solved
+    with Image.open(folders[0] / "animation.gif") as im:
+        assert im.size == (480, 288) and im.n_frames == 7  # 1 s at 6 frames/s, both ends
+
+
+def test_plot_command_formats_and_options(solved, tmp_path):
+    _, folders, _, _, _ = solved
+    copy = tmp_path / "copy"
+    shutil.copytree(folders[0], copy)
+    out = run(["plot", copy, "--format", "svg", "--no-animation"], tmp_path)
+    assert out.returncode == 0, out.stderr
+    written = [Path(p).name for p in out.stdout.split()]
+    assert written == ["force_profiles.svg", "foot_reactions.svg", "gait_diagram.svg", "body_motion.svg",
+                       "cost_profile.svg", "report.html"]
+    assert (copy / "body_motion.svg").read_text().lstrip().startswith("<?xml")
+    out = run(["plot", copy, "--dpi", "50", "--width", "900", "--fps", "3", "--view", "top"], tmp_path)
+    assert out.returncode == 0, out.stderr
+    with Image.open(copy / "animation.gif") as im:
+        assert im.size == (900, 540) and im.n_frames == 4
+    with Image.open(copy / "cost_profile.png") as im:
+        assert im.width == 450  # 9 in at 50 dpi
+    bad = run(["plot", copy, "--format", "jpg"], tmp_path)
+    assert bad.returncode == 2 and "invalid choice" in bad.stderr
+
+
+# ------------------------------------------------------------------------------ report.html in a browser
+
+def test_report_is_self_contained(solved):
+    _, folders, _, _, _ = solved
+    text = (folders[0] / "report.html").read_text()
+    assert text.count("data:image/png;base64,") == 5 and text.count("data:image/gif;base64,") == 1
+    assert "hexapod_tripod" in text and "Solve_Succeeded" in text
+    assert "http://" not in text and "https://" not in text  # nothing to fetch
+    assert "body tilt" in text  # the optimum leans on the tilt bound: listed as active
+
+
+CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
+
+
+def _chromium(*args, cwd):
+    prof = cwd / "profile"
+    prof.mkdir(exist_ok=True)
+    cmd = [CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
+           "--disable-component-update", "--disable-sync", "--no-first-run", f"--user-data-dir={prof}", *args]
+    return subprocess.run(cmd, cwd=cwd, capture_output=True, text=True, timeout=120)
+
+
+@pytest.mark.skipif(CHROMIUM is None, reason="chromium is not installed")
+def test_report_renders_in_headless_chromium(solved, tmp_path):
+    _, folders, _, _, _ = solved
+    page = folders[0] / "report.html"
+    shot = tmp_path / "report.png"
+    out = _chromium(f"--screenshot={shot}", "--window-size=1200,2000", page.as_uri(), cwd=tmp_path)
+    assert shot.is_file(), out.stderr
+    with Image.open(shot) as im:
+        assert im.size == (1200, 2000)
+        px = np.asarray(im.convert("RGB"), dtype=float)
+    assert px[:200].std() > 10  # the heading and the summary table, not a blank page
+    colours = {tuple(c) for c in px[1000:2000:7, 100:1100:7].astype(int).reshape(-1, 3)}
+    assert len(colours) > 50  # the first plot (coloured curves, shading) is drawn
+    # every embedded image decodes in the browser: a copy of the page counts them into the DOM
+    probe = tmp_path / "probe.html"
+    probe.write_text(page.read_text().replace(
+        "</body>", "<script>window.onload = () => { const i = [...document.images]; document.body.insertAdjacentHTML("
+        "'beforeend', `<p id='probe'>${i.filter(x => x.complete && x.naturalWidth > 0).length}/${i.length}</p>`); }"
+        "</script></body>"))
+    out = _chromium("--dump-dom", "--virtual-time-budget=5000", probe.as_uri(), cwd=tmp_path)
+    assert "<p id=\"probe\">6/6</p>" in out.stdout, out.stdout[-500:]
+
+
+# ------------------------------------------------------------------------------ machines of problem files
+
+@pytest.mark.parametrize("name", ["paper_example", "hexapod_tripod", "quadruped_crawl"])
+def test_export_urdf_and_load_machine_of_problem_files(name, tmp_path, capsys):
+    out = tmp_path / f"{name}.urdf"
+    assert cli.main(["export-urdf", str(PROBLEMS / f"{name}.toml"), "-o", str(out)]) == 0
+    m = gaitopt.load_machine(PROBLEMS / f"{name}.toml")
+    assert gaitopt.load_machine(out) == m
+    assert m == gaitopt.load_problem(PROBLEMS / f"{name}.toml").machine
+
+
+def test_problem_with_relative_urdf_machine(tmp_path):
+    urdf = tmp_path / "robots" / "hex.urdf"
+    urdf.parent.mkdir()
+    assert cli.main(["export-urdf", str(PROBLEMS / "hexapod_tripod.toml"), "-o", str(urdf)]) == 0
+    text = (PROBLEMS / "hexapod_tripod.toml").read_text().replace('"machines/hexapod.toml"', '"robots/hex.urdf"')
+    (tmp_path / "p.toml").write_text(text)
+    m = gaitopt.load_machine(tmp_path / "p.toml")
+    assert m == gaitopt.load_machine(urdf) and m.n_legs == 6
+
+
+def test_copied_problem_file_says_where_it_looked(tmp_path, capsys):
+    shutil.copy(PROBLEMS / "hexapod_tripod.toml", tmp_path / "mine.toml")
+    with pytest.raises(ProblemFileError) as e:
+        gaitopt.load_machine(tmp_path / "mine.toml")
+    msg = str(e.value)
+    assert str(tmp_path / "mine.toml") in msg and "key 'machine'" in msg
+    assert "relative to the problem file" in msg and str(tmp_path / "machines" / "hexapod.toml") in msg
+    assert "copy the machine file there" in msg
+    for cmd in ("check", "export-urdf", "analyze"):
+        assert cli.main([cmd, str(tmp_path / "mine.toml")]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and "relative to the problem file" in err[0]
+
+
+# ------------------------------------------------------------------------------ speed
+
+def test_negative_speed_is_refused_with_the_way_to_walk_backwards(capsys):
+    assert cli.main(["analyze", str(PROBLEMS / "hexapod_tripod.toml"), "--set", "gait.speed=-0.1"]) == 2
+    err = capsys.readouterr().err
+    assert "key 'gait.speed'" in err and "backwards" in err and "gait.forward" in err
+    p = gaitopt.load_problem(PROBLEMS / "hexapod_tripod.toml", ["gait.speed=0.1", "gait.forward=[-1, 0, 0]"])
+    travel = p.program.stride_vector
+    assert travel[0] == pytest.approx(-0.1) and abs(travel[1]) < 1e-12
+
+
+def test_unreachable_speed_blames_the_key_the_user_set(capsys):
+    assert cli.main(["analyze", str(PROBLEMS / "hexapod_tripod.toml"), "--set", "gait.speed=5"]) == 2
+    err = capsys.readouterr().err
+    assert "key 'gait.speed'" in err and "gait.step_length" not in err and "cannot reach" in err
+    with pytest.raises(ProblemFileError, match=r"key 'gait\.step_length'.*cannot reach"):
+        gaitopt.load_problem(PROBLEMS / "hexapod_tripod.toml", {"gait.speed": None, "gait.step_length": 5.0})
