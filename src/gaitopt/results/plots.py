@@ -87,11 +87,16 @@ def switches(rows) -> np.ndarray:
 
 
 def plot_rows(result):
-    """The rows curves are drawn from: ``result.dense(PER_INTERVAL)`` if available, else ``result``."""
-    dense = getattr(result, "dense", None)
-    if dense is None or result.n_nodes < 2:
+    """The rows curves are drawn from: ``result.dense(PER_INTERVAL)`` when the result carries its plan
+    (``summary["plan"]``, written by the solver), else the node rows. Computed once per result."""
+    s = result.summary
+    if result.n_nodes < 2 or not isinstance(s.get("plan"), dict) or s.get("sampled"):
         return result
-    return dense(per_interval=PER_INTERVAL)
+    rows = result.__dict__.get("_plot_rows")
+    if rows is None:
+        rows = result.dense(per_interval=PER_INTERVAL)
+        object.__setattr__(result, "_plot_rows", rows)  # a cache on the frozen result, like its plan
+    return rows
 
 
 def _tables(result) -> dict:

@@ -297,6 +297,20 @@ class Result:
                                "pip install 'gaitopt[pandas]', or use Result.columns()") from None
         return pd.DataFrame({k: np.array(v) for k, v in self.columns().items()})
 
+    # -- the plan between the nodes --------------------------------------------------
+    def sample(self, times) -> "Result":
+        """The plan at any instants [s], consistent with its own dynamics (:func:`gaitopt.results.sampling.sample`)."""
+        from .sampling import sample
+
+        return sample(self, times)
+
+    def dense(self, per_interval: int = 10) -> "Result":
+        """The plan at ``per_interval`` instants of every interval and both sides of every stance switch
+        (:func:`gaitopt.results.sampling.dense`)."""
+        from .sampling import dense
+
+        return dense(self, per_interval)
+
     # -- files -----------------------------------------------------------------------
     def timing_document(self) -> dict:
         """The content of ``timing.json``: the wall-clock timings [s] of the summary's ``solver`` block."""
