@@ -20,7 +20,7 @@ from gaitopt.errors import ProblemFileError
 ROOT = Path(__file__).resolve().parents[1]
 PROBLEMS = ROOT / "problems"
 GAITOPT = [sys.executable, "-m", "gaitopt"]
-SMALL = ["--set", "solver.nodes_per_phase=3", "--fps", "6", "--width", "480", "--dpi", "60"]
+SMALL = ["--set", "gait.step_height=0.03", "--fps", "6", "--width", "480", "--dpi", "60"]  # the file's value
 
 
 def run(argv, cwd, **kw):
@@ -31,7 +31,7 @@ def run(argv, cwd, **kw):
 
 @pytest.fixture(scope="module")
 def solved(tmp_path_factory):
-    """The main job at 3 nodes per phase, solved twice from a fresh folder with stderr a pipe."""
+    """The main job (with a --set of the file's own value), solved twice from a fresh folder, stderr a pipe."""
     cwd = tmp_path_factory.mktemp("job")
     first = run(["solve", PROBLEMS / "hexapod_tripod.toml", *SMALL], cwd)
     assert first.returncode == 0, first.stderr
@@ -93,8 +93,7 @@ def test_summary_holds_nominal_profile_and_bounds(solved):
     nominal = res.summary["nominal"]
     assert len(nominal["cost_density"]) == res.n_nodes
     h = np.diff(res.time)
-    assert np.dot(nominal["cost_density"][:-1], h) == pytest.approx(res.summary["solver"]["nominal_integral_J"],
-                                                                    rel=1e-9)
+    assert np.dot(nominal["cost_density"][:-1], h) == pytest.approx(nominal["integral_J"], rel=1e-12)
     assert nominal["integral_J"] > res.integral_J()
     assert res.summary["bounds"]["min_normal_force"] == 2.0
     lo, hi = res.summary["bounds"]["body_height"]
@@ -224,3 +223,50 @@ def test_unreachable_speed_blames_the_key_the_user_set(capsys):
     assert "key 'gait.speed'" in err and "gait.step_length" not in err and "cannot reach" in err
     with pytest.raises(ProblemFileError, match=r"key 'gait\.step_length'.*cannot reach"):
         gaitopt.load_problem(PROBLEMS / "hexapod_tripod.toml", {"gait.speed": None, "gait.step_length": 5.0})
+
+
+# ------------------------------------------------------------------------------ export
+
+def test_export_at_controller_rate(solved, tmp_path):
+    _, folders, _, _, _ = solved
+    res = gaitopt.load_result(folders[0])
+    out = run(["export", folders[0], "--rate", "250", "-o", tmp_path / "plan.csv"], tmp_path)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == f"plan at 250 Hz written to {tmp_path / 'plan.csv'}"
+    import csv
+
+    with open(tmp_path / "plan.csv") as f:
+        rows = list(csv.reader(f))
+    header, data = rows[0], np.array(rows[1:], dtype=float)
+    assert header == list(res.columns()) and len(data) == 251  # 0 .. 1 s inclusive
+    col = {h: data[:, i] for i, h in enumerate(header)}
+    np.testing.assert_allclose(np.diff(col["time"]), 0.004, rtol=1e-9)
+    # stance flags: the tripod switches at 0.5 s; at the switch the row belongs to the new stance set
+    k = int(np.flatnonzero(np.isclose(col["time"], 0.5))[0])
+    assert col["stance_RF"][k - 1] == 0 and col["stance_RF"][k] == 1 and col["stance_RM"][k] == 0
+    # at the node instants the export equals the node rows (the same plan, its own dynamics)
+    nodes = run(["export", folders[0], "--rate", "10", "--format", "npz", "-o", tmp_path / "n.npz"], tmp_path)
+    assert nodes.returncode == 0, nodes.stderr
+    z = np.load(tmp_path / "n.npz")
+    meta = json.loads(str(z["__meta__"]))
+    assert meta["rate_hz"] == 10.0 and meta["legs"] == list(res.machine.leg_names)
+    cols = res.columns()
+    for name in ("base_x", "base_z", "base_roll", "base_vx", "RM_femur_q", "RM_femur_dq", "LH_tibia_gdf", "LF_Fz"):
+        np.testing.assert_allclose(z[name][:-1], cols[name][:-1], rtol=1e-6, atol=1e-7, err_msg=name)
+    js = run(["export", folders[0], "--rate", "5", "--format", "json"], tmp_path)
+    assert js.returncode == 0, js.stderr
+    doc = json.loads((folders[0] / "plan_5hz.json").read_text())
+    assert doc["n_rows"] == 6 and len(doc["columns"]["LM_tibia_gdf"]) == 6
+    (folders[0] / "plan_5hz.json").unlink()
+
+
+@pytest.mark.parametrize("argv, words", [
+    (["--rate", "0"], "rate must be a finite number"),
+    (["--rate", "nan"], "rate must be a finite number"),
+    (["--rate", "1e9"], "more than"),
+    (["--rate", "10", "-o", "/nonexistent/dir/x.csv"], "cannot write"),
+])
+def test_export_bad_input_one_line(solved, tmp_path, argv, words):
+    _, folders, _, _, _ = solved
+    out = run(["export", folders[0], *argv], tmp_path)
+    assert out.returncode == 2 and len(out.stderr.strip().splitlines()) == 1 and words in out.stderr

@@ -219,7 +219,8 @@ def _with_nominal_profile(sol, solver):
         J = np.concatenate([J, J[:1]])
     if J.size != res.n_nodes:
         return sol
-    nominal = {"cost_density": [float(v) for v in J], "integral_J": sol.nominal_integral}
+    # the integral by the same node quadrature as Result.integral_J, so that the two compare
+    nominal = {"cost_density": [float(v) for v in J], "integral_J": float(np.dot(J[:-1], np.diff(res.time)))}
     st = sol.problem.settings
     bounds = {"min_normal_force": float(st.min_normal_force), "body_height": [float(v) for v in st.height_bounds],
               "attitude": float(st.attitude_bound), "effort_limits": bool(st.effort_limits),

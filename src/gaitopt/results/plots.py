@@ -145,7 +145,7 @@ def title(result, what: str) -> str:
         if "cycle_time" in gait:
             bits.append(f"cycle {gait['cycle_time']:g} s")
     bits.append(f"\u222bJ* dt = {result.integral_J():.4g}")
-    nominal = s.get("solver", {}).get("nominal_integral_J") if isinstance(s.get("solver"), dict) else None
+    nominal = s.get("nominal", {}).get("integral_J") if isinstance(s.get("nominal"), dict) else None
     if isinstance(nominal, (int, float)) and nominal and s.get("solver", {}).get("iterations", 0):
         bits[-1] += f" ({100 * (result.integral_J() / nominal - 1):+.1f} % vs nominal)"
     return f"{name or result.machine.name}: {what}\n" + ", ".join(bits)

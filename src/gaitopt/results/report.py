@@ -199,7 +199,7 @@ def report_html(result, *, gif=None) -> str:
             ("duration", f"{result.duration:.4g} s, {result.n_nodes} nodes"),
             ("formulation", s.get("formulation")),
             ("solver status", solver.get("status")), ("iterations", solver.get("iterations"))]
-    nominal = solver.get("nominal_integral_J")
+    nominal = s.get("nominal", {}).get("integral_J") if isinstance(s.get("nominal"), dict) else None
     J = result.integral_J()
     rows.append(("integral of J*", f"{J:.6g}" + (f" (nominal program {nominal:.6g}, {100 * (J / nominal - 1):+.2f} %)"
                                                  if isinstance(nominal, (int, float)) and nominal else "")))

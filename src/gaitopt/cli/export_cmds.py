@@ -1,0 +1,37 @@
+"""The ``export`` command: the plan of a result at a controller's rate."""
+from __future__ import annotations
+
+from pathlib import Path
+
+from .core import command
+
+
+@command("export")
+def _add_export(subparsers):
+    p = subparsers.add_parser(
+        "export", help="write the plan at a controller's rate (CSV, NPZ or JSON)",
+        description="Evaluate the plan of RESULT_DIR at RATE samples per second (the body from the interval's "
+                    "integration, the joints from the feet by inverse kinematics, the driving forces from the "
+                    "distribution at each instant, stance flags per leg; at a stance switch an instant belongs "
+                    "to the new stance set) and write it atomically. Columns as in trajectory.csv.")
+    p.add_argument("result", type=Path, metavar="RESULT_DIR")
+    p.add_argument("--rate", type=float, required=True, metavar="HZ", help="samples per second [Hz]")
+    p.add_argument("--format", dest="fmt", choices=("csv", "npz", "json"), default=None,
+                   help="file format (default: from the suffix of -o, else csv)")
+    p.add_argument("-o", "--output", type=Path, default=None, metavar="OUT",
+                   help="output file (default RESULT_DIR/plan_<RATE>hz.<format>)")
+    p.set_defaults(run=_run_export)
+    return p
+
+
+def _run_export(args) -> int:
+    from ..results.export import write_export
+    from ..results.result import load_result
+
+    res = load_result(args.result)
+    fmt = args.fmt or (args.output.suffix.lstrip(".").lower() if args.output is not None
+                       and args.output.suffix.lstrip(".").lower() in ("csv", "npz", "json") else "csv")
+    out = args.output if args.output is not None else Path(args.result) / f"plan_{args.rate:g}hz.{fmt}"
+    path = write_export(res, out, args.rate, fmt)
+    print(f"plan at {args.rate:g} Hz written to {path}")
+    return 0
