@@ -287,3 +287,37 @@ def test_plots_of_every_grid_shape(tmp_path):
         assert set(figs) == {"integral_J.png", "peak_gdf.png", "peak_gdf_joints.png", "feasibility.png"}
         for name, fig in figs.items():
             fig.savefig(tmp_path / name)
+
+
+def test_sweep_plots_units_relative_colour_scale_and_both_sides():
+    import numpy as np
+
+    from gaitopt.sweeps.plots import colour_scale, figures, key_label
+
+    assert key_label("gait.speed") == "gait.speed [m/s]" and key_label("constraints.mu") == "constraints.mu"
+    assert key_label("constraints.min_normal_force") == "constraints.min_normal_force [N]"
+    # a 1 % range is coloured as 0 .. 1 % above the minimum, and the colour bar says so
+    Z = np.array([[0.100, 0.1005], [0.1008, 0.101]])
+    C, suffix, (lo, hi) = colour_scale(Z)
+    np.testing.assert_allclose(C, [[0.0, 0.5], [0.8, 1.0]], atol=1e-9)
+    assert "% above the minimum 0.1" in suffix and (lo, hi) == (0.1, 0.101)
+    C, suffix, _ = colour_scale(np.array([[1.0, 2.0]]))
+    assert suffix == "" and C.tolist() == [[1.0, 2.0]]
+    keys, points = make_points({"gait.speed": [0.1, 0.2], "constraints.mu": [0.4, 0.6]})
+    rows = [{"index": i, **p, "status_kind": "solved", "integral_J": 0.1 * (1 + 0.003 * i), "peak_gdf_max": 1.0,
+             "peak_gdf_RF_coxa": 0.5, "peak_gdf_RF_femur": 1.0, "peak_gdf_RF_tibia": 0.7,
+             "peak_gdf_LF_coxa": 0.5, "peak_gdf_LF_femur": 1.0, "peak_gdf_LF_tibia": 0.7}
+            for i, p in enumerate(points)]
+    figs = figures(rows, keys)
+    ax = figs["integral_J.png"].axes[0]
+    assert ax.get_xlabel() == "gait.speed [m/s]" and ax.get_ylabel() == "constraints.mu"
+    bar = figs["integral_J.png"].axes[1]
+    assert "% above the minimum" in bar.get_ylabel()
+    np.testing.assert_allclose(ax.images[0].get_array().max(), 0.9, rtol=1e-9)  # 0.9 % range, shown as 0 .. 0.9
+    joints = figs["peak_gdf_joints.png"]
+    first = joints.axes[0]  # joint 1 of the first key: RF and LF equal, drawn distinguishably
+    rf, lf = first.lines[0], first.lines[1]
+    np.testing.assert_array_equal(rf.get_ydata(), lf.get_ydata())
+    assert (rf.get_linestyle(), lf.get_linestyle()) == ("-", "--")
+    assert rf.get_marker() != lf.get_marker() and lf.get_markerfacecolor() == "none"
+    assert rf.get_color() != lf.get_color()

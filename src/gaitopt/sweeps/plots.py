@@ -19,7 +19,7 @@ import numpy as np
 
 from .folder import MANIFEST, rebuild_summary
 
-__all__ = ["plot_sweep", "figures", "PLOTS"]
+__all__ = ["plot_sweep", "figures", "PLOTS", "UNITS", "key_label", "colour_scale"]
 
 PLOTS = ("integral_J.png", "peak_gdf.png", "peak_gdf_joints.png", "feasibility.png")
 _COLORS = {"solved": "tab:green", "failed": "tab:red", "not_done": "0.7"}
@@ -46,6 +46,45 @@ def _save(fig, path: Path) -> Path:
     finally:
         tmp.unlink(missing_ok=True)
     return path
+
+
+#: Units of the keys a sweep varies (dotted problem-file keys); a key not listed is shown without one.
+UNITS = {
+    "gait.speed": "m/s", "gait.cycle_time": "s", "gait.step_length": "m", "gait.step_height": "m",
+    "gait.body_height": "m", "gait.duty_factor": "1", "gait.n_cycles": "1",
+    "constraints.mu": "1", "constraints.min_normal_force": "N", "constraints.height_margin": "m",
+    "constraints.attitude": "rad", "constraints.body_height": "m",
+    "cost.regularization": "1", "solver.nodes_per_phase": "1", "solver.max_iter": "1", "solver.tol": "1",
+}
+
+
+def key_label(key: str) -> str:
+    """``"gait.speed [m/s]"``: a swept key with its unit from :data:`UNITS` (dimensionless: none shown)."""
+    unit = UNITS.get(key)
+    if unit is None and key.startswith("cost.weights."):
+        unit = "1"
+    return f"{key} [{unit}]" if unit and unit != "1" else key
+
+
+#: A colour scale whose values span less than this fraction of their size shows the deviation in %.
+RELATIVE_BELOW = 0.1
+
+
+def colour_scale(Z):
+    """``(C, label_suffix, (lo, hi))``: what a heatmap colours, honest about a narrow range.
+
+    When the finite values of ``Z`` span less than :data:`RELATIVE_BELOW` of
+    their largest magnitude, the colours show the percentage above the minimum
+    (a 1 % range is coloured 0 .. 1 %, and says so); else the values themselves.
+    """
+    fin = Z[np.isfinite(Z)]
+    if fin.size == 0:
+        return Z, "", (np.nan, np.nan)
+    lo, hi = float(fin.min()), float(fin.max())
+    size = max(abs(lo), abs(hi))
+    if size > 0 and lo != 0 and (hi - lo) < RELATIVE_BELOW * size:
+        return 100.0 * (Z / lo - 1.0), f": % above the minimum {lo:.6g}", (lo, hi)
+    return Z, "", (lo, hi)
 
 
 def _fmt(v) -> str:
@@ -94,7 +133,7 @@ def _line(ax, rows, key, column, label, keys, marginal):
                 clip_on=False, label="failed", ms=8)
     _ticks(ax, pos, labels)
     others = [k for k in keys if k != key]
-    ax.set_xlabel(key + (f" (zipped with {', '.join(others)})" if others and not marginal else ""))
+    ax.set_xlabel(key_label(key) + (f" (zipped with {', '.join(others)})" if others and not marginal else ""))
     ax.set_ylabel(label)
     ax.grid(alpha=0.3)
     if bad or marginal:
@@ -108,16 +147,20 @@ def _heatmap(fig, ax, rows, keys, column, label):
     for r, a, b in zip(rows, x, y):
         Z[np.searchsorted(ys, b), np.searchsorted(xs, a)] = _num(r.get(column)) if r["status_kind"] == "solved" \
             else np.nan
-    im = ax.imshow(Z, origin="lower", aspect="auto", cmap="viridis", interpolation="nearest")
+    C, suffix, (lo, hi) = colour_scale(Z)
+    im = ax.imshow(C, origin="lower", aspect="auto", cmap="viridis", interpolation="nearest")
     ax.set_xticks(range(len(xs)), xl if xl else [_fmt(float(v)) for v in xs], rotation=45, ha="right")
     ax.set_yticks(range(len(ys)), yl if yl else [_fmt(float(v)) for v in ys])
-    ax.set_xlabel(keys[0])
-    ax.set_ylabel(keys[1])
+    ax.set_xlabel(key_label(keys[0]))
+    ax.set_ylabel(key_label(keys[1]))
+    if np.isfinite(lo):
+        ax.set_title(f"range {lo:.4g} .. {hi:.4g} ({100 * (hi - lo) / max(abs(lo), abs(hi), 1e-300):.2g} % of "
+                     "the largest)", fontsize=9)
     if Z.size <= 144:
         for (i, j), v in np.ndenumerate(Z):
             ax.text(j, i, f"{v:.3g}" if np.isfinite(v) else "x", ha="center", va="center", fontsize=7,
                     color="w" if np.isfinite(v) else _COLORS["failed"])
-    fig.colorbar(im, ax=ax, label=label)
+    fig.colorbar(im, ax=ax, label=label + suffix)
     return xs, ys
 
 
@@ -136,27 +179,54 @@ def _metric(rows, keys, zipped, column, label, title):
     return fig
 
 
+def _side(joint: str) -> str:
+    """``"left"``, ``"right"`` or ``""`` from a joint name's leg prefix (LF, FL, RL: left; RF, FR, RR: right)."""
+    leg = joint.split("_")[0].upper()
+    if len(leg) in (1, 2) and "L" in leg:
+        return "left"
+    if len(leg) in (1, 2) and "R" in leg:
+        return "right"
+    return ""
+
+
+_MARKERS = ("o", "s", "^", "D", "v", "P", "X", "*")
+
+
 def _joints(rows, keys, zipped):
+    """Peak |GDF| per joint: one panel per joint position (1, 2, 3) and swept key, a line per leg.
+
+    Every leg has its own colour and marker; left legs are dashed with open markers, right legs solid
+    with filled ones, so that the two sides stay visible where a symmetric machine makes them equal.
+    """
     cols = []
     for r in rows:
         cols += [c for c in r if c.startswith("peak_gdf_") and c != "peak_gdf_max" and c not in cols]
     if not cols:
         return None
     panels = keys[:1] if zipped else keys
-    fig = _figure(max(7.0, 4.5 * len(panels)) + 2.0, 4.5)
-    for ax, k in zip(fig.subplots(1, len(panels), squeeze=False)[0], panels):
+    fig = _figure(12.0, 1.0 + 3.2 * len(panels))
+    axes = fig.subplots(len(panels), 3, squeeze=False, sharey="col")
+    for row, k in zip(axes, panels):
         x, pos, labels = _axis(rows, k)
         xs = np.unique(x)
-        for n, c in enumerate(cols):  # joints come leg by leg: a colour per leg, a line style per joint
+        for n, c in enumerate(cols):  # joints come leg by leg: three per leg
+            name = c[len("peak_gdf_"):]
+            leg, i = n // 3, n % 3
+            side = _side(name)
             y = np.array([_num(r.get(c)) if r["status_kind"] == "solved" else np.nan for r in rows])
             m = [np.nanmax(y[x == v]) if np.any(np.isfinite(y[x == v])) else np.nan for v in xs]
-            ax.plot(xs, m, marker=".", ls=("-", "--", ":")[n % 3], color=f"C{(n // 3) % 10}", lw=1,
-                    label=c[len("peak_gdf_"):])
-        _ticks(ax, pos, labels)
-        ax.set_xlabel(k)
-        ax.set_ylabel("peak |GDF| [N m or N]" + ("" if len(keys) == 1 or zipped else ", max over the other keys"))
-        ax.grid(alpha=0.3)
-    ax.legend(fontsize=6, ncol=1 + len(cols) // 12, loc="center left", bbox_to_anchor=(1.01, 0.5))
+            left = side == "left"
+            row[i].plot(xs, m, marker=_MARKERS[leg % len(_MARKERS)], ms=8 if left else 5,
+                        mfc="none" if left else f"C{leg % 10}", ls="--" if left else "-", color=f"C{leg % 10}",
+                        lw=1.0, label=name.split("_")[0] if i == 0 else None)
+        for i, ax in enumerate(row):
+            _ticks(ax, pos, labels)
+            ax.set_xlabel(key_label(k))
+            ax.set_title(f"joint {i + 1}", fontsize=9)
+            ax.grid(alpha=0.3)
+        row[0].set_ylabel("peak |GDF| [N m or N]" + ("" if len(keys) == 1 or zipped else "\nmax over the other keys"))
+    fig.legend(*axes[0][0].get_legend_handles_labels(), loc="outside right upper", fontsize=8, frameon=False,
+               title="leg (left: dashed, open)", title_fontsize=8)
     fig.suptitle("Peak generalised driving force per joint")
     return fig
 
@@ -177,8 +247,8 @@ def _feasibility(rows, keys, zipped):
                   cmap=ListedColormap([_COLORS[k] for k in _KINDS]))
         ax.set_xticks(range(len(xs)), xl if xl else [_fmt(float(v)) for v in xs], rotation=45, ha="right")
         ax.set_yticks(range(len(ys)), yl if yl else [_fmt(float(v)) for v in ys])
-        ax.set_xlabel(keys[0])
-        ax.set_ylabel(keys[1])
+        ax.set_xlabel(key_label(keys[0]))
+        ax.set_ylabel(key_label(keys[1]))
         ax.set_xticks(np.arange(len(xs) + 1) - 0.5, minor=True)
         ax.set_yticks(np.arange(len(ys) + 1) - 0.5, minor=True)
         ax.grid(which="minor", color="w", lw=1.5)
@@ -196,7 +266,7 @@ def _feasibility(rows, keys, zipped):
                 ax.scatter(x[sel], np.zeros(len(sel)), s=60, color=_COLORS[k], label=k.replace("_", " "))
         ax.set_yticks([])
         _ticks(ax, pos, labels)
-        ax.set_xlabel(keys[0] + (f" (zipped with {', '.join(keys[1:])})" if len(keys) > 1 else ""))
+        ax.set_xlabel(key_label(keys[0]) + (f" (zipped with {', '.join(keys[1:])})" if len(keys) > 1 else ""))
         ax.legend(fontsize=8, ncol=3, loc="upper center", bbox_to_anchor=(0.5, 1.35))
     else:
         fig = _figure(4.5 * len(keys), 4.0)
@@ -210,7 +280,7 @@ def _feasibility(rows, keys, zipped):
                 ax.bar(xs, n, width, bottom=bottom, color=_COLORS[k], label=k.replace("_", " "))
                 bottom += n
             _ticks(ax, pos, labels)
-            ax.set_xlabel(key)
+            ax.set_xlabel(key_label(key))
             ax.set_ylabel("points")
         ax.legend(fontsize=8)
     fig.suptitle(f"Feasibility: {kinds.count('solved')} solved, {kinds.count('failed')} failed, "
