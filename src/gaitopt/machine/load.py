@@ -107,7 +107,8 @@ def load_machine(path, *, _depth: int = 0, **kw):
     Parameters
     ----------
     path : str or Path
-        A ``.urdf`` file (read by :func:`load_urdf`), or a ``.toml`` machine or
+        A ``.urdf`` file (read by :func:`load_urdf`; ``"example-robot-data:<path>"``
+        names one of that package), or a ``.toml`` machine or
         problem file whose ``machine`` key is a ``[machine]`` table or names a
         machine file (see :func:`resolve_machine`).
     **kw
@@ -124,6 +125,8 @@ def load_machine(path, *, _depth: int = 0, **kw):
     URDFError
         An invalid URDF.
     """
+    if str(path).startswith(ROBOT_DATA):
+        path = machine_path(str(path))
     path = Path(path)
     suffix = path.suffix.lower()
     if suffix not in (".urdf", ".toml"):
