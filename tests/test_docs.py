@@ -41,7 +41,7 @@ def test_problem_file_reference_lists_every_key_with_its_default():
     for table, defaults in DEFAULTS.items():
         for k, v in defaults.items():
             cell = rows[f"{table}.{k}"][1]
-            want = {True: "true", False: "false"}.get(v, f'"{v}"' if isinstance(v, str) else repr(v))
+            want = ("true" if v else "false") if isinstance(v, bool) else (f'"{v}"' if isinstance(v, str) else repr(v))
             assert want in cell.replace("`", "") or (isinstance(v, float) and f"{v:g}" in cell), \
                 f"`{table}.{k}`: default {want} not in {cell!r}"
 

@@ -326,7 +326,9 @@ def _machine_from_tree(tree, root_el, file, feet, base):
             bad = sorted({tree.joint(n).type for n in chain} & set(_UNSUPPORTED))
             note = f" (unsupported joint types: {', '.join(bad)})" if bad else ""
             raise URDFError(f"the moving branch {' -> '.join(chain)} from '{j1.parent}' has {len(chain)} "
-                            f"moving joints{note}; every leg needs a chain of exactly 3", file=file)
+                            f"moving joints{note}; every leg needs a chain of exactly 3"
+                            + ("" if note else "; if this branch is not a leg (an arm, a head), lock its joints: "
+                               f"lock = {{{chain[0]} = 0.0, ...}} in the [machine] table"), file=file)
         names = [j.name for j, _ in steps]
         legs.append((names, steps, last_members))
 
@@ -352,7 +354,7 @@ def _machine_from_tree(tree, root_el, file, feet, base):
         raise URDFError(e.reason, file=file, leg=e.leg) from None
 
 
-def load_urdf_string(text, feet=None, base=None, file="<string>") -> Machine:
+def load_urdf_string(text, feet=None, base=None, file="<string>", locked=None) -> Machine:
     """Read a URDF document given as text or bytes; see :func:`load_urdf`.
 
     Parameters
@@ -366,11 +368,14 @@ def load_urdf_string(text, feet=None, base=None, file="<string>") -> Machine:
     """
     data = text.encode("utf-8") if isinstance(text, str) else bytes(text)
     root = _safe_tree(data, file)
+    if locked:  # joints of an arm, a head...: fixed at the given positions (urdf_lock.py)
+        from .urdf_lock import lock_joints
+        lock_joints(root, locked, file)
     tree = _Tree(_yourdfpy_robot(root, file), file)
     return _machine_from_tree(tree, root, file, feet, base)
 
 
-def load_urdf(path, feet=None, base=None) -> Machine:
+def load_urdf(path, feet=None, base=None, locked=None) -> Machine:
     """Read a URDF file as a walking machine with three-joint legs.
 
     Parameters
@@ -383,6 +388,10 @@ def load_urdf(path, feet=None, base=None) -> Machine:
         link. By default it is the origin of the leaf link below the third joint.
     base : str, optional
         The body link (default: the root link). It must be fixed to the root.
+    locked : dict, optional
+        ``{joint_name: position}`` [rad or m]: moving joints to fix at that position
+        before the legs are sought, e.g. the joints of an arm
+        (:func:`gaitopt.machine.urdf_lock.lock_joints`).
 
     Returns
     -------
@@ -406,7 +415,7 @@ def load_urdf(path, feet=None, base=None) -> Machine:
         data = path.read_bytes()
     except OSError as e:
         raise URDFError(f"cannot read the file ({e.strerror})", file=path) from None
-    return load_urdf_string(data, feet=feet, base=base, file=path)
+    return load_urdf_string(data, feet=feet, base=base, file=path, locked=locked)
 
 
 # --------------------------------------------------------------------------- example-robot-data
