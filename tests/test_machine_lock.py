@@ -78,3 +78,29 @@ def hexapod_table():
     from gaitopt.machine import machine_to_table
 
     return machine_to_table(hexapod())
+
+
+@pytest.mark.parametrize("which", ["hexapod_tripod", "paper_example", "quadruped_crawl"])
+def test_exported_urdf_has_shapes_a_viewer_shows(which, tmp_path):
+    """Every link of the export has a visual and a collision shape; the scene a URDF library builds from
+    them covers every foot, and the machine reads back unchanged."""
+    import yourdfpy
+
+    from gaitopt import cli
+    from gaitopt.results.animation import skeleton
+
+    out = tmp_path / "m.urdf"
+    assert cli.main(["export-urdf", f"problems/{which}.toml", "-o", str(out)]) == 0
+    root = etree.parse(str(out)).getroot()
+    for link in root.findall("link"):
+        assert link.find("visual/geometry") is not None and link.find("collision/geometry") is not None, \
+            link.get("name")
+    m = gaitopt.load_machine(out)
+    assert m == gaitopt.load_machine(f"problems/{which}.toml")
+    u = yourdfpy.URDF.load(str(out), build_scene_graph=True, load_meshes=True)
+    lo, hi = u.scene.bounds
+    pts = skeleton(m, np.zeros(3), np.eye(3), np.zeros((m.n_legs, 3))).reshape(-1, 3)
+    feet = pts.reshape(m.n_legs, -1, 3)[:, -1]
+    assert np.all(feet >= lo - 1e-9) and np.all(feet <= hi + 1e-9)
+    extent = pts.max(axis=0) - pts.min(axis=0)  # the stick figure's box: no shape far off the machine
+    assert np.all(hi - lo < extent + 0.25 * extent.max())
