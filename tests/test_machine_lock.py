@@ -104,3 +104,23 @@ def test_exported_urdf_has_shapes_a_viewer_shows(which, tmp_path):
     assert np.all(feet >= lo - 1e-9) and np.all(feet <= hi + 1e-9)
     extent = pts.max(axis=0) - pts.min(axis=0)  # the stick figure's box: no shape far off the machine
     assert np.all(hi - lo < extent + 0.25 * extent.max())
+
+
+def test_foot_spheres_put_the_contact_at_the_sphere_tip(tmp_path):
+    path = example_robot_data_path("go1_description/urdf/go1.urdf")
+    plain, tips = load_urdf(path), load_urdf(path, foot_spheres=True)
+    root = etree.parse(str(path)).getroot()
+    radius = float(root.find("link[@name='FR_foot']/collision/geometry/sphere").get("radius"))
+    assert radius == 0.02
+    for a, b in zip(plain.legs, tips.legs):
+        c, t = np.asarray(a.foot), np.asarray(b.foot)
+        np.testing.assert_allclose(np.linalg.norm(t - c), radius, rtol=1e-12)  # one radius further
+        np.testing.assert_allclose(np.cross(t, c), 0.0, atol=1e-15)  # along the shin
+        assert np.linalg.norm(t) > np.linalg.norm(c)
+    assert tips.total_mass == plain.total_mass
+    m = machine_from_table({"urdf": "example-robot-data:go1_description/urdf/go1.urdf", "foot_spheres": True},
+                           tmp_path / "p.toml")
+    assert m == tips
+    with pytest.raises(URDFError, match="no leg's foot point is the centre of a collision sphere"):
+        load_urdf_string(machine_to_urdf(hexapod()).replace("<sphere", "<box size='1 1 1'/><x").replace(
+            "<x radius", "<x r"), foot_spheres=True)

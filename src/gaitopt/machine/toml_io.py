@@ -9,6 +9,7 @@ Schema (every key is checked; unknown keys are errors)::
     #   urdf = "robots/x.urdf"
     #   base = "trunk"                   # optional body link
     #   lock = { joint1 = 0.0 }          # optional: joints fixed at a position [rad or m] (an arm)
+    #   foot_spheres = true              # optional: contact at the tip of each foot's collision sphere
     #   [machine.feet.FL]                # optional foot override per leg
     #   link = "FL_FOOT"
     #   offset = [0, 0, -0.02]
@@ -61,7 +62,7 @@ from .model import Inertial, Joint, Leg, Link, Machine
 
 __all__ = ["machine_from_table", "machine_to_table", "dump_machine_toml", "load_machine_toml"]
 
-_MACHINE_KEYS = ("name", "gravity", "urdf", "base", "feet", "lock", "body", "legs")
+_MACHINE_KEYS = ("name", "gravity", "urdf", "base", "feet", "lock", "foot_spheres", "body", "legs")
 _INERTIAL_KEYS = ("mass", "com", "inertia", "box", "rod")
 _BODY_KEYS = ("name",) + _INERTIAL_KEYS
 _LINK_KEYS = _BODY_KEYS
@@ -285,7 +286,10 @@ def _from_urdf(r: _Reader, tbl, key_prefix):
             raise r.error(f"must be a table of joint = position (rad or m), got {_kind(tbl['lock'])}", lk)
         locked = {name: r.number(v, f"{lk}.{name}") for name, v in tbl["lock"].items()}
     try:
-        machine = load_urdf(path, feet=feet, base=base, locked=locked)
+        spheres = tbl.get("foot_spheres", False)
+        if not isinstance(spheres, bool):
+            raise r.error(f"must be true or false, got {_kind(spheres)}", f"{key_prefix}.foot_spheres")
+        machine = load_urdf(path, feet=feet, base=base, locked=locked, foot_spheres=spheres)
     except URDFError as e:
         raise r.error(str(e), f"{key_prefix}.urdf") from e
     return machine
@@ -324,7 +328,7 @@ def machine_from_table(table: dict, file, key_prefix: str = "machine") -> Machin
             return Machine(name or m.name, m.body, m.legs, m.gravity if gravity is None else gravity)
         except ModelError as e:
             raise r.error(e.reason, key_prefix) from None
-    for k in ("feet", "base", "lock"):
+    for k in ("feet", "base", "lock", "foot_spheres"):
         if k in tbl:
             raise r.error(f"'{k}' applies only together with 'urdf'", f"{key_prefix}.{k}")
     missing = [k for k in ("name", "body", "legs") if k not in tbl]

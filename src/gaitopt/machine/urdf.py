@@ -354,7 +354,7 @@ def _machine_from_tree(tree, root_el, file, feet, base):
         raise URDFError(e.reason, file=file, leg=e.leg) from None
 
 
-def load_urdf_string(text, feet=None, base=None, file="<string>", locked=None) -> Machine:
+def load_urdf_string(text, feet=None, base=None, file="<string>", locked=None, foot_spheres=False) -> Machine:
     """Read a URDF document given as text or bytes; see :func:`load_urdf`.
 
     Parameters
@@ -372,10 +372,14 @@ def load_urdf_string(text, feet=None, base=None, file="<string>", locked=None) -
         from .urdf_lock import lock_joints
         lock_joints(root, locked, file)
     tree = _Tree(_yourdfpy_robot(root, file), file)
-    return _machine_from_tree(tree, root, file, feet, base)
+    machine = _machine_from_tree(tree, root, file, feet, base)
+    if foot_spheres:  # contact at the tip of each foot's collision sphere (urdf_feet.py)
+        from .urdf_feet import sphere_tips
+        machine = sphere_tips(root, machine, file)
+    return machine
 
 
-def load_urdf(path, feet=None, base=None, locked=None) -> Machine:
+def load_urdf(path, feet=None, base=None, locked=None, foot_spheres=False) -> Machine:
     """Read a URDF file as a walking machine with three-joint legs.
 
     Parameters
@@ -392,6 +396,9 @@ def load_urdf(path, feet=None, base=None, locked=None) -> Machine:
         ``{joint_name: position}`` [rad or m]: moving joints to fix at that position
         before the legs are sought, e.g. the joints of an arm
         (:func:`gaitopt.machine.urdf_lock.lock_joints`).
+    foot_spheres : bool
+        Put each default foot point at the tip of the collision sphere centred there
+        (:func:`gaitopt.machine.urdf_feet.sphere_tips`), not at its centre.
 
     Returns
     -------
@@ -415,7 +422,7 @@ def load_urdf(path, feet=None, base=None, locked=None) -> Machine:
         data = path.read_bytes()
     except OSError as e:
         raise URDFError(f"cannot read the file ({e.strerror})", file=path) from None
-    return load_urdf_string(data, feet=feet, base=base, file=path, locked=locked)
+    return load_urdf_string(data, feet=feet, base=base, file=path, locked=locked, foot_spheres=foot_spheres)
 
 
 # --------------------------------------------------------------------------- example-robot-data
