@@ -116,6 +116,12 @@ def bounds_reached(result, rel: float = 0.01) -> list:
         h = result.base_position @ result.up
         add("body height (max)", "", h, float(b["body_height"][1]), "m")
         add("body height (min)", "", h, float(b["body_height"][0]), "m", upper=False)
+    if b.get("velocity_limits", True):
+        for j, leg in enumerate(result.machine.legs):
+            for i, joint in enumerate(leg.joints):
+                if joint.velocity is not None and np.isfinite(joint.velocity):
+                    add("joint velocity", joint.name, np.abs(result.dq[:, j, i]), joint.velocity,
+                        "rad/s" if joint.revolute else "m/s")
     if b.get("attitude") is not None:
         add("body tilt", "", plotting.tilt(result), float(b["attitude"]), "rad")
     return out
@@ -235,6 +241,19 @@ def report_html(result, *, gif=None) -> str:
     else:
         parts.append("<p class=\"ok\">No constraint is within 1 % of its bound at the nodes.</p>")
 
+    dense = s.get("dense_check") if isinstance(s.get("dense_check"), dict) else None
+    if dense and isinstance(dense.get("items"), list):
+        verdict = "holds" if dense.get("holds") else "FAILS"
+        parts.append(f"<h3>Between the nodes</h3><p class=\"{'ok' if dense.get('holds') else 'violated'}\">"
+                     f"The plan evaluated at {e(_fmt(dense.get('instants')))} instants "
+                     f"({e(_fmt(dense.get('samples_per_interval')))} per interval and both sides of every stance "
+                     f"switch) {verdict} within the relative tolerance {e(_fmt(dense.get('tol')))}.</p>")
+        items = [it for it in dense["items"] if isinstance(it, dict)]
+        parts.append(_table([[it.get("name"), it.get("where"), it.get("time"), it.get("value"), it.get("bound"),
+                              it.get("unit"), "margin" if (it.get("excess") or 0) <= 0 else "excess",
+                              abs(it.get("excess") or 0.0), "holds" if it.get("holds") else "VIOLATED"]
+                             for it in items],
+                            ["constraint", "where", "t [s]", "worst value", "bound", "unit", "", "by", "status"]))
     parts.append("<h2 id=\"plots\">Plots</h2>")
     captions = {"force_profiles": "Joint driving forces (GDF) per leg, effort limits dashed, stance shaded.",
                 "foot_reactions": "Normal and tangential foot forces and friction-cone usage, bounds dashed.",
