@@ -530,3 +530,22 @@ def test_save_load_round_trip(case, tmp_path):
     assert back.integral_J() == sol.integral
     assert back.machine.leg_names == r.machine.leg_names
     assert back.machine.total_mass == pytest.approx(r.machine.total_mass, rel=1e-12)
+
+
+def test_export_and_report_of_every_problem(case, tmp_path):
+    """The plan of every shipped problem exports at a controller's rate and renders as report.html."""
+    from gaitopt.results.export import controller_times, write_export
+    from gaitopt.results.report import report_html
+
+    res = case.result
+    path = write_export(res, tmp_path / "plan.npz", 50.0)
+    z = np.load(path)
+    t = controller_times(res, 50.0)
+    np.testing.assert_array_equal(z["time"], t)
+    assert len(t) == int(round(res.duration * 50)) + 1
+    want = case.problem.program.stance_at(t)  # the program's own stance sets (new set at a switch)
+    for j, leg in enumerate(case.problem.machine.leg_names):
+        np.testing.assert_array_equal(z[f"stance_{leg}"], want[:, j].astype(int), err_msg=leg)
+    assert all(np.all(np.isfinite(z[k])) for k in z.files if k != "__meta__")
+    html = report_html(res)
+    assert html.count("data:image/png;base64,") == 5 and case.problem.name in html
