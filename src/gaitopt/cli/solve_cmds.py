@@ -133,6 +133,17 @@ def _print_solution(console, sol) -> None:
                                         f"{'excess' if item.excess > 0 else 'margin'} {abs(item.excess):.3g} {item.unit}"
                                         + ("" if item.holds else "  VIOLATED"))
     console.print(t)
+    active = res.summary.get("active_set") or []
+    if active:
+        a = Table(title="active bounds (share of the horizon they are active for)")
+        for col in ("bound", "side", "share", "points", "from", "to"):
+            a.add_column(col)
+        for e in active[:12]:
+            a.add_row(e["what"], e["side"], f"{100 * e['share']:.0f} %", str(e["points"]), f"{e['first']:.3g} s",
+                      f"{e['last']:.3g} s")
+        if len(active) > 12:
+            a.add_row(f"... {len(active) - 12} more in summary.json", "", "", "", "", "")
+        console.print(a)
     g = Table(title="peak |GDF| per joint")
     g.add_column("leg")
     for i in range(3):
@@ -151,16 +162,14 @@ def _run_solve(args) -> int:
 
     from ..errors import SolveError
     from ..optimize.problem import load_problem
-    from ..optimize.solver import Solver
+    from ..optimize.solver import solve
 
     problem = load_problem(args.problem, args.overrides)
     err = Console(stderr=True)
     progress = None if args.quiet else _progress_printer(problem.name, err)
     if progress is not None:
         progress.say(f"building the NLP of {problem.name} ...")
-    solver = Solver(problem, progress=progress)
-    sol = solver.solve()
-    sol = _with_nominal_profile(sol, solver)
+    sol = _with_nominal_profile(solve(problem, progress=progress))
     console = Console()
     _print_solution(console, sol)
     if not sol.success:
@@ -168,6 +177,10 @@ def _run_solve(args) -> int:
         first = sol.violations[0] if sol.violations else None
         where = (f"; worst: {first['what']} violated by {first['amount']:.3g} {first.get('unit', '')} at "
                  f"t={first['time']:.4g} s" if first else "")
+        if not first and sol.dense is not None and not sol.dense.holds:
+            bad = sol.dense.violations[0]
+            where = (f"; it holds at its points but not between them: {bad.name} passes its bound by "
+                     f"{bad.excess:.3g} {bad.unit} at t={bad.time:.4g} s ({bad.where})")
         raise SolveError(f"{problem.name}: no valid result ({sol.status}){where}; nothing was written")
     out = sol.result.save(_result_dir(args, problem), plots=not args.no_plots, plot_options=_plot_options(args))
     print(f"result written to {out}", flush=True)  # one line, never wrapped (logs, scripts)
@@ -200,32 +213,37 @@ class _progress_printer:
                   file=self.stream, flush=True)
 
 
-def _with_nominal_profile(sol, solver):
+def _with_nominal_profile(sol):
     """``sol`` whose result summary holds the nominal program's J* per node (``summary["nominal"]``,
-    drawn by the cost plot) and the problem's bounds (``summary["bounds"]``, drawn by the plots);
-    unchanged if the solver does not expose its nominal iterate."""
+    drawn by the cost plot) and the problem's bounds (``summary["bounds"]``, drawn by the plots).
+
+    The nominal program is the one :func:`gaitopt.optimize.solver.analyze` evaluates: the body on the
+    program's own motion (no rotation), the joints from the feet by inverse kinematics; its J* is
+    evaluated by the plan's own distribution at the node instants (:meth:`Result.sample`).
+    """
     import dataclasses
 
     import numpy as np
 
-    res = sol.result
-    if "nominal" in res.summary:
-        return sol
-    try:
-        J = np.asarray(solver.tr.evaluate(solver.tr.x0)["J"], dtype=float).reshape(-1)
-    except (AttributeError, KeyError, TypeError, ValueError):
-        return sol
-    if J.size == res.n_nodes - 1:  # the last node is the periodic image of the first
-        J = np.concatenate([J, J[:1]])
-    if J.size != res.n_nodes:
-        return sol
-    # the integral by the same node quadrature as Result.integral_J, so that the two compare
-    nominal = {"cost_density": [float(v) for v in J], "integral_J": float(np.dot(J[:-1], np.diff(res.time)))}
+    res, prob = sol.result, sol.problem
+    summary = dict(res.summary)
+    if "plan" in summary and "nominal" not in summary:
+        t = res.time
+        bp, bv, ba = prob.program.body_motion(t)
+        z = np.zeros_like(bp)
+        q = np.concatenate([prob.grid.q_guess, prob.grid.q_guess[:1]])
+        rows = dataclasses.replace(res, base_position=bp, base_rpy=z, base_velocity=bv, base_angular_velocity=z,
+                                   base_acceleration=ba, base_angular_acceleration=z, q=q,
+                                   summary={"plan": summary["plan"]})
+        J = rows.sample(t).cost_density
+        # the integral by the same node quadrature as Result.integral_J, so that the two compare
+        summary["nominal"] = {"cost_density": [float(v) for v in J],
+                              "integral_J": float(np.dot(J[:-1], np.diff(t)))}
     st = sol.problem.settings
     bounds = {"min_normal_force": float(st.min_normal_force), "body_height": [float(v) for v in st.height_bounds],
               "attitude": float(st.attitude_bound), "effort_limits": bool(st.effort_limits),
               "velocity_limits": bool(st.velocity_limits)}
-    summary = {**res.summary, "nominal": nominal, "bounds": bounds}
+    summary["bounds"] = bounds
     return dataclasses.replace(sol, result=dataclasses.replace(res, summary=summary))
 
 
@@ -236,7 +254,7 @@ def _run_analyze(args) -> int:
     from ..optimize.solver import analyze
 
     problem = load_problem(args.problem, args.overrides)
-    sol = analyze(problem)
+    sol = _with_nominal_profile(analyze(problem))
     console = Console()
     _print_solution(console, sol)
     if sol.violations:

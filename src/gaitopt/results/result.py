@@ -51,7 +51,7 @@ __all__ = ["Result", "load_result", "SCHEMA", "SCHEMA_VERSION", "TRAJECTORY_FILE
 #: Wall-clock timings [s] of the summary's ``solver`` block, written to :data:`TIMING_FILE` rather than
 #: ``summary.json`` so that solving the same problem again reproduces ``summary.json`` byte for byte.
 TIMING_FILE = "timing.json"
-TIMING_KEYS = ("wall_time", "build_time")
+TIMING_KEYS = ("wall_time", "build_time", "total_wall_time", "total_build_time")
 
 
 def _float_array(value, shape, name):
@@ -270,9 +270,13 @@ class Result:
         return {"value": float(u[k, j]), "leg": self.machine.leg_names[j], "time": float(self.time[k])}
 
     def headline(self) -> dict:
-        """Headline figures: ``integral_J``, ``peak_gdf``, ``worst_friction_usage``."""
-        return {"integral_J": self.integral_J(), "peak_gdf": self.peak_gdf(),
-                "worst_friction_usage": self.worst_friction_usage()}
+        """Headline figures: ``integral_J`` (the optimiser's own quadrature when the summary has it, else
+        :meth:`integral_J` of the rows), ``integral_J_nodes`` (:meth:`integral_J`), ``peak_gdf``,
+        ``worst_friction_usage``."""
+        nodes = self.integral_J()
+        own = (self.summary.get("solver") or {}).get("integral_J")
+        return {"integral_J": nodes if own is None else float(own), "integral_J_nodes": nodes,
+                "peak_gdf": self.peak_gdf(), "worst_friction_usage": self.worst_friction_usage()}
 
     def with_headline(self) -> "Result":
         """A copy whose ``summary["headline"]`` holds :meth:`headline`."""
