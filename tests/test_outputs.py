@@ -39,6 +39,8 @@ def solved(tmp_path_factory):
     snapshot = {p.name: p.read_bytes() for p in folders[0].iterdir()}
     second = run(["solve", PROBLEMS / "hexapod_tripod.toml", *SMALL], cwd)
     assert second.returncode == 0, second.stderr
+    nominal = run(["analyze", PROBLEMS / "hexapod_tripod.toml", *SMALL, "--no-plots"], cwd)
+    assert nominal.returncode == 0, nominal.stderr
     return cwd, folders, first, second, snapshot
 
 
@@ -52,7 +54,8 @@ def test_overrides_get_their_own_folder_named_in_the_output(solved, tmp_path):
     other = run(["analyze", PROBLEMS / "hexapod_tripod.toml", "--set", "gait.speed=0.08", "--no-plots"], cwd)
     assert other.returncode == 0, other.stderr
     names = sorted(p.name for p in (cwd / "results").iterdir())
-    assert len(names) == 2 and names[0].endswith("_nominal") and names[0] != folders[0].name + "_nominal"
+    assert len(names) == 3 and folders[0].name + "_nominal" in names  # the fixture's analyze, and this one
+    assert len({n.split("-")[1].split("_")[0] for n in names}) == 2
 
 
 def test_rerun_reproduces_every_committed_file_byte_for_byte(solved):
@@ -92,6 +95,8 @@ def test_summary_holds_nominal_profile_and_bounds(solved):
     res = gaitopt.load_result(folders[0])
     nominal = res.summary["nominal"]
     assert len(nominal["cost_density"]) == res.n_nodes
+    analyzed = gaitopt.load_result(folders[0].with_name(folders[0].name + "_nominal"))  # gaitopt analyze
+    np.testing.assert_allclose(nominal["cost_density"], analyzed.cost_density, rtol=1e-6)
     h = np.diff(res.time)
     assert np.dot(nominal["cost_density"][:-1], h) == pytest.approx(nominal["integral_J"], rel=1e-12)
     assert nominal["integral_J"] > res.integral_J()
