@@ -321,3 +321,14 @@ def test_sweep_plots_units_relative_colour_scale_and_both_sides():
     assert (rf.get_linestyle(), lf.get_linestyle()) == ("-", "--")
     assert rf.get_marker() != lf.get_marker() and lf.get_markerfacecolor() == "none"
     assert rf.get_color() != lf.get_color()
+
+
+def test_sweep_progress_without_a_terminal_is_one_line_per_finished_point(capsys):
+    from gaitopt.cli.sweep_cmd import plain_progress
+
+    report = plain_progress()
+    for done, running in ((0, 2), (0, 2), (1, 2), (1, 1), (2, 1), (3, 0)):
+        report({"total": 3, "done": done, "failed": int(done == 3), "running": running})
+    lines = capsys.readouterr().err.splitlines()
+    assert lines == ["sweep: 0/3 points done, 0 failed, 2 running", "sweep: 1/3 points done, 0 failed, 2 running",
+                     "sweep: 2/3 points done, 0 failed, 1 running", "sweep: 3/3 points done, 1 failed, 0 running"]

@@ -58,7 +58,7 @@ def _run_sweep(args) -> int:
             client = Client(args.scheduler, timeout="20s")
         except (OSError, ValueError) as e:
             raise SweepError(f"cannot connect to the Dask scheduler {args.scheduler}: {e}") from None
-    progress = False if args.quiet else (True if sys.stderr.isatty() else _plain_progress())
+    progress = False if args.quiet else (True if sys.stderr.isatty() else plain_progress())
     try:
         res = sweep(problem, grid, executor=client, out=args.out, warm_start=args.warm_start,
                     progress=progress, zip=args.zip, workers=args.workers,
@@ -76,7 +76,7 @@ def _run_sweep(args) -> int:
     return 0
 
 
-def _plain_progress():
+def plain_progress():
     """A progress callable for a non-terminal stderr: one plain line per finished point."""
     seen = {"done": None}
 
