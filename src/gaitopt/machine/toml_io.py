@@ -8,6 +8,8 @@ Schema (every key is checked; unknown keys are errors)::
     # either a URDF (path relative to the TOML file):
     #   urdf = "robots/x.urdf"
     #   base = "trunk"                   # optional body link
+    #   lock = { joint1 = 0.0 }          # optional: joints fixed at a position [rad or m] (an arm)
+    #   foot_spheres = true              # optional: contact at the tip of each foot's collision sphere
     #   [machine.feet.FL]                # optional foot override per leg
     #   link = "FL_FOOT"
     #   offset = [0, 0, -0.02]
@@ -61,7 +63,7 @@ from .model import Inertial, Joint, Leg, Link, Machine
 
 __all__ = ["machine_from_table", "machine_to_table", "dump_machine_toml", "load_machine_toml"]
 
-_MACHINE_KEYS = ("name", "gravity", "urdf", "base", "feet", "body", "legs")
+_MACHINE_KEYS = ("name", "gravity", "urdf", "base", "feet", "lock", "foot_spheres", "body", "legs")
 _INERTIAL_KEYS = ("mass", "com", "inertia", "box", "rod")
 _BODY_KEYS = ("name",) + _INERTIAL_KEYS
 _LINK_KEYS = _BODY_KEYS
@@ -289,8 +291,17 @@ def _from_urdf(r: _Reader, tbl, key_prefix):
             if "offset" in spec:
                 feet[leg]["offset"] = r.vec3(spec["offset"], f"{fk}.{leg}.offset")
     base = r.string(tbl["base"], f"{key_prefix}.base") if "base" in tbl else None
+    locked = None
+    if "lock" in tbl:  # {joint = position}: joints fixed before the legs are sought (an arm, a head)
+        lk = f"{key_prefix}.lock"
+        if not isinstance(tbl["lock"], dict):
+            raise r.error(f"must be a table of joint = position (rad or m), got {_kind(tbl['lock'])}", lk)
+        locked = {name: r.number(v, f"{lk}.{name}") for name, v in tbl["lock"].items()}
     try:
-        machine = load_urdf(path, feet=feet, base=base)
+        spheres = tbl.get("foot_spheres", False)
+        if not isinstance(spheres, bool):
+            raise r.error(f"must be true or false, got {_kind(spheres)}", f"{key_prefix}.foot_spheres")
+        machine = load_urdf(path, feet=feet, base=base, locked=locked, foot_spheres=spheres)
     except URDFError as e:
         raise r.error(str(e), f"{key_prefix}.urdf") from e
     return machine
@@ -329,7 +340,7 @@ def machine_from_table(table: dict, file, key_prefix: str = "machine") -> Machin
             return Machine(name or m.name, m.body, m.legs, m.gravity if gravity is None else gravity)
         except ModelError as e:
             raise r.error(e.reason, key_prefix) from None
-    for k in ("feet", "base"):
+    for k in ("feet", "base", "lock", "foot_spheres"):
         if k in tbl:
             raise r.error(f"'{k}' applies only together with 'urdf'", f"{key_prefix}.{k}")
     missing = [k for k in ("name", "body", "legs") if k not in tbl]
@@ -421,15 +432,8 @@ def dump_machine_toml(machine: Machine) -> str:
     return "\n".join(out) + "\n"
 
 
-def load_machine_toml(path) -> Machine:
-    """Read the ``[machine]`` table of a TOML machine or problem file.
-
-    Raises
-    ------
-    ProblemFileError
-        If the file is missing or malformed (naming the line), has no
-        ``[machine]`` table, or the table is invalid.
-    """
+def read_toml_document(path) -> dict:
+    """The TOML document of a (regular, UTF-8) file; ProblemFileError naming the file and the fault."""
     path = Path(path)
     data = read_regular_file(path, ProblemFileError)
     try:
@@ -442,6 +446,20 @@ def load_machine_toml(path) -> Machine:
         raise ProblemFileError(f"malformed TOML: {e}", file=path) from None
     except RecursionError:
         raise ProblemFileError("arrays or tables nested too deeply", file=path) from None
+    return doc
+
+
+def load_machine_toml(path) -> Machine:
+    """Read the ``[machine]`` table of a TOML machine or problem file.
+
+    Raises
+    ------
+    ProblemFileError
+        If the file is missing or malformed (naming the line), has no
+        ``[machine]`` table, or the table is invalid.
+    """
+    path = Path(path)
+    doc = read_toml_document(path)
     if "machine" not in doc:
         raise ProblemFileError(f"no [machine] table (top-level keys: {', '.join(doc) or 'none'})", file=path)
     machine = machine_from_table(doc["machine"], path)

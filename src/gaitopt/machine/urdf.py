@@ -345,7 +345,9 @@ def _machine_from_tree(tree, root_el, file, feet, base):
             bad = sorted({tree.joint(n).type for n in chain} & set(_UNSUPPORTED))
             note = f" (unsupported joint types: {', '.join(bad)})" if bad else ""
             raise URDFError(f"the moving branch {' -> '.join(chain)} from '{j1.parent}' has {len(chain)} "
-                            f"moving joints{note}; every leg needs a chain of exactly 3", file=file)
+                            f"moving joints{note}; every leg needs a chain of exactly 3"
+                            + ("" if note else "; if this branch is not a leg (an arm, a head), lock its joints: "
+                               f"lock = {{{chain[0]} = 0.0, ...}} in the [machine] table"), file=file)
         names = [j.name for j, _ in steps]
         legs.append((names, steps, last_members))
 
@@ -371,7 +373,7 @@ def _machine_from_tree(tree, root_el, file, feet, base):
         raise URDFError(e.reason, file=file, leg=e.leg) from None
 
 
-def load_urdf_string(text, feet=None, base=None, file="<string>") -> Machine:
+def load_urdf_string(text, feet=None, base=None, file="<string>", locked=None, foot_spheres=False) -> Machine:
     """Read a URDF document given as text or bytes; see :func:`load_urdf`.
 
     Parameters
@@ -389,15 +391,21 @@ def load_urdf_string(text, feet=None, base=None, file="<string>") -> Machine:
         try:
             root = _safe_tree(data, file)
             check_elements(root, file)
+            if locked:  # joints of an arm, a head...: fixed at the given positions (urdf_lock.py)
+                from .urdf_lock import lock_joints
+                lock_joints(root, locked, file)
             tree = _Tree(_yourdfpy_robot(root, file), file)
             machine = _machine_from_tree(tree, root, file, feet, base)
+            if foot_spheres:  # contact at the tip of each foot's collision sphere (urdf_feet.py)
+                from .urdf_feet import sphere_tips
+                machine = sphere_tips(root, machine, file)
         except (FloatingPointError, OverflowError) as e:
             raise URDFError(f"numbers out of range in the machine's links or joints ({e})", file=file) from None
     check_machine_ranges(machine, file, error=URDFError)
     return machine
 
 
-def load_urdf(path, feet=None, base=None) -> Machine:
+def load_urdf(path, feet=None, base=None, locked=None, foot_spheres=False) -> Machine:
     """Read a URDF file as a walking machine with three-joint legs.
 
     Parameters
@@ -410,6 +418,13 @@ def load_urdf(path, feet=None, base=None) -> Machine:
         link. By default it is the origin of the leaf link below the third joint.
     base : str, optional
         The body link (default: the root link). It must be fixed to the root.
+    locked : dict, optional
+        ``{joint_name: position}`` [rad or m]: moving joints to fix at that position
+        before the legs are sought, e.g. the joints of an arm
+        (:func:`gaitopt.machine.urdf_lock.lock_joints`).
+    foot_spheres : bool
+        Put each default foot point at the tip of the collision sphere centred there
+        (:func:`gaitopt.machine.urdf_feet.sphere_tips`), not at its centre.
 
     Returns
     -------
@@ -430,7 +445,7 @@ def load_urdf(path, feet=None, base=None) -> Machine:
     """
     path = Path(path)
     data = read_regular_file(path, URDFError)
-    return load_urdf_string(data, feet=feet, base=base, file=path)
+    return load_urdf_string(data, feet=feet, base=base, file=path, locked=locked, foot_spheres=foot_spheres)
 
 
 # --------------------------------------------------------------------------- example-robot-data

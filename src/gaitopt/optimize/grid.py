@@ -101,7 +101,7 @@ class Grid:
         return self.times[self.extra_interval] + self.extra_offset
 
 
-def _ik(ik, body_pos, feet, seed, times, machine, file):
+def _ik(ik, body_pos, feet, seed, times, machine, file, key="gait.step_length"):
     q = np.empty((len(times), machine.n_legs, 3))
     qq = seed
     for k in range(len(times)):
@@ -111,7 +111,7 @@ def _ik(ik, body_pos, feet, seed, times, machine, file):
             raise ProblemFileError(
                 f"leg {machine.leg_names[j]} cannot reach its foot target at t={times[k]:.4g} s (miss {err[j]:.3g} m "
                 "within the joint limits): the step is longer than the leg reaches, or the body too high/low",
-                file=file, key="gait.step_length")
+                file=file, key=key)
         q[k] = qq
     return q
 
@@ -136,7 +136,7 @@ def build_grid(problem):
     pos, vel, acc, _ = prog.foot_motion(t[:-1])
     bp, bv, _ = prog.body_motion(t)
     ik = LegIK(m)
-    q = _ik(ik, bp, pos, problem.nominal_q, t[:-1], m, problem.file)
+    q = _ik(ik, bp, pos, problem.nominal_q, t[:-1], m, problem.file, _stride_key(problem))
     S = int(getattr(problem.settings, "sub_instants", 0))
     stance = np.asarray(ng.stance, dtype=bool)
     ks, ss, st, wt = [], [], [], []
@@ -157,6 +157,12 @@ def build_grid(problem):
     ebp, _, _ = prog.body_motion(te)
     eq = np.empty((len(te), m.n_legs, 3))
     for i, k in enumerate(ks):  # seeded from the interval's node: the IK stays on the same branch
-        eq[i] = _ik(ik, ebp[i:i + 1], epos[i:i + 1], q[k], te[i:i + 1], m, problem.file)[0]
+        eq[i] = _ik(ik, ebp[i:i + 1], epos[i:i + 1], q[k], te[i:i + 1], m, problem.file, _stride_key(problem))[0]
     return Grid(t, stance, np.asarray(ng.phase_index), pos, vel, acc, bp, bv, q, prog.stride_vector * prog.n_cycles,
                 prog.up, ks, ss, np.array(st, bool).reshape(-1, m.n_legs), epos, evel, eacc, eq, np.array(wt, float))
+
+
+def _stride_key(problem) -> str:
+    """The key the user set that fixes the stride: ``gait.speed`` if given, else ``gait.step_length``."""
+    gait = problem.raw.get("gait", {}) if isinstance(problem.raw, dict) else {}
+    return "gait.speed" if isinstance(gait, dict) and gait.get("speed") is not None else "gait.step_length"

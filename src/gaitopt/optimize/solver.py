@@ -123,7 +123,7 @@ class Solution:
             lines.append(self.dense.report())
         return "\n".join(lines)
 
-    def save(self, directory, plots: bool = True):
+    def save(self, directory, plots: bool = True, plot_options=None):
         """Write the result folder (atomically). Refuses an unsuccessful solve: nothing invalid is written."""
         if not self.success:
             if self.violations:
@@ -139,7 +139,7 @@ class Solution:
                 why = "no feasible point"
             raise SolveError(f"{self.problem.name}: not saved, the solve did not succeed ({self.status}); {why}",
                              report=self.report())
-        return self.result.save(directory, plots=plots)
+        return self.result.save(directory, plots=plots, plot_options=plot_options)
 
 
 class Solver:
