@@ -37,7 +37,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import GaitError, GaitoptError, ProblemFileError
+from ..errors import GaitError, ProblemFileError
 from ..machine.checks import check_machine_ranges
 from ..machine.model import Machine
 from .keys import KEYS, MAX_DEPTH, check_depth, check_name, check_number, check_size, check_value
