@@ -433,7 +433,7 @@ def test_swallowed_interrupt_is_still_exit_130(monkeypatch, capsys, tmp_path):
 def test_ctrl_c_during_native_solve_exits_130_at_once(tmp_path):
     """SIGINT while IPOPT or the NLP build runs in native code: exit 130 within the grace time."""
     out = tmp_path / "r"
-    p = subprocess.Popen(GAITOPT + ["solve", str(PROBLEM), "--out", str(out), "--no-plots",
+    p = subprocess.Popen(GAITOPT + ["solve", str(PROBLEM), "--out", str(out), "--no-plots", "--quiet",
                                     "--set", "solver.nodes_per_phase=20"],
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                          preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
