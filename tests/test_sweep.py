@@ -221,8 +221,12 @@ def test_one_worker_builds_the_nlp_once(problem, tmp_path, monkeypatch):
     with cf.ThreadPoolExecutor(1) as one_worker:
         res = sweep(problem, SPEEDS, executor=one_worker, out=tmp_path / "reuse", warm_start=True, progress=False,
                     plots=False)
-    assert len(built) == 1 and res.stats["builds"] == 1 and sweep_module.STATS == {"builds": 1, "reuses": 2}
     info = [json.loads((res.directory / r["point"] / "point.json").read_text()) for r in res.rows]
+    # one NLP for the sweep's structure; a point that converged but failed between its nodes was refined with
+    # NLPs of its own (their structure differs), which the cache does not hold
+    rounds = sum(load_result(res.directory / r["point"]).summary["solver"].get("refinements", 0) for r in res.rows)
+    assert res.stats["builds"] == 1 and sweep_module.STATS == {"builds": 1, "reuses": 2}
+    assert len(built) == 1 + rounds
     assert [i["reused_solver"] for i in info] == [False, True, True]
     assert [i["warm_start_from"] for i in info] == [None, 0, 1]
     assert info[0]["build_time"] > 0 and info[1]["build_time"] == info[2]["build_time"] == 0
