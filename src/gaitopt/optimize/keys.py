@@ -134,6 +134,14 @@ KEYS: dict[str, Key] = {k.name: k for k in (
     _k("cost.weights", "str|float|table", "1/(N m)^2 or 1/N^2", (1e-12, 1e12), "effort", "weights k of J: "
        "'effort' (1/effort^2), 'uniform', a number, or {joint = k}", choices=("effort", "uniform")),
     _k("cost.regularization", "float", "", (0.0, 1e6), 1e-3, "weight of the smoothness term"),
+    _k("cost.angular_velocity", "float", "", (0.0, 1e6), 0.0, "weight of the body's angular velocity in the "
+       "objective"),
+    _k("cost.linear_acceleration", "float", "", (0.0, 1e6), 0.0, "weight of the body's linear acceleration in "
+       "the objective"),
+    _k("cost.angular_acceleration", "float", "", (0.0, 1e6), 0.0, "weight of the body's angular acceleration "
+       "in the objective"),
+    _k("cost.heading", "float", "", (0.0, 1e6), 0.0, "weight of the body's heading (yaw) error in the "
+       "objective"),
     # solver
     _k("solver.formulation", "str", "", None, "analytic", "NLP formulation: analytic, free or full (see "
        "gaitopt.optimize.transcription.FORMULATIONS)"),
@@ -143,6 +151,8 @@ KEYS: dict[str, Key] = {k.name: k for k in (
     _k("solver.dense_samples", "int", "", (1, 1000), 10, "instants per interval of the dense check of a "
        "solved plan"),
     _k("solver.dense_tol", "float", "", (0.0, 1e3), 0.01, "relative tolerance of the dense check"),
+    _k("solver.refinements", "int", "", (0, 10), 3, "re-solves with points added where the dense check "
+       "fails"),
     _k("solver.max_iter", "int", "", (1, 100_000), 500, "IPOPT iteration limit"),
     _k("solver.tol", "float", "", (1e-12, 1.0), 1e-6, "IPOPT convergence tolerance"),
     _k("solver.expand", "bool", "", None, True, "expand the NLP to scalar operations (faster, more memory)"),
