@@ -108,10 +108,12 @@ def _ik(ik, body_pos, feet, seed, times, machine, file, key="gait.step_length"):
         qq, err = ik.solve(body_pos[k], np.zeros(3), feet[k], qq)
         if err.max() > 1e-6:
             j = int(np.argmax(err))
-            raise ProblemFileError(
+            e = ProblemFileError(
                 f"leg {machine.leg_names[j]} cannot reach its foot target at t={times[k]:.4g} s (miss {err[j]:.3g} m "
                 "within the joint limits): the step is longer than the leg reaches, or the body too high/low",
                 file=file, key=key)
+            e.consequence = True  # of a valid value (a sweep leaves it to fail as a point, not as a bad key)
+            raise e
         q[k] = qq
     return q
 

@@ -84,7 +84,8 @@ def validate(problem: Problem, keys, points) -> None:
                 problem.with_overrides({k: v})
             except GaitoptError as e:
                 ekey = getattr(e, "key", None)
-                if ekey is not None and (ekey == k or k.startswith(ekey + ".") or ekey.startswith(k + ".")):
+                if ekey is not None and not getattr(e, "consequence", False) and (
+                        ekey == k or k.startswith(ekey + ".") or ekey.startswith(k + ".")):
                     raise SweepError(f"value {v!r}: {e.reason}", key=k) from None
 
 
