@@ -1,0 +1,308 @@
+"""The plan replayed in MuJoCo: :func:`replay`, :func:`default_gains`, :class:`Replay`.
+
+The machine starts in the planned state at ``t = 0`` (positions and velocities) and is driven for ``cycles``
+periods of the plan, period ``c`` shifted by ``c`` times the plan's stride vector. Every motor applies
+
+    tau = Q(t) + kp (q*(t) - q) + kd (dq*(t) - dq)
+
+with ``Q`` the planned driving forces and ``q*``, ``dq*`` the planned joint motion at the simulation instant
+(:class:`~gaitopt.simulate.table.PlanTable`). The default stiffness is ``kp = 0.5 M g L`` [N m/rad] per
+revolute joint (``0.5 M g / L`` [N/m] per prismatic one), ``M`` the machine's mass, ``g = |gravity|``, ``L`` the
+mean distance from a leg's first joint to its foot at the planned initial posture; ``kd = 0.05 s * kp``.
+
+The machine has fallen when its body height (along ``up``, above the ground plane) drops below half the
+program's nominal body height or its tilt (the angle between ``up`` and the body axis that is ``up`` at the
+program's nominal, identity attitude) exceeds
+:data:`FALL_TILT`; the simulation stops there.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import GaitoptError
+from .model import SimModel, build_model, require_mujoco
+from .table import PlanTable
+
+__all__ = ["replay", "save_replay", "default_gains", "Replay", "FALL_TILT", "FALL_HEIGHT", "REPORT_FILE", "PLOT_FILE"]
+
+#: Tilt [rad] beyond which the machine has fallen.
+FALL_TILT = 0.8
+#: Fraction of the nominal body height below which the machine has fallen.
+FALL_HEIGHT = 0.5
+
+
+def _leg_length(sim: SimModel, table: PlanTable) -> float:
+    mujoco = require_mujoco()
+    d = mujoco.MjData(sim.model)
+    from ..conventions import matrix_to_rpy
+
+    d.qpos[:] = sim.qpos(table.position[0], matrix_to_rpy(table.rotation[0]), table.q[0])
+    mujoco.mj_kinematics(sim.model, d)
+    mujoco.mj_comPos(sim.model, d)
+    hips = sim.model.jnt_bodyid[[mujoco.mj_name2id(sim.model, mujoco.mjtObj.mjOBJ_JOINT, leg.joints[0].name)
+                                 for leg in sim.machine.legs]]
+    return float(np.mean(np.linalg.norm(d.site_xpos[sim.foot_site] - d.xpos[hips], axis=1)))
+
+
+def default_gains(machine, leg_length: float, kp: float | None = None, kd: float | None = None):
+    """Joint PD gains (N, 3): ``kp`` [N m/rad] for revolute joints (default ``0.5 M g L``), ``kp / L^2``
+    [N/m] for prismatic ones; ``kd`` likewise (default ``0.05 s * kp``).
+
+    Returns
+    -------
+    (kp, kd, kp_revolute, kd_revolute)
+    """
+    g = float(np.linalg.norm(machine.gravity_array))
+    kp_r = 0.5 * machine.total_mass * g * leg_length if kp is None else float(kp)
+    kd_r = 0.05 * kp_r if kd is None else float(kd)
+    for name, v in (("kp", kp_r), ("kd", kd_r)):
+        if not (math.isfinite(v) and v >= 0):
+            raise GaitoptError(f"--{name} must be a number >= 0, got {v!r}")
+    scale = np.where(machine.revolute_mask, 1.0, 1.0 / leg_length ** 2)
+    return kp_r * scale, kd_r * scale, kp_r, kd_r
+
+
+def _angle(c):
+    return float(np.arccos(np.clip(c, -1.0, 1.0)))
+
+
+@dataclass(frozen=True, eq=False)
+class Replay:
+    """A simulated replay: time series (one row per simulation step) and the report.
+
+    Attributes
+    ----------
+    time : (T,) s
+    height_error : (T,) m
+        Body origin minus plan, along ``up``.
+    track_error : (T,) m
+        Horizontal distance of the body origin from the plan.
+    attitude_error : (T,) rad
+        Rotation angle between the planned and the simulated attitude.
+    tilt : (T,) rad
+        Angle between ``up`` and the body axis that is ``up`` at the identity attitude.
+    slip : (T,) m
+        Largest horizontal displacement of any stance foot since its touchdown.
+    report : dict
+        JSON-serialisable figures (see :func:`replay`).
+    """
+
+    time: np.ndarray
+    height_error: np.ndarray
+    track_error: np.ndarray
+    attitude_error: np.ndarray
+    tilt: np.ndarray
+    slip: np.ndarray
+    report: dict = field(default_factory=dict)
+
+    @property
+    def walked(self) -> bool:
+        """Walked at least 90 % of the planned distance without falling."""
+        return bool(self.report["success"])
+
+    def summary_line(self) -> str:
+        r = self.report
+        fell = f"fell at t={r['fell_at']:.3g} s" if r["fell"] else "did not fall"
+        return (f"walked {r['walked_distance']:.4g} m of {r['planned_distance']:.4g} m "
+                f"({100 * r['distance_ratio']:.1f} %), {fell}; height error {1e3 * r['max_height_error']:.3g} mm, "
+                f"attitude error {r['max_attitude_error']:.3g} rad, slip {1e3 * r['max_slip']['value']:.3g} mm, "
+                f"PD share {100 * r['pd_share']:.1f} % of the RMS torque")
+
+    def figure(self):
+        """A matplotlib Figure of the tracking errors against time (no pyplot)."""
+        from matplotlib.figure import Figure
+
+        fig = Figure(figsize=(8, 7), layout="constrained")
+        ax = fig.subplots(3, 1, sharex=True)
+        ax[0].plot(self.time, 1e3 * self.height_error, label="height error")
+        ax[0].plot(self.time, 1e3 * self.track_error, label="horizontal error")
+        ax[0].set_ylabel("body origin [mm]")
+        ax[1].plot(self.time, self.attitude_error, label="attitude error")
+        ax[1].plot(self.time, self.tilt, label="tilt")
+        ax[1].set_ylabel("[rad]")
+        ax[2].plot(self.time, 1e3 * self.slip, label="stance-foot slip")
+        ax[2].set_ylabel("[mm]")
+        ax[2].set_xlabel("time [s]")
+        for a in ax:
+            a.legend(loc="upper left")
+            a.grid(True, alpha=0.3)
+        r = self.report
+        fig.suptitle(f"MuJoCo replay: {100 * r['distance_ratio']:.1f} % of the planned distance, "
+                     + (f"fell at {r['fell_at']:.3g} s" if r["fell"] else "no fall"))
+        return fig
+
+
+def replay(result, cycles: int = 2, *, kp: float | None = None, kd: float | None = None,
+           effort_limited: bool = False, rate: float = 1000.0, table: PlanTable | None = None,
+           sim: SimModel | None = None) -> Replay:
+    """Simulate the periodic plan of ``result`` in MuJoCo for ``cycles`` periods.
+
+    Parameters
+    ----------
+    result : Result
+        A solved result with its plan record.
+    cycles : int >= 1
+    kp, kd : float, optional
+        Revolute-joint stiffness [N m/rad] and damping [N m s/rad]; see :func:`default_gains`.
+    effort_limited : bool
+        Clamp the motors to the joints' effort limits.
+    rate : float
+        Rate [Hz] at which the plan is evaluated (:class:`PlanTable`).
+    table, sim : optional
+        A precomputed table and model (to replay one plan with several gains).
+
+    Returns
+    -------
+    Replay
+        Its report holds ``planned_distance``, ``walked_distance`` [m] along the program's forward direction
+        and their ratio ``distance_ratio``, ``max_height_error``, ``max_track_error`` [m],
+        ``max_attitude_error``, ``max_tilt`` [rad], ``max_slip`` (``value`` [m], ``leg``, ``time``),
+        ``pd_share`` (RMS of the PD torques over RMS of the motor torques, all joints and steps),
+        ``fell``/``fell_at``, ``success`` (ratio >= 0.9 and no fall), the gains and settings.
+    """
+    mujoco = require_mujoco()
+    from ..gait.serialize import program_from_dict
+
+    if isinstance(cycles, bool) or not isinstance(cycles, (int, np.integer)) or cycles < 1:
+        raise GaitoptError(f"cycles must be an integer >= 1, got {cycles!r}")
+    mu = result.summary.get("plan", {}).get("mu", result.mu)
+    if mu is None:
+        raise GaitoptError("the result has no friction coefficient mu", key="plan.mu")
+    if sim is None:
+        sim = build_model(result.machine, float(mu), effort_limited=effort_limited)
+    if table is None:
+        table = PlanTable.from_result(result, sim.model.opt.timestep, rate)
+    program = program_from_dict(result.summary["plan"]["program"])
+    up, fwd = sim.up, np.asarray(program.forward, float)
+    L = _leg_length(sim, table)
+    kp_a, kd_a, kp_r, kd_r = default_gains(result.machine, L, kp, kd)
+    m, d = sim.model, mujoco.MjData(sim.model)
+    from ..conventions import matrix_to_rpy
+
+    d.qpos[:] = sim.qpos(table.position[0], matrix_to_rpy(table.rotation[0]), table.q[0])
+    d.qvel[:] = sim.qvel(matrix_to_rpy(table.rotation[0]), table.velocity[0],
+                         _omega0(result), table.dq[0])
+    n, total = table.n_steps, cycles * table.n_steps
+    b_up = up  # the body's up axis at the program's nominal (identity) attitude
+    hmin = FALL_HEIGHT * float(program.body_height)
+    qa, da, act = sim.qpos_adr, sim.dof_adr, sim.actuator
+    series = np.zeros((total + 1, 5))
+    times = np.arange(total + 1) * table.dt
+    anchor = np.full((sim.machine.n_legs, 3), np.nan)
+    slip_best = (0.0, None, None)
+    pd2 = tot2 = 0.0
+    fell_at, last = None, total
+    R = np.empty(9)
+    for i in range(total + 1):
+        mujoco.mj_step1(m, d)  # positions and velocities of the current state (sites, contacts)
+        c, j = divmod(i, n)
+        p_ref = table.position[j] + c * table.shift
+        p = d.qpos[0:3]
+        mujoco.mju_quat2Mat(R, d.qpos[3:7])
+        Rm = R.reshape(3, 3)
+        e = p - p_ref
+        eh = float(e @ up)
+        tilt = _angle((Rm @ b_up) @ up)
+        att = _angle((np.trace(table.rotation[j].T @ Rm) - 1) / 2)
+        feet = d.site_xpos[sim.foot_site]
+        st = table.stance[j]
+        anchor[~st] = np.nan
+        new = st & np.isnan(anchor[:, 0])
+        anchor[new] = feet[new]
+        dx = feet - anchor
+        dx -= (dx @ up)[:, None] * up
+        slips = np.where(st, np.linalg.norm(dx, axis=1), 0.0)
+        worst = int(np.argmax(slips))
+        if slips[worst] > slip_best[0]:
+            slip_best = (float(slips[worst]), sim.machine.leg_names[worst], float(times[i]))
+        series[i] = (eh, np.linalg.norm(e - eh * up), att, tilt, slips.max())
+        if float(p @ up) < hmin or tilt > FALL_TILT:
+            fell_at, last = float(times[i]), i
+            break
+        if i == total:
+            break
+        q, dq = d.qpos[qa], d.qvel[da]
+        pd = kp_a * (table.q[j] - q) + kd_a * (table.dq[j] - dq)
+        tau = table.gdf[j] + pd
+        d.ctrl[act.reshape(-1)] = tau.reshape(-1)
+        pd2 += float(np.sum(pd * pd))
+        tot2 += float(np.sum(tau * tau))
+        mujoco.mj_step2(m, d)
+        if not np.all(np.isfinite(d.qpos)):
+            fell_at, last = float(times[i + 1]), i + 1
+            series[i + 1] = np.nan
+            break
+    series, times = series[:last + 1], times[:last + 1]
+    p0 = table.position[0]
+    walked = float((d.qpos[0:3] - p0) @ fwd) if np.all(np.isfinite(d.qpos)) else float("nan")
+    planned = float((table.position[0] + cycles * table.shift - p0) @ fwd)
+    ratio = walked / planned if abs(planned) > 1e-12 else float("nan")
+    nanmax = lambda v: float(np.nanmax(np.abs(v))) if np.any(np.isfinite(v)) else float("nan")
+    report = {
+        "cycles": int(cycles), "duration": float(cycles * table.period), "timestep": float(table.dt),
+        "plan_rate": float(rate), "kp": kp_r, "kd": kd_r, "leg_length": L, "effort_limited": bool(effort_limited),
+        "mu": float(mu), "planned_distance": planned, "walked_distance": walked, "distance_ratio": ratio,
+        "max_height_error": nanmax(series[:, 0]), "max_track_error": nanmax(series[:, 1]),
+        "max_attitude_error": nanmax(series[:, 2]), "max_tilt": nanmax(series[:, 3]),
+        "max_slip": {"value": slip_best[0], "leg": slip_best[1], "time": slip_best[2]},
+        "pd_share": math.sqrt(pd2 / tot2) if tot2 > 0 else float("nan"),
+        "fell": fell_at is not None, "fell_at": fell_at,
+    }
+    report["success"] = bool(not report["fell"] and math.isfinite(ratio) and ratio >= 0.9)
+    return Replay(time=times, height_error=series[:, 0], track_error=series[:, 1], attitude_error=series[:, 2],
+                  tilt=series[:, 3], slip=series[:, 4], report=report)
+
+
+def _omega0(result) -> np.ndarray:
+    """The planned angular velocity at the plan's start (world)."""
+    return np.asarray(result.base_angular_velocity[0], float)
+
+
+#: Files written by :func:`save_replay`.
+REPORT_FILE, PLOT_FILE = "simulation.json", "tracking.png"
+
+
+def _atomic(path, write):
+    import os
+    import uuid
+
+    tmp = path.parent / f".{path.name}.{uuid.uuid4().hex[:12]}.part"
+    try:
+        write(tmp)
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except OSError:
+            pass
+        raise
+
+
+def save_replay(rep: Replay, directory, extra: dict | None = None):
+    """Write ``simulation.json`` (the report, plus ``extra``) and ``tracking.png`` (:meth:`Replay.figure`)
+    into ``directory`` (created if needed), each file atomically.
+
+    Returns
+    -------
+    Path
+        The directory.
+    """
+    import json
+    from pathlib import Path
+
+    from ..results.files import jsonable
+
+    out = Path(directory)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        doc = jsonable({**rep.report, **(extra or {})}, "simulation")
+        text = json.dumps(doc, indent=2, allow_nan=False) + "\n"
+        _atomic(out / REPORT_FILE, lambda p: p.write_text(text, encoding="utf-8"))
+        fig = rep.figure()
+        _atomic(out / PLOT_FILE, lambda p: fig.savefig(p, dpi=100, format="png"))
+    except OSError as e:
+        raise GaitoptError(f"cannot write the simulation report ({e.strerror})", file=out) from None
+    return out
