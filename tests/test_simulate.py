@@ -128,6 +128,14 @@ def test_model_settings(tripod, sim):
         np.testing.assert_allclose(m.geom_solimp[g][:3], SOLIMP)
 
 
+def test_effort_limited_motors(tripod):
+    machine = tripod[0].machine
+    s = build_model(machine, 0.6, effort_limited=True)
+    np.testing.assert_array_equal(s.model.actuator_forcerange[s.actuator][..., 1], machine.limits("effort"))
+    assert np.all(s.model.actuator_forcelimited[s.actuator])
+    assert not np.any(build_model(machine, 0.6).model.actuator_forcelimited)
+
+
 def test_ground_is_normal_to_a_y_up_gravity(tripod):
     machine = tripod[0].machine.with_gravity((0.0, -9.81, 0.0))
     s = build_model(machine, 0.5)

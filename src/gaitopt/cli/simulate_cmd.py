@@ -46,8 +46,13 @@ def _run_simulate(args) -> int:
     mu = res.summary.get("plan", {}).get("mu", res.mu)
     if mu is None:
         raise GaitoptError("the result has no friction coefficient mu", file=args.result, key="plan.mu")
-    sim = build_model(res.machine, float(mu), effort_limited=args.effort_limited)
-    rep = replay(res, args.cycles, kp=args.kp, kd=args.kd, effort_limited=args.effort_limited, sim=sim)
+    try:
+        sim = build_model(res.machine, float(mu), effort_limited=args.effort_limited)
+        rep = replay(res, args.cycles, kp=args.kp, kd=args.kd, effort_limited=args.effort_limited, sim=sim)
+    except GaitoptError as e:
+        if e.file is not None or isinstance(e, SolveError):
+            raise
+        raise GaitoptError(str(e), file=args.result) from None
     model = {**{f"{k}_error": v for k, v in inertia_errors(sim).items()},
              "inverse_dynamics_error": float(inverse_dynamics_errors(sim, res).max())}
     out = save_replay(rep, args.out if args.out is not None else args.result / "simulation",

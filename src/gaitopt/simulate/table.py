@@ -110,7 +110,10 @@ class PlanTable:
             times.extend(row)
             owner.extend([k] * len(row))
         times, owner = np.array(times), np.array(owner)
-        plan = result.sample(times)
+        try:
+            plan = result.sample(times)
+        except GaitoptError as e:
+            raise GaitoptError(f"the plan cannot be evaluated between its nodes for the simulation: {e}") from None
         # the simulation instants: which interval, which sub-step, where in it
         sim_t = t[0] + dt * np.arange(n)
         k = np.clip(np.searchsorted(t, sim_t + 1e-12 * max(1.0, period), side="right") - 1, 0, len(t) - 2)
