@@ -209,3 +209,18 @@ def test_cli_simulate_needs_a_plan_record(capsys, tmp_path):
     code = cli.main(["simulate", str(old), "--out", str(tmp_path)])
     out, err = capsys.readouterr()
     assert code == 2 and len(err.strip().splitlines()) == 1 and "plan record" in err
+
+
+def test_y_up_prismatic_machine_walks(tmp_path):
+    """The paper's Cartesian machine (prismatic joints, gravity along -Y) replayed over one cycle."""
+    from gaitopt.optimize.problem import load_problem
+    from gaitopt.optimize.solver import solve
+
+    res = solve(load_problem(ROOT / "problems" / "paper_example.toml", ["solver.nodes_per_phase=2"])).result
+    assert not np.all(res.machine.revolute_mask)
+    s = build_model(res.machine, res.summary["plan"]["mu"])
+    assert checks.inverse_dynamics_errors(s, res).max() < 1e-9
+    rep = replay(res, 1, rate=250.0, sim=s)
+    r = rep.report
+    assert r["success"] and r["max_slip"]["value"] < 2e-3 and r["max_height_error"] < 5e-3
+    np.testing.assert_allclose(s.up, [0, 1, 0])

@@ -22,6 +22,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..conventions import matrix_to_rpy
 from ..errors import GaitoptError
 from .model import SimModel, build_model, require_mujoco
 from .table import PlanTable
@@ -37,8 +38,6 @@ FALL_HEIGHT = 0.5
 def _leg_length(sim: SimModel, table: PlanTable) -> float:
     mujoco = require_mujoco()
     d = mujoco.MjData(sim.model)
-    from ..conventions import matrix_to_rpy
-
     d.qpos[:] = sim.qpos(table.position[0], matrix_to_rpy(table.rotation[0]), table.q[0])
     mujoco.mj_kinematics(sim.model, d)
     mujoco.mj_comPos(sim.model, d)
@@ -148,7 +147,7 @@ def replay(result, cycles: int = 2, *, kp: float | None = None, kd: float | None
     kp, kd : float, optional
         Revolute-joint stiffness [N m/rad] and damping [N m s/rad]; see :func:`default_gains`.
     effort_limited : bool
-        Clamp the motors to the joints' effort limits.
+        Clamp the motors to the joints' effort limits (when the model is built here).
     rate : float
         Rate [Hz] at which the plan is evaluated (:class:`PlanTable`).
     table, sim : optional
@@ -180,8 +179,6 @@ def replay(result, cycles: int = 2, *, kp: float | None = None, kd: float | None
     L = _leg_length(sim, table)
     kp_a, kd_a, kp_r, kd_r = default_gains(result.machine, L, kp, kd)
     m, d = sim.model, mujoco.MjData(sim.model)
-    from ..conventions import matrix_to_rpy
-
     d.qpos[:] = sim.qpos(table.position[0], matrix_to_rpy(table.rotation[0]), table.q[0])
     d.qvel[:] = sim.qvel(matrix_to_rpy(table.rotation[0]), table.velocity[0],
                          _omega0(result), table.dq[0])
@@ -243,7 +240,7 @@ def replay(result, cycles: int = 2, *, kp: float | None = None, kd: float | None
     nanmax = lambda v: float(np.nanmax(np.abs(v))) if np.any(np.isfinite(v)) else float("nan")
     report = {
         "cycles": int(cycles), "duration": float(cycles * table.period), "timestep": float(table.dt),
-        "plan_rate": float(rate), "kp": kp_r, "kd": kd_r, "leg_length": L, "effort_limited": bool(effort_limited),
+        "plan_rate": float(rate), "kp": kp_r, "kd": kd_r, "leg_length": L, "effort_limited": bool(np.any(m.actuator_forcelimited)),
         "mu": float(mu), "planned_distance": planned, "walked_distance": walked, "distance_ratio": ratio,
         "max_height_error": nanmax(series[:, 0]), "max_track_error": nanmax(series[:, 1]),
         "max_attitude_error": nanmax(series[:, 2]), "max_tilt": nanmax(series[:, 3]),

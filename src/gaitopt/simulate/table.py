@@ -98,6 +98,9 @@ class PlanTable:
         n = int(round(period / dt))
         if n < 1 or abs(n * dt - period) > 1e-9 * period:
             raise GaitoptError(f"the plan lasts {period:.9g} s, not a multiple of the time step {dt:.3g} s")
+        if abs(program.duration - period) > 1e-9 * max(period, 1.0):
+            raise GaitoptError(f"the plan lasts {period:.9g} s but its program {program.duration:.9g} s; "
+                               "only a whole periodic program can be repeated")
         if not rate > 0:
             raise GaitoptError(f"the plan's sampling rate must be > 0 Hz, got {rate!r}")
         times, owner = [], []
