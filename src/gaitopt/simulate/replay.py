@@ -240,7 +240,8 @@ def replay(result, cycles: int = 2, *, kp: float | None = None, kd: float | None
     nanmax = lambda v: float(np.nanmax(np.abs(v))) if np.any(np.isfinite(v)) else float("nan")
     report = {
         "cycles": int(cycles), "duration": float(cycles * table.period), "timestep": float(table.dt),
-        "plan_rate": float(rate), "kp": kp_r, "kd": kd_r, "leg_length": L, "effort_limited": bool(np.any(m.actuator_forcelimited)),
+        "plan_rate": float(rate), "kp": kp_r, "kd": kd_r, "leg_length": L,
+        "effort_limited": bool(np.any(m.actuator_forcelimited)),
         "mu": float(mu), "planned_distance": planned, "walked_distance": walked, "distance_ratio": ratio,
         "max_height_error": nanmax(series[:, 0]), "max_track_error": nanmax(series[:, 1]),
         "max_attitude_error": nanmax(series[:, 2]), "max_tilt": nanmax(series[:, 3]),
