@@ -274,7 +274,7 @@ def check_value(key, value, file=None):
         Naming the file and the dotted key (with an index or sub-key inside arrays and tables).
     """
     spec = KEYS.get(key)
-    if spec is None:
+    if spec is None or value is None:  # None (never read from TOML): the key is unset, as if absent
         return value
     check_depth(value, key, file)
     kinds = spec.kinds()
