@@ -179,6 +179,8 @@ def build_model(machine: Machine, mu: float, *, effort_limited: bool = False, ti
     opt.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
     opt.impratio = 10.0
     opt.iterations, opt.ls_iterations = 100, 50
+    for geom in spec.geoms:  # the URDF's own shapes are drawn only; the feet alone touch the ground
+        geom.contype, geom.conaffinity = 0, 0
     body = spec.body(machine.body.name)
     body.add_freejoint(name=f"{machine.body.name}_free")
     world = spec.worldbody
