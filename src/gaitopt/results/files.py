@@ -295,9 +295,11 @@ def first_non_finite(columns: dict):
 
 
 def non_finite_key(value, key="summary", allowed=()):
-    """The dotted key of the first NaN (or infinity, except at ``allowed`` keys) in a summary, or None."""
+    """The dotted key of the first NaN (or infinity, except at ``allowed`` keys; ``"prefix.*"`` allows a subtree)
+    in a summary, or None."""
     if isinstance(value, (float, np.floating)) and not math.isfinite(value):
-        return None if (key in allowed and not math.isnan(value)) else key
+        ok = key in allowed or any(a.endswith(".*") and key.startswith(a[:-1]) for a in allowed)
+        return None if (ok and not math.isnan(value)) else key
     if isinstance(value, dict):
         items = ((f"{key}.{k}", v) for k, v in value.items())
     elif isinstance(value, (list, tuple)):

@@ -380,7 +380,8 @@ class Result:
             name, k = bad
             raise GaitoptError(f"not written: the result is not finite ({columns[name][k]} in column '{name}' at "
                                f"node {k}, t={self.time[k]:.6g} s)", file=target)
-        key = non_finite_key(self.summary, allowed=("summary.headline.worst_friction_usage.value",))
+        key = non_finite_key(self.summary, allowed=("summary.headline.worst_friction_usage.value",
+                                                        "summary.dense_check.*"))  # a pulling foot: usage inf
         if key is not None:
             raise GaitoptError(f"not written: the result is not finite (NaN at {key})", file=target)
         document = json.dumps(self.summary_document(), indent=2, allow_nan=False) + "\n"

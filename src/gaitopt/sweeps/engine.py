@@ -182,6 +182,7 @@ def _run_point(task, index, params, coords, pdir, seeds, out) -> dict:
         x0, source = _nearest(seeds, coords) if task["warm_start"] else (None, None)
         with lock:
             sol = solver.solve(variant, x0=x0)
+        x_seed = sol.x  # warm starts stay on this structure's NLP (a refined solve has more variables)
         if not sol.success:  # converged but not holding between the nodes: refined with solvers of its own
             from ..optimize.solver import refine
 
@@ -200,8 +201,8 @@ def _run_point(task, index, params, coords, pdir, seeds, out) -> dict:
     result = dataclasses.replace(sol.result, summary={**sol.result.summary, "sweep": info})
     dataclasses.replace(sol, result=result).save(pdir, plots=task["point_plots"])
     write_json(pdir / POINT_JSON, info)
-    seeds.append((tuple(coords), sol.x, index))
-    return {"index": index, "outcome": "solved", "x": sol.x if task["warm_start"] else None}
+    seeds.append((tuple(coords), x_seed, index))
+    return {"index": index, "outcome": "solved", "x": x_seed if task["warm_start"] else None}
 
 
 # --------------------------------------------------------------------------- the sweep
