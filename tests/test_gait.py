@@ -631,18 +631,6 @@ def test_fast_tripod_has_flight(beta):
         pattern("tripod", HEX, beta)  # the walking tripod keeps three legs down
 
 
-def test_optimiser_refuses_fewer_than_three_stance_legs():
-    from gaitopt.errors import ProblemFileError
-    from gaitopt.optimize.problem import load_problem
-    from pathlib import Path
-
-    path = Path(__file__).resolve().parents[1] / "problems" / "hexapod_tripod.toml"
-    load_problem(path)  # the walking tripod is fine
-    with pytest.raises(ProblemFileError, match="fewer than 3 stance legs are planned by distribute only") as e:
-        load_problem(path, ["gait.pattern=fast_tripod", "gait.duty_factor=0.4"])
-    assert e.value.instant is not None and "stance legs (" in str(e.value)
-
-
 # --- ballistic body motion in flight ------------------------------------------------------------
 
 @pytest.mark.parametrize("name,legs,beta,T,n_flights", [

@@ -85,6 +85,18 @@ def condition_scale(machine: Machine, cls, length: float):
     return tuple(w if u == "N" else w * float(length) for u in CONDITION_UNITS[cls])
 
 
+def motion_condition_length(machine: Machine) -> float:
+    """L [m] of the moment scale ``M |g| L`` of the motion conditions: the largest distance of a leg's first
+    joint from the body origin plus the leg's reach (its link offsets and foot point), at least 0.01 m.
+    A property of the machine alone, so constraints and checks scale alike at every instant."""
+    best = 0.01
+    for leg in machine.legs:
+        offs = [sum(c * c for c in j.origin_xyz) ** 0.5 for j in leg.joints]
+        reach = sum(offs[1:]) + sum(c * c for c in leg.foot) ** 0.5
+        best = max(best, offs[0] + reach)
+    return float(best)
+
+
 def stance_class(n_stance: int) -> str:
     """The class of a stance count: "flight" (0), "single" (1), "pair" (2) or "multi" (3 or more)."""
     n = int(n_stance)

@@ -287,7 +287,8 @@ def problem_from_dict(raw: dict, file=None, name=None) -> Problem:
     settings = Settings(weights=tuple(map(tuple, weights)), formulation=form, mu=mu, min_normal_force=fmin,
                         height_bounds=(lo, hi), attitude_bound=att, regularization=reg,
                         effort_limits=cons["effort_limits"], velocity_limits=cons["velocity_limits"],
-                        sub_instants=sub, body_weights=body_w)
+                        sub_instants=sub, body_weights=body_w,
+                        condition_band=0.5 * float(opts["dense_tol"]))  # half the dense check's allowance
     prob = Problem(name, Path(file) if file else None, raw, machine, program, nominal_q, settings, int(npp), opts)
     _ = prob.grid  # inverse kinematics of the whole program: reach errors surface here
     return prob
@@ -385,22 +386,7 @@ def _program(machine: Machine, gait: dict, nominal_q, file):
         program = make_program(machine, table, params)
     except GaitError as e:
         raise ProblemFileError(e.reason, file=file, key=e.key or "gait", instant=e.instant) from None
-    refuse_fewer_than_three_stance_legs(program, file)
     return program
-
-
-def refuse_fewer_than_three_stance_legs(program, file=None) -> None:
-    """Raise ProblemFileError at the first phase of ``program`` with fewer than three stance legs.
-
-    The distribution handles any stance count (:mod:`gaitopt.mechanics.general`); the optimiser does
-    not impose the motion conditions of two-, one- and no-leg phases yet, so it refuses them here.
-    """
-    for t0, _, stance in program.schedule.phases:
-        if stance.sum() < 3:
-            legs = ", ".join(n for n, on in zip(program.leg_names, stance) if on) or "none"
-            raise ProblemFileError(f"phase with {int(stance.sum())} stance legs ({legs}): phases with fewer "
-                                   "than 3 stance legs are planned by distribute only, not yet by the optimiser",
-                                   file=file, key="gait", instant=float(t0))
 
 
 def build_grid(problem: Problem):

@@ -32,6 +32,8 @@ from ..conventions import ca_rpy_to_matrix
 from ..mechanics.distribution import (BASIS_CHOICES, basis_quality_function, kkt_expressions, paper_elimination,
                            paper_expressions, paper_gdf)
 from ..mechanics.dynamics import dynamics_expressions
+from ..mechanics.general import (CONDITION_LABELS, condition_scale, general_expressions, motion_condition_length,
+                                 stance_class)
 from ..errors import GaitoptError
 from ..mechanics.kinematics import forward
 from ..machine.model import Machine
@@ -60,6 +62,10 @@ class Settings:
     #: angular velocity [s^2/rad^2], linear acceleration [s^4/m^2], angular acceleration [s^4/rad^2],
     #: heading (yaw from the program's) [1/rad^2].
     body_weights: tuple = (0.0, 0.0, 0.0, 0.0)
+    #: Band of the motion conditions at the points between the nodes, relative to their natural scale
+    #: (``M |g|``, ``M |g| L``): exact at the nodes, within +-band between them (a constant body
+    #: acceleration cannot meet them at every instant of an interval while the legs move).
+    condition_band: float = 0.005
 
 
 def rpy_rate_inverse(rpy):
@@ -97,14 +103,21 @@ def _state_vector(X, U, q, dq, ddq):
 def node_layout(machine: Machine, stance, formulation):
     """Number of formulation extras of a node with stance mask ``stance``."""
     m = int(np.sum(stance))
-    return {"analytic": 0, "free": 3 * m - 6, "full": 3 * m}[formulation]
+    return {"analytic": 0, "free": 3 * m - 6 if m >= 3 else 0, "full": 3 * m}[formulation]
 
 
 def node_function(machine: Machine, settings: Settings, stance, triple, basis) -> ca.Function:
     """One node: ``(X, U, q, Z, P) -> (J, g_eq, g_in, gdf, F, dq, ddq)``.
 
     P = [foot_pos (3N), foot_vel (3N), foot_acc (3N), k (3N), mu, f_min]. g_eq
-    must be zero; g_in is bounded by :func:`node_bounds`.
+    must be zero; g_in is bounded by :func:`node_labels`.
+
+    With fewer than three stance legs (formulations "analytic" and "free") the distribution is
+    :func:`gaitopt.mechanics.general.general_expressions` and ``g_eq`` ends with the stance class's
+    motion conditions (two feet: the moment about their line; one foot: the moment about it; flight:
+    the net force and moment), each divided by its natural scale (``M |g|`` or ``M |g| L``,
+    :func:`gaitopt.mechanics.general.motion_condition_length`). The "full" formulation imposes the six body equations (1)-(2),
+    which contain them.
     """
     n = machine.n_legs
     stance = np.asarray(stance, dtype=bool)
@@ -129,7 +142,12 @@ def node_function(machine: Machine, settings: Settings, stance, triple, basis) -
     ex = dynamics_expressions(machine, x, nil, nil)
     g_eq = [ca.vec(ex["foot"] - fp)]
     Mg = machine.total_mass * float(np.linalg.norm(machine.gravity))
-    if settings.formulation == "analytic":
+    cls = stance_class(len(legs))
+    if cls != "multi" and settings.formulation != "full":
+        out = general_expressions(machine, ex, ca.DM(stance.astype(float)), k, cls)
+        scale = ca.DM(condition_scale(machine, cls, motion_condition_length(machine)))
+        g_eq.append(out["conditions"] / scale)
+    elif settings.formulation == "analytic":
         out = paper_expressions(machine, ex, triple, basis, k) if len(legs) == 3 else \
             kkt_expressions(machine, ex, ca.DM(stance.astype(float)), k)
     elif settings.formulation == "free":
@@ -193,6 +211,11 @@ def node_labels(machine: Machine, settings: Settings, stance) -> tuple:
     n = machine.n_legs
     legs = list(np.flatnonzero(stance))
     eq = [(f"foot position of leg {machine.leg_names[j]} ({'xyz'[c]})", 0.0, 0.0) for j in range(n) for c in range(3)]
+    cls = stance_class(len(legs))
+    if cls != "multi" and settings.formulation != "full":
+        names = ", ".join(machine.leg_names[j] for j in legs)
+        what = {"pair": f"two-support on {names}", "single": f"one-support on {names}", "flight": "flight"}[cls]
+        eq += [(f"motion condition ({what}): {lab}", 0.0, 0.0) for lab in CONDITION_LABELS[cls]]
     if settings.formulation == "full":
         eq += [(f"body force equation (1) ({'xyz'[c]})", 0.0, 0.0) for c in range(3)]
         eq += [(f"body moment equation (2) ({'xyz'[c]})", 0.0, 0.0) for c in range(3)]
@@ -213,9 +236,12 @@ def node_labels(machine: Machine, settings: Settings, stance) -> tuple:
     return eq, ineq
 
 
-def support_triple(machine: Machine, stance, feet) -> tuple:
-    """The stance triple with the largest support triangle (feet (N, 3)), in machine order."""
+def support_triple(machine: Machine, stance, feet) -> tuple | None:
+    """The stance triple with the largest support triangle (feet (N, 3)), in machine order; None with
+    fewer than three stance legs."""
     legs = list(np.flatnonzero(stance))
+    if len(legs) < 3:
+        return None
     best, area = None, -1.0
     for t in combinations(legs, 3):
         a = np.linalg.norm(np.cross(feet[t[1]] - feet[t[0]], feet[t[2]] - feet[t[0]]))
@@ -355,7 +381,7 @@ def build(machine: Machine, settings: Settings, grid: Grid, symbolic: str = "MX"
         legs = np.flatnonzero(stance)
         triple = support_triple(machine, stance, pts["foot_pos"][idx[0]])
         basis = None
-        if settings.formulation == "free" or len(legs) == 3:
+        if (settings.formulation == "free" and len(legs) >= 3) or len(legs) == 3:
             # best-conditioned basis at the nominal state of the group's first point
             if triple not in quality_cache:
                 quality_cache[triple] = basis_quality_function(machine, triple)
@@ -374,7 +400,11 @@ def build(machine: Machine, settings: Settings, grid: Grid, symbolic: str = "MX"
         g += [ca.vec(out[1]), ca.vec(out[2])]
         eq, ineq = node_labels(machine, settings, stance)
         where = lambda i: (int(pts["interval"][i]), float(pts["time"][i]), int(i))
-        labels += [(lab if i < K else f"{lab} (between nodes)", lo, hi, *where(i)) for i in idx for (lab, lo, hi) in eq]
+        band = float(settings.condition_band)
+        labels += [(lab, lo, hi, *where(i)) if i < K else
+                   ((f"{lab} (between nodes)", -band, band, *where(i)) if lab.startswith("motion condition") else
+                    (f"{lab} (between nodes)", lo, hi, *where(i)))
+                   for i in idx for (lab, lo, hi) in eq]
         labels += [(lab if i < K else f"{lab} (between nodes)", lo, hi, *where(i)) for i in idx
                    for (lab, lo, hi) in ineq]
         evals += [out[0], out[3], out[4], out[5], out[6]]

@@ -16,7 +16,13 @@ joint velocity       max |dq| / velocity limit              usage > 1 + tol
 effort               max |Q| / effort limit                 usage > 1 + tol
 body height          height along up [m]                    outside bounds by > tol x (hi - lo)
 body tilt            angle between body up and up [rad]     > bound (1 + tol)
+motion condition     worst residual of a two-, one- or no-  > tol x M |g| (force) or
+                     leg phase [N m or N]                   tol x M |g| L (moment)
 ===================  =====================================  ===========================
+
+The motion conditions (:mod:`gaitopt.mechanics.general`) hold exactly at the nodes and approximately
+between them (the body's acceleration is constant on an interval, the legs' motion is not); L is
+:func:`gaitopt.mechanics.general.motion_condition_length`.
 
 ``excess`` is how far the worst value lies past the bound (negative: the margin left), in the check's
 unit; ``holds`` is ``excess <= allowance`` with the allowance of the table. The nominal tolerance
@@ -204,8 +210,33 @@ def dense_check(result, samples: int = 10, tol: float = 0.01, dense_result=None)
     k = int(np.argmax(tilt))
     att = rec["attitude_bound"]
     add("body tilt", tilt[k], att, tilt[k] - att, tol * att, "rad", "body", k, tilt - att * (1 + tol))
+    _motion_conditions(d, tol, add)
     return DenseCheck(tuple(items), all(i.holds for i in items), int(samples), float(tol), d.n_nodes, _trapezoid(d),
                       _refinement(d, rows))
+
+
+def _motion_conditions(d, tol, add) -> None:
+    """The worst motion-condition residual of the rows with at most two stance legs (no item without any)."""
+    from ..mechanics.general import CONDITION_LABELS, motion_condition_length, stance_class
+    from ..mechanics.records import condition_excess
+
+    cond = getattr(d, "motion_conditions", None)
+    counts = d.stance.sum(axis=1)
+    if cond is None or not np.any(counts <= 2):
+        return
+    m = d.machine
+    Mg = m.total_mass * float(np.linalg.norm(m.gravity))
+    L = motion_condition_length(m)
+    T = len(counts)
+    rel = condition_excess(counts, np.asarray(cond, dtype=float), np.full(T, Mg), np.full(T, Mg * L))
+    k, c = _argmax(rel)
+    cls = stance_class(int(counts[k]))
+    force = cls == "flight" and c < 3
+    unit, scale = ("N", Mg) if force else ("N m", Mg * L)
+    legs = ", ".join(n for n, s in zip(m.leg_names, d.stance[k]) if s) or "flight"
+    value = abs(float(cond[k, c]))
+    add("motion condition", value, 0.0, value, tol * scale, unit, f"{legs}: {CONDITION_LABELS[cls][c]}", k,
+        rel.max(axis=1) - tol)
 
 
 def _refinement(d, rows) -> tuple:

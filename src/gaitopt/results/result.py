@@ -135,6 +135,10 @@ class Result:
     mu: float | None = None
     up: np.ndarray | None = None
     summary: dict = field(default_factory=dict)
+    #: (K, 6) motion-condition residuals of a sampled plan (see :mod:`gaitopt.mechanics.general`): the first
+    #: 1 (two-support, N m), 3 (one-support, N m) or 6 (flight, N then N m) entries of each row; None for
+    #: node results and stored results.
+    motion_conditions: np.ndarray | None = None
 
     def __post_init__(self):
         if not isinstance(self.machine, Machine):

@@ -84,8 +84,16 @@ def _body(result, k, s):
     return p0 + v0 * s + a * s * s / 2, r, v0 + a * s, w0 + e * s, a, e
 
 
-def _evaluate(result, ks, ss, times, stance) -> "object":
-    """A Result whose rows are the plan at offsets ``ss`` into intervals ``ks`` with stance masks ``stance``."""
+#: A motion tolerance no residual reaches: the conditions are reported, never raised, by the sampling.
+UNCHECKED = 1e30
+
+
+def _evaluate(result, ks, ss, times, stance, restart=None) -> "object":
+    """A Result whose rows are the plan at offsets ``ss`` into intervals ``ks`` with stance masks ``stance``.
+
+    ``restart``: (T,) bool, the rows at the end of the last interval that start the next cycle (the right
+    limit at the period): their body accelerations are those of the cycle's first interval, not of its last."""
+    restart = np.zeros(len(times), bool) if restart is None else np.asarray(restart, bool)
     from ..mechanics.pointwise import distribute_batch
 
     plan = plan_of(result)
@@ -100,6 +108,8 @@ def _evaluate(result, ks, ss, times, stance) -> "object":
     last = result.n_nodes - 1
     for r, (k, s) in enumerate(zip(ks, ss)):
         p, rpy, v, w, a, e = _body(result, k, s)
+        if restart[r]:  # the acceleration jumps at the period like at any node
+            a, e = result.base_acceleration[0], result.base_angular_acceleration[0]
         for name, val in zip(out, (p, rpy, v, w, a, e)):
             out[name][r] = val
         h = result.time[k + 1] - result.time[k] if k < last else 1.0
@@ -116,12 +126,14 @@ def _evaluate(result, ks, ss, times, stance) -> "object":
         d1, d2 = plan.rates(xs, vel[r].T, acc[r].T)
         dq[r], ddq[r] = np.asarray(d1).T, np.asarray(d2).T
         X[r] = np.concatenate([xs[:24 + 3 * n], dq[r].reshape(-1), ddq[r].reshape(-1)])
-    dist = distribute_batch(m, X, stance, plan.weights, method="kkt")
+    # the motion conditions of states with at most two stance legs are measured (motion_conditions), not
+    # enforced here: between the nodes they hold only approximately, and the dense check judges by how much
+    dist = distribute_batch(m, X, stance, plan.weights, method="kkt", motion_tol=UNCHECKED)
     foot = pos  # the stance and swing feet as planned (equal to the legs' kinematics through the IK above)
     return dataclasses.replace(
         result, time=np.asarray(times, float), phase=plan.program.schedule.phase_index(np.asarray(times)) * 1,
         stance=stance, q=q, dq=dq, ddq=ddq, gdf=dist.gdf, reactions=dist.reactions, foot_position=foot,
-        cost_density=dist.cost, summary={**result.summary, "sampled": True}, **out)
+        cost_density=dist.cost, motion_conditions=dist.conditions, summary={**result.summary, "sampled": True}, **out)
 
 
 def _locate(result, times):
@@ -149,7 +161,9 @@ def sample(result, times):
     """
     k, s, t = _locate(result, times)
     stance = plan_of(result).program.stance_at(t)
-    return _evaluate(result, k, s, t, stance)
+    tn = result.time
+    end = t >= tn[-1] - 1e-12 * max(1.0, float(abs(tn[-1])))
+    return _evaluate(result, k, s, t, stance, restart=end)
 
 
 def dense(result, per_interval: int = 10):
@@ -181,7 +195,7 @@ def dense(result, per_interval: int = 10):
             ks.append(k), ss.append(h), ts.append(tn[k + 1]), st.append(mask)
     ks.append(K - 1), ss.append(tn[K] - tn[K - 1]), ts.append(tn[K])
     st.append(plan.program.stance_at(np.array([tn[K]]))[0])
-    out = _evaluate(result, np.array(ks), np.array(ss), np.array(ts), np.array(st, dtype=bool))
+    out = _evaluate(result, np.array(ks), np.array(ss), np.array(ts), np.array(st, dtype=bool), restart=np.arange(len(ts)) == len(ts) - 1)
     # where each row lies on the grid: (interval, offset); the last row is the next cycle's start
     object.__setattr__(out, "grid_index", (np.array(ks), np.array(ss)))
     return out
