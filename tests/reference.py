@@ -340,6 +340,49 @@ class PinMachine:
 
 
 # -- generators for tests -------------------------------------------------------
+def few_leg_distribution(pm, s, stance, k, f_ext=np.zeros(3), m_ext=np.zeros(3)):
+    """Distribution and unproducible wrench of any stance set from Pinocchio's quantities only.
+
+    With moments about the first stance foot: the wrench map G of the stance feet, its range and orthogonal
+    complement from an SVD, the unproducible part of the base wrench as the projection on that complement,
+    and the optimal reactions as a least-squares solve of J over the null space of G, on top of the
+    minimum-norm reactions that produce the rest.
+
+    Returns ``(gdf (N, 3), reactions (N, 3), cost, unproducible (6,), rank)``; the unproducible wrench is
+    ``(force, moment)`` with moments about the first stance foot (about the world origin in flight).
+    """
+    H, E01, E11, _ = pm.rnea(s, f_ext, m_ext)
+    legs = np.flatnonzero(stance)
+    feet = pm.foot_positions(s)
+    E = pm.foot_jacobians(s)
+    c0 = feet[legs[0]] if legs.size else np.zeros(3)
+    w = np.r_[E01, E11 - np.cross(c0, E01)]
+    m = legs.size
+    if m == 0:
+        return H.copy(), np.zeros_like(H), 0.0, w, 0
+    G = np.zeros((6, 3 * m))
+    for a, j in enumerate(legs):
+        G[:3, 3 * a:3 * a + 3] = np.eye(3)
+        G[3:, 3 * a:3 * a + 3] = skew(feet[j] - c0)
+    U, sv, Vt = np.linalg.svd(G)
+    r = int(np.sum(sv > 1e-9 * sv[0]))
+    perp = U[:, r:]
+    unprod = perp @ (perp.T @ w)
+    Fp = np.linalg.pinv(G, rcond=1e-9) @ (w - unprod)
+    N = Vt[r:].T  # null space of G: the free components
+    # J = sum_j sum_i k_ji (H_ji - e_ji . F_j)^2, affine residuals in z for F = Fp + N z
+    A = np.zeros((3 * m, 3 * m))
+    for a, j in enumerate(legs):
+        A[3 * a:3 * a + 3, 3 * a:3 * a + 3] = np.sqrt(k[j])[:, None] * E[j].T
+    b = np.concatenate([np.sqrt(k[j]) * H[j] for j in legs])
+    z = np.linalg.lstsq(A @ N, b - A @ Fp, rcond=None)[0] if N.shape[1] else np.zeros(0)
+    Fs = (Fp + N @ z).reshape(m, 3)
+    F = np.zeros_like(H)
+    F[legs] = Fs
+    gdf = H - np.einsum("jab,ja->jb", E, F)
+    return gdf, F, float(np.sum(k[legs] * gdf[legs] ** 2)), unprod, r
+
+
 def nominal_q(machine: Machine) -> np.ndarray:
     """(N, 3) standing posture, by the joint-kind pattern of the legs, clipped to the limits.
 

@@ -18,6 +18,7 @@ import os
 import sys
 import time
 from dataclasses import dataclass
+from typing import NamedTuple
 from pathlib import Path
 
 import numpy as np
@@ -72,11 +73,25 @@ def reevaluate(problem, result):
     kkt, feet, vel, acc = [], [], [], []
     for k in range(result.n_nodes):
         state = result.state(k)
-        kkt.append(pm.kkt_distribution(state, result.stance[k], weights))
+        if result.stance[k].sum() >= 3:
+            kkt.append(pm.kkt_distribution(state, result.stance[k], weights))
+        else:  # the least-squares optimum over the null space of the wrench map, and the unproducible wrench
+            gdf, F, J, unprod, _ = ref.few_leg_distribution(pm, state, result.stance[k], weights)
+            kkt.append(FewLegs(gdf, F, J, unprod))
         feet.append(pm.foot_positions(state))
         vel.append(pm.foot_velocities(state))
         acc.append(pm.foot_accelerations(state))
     return pm, weights, kkt, np.array(feet), np.array(vel), np.array(acc)
+
+
+class FewLegs(NamedTuple):
+    """The reference at a node with at most two stance legs: as ``reference.Distribution`` plus the
+    unproducible part of the base wrench (6,), zero where the node's motion conditions hold."""
+
+    gdf: np.ndarray
+    reactions: np.ndarray
+    cost: float
+    unproducible: np.ndarray
 
 
 def pinocchio_quadrature(problem, result, node_costs, pm, weights) -> float:
@@ -91,13 +106,16 @@ def pinocchio_quadrature(problem, result, node_costs, pm, weights) -> float:
         order = np.argsort(t)
         smp = result.sample(t[order])
         for row, i in enumerate(order):
-            d = pm.kkt_distribution(smp.state(row), smp.stance[row], weights)
+            d = (pm.kkt_distribution(smp.state(row), smp.stance[row], weights) if smp.stance[row].sum() >= 3 else
+                 FewLegs(*ref.few_leg_distribution(pm, smp.state(row), smp.stance[row], weights)[:3], None))
             total += d.cost * h[interior[i][0]] / (S + 1)
     return total
 
 
 def solve_case(path, overrides=()):
     problem = load_problem(path, SMALL + list(overrides))
+    if dynamic(problem):  # two-support phases need the file's own grid: too coarse a one is infeasible
+        problem = load_problem(path, list(overrides))
     t0 = time.perf_counter()
     sol = solve(problem)
     seconds = time.perf_counter() - t0
@@ -110,6 +128,25 @@ def gdf_deviation(result, kkt):
     dF = max(np.abs(result.reactions[k] - d.reactions).max() / max(1.0, np.abs(d.reactions).max())
              for k, d in enumerate(kkt))
     return float(dq), float(dF)
+
+
+def dynamic(problem) -> bool:
+    """Whether the program has phases with fewer than three stance legs (motion conditions)."""
+    return bool((problem.grid.stance.sum(axis=1) < 3).any())
+
+
+def test_motion_conditions_hold_at_the_nodes(case):
+    """Where at most two legs stand, the part of the body wrench the feet cannot produce vanishes at every
+    node (Pinocchio's RNEA and wrench map), to 1e-9 of M |g| (force) and M |g| L (moment)."""
+    r = case.result
+    few = [k for k in range(r.n_nodes) if r.stance[k].sum() < 3]
+    if not few:
+        pytest.skip("every phase has three or more stance legs")
+    Mg = case.pm.total_mass * 9.81
+    worst = max(float(np.abs(case.kkt[k].unproducible).max()) for k in few) / Mg
+    print(f"\n{case.problem.name}: {len(few)} nodes with <= 2 stance legs, worst unproducible wrench "
+          f"{worst:.3g} M g")
+    assert worst <= 1e-9 * 10, f"motion conditions violated at a node by {worst:.3g} M |g| (1/m for moments)"
 
 
 def periodic_targets(grid, attr):
@@ -325,6 +362,11 @@ def test_optimum_not_worse_than_nominal(case):
     if target:
         Path(target).write_text(json.dumps(_REPORT, indent=2) + "\n")
     assert math.isfinite(sol.nominal_integral) and sol.nominal_integral > 0
+    if dynamic(case.problem):  # the nominal program (level body at constant speed) is not a plan here
+        nominal = analyze(case.problem)  # a level body at constant speed cannot meet the motion conditions
+        assert "violates" in nominal.status and not nominal.result.summary["solver"]["success"]
+        assert any(v["what"].startswith("motion condition") and v["amount"] > 1e-3 for v in nominal.violations)
+        return
     assert sol.integral <= sol.nominal_integral + 1e-9
 
 

@@ -62,9 +62,10 @@ class Settings:
     #: angular velocity [s^2/rad^2], linear acceleration [s^4/m^2], angular acceleration [s^4/rad^2],
     #: heading (yaw from the program's) [1/rad^2].
     body_weights: tuple = (0.0, 0.0, 0.0, 0.0)
-    #: Band of the motion conditions at the points between the nodes, relative to their natural scale
-    #: (``M |g|``, ``M |g| L``): exact at the nodes, within +-band between them (a constant body
-    #: acceleration cannot meet them at every instant of an interval while the legs move).
+    #: Band of the motion condition of two-support phases at the points between the nodes, relative to its
+    #: natural scale ``M |g| L``: exact at the nodes, within +-band between them (a constant body
+    #: acceleration cannot meet it at every instant of an interval while the legs move). The conditions of
+    #: one-support and flight phases are exact at the nodes only.
     condition_band: float = 0.005
 
 
@@ -400,7 +401,9 @@ def build(machine: Machine, settings: Settings, grid: Grid, symbolic: str = "MX"
         g += [ca.vec(out[1]), ca.vec(out[2])]
         eq, ineq = node_labels(machine, settings, stance)
         where = lambda i: (int(pts["interval"][i]), float(pts["time"][i]), int(i))
-        band = float(settings.condition_band)
+        # two-support: a band between the nodes; one-support and flight: their 3 or 6 conditions fix the
+        # interval's constant body acceleration at its node, so between the nodes they are measured only
+        band = float(settings.condition_band) if len(legs) == 2 else np.inf
         labels += [(lab, lo, hi, *where(i)) if i < K else
                    ((f"{lab} (between nodes)", -band, band, *where(i)) if lab.startswith("motion condition") else
                     (f"{lab} (between nodes)", lo, hi, *where(i)))
