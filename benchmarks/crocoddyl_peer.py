@@ -34,9 +34,15 @@ What it does, per problem (problems/hexapod_tripod.toml; with ``--quadruped`` al
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import time
 from pathlib import Path
+
+# One thread per library: on a shared machine OpenMP threads spin-wait, which multiplied Crocoddyl's
+# CPU time per iteration by 40 here. Both solvers then run on one core.
+for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
 
 import numpy as np
 
