@@ -26,7 +26,8 @@ What it does, per problem (problems/hexapod_tripod.toml; with ``--quadruped`` al
    tracking, friction cones with the minimum normal force (quadratic barrier), body-height, tilt and joint
    limits as barriers, a weak regularisation towards the nominal program, BoxFDDP with the effort limits,
    and a terminal target: the start state shifted by the stride (periodicity). Its start state is the
-   nominal program's at t = 0 (gaitopt chooses its own periodic start).
+   nominal program's at t = 0, while gaitopt chooses its own periodic start; one more BoxFDDP run starts
+   from gaitopt's optimised start (default grid) to separate that difference from the solvers'.
 3. One evaluator for both: each solution's joint torques on a 1 ms midpoint grid (gaitopt: its plan
    evaluated between the nodes by ``Result.sample``; Crocoddyl: its piecewise-constant controls) and
    ``integral sum_stance k Q^2 dt`` by the same midpoint rule; the friction usage ``|F_t| / (mu F_n)``
@@ -126,7 +127,7 @@ def gaitopt_on_grid(sol, times):
 class CrocTask:
     """The gaitopt problem as a Crocoddyl shooting problem on a uniform grid of step DT."""
 
-    def __init__(self, problem, crocoddyl, pin, dt=DT):
+    def __init__(self, problem, crocoddyl, pin, dt=DT, start=None):
         from gaitopt.gait.ik import LegIK
         from gaitopt.machine.urdf_writer import machine_to_urdf
 
@@ -160,6 +161,7 @@ class CrocTask:
         self.stance = prog.stance_at(self.times[:-1] + dt / 2)  # (N, legs): the set of each interval
         self.feet, _, _, _ = prog.foot_motion(self.times)
         self.x_nom = [self.nominal_state(t, i) for i, t in enumerate(self.times)]
+        self.x0 = self.x_nom[0] if start is None else self.state_of(start)
         self.build_problem()
         self.build_wall, self.build_time = time.perf_counter() - t0, time.process_time() - c0
 
@@ -184,6 +186,20 @@ class CrocTask:
             v[cols] = np.linalg.solve(J[:, cols], fv[0, j] - J[:, :6] @ v[:6])
         return np.concatenate([q, v])
 
+    def state_of(self, result):
+        """Crocoddyl's state of node 0 of a gaitopt result (its optimised periodic start)."""
+        from gaitopt.conventions import rpy_to_matrix
+
+        pin, model = self.pin, self.model
+        R = rpy_to_matrix(result.base_rpy[0])
+        q, v = pin.neutral(model), np.zeros(model.nv)
+        q[:3] = result.base_position[0]
+        q[3:7] = pin.Quaternion(R).coeffs()  # x, y, z, w
+        q[self.iq.reshape(-1)] = np.asarray(result.q[0]).reshape(-1)
+        v[:3], v[3:6] = R.T @ result.base_velocity[0], R.T @ result.base_angular_velocity[0]  # local axes
+        v[self.iv.reshape(-1)] = np.asarray(result.dq[0]).reshape(-1)
+        return np.concatenate([q, v])
+
     def _contacts(self, i, mask):
         """A 3-D contact at every stance foot, held at its foothold (the program's foot at node i)."""
         croc, pin = self.croc, self.pin
@@ -204,7 +220,7 @@ class CrocTask:
         xn = self.x_nom[i]
         if terminal:
             w = np.r_[[1e2] * 6, [1e0] * (nv - 6), [1e1] * 6, [1e-1] * (nv - 6)]
-            goal = self.x_nom[0].copy()
+            goal = self.x0.copy()
             goal[:3] += self.problem.grid.shift
             r = croc.ResidualModelState(self.state, goal, nu)
             costs.addCost("periodic", croc.CostModelResidual(self.state, croc.ActivationModelWeightedQuad(w), r), 1e3)
@@ -214,7 +230,8 @@ class CrocTask:
         for j, on in enumerate([] if terminal else mask):  # a terminal node has no control, hence no forces
             name = self.machine.leg_names[j]
             if on:
-                cone = croc.FrictionCone(np.eye(3), st.mu, 4, False, st.min_normal_force)
+                # 16 facets inside the circular cone (4 outside it let |F_t| reach 1.41 mu F_n at the corners)
+                cone = croc.FrictionCone(np.eye(3), st.mu, 16, True, st.min_normal_force)
                 r = croc.ResidualModelContactFrictionCone(self.state, self.fid[j], cone, nu)
                 a = croc.ActivationModelQuadraticBarrier(croc.ActivationBounds(cone.lb, cone.ub))
                 costs.addCost(f"{name}_cone", croc.CostModelResidual(self.state, a, r), 1e2)
@@ -223,8 +240,9 @@ class CrocTask:
                 costs.addCost(f"{name}_track", croc.CostModelResidual(self.state, r), 1e6)
         # regularisation towards the nominal program, and the bounds of gaitopt's problem as barriers
         w = np.r_[[0.0] * 3, [1.0] * 3, [1e-3] * (nv - 6), [1e-2] * 6, [1e-4] * (nv - 6)]
-        costs.addCost("reg", croc.CostModelResidual(
-            self.state, croc.ActivationModelWeightedQuad(w), croc.ResidualModelState(self.state, xn, nu)), 1e-1)
+        costs.addCost("reg", croc.CostModelResidual(  # in proportion to k: the same share on every machine
+            self.state, croc.ActivationModelWeightedQuad(w), croc.ResidualModelState(self.state, xn, nu)),
+            3.6 * float(np.mean(self.k_u)))
         big = 1e6
         lo, hi = st.height_bounds
         bp, _, _ = self.program.body_motion(np.array(self.times[i]))
@@ -249,13 +267,13 @@ class CrocTask:
         self.actuation = croc.ActuationModelFloatingBase(self.state)
         running = [croc.IntegratedActionModelEuler(self._dam(i, self.stance[i]), self.dt) for i in range(self.N)]
         terminal = croc.IntegratedActionModelEuler(self._dam(self.N, self.stance[0], terminal=True), 0.0)
-        self.shooting = croc.ShootingProblem(self.x_nom[0], running, terminal)
+        self.shooting = croc.ShootingProblem(self.x0, running, terminal)
         self.shooting.nthreads = 1  # one core, like IPOPT here (the machine is shared)
 
     def solve(self, kind="BoxFDDP", max_iter=300):
         croc = self.croc
         solver = getattr(croc, f"Solver{kind}")(self.shooting)
-        xs = list(self.x_nom)
+        xs = [self.x0] + list(self.x_nom[1:])
         us = self.shooting.quasiStatic(xs[:-1])
         solver.th_stop = 1e-9
         t0, c0 = time.perf_counter(), time.process_time()
@@ -329,10 +347,13 @@ def run_problem(path, fine_npp, crocoddyl, pin, args):
               f"(wall {g['build_wall']:.1f} s, {g['solve_wall']:.1f} s); its own integral {g['sol'].integral:.6f}",
               flush=True)
         tau, F = gaitopt_on_grid(g["sol"], times)
+        if not ov:
+            start = g["sol"].result
         rows.append((label, g["nodes"], g["build"], g["solve"], g["iters"]) + judge(
             base.program, weights, mu, tau, F, times) + (g["status"],))
-    for kind in args.croc_solvers.split(","):
-        task = CrocTask(base, crocoddyl, pin)
+    variants = [(k, None) for k in args.croc_solvers.split(",")] + [("BoxFDDP", start)]
+    for kind, x0 in variants:
+        task = CrocTask(base, crocoddyl, pin, start=x0)
         print(f"Crocoddyl: Pinocchio model {task.mass:.9g} kg = gaitopt's machine.total_mass {base.machine.total_mass:.9g} "
               f"kg; {task.N} nodes of {DT * 1e3:.0f} ms; built in {task.build_time:.2f} s CPU", flush=True)
         solver = task.solve(kind, args.max_iter)
@@ -340,9 +361,10 @@ def run_problem(path, fine_npp, crocoddyl, pin, args):
         idx = np.minimum((times / DT).astype(int), task.N - 1)  # the interval holding each instant
         status = (f"stop {solver.stop:.2g}, dynamics gap {solver.ffeas:.2g}, max |u| "
                   f"{np.abs(tau_n).max():.3g}, feet off the program by up to {1e3 * task.foot_errors():.2f} mm")
-        print(f"Crocoddyl {kind}: {task.iters} iterations, CPU {task.solve_time:.1f} s (wall {task.solve_wall:.1f} s), "
+        print(f"Crocoddyl {kind}{'' if x0 is None else ' from gaitopt' + chr(39) + 's optimised start'}: {task.iters} iterations, CPU {task.solve_time:.1f} s (wall {task.solve_wall:.1f} s), "
               f"cost {solver.cost:.6g}; {status}", flush=True)
-        rows.append((f"Crocoddyl {kind}", task.N, task.build_time, task.solve_time, task.iters)
+        label = f"Crocoddyl {kind}" + ("" if x0 is None else ", gaitopt's start")
+        rows.append((label, task.N, task.build_time, task.solve_time, task.iters)
                     + judge(base.program, weights, mu, tau_n[idx], F_n[idx], times) + (status,))
     return rows
 
