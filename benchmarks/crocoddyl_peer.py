@@ -270,7 +270,7 @@ class CrocTask:
         self.shooting = croc.ShootingProblem(self.x0, running, terminal)
         self.shooting.nthreads = 1  # one core, like IPOPT here (the machine is shared)
 
-    def solve(self, kind="BoxFDDP", max_iter=300):
+    def solve(self, kind="BoxFDDP", max_iter=1000):
         croc = self.croc
         solver = getattr(croc, f"Solver{kind}")(self.shooting)
         xs = [self.x0] + list(self.x_nom[1:])
@@ -346,6 +346,9 @@ def run_problem(path, fine_npp, crocoddyl, pin, args):
               f"iterations, refinements {g['refinements']}; CPU build {g['build']:.1f} s, solve {g['solve']:.1f} s "
               f"(wall {g['build_wall']:.1f} s, {g['solve_wall']:.1f} s); its own integral {g['sol'].integral:.6f}",
               flush=True)
+        if not g["sol"].success:
+            print("  " + "\n  ".join(line.strip() for line in g["sol"].report().splitlines()
+                                     if "VIOLATED" in line or "violated by" in line), flush=True)
         tau, F = gaitopt_on_grid(g["sol"], times)
         if not ov:
             start = g["sol"].result
@@ -386,7 +389,7 @@ def main(argv=None):
     ap.add_argument("--fine-expand", action="store_true", help="expand the finer grid's NLP (needs much memory)")
     ap.add_argument("--quadruped", action="store_true", help="also problems/quadruped_crawl.toml")
     ap.add_argument("--quadruped-fine-npp", type=int, default=8)
-    ap.add_argument("--max-iter", type=int, default=300, help="Crocoddyl's iteration limit")
+    ap.add_argument("--max-iter", type=int, default=1000, help="Crocoddyl's iteration limit")
     ap.add_argument("--croc-solvers", default="BoxFDDP,FDDP", help="comma-separated: BoxFDDP, FDDP")
     ap.add_argument("--no-tripod", action="store_true")
     args = ap.parse_args(argv)
