@@ -1,7 +1,7 @@
 """Peer benchmark against Crocoddyl (a script, not a test): ``python benchmarks/crocoddyl_peer.py``.
 
-The same task is solved by gaitopt (IPOPT on its multiple-shooting NLP) and by Crocoddyl (BoxFDDP on
-contact forward dynamics), and both solutions are judged by one evaluator.
+The same task is solved by gaitopt (IPOPT on its multiple-shooting NLP) and by Crocoddyl (BoxFDDP and
+FDDP on contact forward dynamics), and both solutions are judged by one evaluator.
 
 Set-up: Crocoddyl 3.2.1 needs ``pin==4.0.0`` and ``libpinocchio==4.0.0`` (with the pin 4.1.0 that pip
 picks by itself a friction-cone residual fails with a MemoryError), so it lives in its own venv::
@@ -15,7 +15,8 @@ Without Crocoddyl the script says so and exits 0.
 
 What it does, per problem (problems/hexapod_tripod.toml; with ``--quadruped`` also quadruped_crawl.toml):
 
-1. gaitopt at the file's default grid and at ``--fine-npp`` nodes per phase (10 ms for the tripod),
+1. gaitopt at the file's default grid and at ``--fine-npp`` nodes per phase (tripod: 50, i.e. 10 ms;
+   crawl: ``--quadruped-fine-npp`` 8, i.e. 64 nodes),
    with the dense-check refinements it does by default (build, solve, iterations summed over them). The
    finer grid is built unexpanded (``solver.expand=false``): expanded, 100 tripod nodes needed more than
    this 24 GB machine. Times are CPU seconds of the process (the machine is shared; wall times printed too).
@@ -23,8 +24,9 @@ What it does, per problem (problems/hexapod_tripod.toml; with ``--quadruped`` al
    free-flyer root, total mass checked against ``machine.total_mass``), gaitopt's contact schedule, footholds
    and swing-foot references (the gait program), ``DifferentialActionModelContactFwdDynamics`` with a
    ``ContactModel3D`` per stance foot, control cost ``sum k u^2`` with gaitopt's weights k, swing-foot
-   tracking, friction cones with the minimum normal force (quadratic barrier), body-height, tilt and joint
-   limits as barriers, a weak regularisation towards the nominal program, BoxFDDP with the effort limits,
+   tracking, friction cones (16 facets inside the circular cone) with the minimum normal force (quadratic
+   barrier), body-height, tilt and joint limits as barriers, a weak regularisation towards the nominal
+   program, BoxFDDP with the effort limits (and FDDP without them), one thread,
    and a terminal target: the start state shifted by the stride (periodicity). Its start state is the
    nominal program's at t = 0, while gaitopt chooses its own periodic start; one more BoxFDDP run starts
    from gaitopt's optimised start (default grid) to separate that difference from the solvers'.
