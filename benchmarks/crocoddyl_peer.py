@@ -60,7 +60,7 @@ EVAL_DT = 1e-3  # the evaluator's grid [s]
 
 def require_crocoddyl():
     try:
-        import crocoddyl  # noqa: F401
+        import crocoddyl
         import pinocchio  # noqa: F401
     except ImportError as e:
         print(f"crocoddyl is not importable here ({e}); nothing to compare. Set up its venv as this "
@@ -169,11 +169,13 @@ class CrocTask:
 
     def nominal_state(self, t, i=None):
         """The nominal program at t: body on its path (level), feet on the program, joint rates to match."""
-        pin, model, data, m = self.pin, self.model, self.data, self.machine
+        pin, model, data = self.pin, self.model, self.data
         bp, bv, _ = self.program.body_motion(np.array(t))
         fp, fv, _, _ = self.program.foot_motion(np.array([t]))
         seed = self.problem.nominal_q if i is None or i == 0 else self._last_q
         qj, err = self.ik.solve(bp, np.zeros(3), fp[0], seed)
+        if err.max() > 1e-6:
+            raise SystemExit(f"the nominal program is out of the legs' reach at t={t:.4g} s")
         self._last_q = qj
         q = pin.neutral(model)
         q[:3] = bp
@@ -215,7 +217,7 @@ class CrocTask:
         return cm
 
     def _dam(self, i, mask, terminal=False):
-        croc, pin, st = self.croc, self.pin, self.problem.settings
+        croc, st = self.croc, self.problem.settings
         nu, nv = self.actuation.nu, self.model.nv
         contacts = self._contacts(i, mask)
         costs = croc.CostModelSum(self.state, nu)
@@ -287,7 +289,6 @@ class CrocTask:
 
     def torques_forces(self):
         """Per interval: joint torques (N, legs, 3) in the machine's order and world contact forces (N, legs, 3)."""
-        pin = self.pin
         us = np.array(self.solver.us)
         tau = us[:, self.iv - 6]
         F = np.zeros((self.N, self.machine.n_legs, 3))
