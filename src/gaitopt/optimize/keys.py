@@ -154,7 +154,9 @@ KEYS: dict[str, Key] = {k.name: k for k in (
        "fails, then solved again from the previous solution"),
     _k("solver.max_iter", "int", "", (1, 100_000), 500, "IPOPT iteration limit"),
     _k("solver.tol", "float", "", (1e-12, 1.0), 1e-6, "IPOPT convergence tolerance"),
-    _k("solver.expand", "bool", "", None, True, "expand the NLP to scalar operations (faster, more memory)"),
+    _k("solver.expand", "bool|str", "", None, "auto", "expand the NLP to scalar operations: true (faster "
+       "iterations, a build and about 80 MB per point), false (a build of about 2 s whatever the grid), or auto "
+       "(expanded for a sweep's reused NLP of at most 60 points, else not)", choices=("auto",)),
     _k("solver.print_level", "int", "", (0, 12), 0, "IPOPT output level"),
 )}
 
@@ -279,6 +281,11 @@ def check_value(key, value, file=None):
     check_depth(value, key, file)
     kinds = spec.kinds()
     if "bool" in kinds:
+        if isinstance(value, str) and value in spec.choices:  # e.g. solver.expand = "auto"
+            return value
+        if spec.choices and not isinstance(value, bool):
+            raise _err(file, key, f"must be true or false (or {', '.join(map(repr, spec.choices))}), "
+                                  f"got {_show(value)}")
         return check_bool(value, key, file)
     if key == "name":
         return check_name(value, key, file)

@@ -59,7 +59,7 @@ DEFAULTS = {
     "cost": {"weights": "effort", "regularization": 1e-3, "angular_velocity": 0.0, "linear_acceleration": 0.0,
              "angular_acceleration": 0.0, "heading": 0.0},
     "solver": {"formulation": "analytic", "nodes_per_phase": 5, "sub_instants": 1, "dense_samples": 10,
-               "dense_tol": 0.01, "refinements": 3, "max_iter": 500, "tol": 1e-6, "expand": True,
+               "dense_tol": 0.01, "refinements": 3, "max_iter": 500, "tol": 1e-6, "expand": "auto",
                "print_level": 0},
 }
 

@@ -142,10 +142,28 @@ class Solution:
         return self.result.save(directory, plots=plots, plot_options=plot_options)
 
 
+#: Points (nodes and evaluation points between them) up to which ``solver.expand = "auto"`` expands the NLP
+#: of a solver that is reused (a sweep): about 80 MB of memory and 0.5 s of build per point expanded.
+AUTO_EXPAND_POINTS = 60
+
+
+def expand_nlp(value, grid, reuse: bool) -> bool:
+    """Whether to expand the NLP to scalar operations (``solver.expand``: true, false or "auto").
+
+    Expanded, an IPOPT iteration costs about half (tripod: 104 against 192 ms at 22 points), but the build
+    grows with the points (12.5 s at 22, 45 s at 82, and about 80 MB each: 300 points fill 24 GB); not
+    expanded, the build stays near 2-3 s whatever the grid. One solve is faster in total unexpanded
+    (9.6 s against 16.6 s at 22 points, 48 s against 70 s at 82); a sweep that reuses the NLP for many
+    points gains from the expansion ("auto": expanded when ``reuse`` and at most AUTO_EXPAND_POINTS)."""
+    if isinstance(value, str):
+        return bool(reuse and grid.n_intervals + grid.n_extra <= AUTO_EXPAND_POINTS)
+    return bool(value)
+
+
 class Solver:
     """The NLP of one problem structure and its IPOPT instance, built once."""
 
-    def __init__(self, problem: Problem, progress=None):
+    def __init__(self, problem: Problem, progress=None, reuse: bool = False):
         t0 = time.perf_counter()
         self.problem = problem
         self.key = problem.structure_key()
@@ -154,7 +172,8 @@ class Solver:
         ipopt = {"print_level": int(opts.get("print_level", 0)), "max_iter": int(opts.get("max_iter", 500)),
                  "tol": float(opts.get("tol", 1e-6)), "sb": "yes",
                  "acceptable_tol": 1e-6, "acceptable_iter": 10}
-        nlp_opts = {"ipopt": ipopt, "print_time": False, "expand": bool(opts.get("expand", True))}
+        nlp_opts = {"ipopt": ipopt, "print_time": False, "expand": expand_nlp(opts.get("expand", "auto"),
+                                                                             problem.grid, reuse)}
         self._progress_fn = progress
         if progress is not None:
             self._cb = _Progress(self.tr.nlp["x"].shape[0], self.tr.nlp["g"].shape[0], self.tr.nlp["p"].shape[0],

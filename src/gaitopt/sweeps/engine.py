@@ -136,7 +136,7 @@ def _solver_for(task, variant, out):
         except GaitoptError:
             builder = variant
         t0 = time.perf_counter()
-        _CACHE[key] = entry = (Solver(builder), threading.Lock())
+        _CACHE[key] = entry = (Solver(builder, reuse=True), threading.Lock())
         STATS["builds"] += 1
         out["builds"] += 1
         while len(_CACHE) > CACHE_SIZE:
