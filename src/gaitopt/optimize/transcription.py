@@ -464,7 +464,8 @@ def _nominal_state_vector(grid: Grid, i: int) -> np.ndarray:
 
 
 def initial_guess(tr: Transcription, X=None, U=None, q=None) -> np.ndarray:
-    """The nominal program (constant speed, level height, IK joints); analytic GDF for the extras."""
+    """The nominal program (constant speed and level outside flights, ballistic in them; IK joints); analytic
+    GDF for the extras."""
     grid, K = tr.grid, tr.grid.n_intervals
     x0 = np.zeros(tr.nlp["x"].shape[0])
     if X is None:
@@ -472,7 +473,10 @@ def initial_guess(tr: Transcription, X=None, U=None, q=None) -> np.ndarray:
         X[:, 0:3] = grid.body_pos
         X[:, 6:9] = grid.body_vel
     x0[tr.slices["X"]] = np.asarray(X).reshape(-1)
-    x0[tr.slices["U"]] = 0.0 if U is None else np.asarray(U).reshape(-1)
+    if U is None:  # the nominal body's acceleration (ballistic in flight), no angular acceleration
+        U = np.zeros((K, 6))
+        U[:, 0:3] = grid.body_acc
+    x0[tr.slices["U"]] = np.asarray(U).reshape(-1)
     x0[tr.slices["q"]] = (grid.q_guess if q is None else np.asarray(q)).reshape(-1)
     x0[tr.slices["q_extra"]] = grid.extra_q_guess.reshape(-1)
     if any(info["nz"] for _, _, info in tr.groups):
