@@ -156,6 +156,8 @@ KEYS: dict[str, Key] = {k.name: k for k in (
     _k("solver.tol", "float", "", (1e-12, 1.0), 1e-6, "IPOPT convergence tolerance"),
     _k("solver.expand", "bool", "", None, True, "expand the NLP to scalar operations (faster, more memory)"),
     _k("solver.print_level", "int", "", (0, 12), 0, "IPOPT output level"),
+    _k("solver.hessian", "str", "", None, "exact", "Hessian of the Lagrangian IPOPT uses: exact, gauss-newton "
+       "or limited-memory (see gaitopt.optimize.hessian)", choices=("exact", "gauss-newton", "limited-memory")),
 )}
 
 

@@ -26,6 +26,7 @@ Example::
     [solver]
     formulation = "analytic"       # analytic, free, full
     nodes_per_phase = 5
+    hessian = "exact"              # exact, gauss-newton, limited-memory
 """
 from __future__ import annotations
 
@@ -51,7 +52,7 @@ TABLES = {
     "cost": ("weights", "regularization", "angular_velocity", "linear_acceleration", "angular_acceleration",
              "heading"),
     "solver": ("formulation", "nodes_per_phase", "sub_instants", "dense_samples", "dense_tol", "refinements",
-               "max_iter", "tol", "expand", "print_level"),
+               "max_iter", "tol", "expand", "print_level", "hessian"),
 }
 DEFAULTS = {
     "constraints": {"mu": 0.6, "min_normal_force": 1.0, "height_margin": 0.02, "attitude": 0.15,
@@ -60,7 +61,7 @@ DEFAULTS = {
              "angular_acceleration": 0.0, "heading": 0.0},
     "solver": {"formulation": "analytic", "nodes_per_phase": 5, "sub_instants": 1, "dense_samples": 10,
                "dense_tol": 0.01, "refinements": 3, "max_iter": 500, "tol": 1e-6, "expand": True,
-               "print_level": 0},
+               "print_level": 0, "hessian": "exact"},
 }
 
 
@@ -283,7 +284,8 @@ def problem_from_dict(raw: dict, file=None, name=None) -> Problem:
             "dense_samples": _number(solver["dense_samples"], file, "solver.dense_samples"),
             "dense_tol": _number(solver["dense_tol"], file, "solver.dense_tol"),
             "refinements": _number(solver["refinements"], file, "solver.refinements"),
-            "print_level": _number(solver["print_level"], file, "solver.print_level")}
+            "print_level": _number(solver["print_level"], file, "solver.print_level"),
+            "hessian": check_value("solver.hessian", solver["hessian"], file)}
     settings = Settings(weights=tuple(map(tuple, weights)), formulation=form, mu=mu, min_normal_force=fmin,
                         height_bounds=(lo, hi), attitude_bound=att, regularization=reg,
                         effort_limits=cons["effort_limits"], velocity_limits=cons["velocity_limits"],

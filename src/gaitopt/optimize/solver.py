@@ -17,6 +17,7 @@ import numpy as np
 
 from ..conventions import rpy_to_matrix
 from ..errors import GaitoptError, SolveError
+from .hessian import HESSIANS, gauss_newton_hessian
 from .problem import Problem
 from ..results.result import Result
 from .transcription import build, initial_guess, parameters, point_states
@@ -153,8 +154,18 @@ class Solver:
         opts = problem.solver_options
         ipopt = {"print_level": int(opts.get("print_level", 0)), "max_iter": int(opts.get("max_iter", 500)),
                  "tol": float(opts.get("tol", 1e-6)), "sb": "yes",
-                 "acceptable_tol": 1e-6, "acceptable_iter": 10}
+                 # a tighter tol is not cut short at the acceptable level (a linearly converging Hessian
+                 # approximation stalls there for acceptable_iter iterations)
+                 "acceptable_tol": min(1e-6, float(opts.get("tol", 1e-6))), "acceptable_iter": 10}
         nlp_opts = {"ipopt": ipopt, "print_time": False, "expand": bool(opts.get("expand", True))}
+        self.hessian = str(opts.get("hessian", "exact"))
+        if self.hessian not in HESSIANS:
+            raise GaitoptError(f"solver.hessian must be one of {', '.join(HESSIANS)}, got {self.hessian!r}",
+                               key="solver.hessian")
+        if self.hessian == "limited-memory":
+            ipopt["hessian_approximation"] = "limited-memory"
+        elif self.hessian == "gauss-newton":
+            nlp_opts["hess_lag"] = gauss_newton_hessian(self.tr)
         self._progress_fn = progress
         if progress is not None:
             self._cb = _Progress(self.tr.nlp["x"].shape[0], self.tr.nlp["g"].shape[0], self.tr.nlp["p"].shape[0],

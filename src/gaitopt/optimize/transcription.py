@@ -101,10 +101,11 @@ def node_layout(machine: Machine, stance, formulation):
 
 
 def node_function(machine: Machine, settings: Settings, stance, triple, basis) -> ca.Function:
-    """One node: ``(X, U, q, Z, P) -> (J, g_eq, g_in, gdf, F, dq, ddq)``.
+    """One node: ``(X, U, q, Z, P) -> (J, g_eq, g_in, gdf, F, dq, ddq, r)``.
 
     P = [foot_pos (3N), foot_vel (3N), foot_acc (3N), k (3N), mu, f_min]. g_eq
-    must be zero; g_in is bounded by :func:`node_bounds`.
+    must be zero; g_in is bounded by :func:`node_labels`. ``r`` (3, N) is the
+    weighted stance GDF ``sqrt(k) Q`` (zero for swing legs): ``J = sumsqr(r)``.
     """
     n = machine.n_legs
     stance = np.asarray(stance, dtype=bool)
@@ -182,9 +183,12 @@ def node_function(machine: Machine, settings: Settings, stance, triple, basis) -
     g_in.append(ca.dot(X[0:3], up))
     # tilt of the body from its nominal (level) attitude, whatever the vertical: cos(tilt) = up . R up
     g_in.append(ca.dot(up, ca.mtimes(ca_rpy_to_matrix(X[3:6]), up)))
+    # the weighted stance GDF: J* = sumsqr(r) (the residual of the Gauss-Newton Hessian)
+    mask = ca.DM(np.tile(stance.astype(float), (3, 1)))
+    r = mask * ca.sqrt(k) * out["gdf"]
     return ca.Function("node", [X, U, ca.vec(q), Z, P],
-                       [out["cost"], ca.vertcat(*g_eq), ca.vertcat(*g_in), out["gdf"], out["reactions"], dq, ddq],
-                       ["X", "U", "q", "Z", "P"], ["J", "g_eq", "g_in", "gdf", "F", "dq", "ddq"],
+                       [out["cost"], ca.vertcat(*g_eq), ca.vertcat(*g_in), out["gdf"], out["reactions"], dq, ddq, r],
+                       ["X", "U", "q", "Z", "P"], ["J", "g_eq", "g_in", "gdf", "F", "dq", "ddq", "r"],
                        {"cse": True})  # the repeated kinematic passes share their subexpressions
 
 
@@ -243,6 +247,11 @@ class Transcription:
     groups: list
     evaluator: ca.Function
     structure: tuple = field(default=())
+    #: For a Gauss-Newton Hessian: ``residual`` (J / J_ref = sumsqr(residual)), ``regularizer`` (the rest of the
+    #: objective, quadratic) and ``rows``: the indices of g by kind, ``dynamics`` (continuity, periodicity),
+    #: ``kinematics`` (foot positions), ``attitude`` (body height and tilt) and ``node`` (the rest of the node
+    #: constraints: forces, joint limits, body equations).
+    gn: dict = field(default_factory=dict)
 
     def unpack(self, x) -> dict:
         """Arrays of a solution vector: X (K+1, 12), U (K, 6), q (K, N, 3)."""
@@ -349,6 +358,10 @@ def build(machine: Machine, settings: Settings, grid: Grid, symbolic: str = "MX"
     J = 0
     evals = []
     group_info = []
+    # what a Gauss-Newton Hessian needs: the residual (J / J_ref = sumsqr) and the rows of g by kind
+    residual = []
+    rows = {"dynamics": [(0, 12 * (K + 1))], "kinematics": [], "attitude": [], "node": []}
+    ng = 12 * (K + 1)
     quality_cache = {}
     for key, idx in groups:
         stance = np.array(key)
@@ -372,6 +385,16 @@ def build(machine: Machine, settings: Settings, grid: Grid, symbolic: str = "MX"
         out = fm(Xall[:, idx], Uall[:, idx], Qs[:, idx], Zg, Pn[:, idx])
         J += ca.dot(out[0], wq[:, idx])
         g += [ca.vec(out[1]), ca.vec(out[2])]
+        residual.append(ca.vec(out[7]) * ca.vec(ca.repmat(ca.sqrt(wq[:, idx] / J_ref), 3 * n, 1)))
+        n_eq, n_in = out[1].shape[0], out[2].shape[0]
+        for i in range(m):  # per point: the foot positions (3N) lead its g_eq
+            rows["kinematics"].append((ng + i * n_eq, ng + i * n_eq + 3 * n))
+            rows["node"].append((ng + i * n_eq + 3 * n, ng + (i + 1) * n_eq))
+        for i in range(m):  # and its g_in ends with the body height and tilt
+            start = ng + m * n_eq + i * n_in
+            rows["node"].append((start, start + n_in - 2))
+            rows["attitude"].append((start + n_in - 2, start + n_in))
+        ng += m * (n_eq + n_in)
         eq, ineq = node_labels(machine, settings, stance)
         where = lambda i: (int(pts["interval"][i]), float(pts["time"][i]), int(i))
         labels += [(lab if i < K else f"{lab} (between nodes)", lo, hi, *where(i)) for i in idx for (lab, lo, hi) in eq]
@@ -412,7 +435,10 @@ def build(machine: Machine, settings: Settings, grid: Grid, symbolic: str = "MX"
     ubg = np.array([l[2] for l in labels], dtype=float)
     tr = Transcription(machine, settings, grid, nlp, lbx, ubx, lbg, ubg, np.zeros(nx),
                        parameters(machine, settings, grid), labels, slices, group_info, evaluator,
-                       structure=(K, M, tuple(tuple(gk) for gk, _ in groups)))
+                       structure=(K, M, tuple(tuple(gk) for gk, _ in groups)),
+                       gn={"residual": ca.vertcat(*residual), "regularizer": reg,
+                           "rows": {k: np.concatenate([np.arange(a, b) for a, b in v] + [np.zeros(0, int)])
+                                    for k, v in rows.items()}})
     tr.x0 = initial_guess(tr)
     return tr
 
