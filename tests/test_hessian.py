@@ -63,6 +63,8 @@ def test_limited_memory_and_wrong_values():
     assert load_problem(TRIPOD).solver_options["hessian"] == "exact"
     with pytest.raises(ProblemFileError, match="solver.hessian"):
         load_problem(TRIPOD, ["solver.hessian=newton"])
+    with pytest.raises(ProblemFileError, match="solver.hessian.*analytic"):
+        load_problem(TRIPOD, ["solver.hessian=gauss-newton", "solver.formulation=full"])
     p = load_problem(TRIPOD, ["solver.hessian=limited-memory", "solver.nodes_per_phase=1", "solver.max_iter=3",
                               "solver.sub_instants=0"])
     solver = Solver(p)

@@ -13,6 +13,11 @@ quadrature weights). Its Gauss-Newton Hessian ``2 Jr' Jr`` (``Jr = dr/dx``) leav
 of Q itself, the costly part of the exact Hessian (second derivatives of the dynamics and of the
 force distribution); the regulariser and the body-motion terms are quadratic and enter exactly.
 The constraints' curvature enters exactly for the kinds in ``curvature`` only.
+
+It serves the formulation "analytic" only: in "free" and "full" the criterion is (nearly) quadratic in the GDF
+variables and the nonlinearity sits in the body equations and the force bounds, so without their curvature
+IPOPT stalled (the tripod at 2 nodes per phase: 500 iterations against 39 and 63), and with it the Hessian is
+no cheaper than the exact one.
 """
 from __future__ import annotations
 

@@ -286,6 +286,10 @@ def problem_from_dict(raw: dict, file=None, name=None) -> Problem:
             "refinements": _number(solver["refinements"], file, "solver.refinements"),
             "print_level": _number(solver["print_level"], file, "solver.print_level"),
             "hessian": check_value("solver.hessian", solver["hessian"], file)}
+    if opts["hessian"] == "gauss-newton" and form != "analytic":
+        raise _err(file, "solver.hessian", f'"gauss-newton" needs solver.formulation = "analytic", got {form!r} '
+                   "(there the criterion is quadratic in the GDF variables and the curvature IPOPT needs is the "
+                   "constraints'; use \"exact\")")
     settings = Settings(weights=tuple(map(tuple, weights)), formulation=form, mu=mu, min_normal_force=fmin,
                         height_bounds=(lo, hi), attitude_bound=att, regularization=reg,
                         effort_limits=cons["effort_limits"], velocity_limits=cons["velocity_limits"],

@@ -249,8 +249,8 @@ class Transcription:
     structure: tuple = field(default=())
     #: For a Gauss-Newton Hessian: ``residual`` (J / J_ref = sumsqr(residual)), ``regularizer`` (the rest of the
     #: objective, quadratic) and ``rows``: the indices of g by kind, ``dynamics`` (continuity, periodicity),
-    #: ``kinematics`` (foot positions), ``attitude`` (body height and tilt) and ``node`` (the rest of the node
-    #: constraints: forces, joint limits, body equations).
+    #: ``kinematics`` (foot positions), ``attitude`` (body height and tilt), ``body`` (the body equations of
+    #: formulation "full") and ``node`` (the rest of the node constraints: forces, joint limits).
     gn: dict = field(default_factory=dict)
 
     def unpack(self, x) -> dict:
@@ -360,7 +360,7 @@ def build(machine: Machine, settings: Settings, grid: Grid, symbolic: str = "MX"
     group_info = []
     # what a Gauss-Newton Hessian needs: the residual (J / J_ref = sumsqr) and the rows of g by kind
     residual = []
-    rows = {"dynamics": [(0, 12 * (K + 1))], "kinematics": [], "attitude": [], "node": []}
+    rows = {"dynamics": [(0, 12 * (K + 1))], "kinematics": [], "attitude": [], "body": [], "node": []}
     ng = 12 * (K + 1)
     quality_cache = {}
     for key, idx in groups:
@@ -389,7 +389,7 @@ def build(machine: Machine, settings: Settings, grid: Grid, symbolic: str = "MX"
         n_eq, n_in = out[1].shape[0], out[2].shape[0]
         for i in range(m):  # per point: the foot positions (3N) lead its g_eq
             rows["kinematics"].append((ng + i * n_eq, ng + i * n_eq + 3 * n))
-            rows["node"].append((ng + i * n_eq + 3 * n, ng + (i + 1) * n_eq))
+            rows["body"].append((ng + i * n_eq + 3 * n, ng + (i + 1) * n_eq))  # "full": the body equations
         for i in range(m):  # and its g_in ends with the body height and tilt
             start = ng + m * n_eq + i * n_in
             rows["node"].append((start, start + n_in - 2))
