@@ -10,11 +10,13 @@ Prints, in one run, for problems/hexapod_tripod.toml:
 3. the Hessian options side by side (``solver.hessian`` = exact, gauss-newton,
    limited-memory) at 10, 20 and 40 nodes: build, iterations, solve time, time
    per iteration, the Hessian's share of the solve time (IPOPT's
-   ``t_wall_nlp_hess_l``), the size of the Hessian function and the optimum.
+   ``t_wall_nlp_hess_l``), the size of the Hessian function and the optimum;
+4. the same for every shipped problem (problems/*.toml) at its default
+   resolution (``--only problems``).
 
 Build times (symbolic NLP, expansion, derivative graphs) are reported apart.
 Use ``--quick`` to stop the scaling study at 80 nodes, ``--only hessian`` (or
-``formulations``, ``scaling``) to run one section.
+``formulations``, ``scaling``, ``problems``) to run one section.
 """
 from __future__ import annotations
 
@@ -34,8 +36,8 @@ from gaitopt.optimize.solver import Solver  # noqa: E402
 PROBLEM = ROOT / "problems" / "hexapod_tripod.toml"
 
 
-def run(overrides, repeats=1):
-    problem = load_problem(PROBLEM, overrides)
+def run(overrides, repeats=1, file=PROBLEM):
+    problem = load_problem(file, overrides)
     solver = Solver(problem)
     best = None
     for _ in range(repeats):
@@ -50,7 +52,7 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--repeats", type=int, default=2)
-    ap.add_argument("--only", choices=("formulations", "scaling", "hessian"))
+    ap.add_argument("--only", choices=("formulations", "scaling", "hessian", "problems"))
     args = ap.parse_args(argv)
     if args.only in (None, "formulations"):
         formulations(args)
@@ -58,6 +60,8 @@ def main(argv=None):
         scaling(args)
     if args.only in (None, "hessian"):
         hessians(args)
+    if args.only in (None, "problems"):
+        hessians_per_problem(args)
 
 
 def formulations(args):
@@ -95,24 +99,40 @@ def scaling(args):
     print(f"fitted exponent: solve time ~ nodes^{p:.2f}; time per iteration ~ nodes^{pi:.2f}")
 
 
+HEADER = (f"{'nodes':>5} {'hessian':<15} {'build s':>8} {'iter':>5} {'ipopt s':>8} {'ms/iter':>8} {'hess %':>7} "
+          f"{'hess ops':>10} {'integral J*':>12} {'vs exact':>9}  status")
+
+
 def hessians(args):
     """Exact, Gauss-Newton and limited-memory Hessians side by side, one solver of each per resolution."""
     print("\nHessian options side by side (analytic), problems/hexapod_tripod.toml")
-    print(f"{'nodes':>5} {'hessian':<15} {'build s':>8} {'iter':>5} {'ipopt s':>8} {'ms/iter':>8} {'hess %':>7} "
-          f"{'hess ops':>10} {'integral J*':>12} {'vs exact':>9}  status")
+    print(HEADER)
     for npp in (5, 10, 20):
-        exact = None
-        for h in ("exact", "gauss-newton", "limited-memory"):
-            problem, solver, sol, wall = run([f"solver.nodes_per_phase={npp}", f"solver.hessian={h}"], 1)
-            st = solver.nlpsol.stats()
-            share = st.get("t_wall_nlp_hess_l", 0.0) / sol.wall_time if sol.wall_time > 0 else float("nan")
-            ops = solver.nlpsol.get_function("nlp_hess_l").n_instructions() if h != "limited-memory" else 0
-            exact = sol.integral if exact is None else exact
-            dev = abs(sol.integral - exact) / exact
-            ipopt = sol.wall_time  # in IPOPT only (the result's post-processing left out)
-            print(f"{problem.grid.n_intervals:>5} {h:<15} {solver.build_time:>8.2f} {sol.iterations:>5} {ipopt:>8.3f} "
-                  f"{1e3 * ipopt / max(sol.iterations, 1):>8.1f} {100 * share:>6.0f}% {ops:>10} {sol.integral:>12.8f} "
-                  f"{dev:>9.1e}  {sol.status}", flush=True)
+        hessian_rows([f"solver.nodes_per_phase={npp}"])
+
+
+def hessians_per_problem(args):
+    """The Hessian options on every shipped problem at its default resolution."""
+    for file in sorted((ROOT / "problems").glob("*.toml")):
+        print(f"\nHessian options side by side, problems/{file.name}")
+        print(HEADER)
+        hessian_rows([], file)
+
+
+def hessian_rows(overrides, file=PROBLEM):
+    """One row per Hessian option (exact first: the others' optimum is compared with its)."""
+    exact = None
+    for h in ("exact", "gauss-newton", "limited-memory"):
+        problem, solver, sol, wall = run(overrides + [f"solver.hessian={h}"], 1, file)
+        st = solver.nlpsol.stats()
+        share = st.get("t_wall_nlp_hess_l", 0.0) / sol.wall_time if sol.wall_time > 0 else float("nan")
+        ops = solver.nlpsol.get_function("nlp_hess_l").n_instructions() if h != "limited-memory" else 0
+        exact = sol.integral if exact is None else exact
+        dev = abs(sol.integral - exact) / exact
+        ipopt = sol.wall_time  # in IPOPT only (the result's post-processing left out)
+        print(f"{problem.grid.n_intervals:>5} {h:<15} {solver.build_time:>8.2f} {sol.iterations:>5} {ipopt:>8.3f} "
+              f"{1e3 * ipopt / max(sol.iterations, 1):>8.1f} {100 * share:>6.0f}% {ops:>10} {sol.integral:>12.8f} "
+              f"{dev:>9.1e}  {sol.status}", flush=True)
 
 
 if __name__ == "__main__":

@@ -37,12 +37,17 @@ def test_gauss_newton_reaches_the_exact_optimum(solves):
 
 
 def test_residual_squares_are_the_scaled_criterion(solves):
-    """J / J_ref = sumsqr(residual) exactly, at a point away from the optimum too."""
+    """J / J_ref = sumsqr(residual) exactly, at a point away from the optimum too; the constraint rows by kind."""
     solver, sol = solves["gauss-newton"]
     tr = solver.tr
     p = tr.p.copy()
     p[-1] = 0.7
     r = ca.Function("r", [tr.nlp["x"], tr.nlp["p"]], [tr.gn["residual"]])
+    rows = np.concatenate(list(tr.gn["rows"].values()))  # every constraint row has exactly one kind
+    assert np.array_equal(np.sort(rows), np.arange(tr.nlp["g"].shape[0]))
+    assert len(tr.gn["rows"]["kinematics"]) == 18 * (tr.grid.n_intervals + tr.grid.n_extra)
+    assert all("foot position" in tr.labels[i][0] for i in tr.gn["rows"]["kinematics"])
+    assert all(tr.labels[i][0].startswith("body ") for i in tr.gn["rows"]["attitude"])
     for x in (sol.x, tr.x0):
         J = tr.evaluate(x)["integral"]
         assert float(ca.sumsqr(r(x, p))) == pytest.approx(J / 0.7, rel=1e-12)

@@ -4,8 +4,10 @@
 - ``"gauss-newton"``: :func:`gauss_newton_hessian`, passed as ``nlpsol``'s ``hess_lag``;
 - ``"limited-memory"``: IPOPT's own L-BFGS approximation (``hessian_approximation``).
 
-Any of them leads IPOPT to the same optimum (the KKT conditions do not involve the Hessian); they
-differ in the cost of an iteration and in the number of iterations.
+The KKT conditions do not involve the Hessian, so with any of them a converged solve is a KKT point of
+the same NLP; they differ in the cost of an iteration and in the number of iterations, and on a problem
+with several local optima they may end in different ones (hexapod_wave: Gauss-Newton finds one 0.3 %
+lower than the exact Hessian's, and each, started at the other's, stays there).
 
 The objective is ``f = J / J_ref + reg`` with ``J`` the quadrature of J* = sum of ``k Q^2`` over the
 stance GDF Q, so ``J / J_ref = sumsqr(r)`` with the residual ``r = sqrt(w k / J_ref) Q`` (w the
@@ -40,7 +42,8 @@ def gauss_newton_hessian(tr, curvature=None) -> ca.Function:
     """``(x, p, lam_f, lam_g) -> triu(H)``: the Gauss-Newton Hessian of the Lagrangian of ``tr.nlp``.
 
     ``H = lam_f (2 Jr' Jr + d2 reg / dx2) + sum over the constraint kinds in curvature of lam_g_i d2 g_i / dx2``,
-    in scalar operations (SX), in the form ``casadi.nlpsol``'s ``hess_lag`` option takes. ``curvature``: default :data:`CURVATURE`.
+    in scalar operations (SX), in the form ``casadi.nlpsol``'s ``hess_lag`` option takes. ``curvature``:
+    default :data:`CURVATURE`.
     """
     curvature = CURVATURE if curvature is None else curvature
     nlp = tr.nlp

@@ -163,7 +163,8 @@ class Solver:
             raise GaitoptError(f"solver.hessian must be one of {', '.join(HESSIANS)}, got {self.hessian!r}",
                                key="solver.hessian")
         if self.hessian == "gauss-newton" and problem.settings.formulation != "analytic":
-            raise GaitoptError('solver.hessian "gauss-newton" needs solver.formulation "analytic"', key="solver.hessian")
+            raise GaitoptError('solver.hessian "gauss-newton" needs solver.formulation "analytic"',
+                               key="solver.hessian")
         if self.hessian == "limited-memory":
             ipopt["hessian_approximation"] = "limited-memory"
         elif self.hessian == "gauss-newton":
