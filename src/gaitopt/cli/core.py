@@ -37,6 +37,7 @@ the traceback of handled errors too.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import signal
 import sys
@@ -128,6 +129,23 @@ def interrupt_message(command) -> str:
     return "interrupted; nothing written"
 
 
+_NATIVE = threading.Event()
+
+
+@contextlib.contextmanager
+def native_call():
+    """A section (a whole solve: IPOPT and CasADi's evaluations) that an interrupt does not unwind: the
+    handler only records it, and the watchdog prints the one-line message and exits 130 within
+    INTERRUPT_GRACE. Raised inside CasADi, the KeyboardInterrupt would print CasADi's own warning."""
+    _NATIVE.set()
+    try:
+        yield
+    finally:
+        _NATIVE.clear()
+        if _INTERRUPTED.is_set():
+            raise KeyboardInterrupt
+
+
 class InterruptGuard:
     """SIGINT handling of a command run (main thread only; elsewhere a no-op).
 
@@ -172,7 +190,8 @@ class InterruptGuard:
     @staticmethod
     def _handler(signum, frame):
         _INTERRUPTED.set()
-        raise KeyboardInterrupt
+        if not _NATIVE.is_set():  # inside a solve the watchdog ends the process: CasADi sees no exception
+            raise KeyboardInterrupt
 
     def _watch(self):
         from ..results.files import writes_in_progress

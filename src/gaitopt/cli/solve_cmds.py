@@ -3,7 +3,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from .core import command, interrupted
+from .core import command, interrupted, native_call
 
 
 # --------------------------------------------------------------------------- solve, analyze, plot
@@ -183,7 +183,8 @@ def _run_solve(args) -> int:
     progress = None if args.quiet else _progress_printer(problem.name, err)
     if progress is not None:
         progress.say(f"building the NLP of {problem.name} ...")
-    sol = solve(problem, progress=progress)
+    with native_call():
+        sol = solve(problem, progress=progress)
     if interrupted():  # IPOPT's callback turned Ctrl-C into a status
         raise KeyboardInterrupt
     sol = _with_nominal_profile(sol)

@@ -158,6 +158,8 @@ KEYS: dict[str, Key] = {k.name: k for k in (
        "iterations, a build and about 80 MB per point), false (a build of about 2 s whatever the grid), or auto "
        "(expanded for a sweep's reused NLP of at most 60 points, else not)", choices=("auto",)),
     _k("solver.print_level", "int", "", (0, 12), 0, "IPOPT output level"),
+    _k("solver.hessian", "str", "", None, "exact", "Hessian of the Lagrangian IPOPT uses: exact, gauss-newton "
+       "or limited-memory (see gaitopt.optimize.hessian)", choices=("exact", "gauss-newton", "limited-memory")),
 )}
 
 

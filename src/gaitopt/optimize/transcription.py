@@ -38,6 +38,7 @@ from ..errors import GaitoptError
 from ..mechanics.kinematics import forward
 from ..machine.model import Machine
 from .grid import Grid
+from .integrator import integrator_function, state_vector as _state_vector
 
 FORMULATIONS = ("analytic", "free", "full")
 
@@ -69,38 +70,6 @@ class Settings:
     condition_band: float = 0.005
 
 
-def rpy_rate_inverse(rpy):
-    """T(rpy)^{-1}: ``d(rpy)/dt = T^{-1} omega`` for URDF roll-pitch-yaw (singular at pitch = +-pi/2)."""
-    p, y = rpy[1], rpy[2]
-    cp, sp, cy, sy = ca.cos(p), ca.sin(p), ca.cos(y), ca.sin(y)
-    return ca.vertcat(ca.horzcat(cy / cp, sy / cp, 0), ca.horzcat(-sy, cy, 0),
-                      ca.horzcat(cy * sp / cp, sy * sp / cp, 1))
-
-
-def integrator_function(substeps: int = 2) -> ca.Function:
-    """``phi(X, U, h) -> X+``: exact for p, V, omega under constant (W, eps); RK4 for rpy."""
-    X, U, h = ca.SX.sym("X", 12), ca.SX.sym("U", 6), ca.SX.sym("h")
-    p, rpy, v, w = X[0:3], X[3:6], X[6:9], X[9:12]
-    a, e = U[0:3], U[3:6]
-    dt = h / substeps
-    r = rpy
-    for s in range(substeps):
-        t0 = s * dt
-        f = lambda rr, t: ca.mtimes(rpy_rate_inverse(rr), w + e * t)
-        k1 = f(r, t0)
-        k2 = f(r + dt / 2 * k1, t0 + dt / 2)
-        k3 = f(r + dt / 2 * k2, t0 + dt / 2)
-        k4 = f(r + dt * k3, t0 + dt)
-        r = r + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-    Xn = ca.vertcat(p + v * h + a * h * h / 2, r, v + a * h, w + e * h)
-    return ca.Function("phi", [X, U, h], [Xn], ["X", "U", "h"], ["X_next"])
-
-
-def _state_vector(X, U, q, dq, ddq):
-    R = ca_rpy_to_matrix(X[3:6])
-    return ca.vertcat(X[0:3], ca.vec(R), X[6:9], X[9:12], U[0:3], U[3:6], ca.vec(q), ca.vec(dq), ca.vec(ddq))
-
-
 def node_layout(machine: Machine, stance, formulation):
     """Number of formulation extras of a node with stance mask ``stance``."""
     m = int(np.sum(stance))
@@ -108,10 +77,11 @@ def node_layout(machine: Machine, stance, formulation):
 
 
 def node_function(machine: Machine, settings: Settings, stance, triple, basis) -> ca.Function:
-    """One node: ``(X, U, q, Z, P) -> (J, g_eq, g_in, gdf, F, dq, ddq)``.
+    """One node: ``(X, U, q, Z, P) -> (J, g_eq, g_in, gdf, F, dq, ddq, r)``.
 
     P = [foot_pos (3N), foot_vel (3N), foot_acc (3N), k (3N), mu, f_min]. g_eq
-    must be zero; g_in is bounded by :func:`node_labels`.
+    must be zero; g_in is bounded by :func:`node_labels`. ``r`` (3, N) is the
+    weighted stance GDF ``sqrt(k) Q`` (zero for swing legs): ``J = sumsqr(r)``.
 
     With fewer than three stance legs (formulations "analytic" and "free") the distribution is
     :func:`gaitopt.mechanics.general.general_expressions` and ``g_eq`` ends with the stance class's
@@ -201,9 +171,12 @@ def node_function(machine: Machine, settings: Settings, stance, triple, basis) -
     g_in.append(ca.dot(X[0:3], up))
     # tilt of the body from its nominal (level) attitude, whatever the vertical: cos(tilt) = up . R up
     g_in.append(ca.dot(up, ca.mtimes(ca_rpy_to_matrix(X[3:6]), up)))
+    # the weighted stance GDF: J* = sumsqr(r) (the residual of the Gauss-Newton Hessian)
+    mask = ca.DM(np.tile(stance.astype(float), (3, 1)))
+    r = mask * ca.sqrt(k) * out["gdf"]
     return ca.Function("node", [X, U, ca.vec(q), Z, P],
-                       [out["cost"], ca.vertcat(*g_eq), ca.vertcat(*g_in), out["gdf"], out["reactions"], dq, ddq],
-                       ["X", "U", "q", "Z", "P"], ["J", "g_eq", "g_in", "gdf", "F", "dq", "ddq"],
+                       [out["cost"], ca.vertcat(*g_eq), ca.vertcat(*g_in), out["gdf"], out["reactions"], dq, ddq, r],
+                       ["X", "U", "q", "Z", "P"], ["J", "g_eq", "g_in", "gdf", "F", "dq", "ddq", "r"],
                        {"cse": True})  # the repeated kinematic passes share their subexpressions
 
 
@@ -270,6 +243,11 @@ class Transcription:
     groups: list
     evaluator: ca.Function
     structure: tuple = field(default=())
+    #: For a Gauss-Newton Hessian: ``residual`` (J / J_ref = sumsqr(residual)), ``regularizer`` (the rest of the
+    #: objective, quadratic) and ``rows``: the indices of g by kind, ``dynamics`` (continuity, periodicity),
+    #: ``kinematics`` (foot positions), ``attitude`` (body height and tilt), ``body`` (the body equations of
+    #: formulation "full") and ``node`` (the rest of the node constraints: forces, joint limits).
+    gn: dict = field(default_factory=dict)
 
     def unpack(self, x) -> dict:
         """Arrays of a solution vector: X (K+1, 12), U (K, 6), q (K, N, 3)."""
@@ -376,6 +354,10 @@ def build(machine: Machine, settings: Settings, grid: Grid, symbolic: str = "MX"
     J = 0
     evals = []
     group_info = []
+    # what a Gauss-Newton Hessian needs: the residual (J / J_ref = sumsqr) and the rows of g by kind
+    residual = []
+    rows = {"dynamics": [(0, 12 * (K + 1))], "kinematics": [], "attitude": [], "body": [], "node": []}
+    ng = 12 * (K + 1)
     quality_cache = {}
     for key, idx in groups:
         stance = np.array(key)
@@ -399,6 +381,16 @@ def build(machine: Machine, settings: Settings, grid: Grid, symbolic: str = "MX"
         out = fm(Xall[:, idx], Uall[:, idx], Qs[:, idx], Zg, Pn[:, idx])
         J += ca.dot(out[0], wq[:, idx])
         g += [ca.vec(out[1]), ca.vec(out[2])]
+        residual.append(ca.vec(out[7]) * ca.vec(ca.repmat(ca.sqrt(wq[:, idx] / J_ref), 3 * n, 1)))
+        n_eq, n_in = out[1].shape[0], out[2].shape[0]
+        for i in range(m):  # per point: the foot positions (3N) lead its g_eq
+            rows["kinematics"].append((ng + i * n_eq, ng + i * n_eq + 3 * n))
+            rows["body"].append((ng + i * n_eq + 3 * n, ng + (i + 1) * n_eq))  # "full": the body equations
+        for i in range(m):  # and its g_in ends with the body height and tilt
+            start = ng + m * n_eq + i * n_in
+            rows["node"].append((start, start + n_in - 2))
+            rows["attitude"].append((start + n_in - 2, start + n_in))
+        ng += m * (n_eq + n_in)
         eq, ineq = node_labels(machine, settings, stance)
         where = lambda i: (int(pts["interval"][i]), float(pts["time"][i]), int(i))
         # two-support: a band between the nodes; one-support and flight: their 3 or 6 conditions fix the
@@ -445,7 +437,10 @@ def build(machine: Machine, settings: Settings, grid: Grid, symbolic: str = "MX"
     ubg = np.array([l[2] for l in labels], dtype=float)
     tr = Transcription(machine, settings, grid, nlp, lbx, ubx, lbg, ubg, np.zeros(nx),
                        parameters(machine, settings, grid), labels, slices, group_info, evaluator,
-                       structure=(K, M, tuple(tuple(gk) for gk, _ in groups)))
+                       structure=(K, M, tuple(tuple(gk) for gk, _ in groups)),
+                       gn={"residual": ca.vertcat(*residual), "regularizer": reg,
+                           "rows": {k: np.concatenate([np.arange(a, b) for a, b in v] + [np.zeros(0, int)])
+                                    for k, v in rows.items()}})
     tr.x0 = initial_guess(tr)
     return tr
 

@@ -1,0 +1,42 @@
+"""The body's motion on a shooting interval: constant linear and angular acceleration (world), exact for the
+position, velocity and angular velocity, RK4 for the URDF roll-pitch-yaw kinematics
+``d(rpy)/dt = T(rpy)^{-1} omega``."""
+from __future__ import annotations
+
+import casadi as ca
+
+from ..conventions import ca_rpy_to_matrix
+
+
+def rpy_rate_inverse(rpy):
+    """T(rpy)^{-1}: ``d(rpy)/dt = T^{-1} omega`` for URDF roll-pitch-yaw (singular at pitch = +-pi/2)."""
+    p, y = rpy[1], rpy[2]
+    cp, sp, cy, sy = ca.cos(p), ca.sin(p), ca.cos(y), ca.sin(y)
+    return ca.vertcat(ca.horzcat(cy / cp, sy / cp, 0), ca.horzcat(-sy, cy, 0),
+                      ca.horzcat(cy * sp / cp, sy * sp / cp, 1))
+
+
+def integrator_function(substeps: int = 2) -> ca.Function:
+    """``phi(X, U, h) -> X+``: exact for p, V, omega under constant (W, eps); RK4 for rpy."""
+    X, U, h = ca.SX.sym("X", 12), ca.SX.sym("U", 6), ca.SX.sym("h")
+    p, rpy, v, w = X[0:3], X[3:6], X[6:9], X[9:12]
+    a, e = U[0:3], U[3:6]
+    dt = h / substeps
+    r = rpy
+    for s in range(substeps):
+        t0 = s * dt
+        f = lambda rr, t: ca.mtimes(rpy_rate_inverse(rr), w + e * t)
+        k1 = f(r, t0)
+        k2 = f(r + dt / 2 * k1, t0 + dt / 2)
+        k3 = f(r + dt / 2 * k2, t0 + dt / 2)
+        k4 = f(r + dt * k3, t0 + dt)
+        r = r + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    Xn = ca.vertcat(p + v * h + a * h * h / 2, r, v + a * h, w + e * h)
+    return ca.Function("phi", [X, U, h], [Xn], ["X", "U", "h"], ["X_next"])
+
+
+def state_vector(X, U, q, dq, ddq):
+    """The machine's state vector (``gaitopt.mechanics.state`` layout) of a node's body state X (12: p, rpy,
+    V, omega), control U (6: W, eps) and joints q, dq, ddq (3, N)."""
+    R = ca_rpy_to_matrix(X[3:6])
+    return ca.vertcat(X[0:3], ca.vec(R), X[6:9], X[9:12], U[0:3], U[3:6], ca.vec(q), ca.vec(dq), ca.vec(ddq))
