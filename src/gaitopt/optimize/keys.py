@@ -101,8 +101,9 @@ KEYS: dict[str, Key] = {k.name: k for k in (
     _k("machine", "str|table", "", None, None, "the machine: a [machine] table, or the path of a machine "
        "TOML or URDF relative to the problem file"),
     # gait
-    _k("gait.pattern", "str", "", None, None, "named gait: tripod, ripple/tetrapod, wave, crawl (or give "
-       "offsets or phases)"),
+    _k("gait.pattern", "str", "", None, None, "named gait: tripod, ripple/tetrapod, wave, crawl, "
+       "fast_tripod (6 legs); trot, pace, bound, pronk, gallop/transverse_gallop, rotary_gallop (4 legs); or give "
+       "offsets or phases"),
     _k("gait.duty_factor", "float", "", (0.01, 0.99), None, "fraction of the cycle each foot stands; required "
        "with offsets"),
     _k("gait.offsets", "table", "", (0.0, 1.0), None, "phase offset of every leg's touchdown, in cycles, "
