@@ -366,6 +366,11 @@ def test_optimum_not_worse_than_nominal(case):
         nominal = analyze(case.problem)  # a level body at constant speed cannot meet the motion conditions
         assert "violates" in nominal.status and not nominal.result.summary["solver"]["success"]
         assert any(v["what"].startswith("motion condition") and v["amount"] > 1e-3 for v in nominal.violations)
+        items = {i["name"]: i for i in nominal.result.summary["dense_check"]["items"]}
+        mc = items["motion condition"]  # and between the nodes, in physical units, against its allowance
+        assert not mc["holds"] and mc["value"] > mc["allowance"] > 0 and mc["unit"] in ("N", "N m")
+        solved = {i["name"]: i for i in sol.result.summary["dense_check"]["items"]}["motion condition"]
+        assert solved["holds"] and solved["value"] < mc["value"]
         return
     assert sol.integral <= sol.nominal_integral + 1e-9
 
