@@ -345,3 +345,16 @@ def test_subprocess_errors_are_one_line_without_traceback(tmp_path):
     res = subprocess.run([sys.executable, "-m", "gaitopt", "check", str(HEXAPOD_TOML)], capture_output=True,
                          text=True, env=env, cwd=ROOT, timeout=120)
     assert res.returncode == 0 and res.stderr == "" and "5.1 kg" in res.stdout
+
+
+def test_version_is_the_installed_metadata():
+    """``gaitopt --version`` prints the package constant, which must be the installed distribution's version."""
+    import importlib.metadata
+
+    import gaitopt
+    from gaitopt.cli.core import build_parser
+
+    assert gaitopt.__version__ == importlib.metadata.version("gaitopt")
+    with pytest.raises(SystemExit) as e:
+        build_parser().parse_args(["--version"])
+    assert e.value.code == 0

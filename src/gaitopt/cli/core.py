@@ -237,13 +237,13 @@ class InterruptGuard:
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser with every registered subcommand."""
-    from importlib.metadata import version
+    from .. import __version__  # the package's own constant: no read of the installed metadata per parser
 
     parser = argparse.ArgumentParser(
         prog=PROG,
         description="Gait programs and the optimal distribution of driving forces of walking machines "
                     "with three-joint legs.")
-    parser.add_argument("--version", action="version", version=f"{PROG} {version(PROG)}")
+    parser.add_argument("--version", action="version", version=f"{PROG} {__version__}")
     parser.add_argument("--traceback", action="store_true",
                         help="show the full traceback of errors (for debugging)")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
