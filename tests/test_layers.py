@@ -15,7 +15,7 @@ SRC = Path(__file__).resolve().parents[1] / "src" / "gaitopt"
 #: Layer of each top-level part of the package, from the ground floor up. Two parts of one rank
 #: (``optimize`` and ``simulate``) may not import each other.
 LAYERS = {
-    "conventions": 0, "errors": 0,
+    "conventions": 0, "errors": 0, "version": 0,
     "machine": 1,
     "mechanics": 2,
     "gait": 3,

@@ -19,7 +19,7 @@ __all__ = ["GaitoptError", "ModelError", "ProblemFileError", "URDFError", "Singu
            "Leg", "Link", "Machine", "State", "load_machine", "distribute", "distribute_batch", "load_problem",
            "solve", "analyze", "load_result", "sweep"]
 
-__version__ = "0.1.0"
+from .version import __version__  # noqa: F401
 
 
 #: Public names imported on first use (so that ``import gaitopt`` stays light) -> their module.

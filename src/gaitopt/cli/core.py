@@ -237,7 +237,7 @@ class InterruptGuard:
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser with every registered subcommand."""
-    from .. import __version__  # the package's own constant: no read of the installed metadata per parser
+    from ..version import __version__  # the package constant: no read of the installed metadata per parser
 
     parser = argparse.ArgumentParser(
         prog=PROG,
