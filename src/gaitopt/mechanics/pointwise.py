@@ -291,8 +291,8 @@ class Distributor:
         singular stance leg, :class:`NoSupportBasisError` for collinear stance
         feet, a chosen basis of quality below BASIS_TOL (paper) or a non-finite
         result; for states with at most two stance legs also :class:`MotionConditionError`
-        for a violated motion condition (see :mod:`.general`) and :class:`NoSupportBasisError`
-        for coincident feet of a pair. The checks are vectorised; ``check=False`` skips them
+        for a violated motion condition (see :mod:`.general`; ``motion_tol=None``: measured in
+        ``conditions``, not judged) and :class:`NoSupportBasisError` for coincident feet of a pair. The checks are vectorised; ``check=False`` skips them
         (and the results of such states are meaningless).
         """
         m = self.machine
@@ -500,7 +500,7 @@ def distribute(machine: Machine, state: State, stance, weights=None, method: str
 
 
 def distribute_batch(machine: Machine, states, stance, weights=None, method: str = "auto",
-                     backend: str = "vm", check: bool = True, motion_tol: float = MOTION_TOL) -> BatchDistribution:
+                     backend: str = "vm", check: bool = True, motion_tol: float | None = MOTION_TOL) -> BatchDistribution:
     """The optimal distribution at many states in one call (see :meth:`Distributor.distribute_batch`).
 
     ``check=True`` (the default, vectorised and cheap) raises for the first state

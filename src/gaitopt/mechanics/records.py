@@ -259,21 +259,23 @@ def check_few(machine: Machine, X, S, d_norm, foot, gdf, F, cond, tol=MOTION_TOL
 
     ``X`` (K, nx), ``S`` (K, N) bool, ``d_norm`` (K, N), ``foot`` (K, N, 3), ``gdf`` and ``F`` (K, N, 3),
     ``cond`` (K, 6) as in :class:`BatchDistribution`. Raises for the first offending state, its instant
-    ``rows(k)`` (default: none, one state).
+    ``rows(k)`` (default: none, one state). ``tol=None``: the motion conditions are measured, not judged
+    (the other checks stay).
     """
     K = S.shape[0]
     if K == 0:
         return
     counts = S.sum(axis=1)
     singular = singular_legs(S, d_norm)
-    ftol, mtol = condition_tolerances(machine, X, foot, tol)
+    judge = tol is not None
+    ftol, mtol = condition_tolerances(machine, X, foot, MOTION_TOL if tol is None else tol)
     pair = np.flatnonzero(counts == 2)
     coincident = np.zeros(K, bool)
     if pair.size:
         fp = foot[pair][S[pair]].reshape(pair.size, 2, 3)
         coincident[pair] = ~(np.linalg.norm(fp[:, 1] - fp[:, 0], axis=1) >= BASIS_TOL * mtol[pair] / ftol[pair])
     finite = np.isfinite(gdf.reshape(K, -1)).all(axis=1) & np.isfinite(F.reshape(K, -1)).all(axis=1)
-    excess = condition_excess(counts, cond, ftol, mtol)
+    excess = condition_excess(counts, cond, ftol, mtol) if judge else np.zeros(cond.shape)
     bad = singular.any(axis=1) | coincident | ~finite | (excess > 1).any(axis=1)
     if not bad.any():
         return

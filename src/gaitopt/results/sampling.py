@@ -84,10 +84,6 @@ def _body(result, k, s):
     return p0 + v0 * s + a * s * s / 2, r, v0 + a * s, w0 + e * s, a, e
 
 
-#: A motion tolerance no residual reaches: the conditions are reported, never raised, by the sampling.
-UNCHECKED = 1e30
-
-
 def _evaluate(result, ks, ss, times, stance, restart=None) -> "object":
     """A Result whose rows are the plan at offsets ``ss`` into intervals ``ks`` with stance masks ``stance``.
 
@@ -128,7 +124,7 @@ def _evaluate(result, ks, ss, times, stance, restart=None) -> "object":
         X[r] = np.concatenate([xs[:24 + 3 * n], dq[r].reshape(-1), ddq[r].reshape(-1)])
     # the motion conditions of states with at most two stance legs are measured (motion_conditions), not
     # enforced here: between the nodes they hold only approximately, and the dense check judges by how much
-    dist = distribute_batch(m, X, stance, plan.weights, method="kkt", motion_tol=UNCHECKED)
+    dist = distribute_batch(m, X, stance, plan.weights, method="kkt", motion_tol=None)
     foot = pos  # the stance and swing feet as planned (equal to the legs' kinematics through the IK above)
     return dataclasses.replace(
         result, time=np.asarray(times, float), phase=plan.program.schedule.phase_index(np.asarray(times)) * 1,
