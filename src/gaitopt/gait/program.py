@@ -392,12 +392,13 @@ class GaitProgram:
         return max(leg_excursion(plan, home, self.step_height, self.up) for plan, home in zip(self._plans, homes))
 
     def node_times(self, nodes_per_phase: int, n_cycles: int | None = None, *,
-                   key="solver.nodes_per_phase") -> NodeGrid:
+                   key="solver.nodes_per_phase", spacing: str = "uniform") -> NodeGrid:
         """Multiple-shooting grid over ``n_cycles`` cycles (default: the program's).
 
         See :meth:`ContactSchedule.node_times`; phase boundaries are grid points.
         """
-        return self.schedule.node_times(nodes_per_phase, self.n_cycles if n_cycles is None else n_cycles, key=key)
+        return self.schedule.node_times(nodes_per_phase, self.n_cycles if n_cycles is None else n_cycles, key=key,
+                                        spacing=spacing)
 
 
 def vertical_profile(schedule: ContactSchedule, gravity: float) -> tuple:

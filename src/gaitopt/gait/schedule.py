@@ -20,6 +20,10 @@ from ..conventions import PHASE_TOL
 from .phases import PhaseTable, mid_phases
 
 
+#: How nodes are laid within a phase (:meth:`ContactSchedule.node_times`).
+NODE_SPACINGS = ("uniform", "cosine")
+
+
 class Phase(NamedTuple):
     """One phase of a contact schedule: ``[t_start, t_end)`` [s] with a constant stance set."""
 
@@ -290,8 +294,9 @@ class ContactSchedule:
         perm = [self.leg_names.index(n) for n in names]
         return ContactSchedule(names, self.boundaries, tuple(tuple(row[i] for i in perm) for row in self.masks))
 
-    def node_times(self, nodes_per_phase: int, n_cycles: int = 1, *, key="solver.nodes_per_phase") -> NodeGrid:
-        """Multiple-shooting grid: ``nodes_per_phase`` equal intervals in every phase of every cycle.
+    def node_times(self, nodes_per_phase: int, n_cycles: int = 1, *, key="solver.nodes_per_phase",
+                   spacing: str = "uniform") -> NodeGrid:
+        """Multiple-shooting grid: ``nodes_per_phase`` intervals in every phase of every cycle.
 
         Parameters
         ----------
@@ -299,6 +304,9 @@ class ContactSchedule:
         n_cycles : int >= 1
         key : str
             Parameter key named by the error for a bad ``nodes_per_phase``.
+        spacing : {"uniform", "cosine"}
+            Equal intervals, or nodes at ``(1 - cos(pi i / n)) / 2`` of each phase: shorter intervals at
+            its ends, where a swing starting or ending with the phase changes its acceleration fastest.
 
         Returns
         -------
@@ -308,7 +316,12 @@ class ContactSchedule:
         npp = _nodes_per_phase(nodes_per_phase, key)
         nc = check_n_cycles(n_cycles)
         T, b = self.period, np.asarray(self.boundaries)
+        if spacing not in NODE_SPACINGS:
+            raise GaitError(f"node spacing must be one of {', '.join(NODE_SPACINGS)}, got {spacing!r}",
+                            key="solver.node_spacing")
         frac = np.arange(npp) / npp
+        if spacing == "cosine":
+            frac = (1.0 - np.cos(np.pi * frac)) / 2.0
         local = (b[:-1, None] + np.diff(b)[:, None] * frac).reshape(-1)
         times = np.concatenate([(local + c * T) for c in range(nc)] + [[nc * T]])
         phase = np.tile(np.repeat(np.arange(self.n_phases), npp), nc)

@@ -135,7 +135,8 @@ def build_grid(problem):
 
     prog, m = problem.program, problem.machine
     try:
-        ng = prog.node_times(problem.nodes_per_phase)
+        ng = prog.node_times(problem.nodes_per_phase,
+                             spacing=problem.solver_options.get("node_spacing", "uniform"))
     except GaitError as e:
         raise ProblemFileError(e.reason, file=problem.file, key=e.key) from None
     t = np.asarray(ng.times)

@@ -1,6 +1,13 @@
-"""The body's motion on a shooting interval: constant linear and angular acceleration (world), exact for the
-position, velocity and angular velocity, RK4 for the URDF roll-pitch-yaw kinematics
-``d(rpy)/dt = T(rpy)^{-1} omega``."""
+"""The body's motion on a shooting interval: constant (or linearly varying) linear and angular acceleration
+(world), exact for the position, velocity and angular velocity, RK4 for the URDF roll-pitch-yaw kinematics
+``d(rpy)/dt = T(rpy)^{-1} omega``.
+
+Two control parametrisations (``solver.body_acceleration``):
+
+- ``"constant"``: ``U = [W, eps]`` (6), the accelerations on the interval;
+- ``"linear"``: ``U = [W_0, eps_0, W_1, eps_1]`` (12), the accelerations at the interval's start and end,
+  linear in between (a constant jerk): ``W(s) = W_0 + (W_1 - W_0) s / h``.
+"""
 from __future__ import annotations
 
 import casadi as ca
@@ -33,6 +40,38 @@ def integrator_function(substeps: int = 2) -> ca.Function:
         r = r + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
     Xn = ca.vertcat(p + v * h + a * h * h / 2, r, v + a * h, w + e * h)
     return ca.Function("phi", [X, U, h], [Xn], ["X", "U", "h"], ["X_next"])
+
+
+def linear_integrator_function(substeps: int = 2) -> ca.Function:
+    """``phi(X, U, h, s) -> X(s)``: the state at offset ``s`` of an interval of length ``h`` whose accelerations
+    vary linearly from ``U[0:6]`` (at its start) to ``U[6:12]`` (at its end); exact for p, V, omega, RK4 for rpy
+    (``s = h`` gives the next node). With ``U[6:12] = U[0:6]`` it equals :func:`integrator_function`."""
+    X, U, h, s_ = ca.SX.sym("X", 12), ca.SX.sym("U", 12), ca.SX.sym("h"), ca.SX.sym("s")
+    p, rpy, v, w = X[0:3], X[3:6], X[6:9], X[9:12]
+    a0, e0 = U[0:3], U[3:6]
+    ja, je = (U[6:9] - a0) / h, (U[9:12] - e0) / h  # the jerks
+    dt = s_ / substeps
+    r = rpy
+    for i in range(substeps):
+        t0 = i * dt
+        om = lambda t: w + e0 * t + je * t * t / 2
+        f = lambda rr, t: ca.mtimes(rpy_rate_inverse(rr), om(t))
+        k1 = f(r, t0)
+        k2 = f(r + dt / 2 * k1, t0 + dt / 2)
+        k3 = f(r + dt / 2 * k2, t0 + dt / 2)
+        k4 = f(r + dt * k3, t0 + dt)
+        r = r + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    s2, s3 = s_ * s_, s_ * s_ * s_
+    Xn = ca.vertcat(p + v * s_ + a0 * s2 / 2 + ja * s3 / 6, r, v + a0 * s_ + ja * s2 / 2, w + e0 * s_ + je * s2 / 2)
+    return ca.Function("phi_linear", [X, U, h, s_], [Xn], ["X", "U", "h", "s"], ["X_s"])
+
+
+def linear_control_at(U, h, s):
+    """The accelerations ``[W, eps]`` (6) at offset ``s`` of an interval of length ``h`` of a linear control U
+    (12); works on columns (6 x n) with h, s of shape (1, n)."""
+    lam = s / h
+    return U[0:6, :] + (U[6:12, :] - U[0:6, :]) * ca.repmat(lam, 6, 1) if isinstance(U, (ca.SX, ca.MX, ca.DM)) \
+        else U[0:6] + (U[6:12] - U[0:6]) * lam
 
 
 def state_vector(X, U, q, dq, ddq):

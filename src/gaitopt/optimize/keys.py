@@ -161,6 +161,11 @@ KEYS: dict[str, Key] = {k.name: k for k in (
     _k("solver.print_level", "int", "", (0, 12), 0, "IPOPT output level"),
     _k("solver.hessian", "str", "", None, "exact", "Hessian of the Lagrangian IPOPT uses: exact, gauss-newton "
        "or limited-memory (see gaitopt.optimize.hessian)", choices=("exact", "gauss-newton", "limited-memory")),
+    _k("solver.body_acceleration", "str", "", None, "constant", "how the body's linear and angular "
+       "accelerations vary on a shooting interval: constant, or linear (continuous inside a phase; for gaits "
+       "with flight or one-support phases)", choices=("constant", "linear")),
+    _k("solver.node_spacing", "str", "", None, "uniform", "how the nodes of a phase are laid: uniform, or "
+       "cosine (shorter intervals at the phase's ends)", choices=("uniform", "cosine")),
 )}
 
 

@@ -27,6 +27,8 @@ Example::
     formulation = "analytic"       # analytic, free, full
     nodes_per_phase = 5
     hessian = "exact"              # exact, gauss-newton, limited-memory
+    body_acceleration = "constant" # or "linear" on every interval (gaits with flight)
+    node_spacing = "uniform"       # or "cosine": shorter intervals at the ends of every phase
 """
 from __future__ import annotations
 
@@ -52,7 +54,7 @@ TABLES = {
     "cost": ("weights", "regularization", "angular_velocity", "linear_acceleration", "angular_acceleration",
              "heading"),
     "solver": ("formulation", "nodes_per_phase", "sub_instants", "dense_samples", "dense_tol", "refinements",
-               "max_iter", "tol", "expand", "print_level", "hessian"),
+               "max_iter", "tol", "expand", "print_level", "hessian", "body_acceleration", "node_spacing"),
 }
 DEFAULTS = {
     "constraints": {"mu": 0.6, "min_normal_force": 1.0, "height_margin": 0.02, "attitude": 0.15,
@@ -61,7 +63,7 @@ DEFAULTS = {
              "angular_acceleration": 0.0, "heading": 0.0},
     "solver": {"formulation": "analytic", "nodes_per_phase": 5, "sub_instants": 1, "dense_samples": 10,
                "dense_tol": 0.01, "refinements": 3, "max_iter": 500, "tol": 1e-6, "expand": "auto",
-               "print_level": 0, "hessian": "exact"},
+               "print_level": 0, "hessian": "exact", "body_acceleration": "constant", "node_spacing": "uniform"},
 }
 
 
@@ -167,6 +169,7 @@ class Problem:
         return (self.machine, self.settings.formulation, self.nodes_per_phase, self.program.n_cycles,
                 tuple(tuple(map(tuple, ph.stance[None, :])) for ph in self.program.schedule.phases),
                 s.effort_limits, s.velocity_limits, s.regularization, s.sub_instants, s.refine_points, s.body_weights,
+                s.body_acceleration,
                 tuple(sorted(self.solver_options.items())))
 
     def with_overrides(self, overrides) -> "Problem":
@@ -285,7 +288,8 @@ def problem_from_dict(raw: dict, file=None, name=None) -> Problem:
             "dense_tol": _number(solver["dense_tol"], file, "solver.dense_tol"),
             "refinements": _number(solver["refinements"], file, "solver.refinements"),
             "print_level": _number(solver["print_level"], file, "solver.print_level"),
-            "hessian": check_value("solver.hessian", solver["hessian"], file)}
+            "hessian": check_value("solver.hessian", solver["hessian"], file),
+            "node_spacing": check_value("solver.node_spacing", solver["node_spacing"], file)}
     if opts["hessian"] == "gauss-newton" and form != "analytic":
         raise _err(file, "solver.hessian", f'"gauss-newton" needs solver.formulation = "analytic", got {form!r} '
                    "(there the criterion is quadratic in the GDF variables and the curvature IPOPT needs is the "
@@ -294,7 +298,8 @@ def problem_from_dict(raw: dict, file=None, name=None) -> Problem:
                         height_bounds=(lo, hi), attitude_bound=att, regularization=reg,
                         effort_limits=cons["effort_limits"], velocity_limits=cons["velocity_limits"],
                         sub_instants=sub, body_weights=body_w,
-                        condition_band=0.5 * float(opts["dense_tol"]))  # half the dense check's allowance
+                        condition_band=0.5 * float(opts["dense_tol"]),  # half the dense check's allowance
+                        body_acceleration=check_value("solver.body_acceleration", solver["body_acceleration"], file))
     prob = Problem(name, Path(file) if file else None, raw, machine, program, nominal_q, settings, int(npp), opts)
     _ = prob.grid  # inverse kinematics of the whole program: reach errors surface here
     return prob

@@ -439,6 +439,10 @@ def make_result(problem: Problem, tr, x, status: dict) -> Result:
     ik = LegIK(m)
     feet = np.stack([ik.feet(X[k, 0:3], X[k, 3:6], q[k]) for k in range(K)])
     feet = np.concatenate([feet, feet[:1] + grid.shift], axis=0)
+    jerk = {}
+    if U.shape[1] == 12:  # linear accelerations on the intervals: their rates of change
+        dU = (U[:, 6:12] - U[:, 0:6]) / np.diff(grid.times)[:, None]
+        jerk = {"base_jerk": wrap(dU[:, 0:3]), "base_angular_jerk": wrap(dU[:, 3:6])}
     stance = wrap(grid.stance)
     summary = {"problem": _jsonable_problem(problem), "solver": dict(status),
                "formulation": problem.settings.formulation, "n_nodes": K + 1, "plan": plan_record(problem)}
@@ -447,7 +451,7 @@ def make_result(problem: Problem, tr, x, status: dict) -> Result:
                  base_angular_velocity=X[:, 9:12], base_acceleration=wrap(U[:, 0:3]),
                  base_angular_acceleration=wrap(U[:, 3:6]), q=wrap(q), dq=wrap(ev["dq"]), ddq=wrap(ev["ddq"]),
                  gdf=wrap(ev["gdf"]), reactions=wrap(ev["reactions"]), foot_position=feet,
-                 cost_density=wrap(ev["J"]), mu=problem.settings.mu, up=grid.up, summary=summary)
+                 cost_density=wrap(ev["J"]), mu=problem.settings.mu, up=grid.up, summary=summary, **jerk)
     return res.with_headline()
 
 

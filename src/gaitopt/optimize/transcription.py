@@ -4,8 +4,10 @@ Decision variables (K shooting intervals, nodes k = 0..K):
 
 - body state ``X_k = [p, rpy, V, omega]`` (12) at every node: position of the
   body frame's origin, URDF roll-pitch-yaw, world linear and angular velocity;
-- control ``U_k = [W, eps]`` (6) on every interval: the body's linear and
-  angular acceleration (world), constant on the interval;
+- control on every interval: the body's linear and angular acceleration (world), with
+  ``settings.body_acceleration`` "constant" ``U_k = [W, eps]`` (6), constant on the interval, or "linear"
+  ``U_k = [W_0, eps_0, W_1, eps_1]`` (12), its values at the interval's start and end, linear in between
+  and continuous at the nodes inside a phase (it may jump where the stance set changes);
 - joint positions ``q_k`` (3N) at nodes 0..K-1, with foot equality constraints
   (stance feet on their footholds, swing feet on the program's profile); the
   joint velocities and accelerations follow exactly from the foot motion by
@@ -17,8 +19,8 @@ Decision variables (K shooting intervals, nodes k = 0..K):
 Each node is a small unit (:func:`node_function`) that knows its cost J*,
 its constraints and their bounds; nodes sharing a stance set share one
 ``casadi.Function`` evaluated through ``map``. Continuity is exact for the
-position and velocity (piecewise-constant acceleration) and RK4 for the
-roll-pitch-yaw kinematics ``d(rpy)/dt = T(rpy)^{-1} omega``.
+position and velocity (piecewise-constant or piecewise-linear acceleration) and RK4 for the
+roll-pitch-yaw kinematics ``d(rpy)/dt = T(rpy)^{-1} omega`` (:mod:`gaitopt.optimize.integrator`).
 """
 from __future__ import annotations
 
@@ -38,9 +40,12 @@ from ..errors import GaitoptError
 from ..mechanics.kinematics import forward
 from ..machine.model import Machine
 from .grid import Grid
-from .integrator import integrator_function, state_vector as _state_vector
+from .integrator import (integrator_function, linear_control_at, linear_integrator_function,
+                         state_vector as _state_vector)
 
 FORMULATIONS = ("analytic", "free", "full")
+#: How the body's accelerations vary on a shooting interval (``solver.body_acceleration``).
+BODY_ACCELERATIONS = ("constant", "linear")
 
 
 @dataclass(frozen=True)
@@ -68,6 +73,15 @@ class Settings:
     #: acceleration cannot meet it at every instant of an interval while the legs move). The conditions of
     #: one-support and flight phases are exact at the nodes only.
     condition_band: float = 0.005
+    #: "constant": the body's accelerations are constant on every interval; "linear": they vary linearly on
+    #: it (continuous inside a phase). With "linear" the motion conditions hold exactly at the phase ends
+    #: (the left limit of the last interval of a phase) as well as at the nodes.
+    body_acceleration: str = "constant"
+
+    @property
+    def n_controls(self) -> int:
+        """Controls per interval: 6 ("constant") or 12 ("linear")."""
+        return 12 if self.body_acceleration == "linear" else 6
 
 
 def node_layout(machine: Machine, stance, formulation):
@@ -250,11 +264,11 @@ class Transcription:
     gn: dict = field(default_factory=dict)
 
     def unpack(self, x) -> dict:
-        """Arrays of a solution vector: X (K+1, 12), U (K, 6), q (K, N, 3)."""
+        """Arrays of a solution vector: X (K+1, 12), U (K, 6 or 12: see Settings.n_controls), q (K, N, 3)."""
         x = np.asarray(x, dtype=float).reshape(-1)
         K, n = self.grid.n_intervals, self.machine.n_legs
         X = x[self.slices["X"]].reshape(K + 1, 12)
-        U = x[self.slices["U"]].reshape(K, 6)
+        U = x[self.slices["U"]].reshape(K, self.settings.n_controls)
         q = x[self.slices["q"]].reshape(K, n, 3)
         return {"X": X, "U": U, "q": q}
 
@@ -307,26 +321,35 @@ def build(machine: Machine, settings: Settings, grid: Grid, symbolic: str = "MX"
     if settings.formulation not in FORMULATIONS:
         raise GaitoptError(f"formulation must be one of {', '.join(FORMULATIONS)}, got {settings.formulation!r}",
                            key="solver.formulation")
+    if settings.body_acceleration not in BODY_ACCELERATIONS:
+        raise GaitoptError(f"body_acceleration must be one of {', '.join(BODY_ACCELERATIONS)}, got "
+                           f"{settings.body_acceleration!r}", key="solver.body_acceleration")
     n, K, M = machine.n_legs, grid.n_intervals, grid.n_extra
+    linear, nu = settings.body_acceleration == "linear", settings.n_controls
     S = int(settings.sub_instants)
     nP = 12 * n + 2
     pts = _point_arrays(grid)
     NP = K + M
     SYM = ca.SX if symbolic == "SX" else ca.MX
-    Xs, Us, Qs = SYM.sym("X", 12, K + 1), SYM.sym("U", 6, K), SYM.sym("q", 3 * n, NP)
+    Xs, Us, Qs = SYM.sym("X", 12, K + 1), SYM.sym("U", nu, K), SYM.sym("q", 3 * n, NP)
     Pall = SYM.sym("P", nP * NP + K + 3 + M + 1)
     Pn = ca.reshape(Pall[0:nP * NP], nP, NP)
     h = Pall[nP * NP:nP * NP + K].T  # (1, K)
     shift = Pall[nP * NP + K:nP * NP + K + 3]
     s_extra = Pall[nP * NP + K + 3:nP * NP + K + 3 + M].T  # (1, M)
     J_ref = Pall[-1]  # the objective is J / J_ref: the optimum does not depend on the weights' absolute scale
-    phi = integrator_function()
+    phi = linear_integrator_function() if linear else integrator_function()
     ke = [int(k) for k in grid.extra_interval]
+    U_nodes = Us[0:6, :]  # the accelerations at the nodes (the interval's start)
     if M:  # the body state at an extra point: the interval's own integration from its node
-        Xe = phi.map(M)(Xs[:, ke], Us[:, ke], s_extra)
-        Xall, Uall = ca.horzcat(Xs[:, :K], Xe), ca.horzcat(Us, Us[:, ke])
+        if linear:
+            Xe = phi.map(M)(Xs[:, ke], Us[:, ke], h[:, ke], s_extra)
+            Ue = linear_control_at(Us[:, ke], h[:, ke], s_extra)
+        else:
+            Xe, Ue = phi.map(M)(Xs[:, ke], Us[:, ke], s_extra), Us[:, ke]
+        Xall, Uall = ca.horzcat(Xs[:, :K], Xe), ca.horzcat(U_nodes, Ue)
     else:
-        Xall, Uall = Xs[:, :K], Us
+        Xall, Uall = Xs[:, :K], U_nodes
     # quadrature of the integral of J*: the left-point rule on the intervals' S + 1 sub-intervals (nodes and
     # interior points); the phase-end and refinement points carry constraints only
     wq = ca.horzcat(h / (S + 1), (h[:, ke] if M else ca.DM.zeros(1, 0)) * ca.DM(grid.extra_weight).T)
@@ -340,24 +363,32 @@ def build(machine: Machine, settings: Settings, grid: Grid, symbolic: str = "MX"
             groups.append([key, []])
         groups[seen[key]][1].append(i)
     x_parts = [ca.vec(Xs), ca.vec(Us), ca.vec(Qs)]
-    nx0 = 12 * (K + 1) + 6 * K + 3 * n * NP
-    q0 = 12 * (K + 1) + 6 * K
+    nx0 = 12 * (K + 1) + nu * K + 3 * n * NP
+    q0 = 12 * (K + 1) + nu * K
     slices = {"X": slice(0, 12 * (K + 1)), "U": slice(12 * (K + 1), q0),
               "q": slice(q0, q0 + 3 * n * K), "q_extra": slice(q0 + 3 * n * K, nx0)}
     offset = nx0
-    g = [ca.vec(phi.map(K)(Xs[:, :K], Us, h) - Xs[:, 1:])]
+    g = [ca.vec((phi.map(K)(Xs[:, :K], Us, h, h) if linear else phi.map(K)(Xs[:, :K], Us, h)) - Xs[:, 1:])]
     # labels: (what, lower, upper, node or interval, time [s], point index or -1)
     labels = [(f"continuity of the body state at node {i + 1}", 0.0, 0.0, i + 1, float(grid.times[i + 1]), -1)
               for i in range(K) for _ in range(12)]
     g.append(Xs[:, K] - ca.vertcat(Xs[0:3, 0] + shift, Xs[3:12, 0]))
     labels += [("periodicity of the body state", 0.0, 0.0, K, float(grid.times[K]), -1)] * 12
+    n_dyn = 12 * (K + 1)
+    if linear:  # the accelerations are continuous at the nodes inside a phase (and at the period)
+        joins = [k for k in range(K) if np.array_equal(grid.stance[k], grid.stance[k - 1])]
+        if joins:
+            g.append(ca.vec(Us[0:6, joins] - Us[6:12, [(k - 1) % K for k in joins]]))
+            labels += [(f"continuity of the body acceleration at node {k}", 0.0, 0.0, k, float(grid.times[k]), -1)
+                       for k in joins for _ in range(6)]
+            n_dyn += 6 * len(joins)
     J = 0
     evals = []
     group_info = []
     # what a Gauss-Newton Hessian needs: the residual (J / J_ref = sumsqr) and the rows of g by kind
     residual = []
-    rows = {"dynamics": [(0, 12 * (K + 1))], "kinematics": [], "attitude": [], "body": [], "node": []}
-    ng = 12 * (K + 1)
+    rows = {"dynamics": [(0, n_dyn)], "kinematics": [], "attitude": [], "body": [], "node": []}
+    ng = n_dyn
     quality_cache = {}
     for key, idx in groups:
         stance = np.array(key)
@@ -394,10 +425,13 @@ def build(machine: Machine, settings: Settings, grid: Grid, symbolic: str = "MX"
         eq, ineq = node_labels(machine, settings, stance)
         where = lambda i: (int(pts["interval"][i]), float(pts["time"][i]), int(i))
         # two-support: a band between the nodes; one-support and flight: their 3 or 6 conditions fix the
-        # interval's constant body acceleration at its node, so between the nodes they are measured only
+        # interval's acceleration at its node, so between the nodes they are measured only (by the dense
+        # check). A linear acceleration meets every condition exactly at the phase ends too.
         band = float(settings.condition_band) if len(legs) == 2 else np.inf
+        exact = lambda i: linear and _is_phase_end(grid, i - K)
         labels += [(lab, lo, hi, *where(i)) if i < K else
-                   ((f"{lab} (between nodes)", -band, band, *where(i)) if lab.startswith("motion condition") else
+                   ((f"{lab} (between nodes)", -band, band, *where(i))
+                    if lab.startswith("motion condition") and not exact(i) else
                     (f"{lab} (between nodes)", lo, hi, *where(i)))
                    for i in idx for (lab, lo, hi) in eq]
         labels += [(lab if i < K else f"{lab} (between nodes)", lo, hi, *where(i)) for i in idx
@@ -408,7 +442,10 @@ def build(machine: Machine, settings: Settings, grid: Grid, symbolic: str = "MX"
         offset += nz * m
     # small regulariser on the change of control (periodic)
     g_acc = float(np.linalg.norm(machine.gravity))
-    dU = ca.horzcat(Us[:, 1:], Us[:, 0]) - Us
+    if linear:  # the change within the intervals and the jumps at the phase switches
+        dU = ca.horzcat(Us[6:12, :] - Us[0:6, :], ca.horzcat(Us[0:6, 1:], Us[0:6, 0]) - Us[6:12, :])
+    else:
+        dU = ca.horzcat(Us[:, 1:], Us[:, 0]) - Us
     scale = ca.DM([1 / g_acc] * 3 + [0.1 / g_acc] * 3)
     reg = settings.regularization * ca.sumsqr(ca.diag(scale) @ dU) / K
     w_om, w_acc, w_eps, w_yaw = (float(v) for v in settings.body_weights)
@@ -445,6 +482,15 @@ def build(machine: Machine, settings: Settings, grid: Grid, symbolic: str = "MX"
     return tr
 
 
+def _is_phase_end(grid: Grid, e: int) -> bool:
+    """Whether extra point ``e`` is the end of its interval at the end of a phase (or of the horizon)."""
+    k = int(grid.extra_interval[e])
+    h = grid.times[k + 1] - grid.times[k]
+    K = grid.n_intervals
+    return bool(abs(grid.extra_offset[e] - h) <= 1e-12 * max(1.0, h) and grid.extra_weight[e] == 0.0
+                and (k == K - 1 or not np.array_equal(grid.stance[k + 1], grid.stance[k])))
+
+
 def _nominal_state_vector(grid: Grid, i: int) -> np.ndarray:
     """The nominal state vector of point ``i`` (a node for i < K, else extra point i - K)."""
     z = np.zeros(3)
@@ -469,8 +515,10 @@ def initial_guess(tr: Transcription, X=None, U=None, q=None) -> np.ndarray:
         X[:, 6:9] = grid.body_vel
     x0[tr.slices["X"]] = np.asarray(X).reshape(-1)
     if U is None:  # the nominal body's acceleration (ballistic in flight), no angular acceleration
-        U = np.zeros((K, 6))
+        U = np.zeros((K, tr.settings.n_controls))
         U[:, 0:3] = grid.body_acc
+        if tr.settings.n_controls == 12:
+            U[:, 6:9] = grid.body_acc
     x0[tr.slices["U"]] = np.asarray(U).reshape(-1)
     x0[tr.slices["q"]] = (grid.q_guess if q is None else np.asarray(q)).reshape(-1)
     x0[tr.slices["q_extra"]] = grid.extra_q_guess.reshape(-1)
@@ -502,11 +550,19 @@ def point_states(tr: Transcription, x):
     grid, K, n = tr.grid, tr.grid.n_intervals, tr.machine.n_legs
     xv = np.asarray(x, dtype=float).reshape(-1)
     ke = grid.extra_interval
-    phi = integrator_function()
-    Xe = np.array([np.asarray(phi(parts["X"][k], parts["U"][k], s)).reshape(-1)
-                   for k, s in zip(ke, grid.extra_offset)]).reshape(-1, 12)
+    h = np.diff(grid.times)
+    Uk = parts["U"]
+    if tr.settings.body_acceleration == "linear":
+        phi = linear_integrator_function()
+        Xe = [phi(parts["X"][k], Uk[k], h[k], s) for k, s in zip(ke, grid.extra_offset)]
+        Ue = [Uk[k, 0:6] + (Uk[k, 6:12] - Uk[k, 0:6]) * s / h[k] for k, s in zip(ke, grid.extra_offset)]
+    else:
+        phi = integrator_function()
+        Xe = [phi(parts["X"][k], Uk[k], s) for k, s in zip(ke, grid.extra_offset)]
+        Ue = [Uk[k] for k in ke]
+    Xe = np.array([np.asarray(v).reshape(-1) for v in Xe]).reshape(-1, 12)
     X = np.concatenate([parts["X"][:K], Xe])
-    U = np.concatenate([parts["U"], parts["U"][ke]])
+    U = np.concatenate([Uk[:, 0:6], np.array(Ue).reshape(-1, 6)])
     q = np.concatenate([parts["q"], xv[tr.slices["q_extra"]].reshape(-1, n, 3)])
     return X, U, q
 

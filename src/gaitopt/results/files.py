@@ -29,17 +29,21 @@ GIF_FILE = "animation.gif"
 BASE_COLUMNS = (("base_position", "base_{}", ("x", "y", "z")), ("base_rpy", "base_{}", ("roll", "pitch", "yaw")),
          ("base_velocity", "base_v{}", "xyz"), ("base_angular_velocity", "base_w{}", "xyz"),
          ("base_acceleration", "base_a{}", "xyz"), ("base_angular_acceleration", "base_alpha{}", "xyz"))
+#: Written only for a plan whose body accelerations vary linearly on its intervals.
+JERK_COLUMNS = (("base_jerk", "base_j{}", "xyz"), ("base_angular_jerk", "base_jalpha{}", "xyz"))
 JOINT_SUFFIXES = (("q", "_q"), ("dq", "_dq"), ("ddq", "_ddq"), ("gdf", "_gdf"))
 FOOT_COLUMNS = (("reactions", "_F{}", "xyz"), ("foot_position", "_foot_{}", "xyz"))
 PER_LEG_ARRAYS = ("q", "dq", "ddq", "gdf", "reactions", "foot_position")
 
 
-def column_layout(machine: Machine) -> list:
-    """``[(column, attribute, index)]`` of ``trajectory.csv``: column = ``getattr(result, attribute)[:, *index]``."""
+def column_layout(machine: Machine, jerk: bool = False) -> list:
+    """``[(column, attribute, index)]`` of ``trajectory.csv``: column = ``getattr(result, attribute)[:, *index]``
+    (with ``jerk`` the body's jerk columns follow its accelerations)."""
     legs = machine.legs
     out = [("time", "time", ()), ("phase", "phase", ())]
     out += [(f"stance_{leg.name}", "stance", (j,)) for j, leg in enumerate(legs)]
-    out += [(pat.format(c), attr, (i,)) for attr, pat, comps in BASE_COLUMNS for i, c in enumerate(comps)]
+    base = BASE_COLUMNS + (JERK_COLUMNS if jerk else ())
+    out += [(pat.format(c), attr, (i,)) for attr, pat, comps in base for i, c in enumerate(comps)]
     out += [(name + suffix, attr, (j, i)) for j, leg in enumerate(legs) for i, name in enumerate(leg.joint_names)
             for attr, suffix in JOINT_SUFFIXES]
     out += [(leg.name + pat.format(c), attr, (j, i)) for j, leg in enumerate(legs) for attr, pat, comps in FOOT_COLUMNS
@@ -337,6 +341,17 @@ def read_summary(path: Path) -> dict:
         raise GaitoptError(f"unsupported version {block['version']!r} (this gaitopt reads <= {SCHEMA_VERSION})",
                            file=path, key="result.version")
     return doc
+
+
+def has_jerk_columns(path: Path) -> bool:
+    """Whether the header of ``trajectory.csv`` at ``path`` holds the body's jerk columns (False if unreadable:
+    :func:`read_csv` reports that)."""
+    try:
+        with open(path, encoding="utf-8", newline="") as f:
+            header = next(csv.reader(f), [])
+    except (OSError, UnicodeDecodeError, csv.Error):
+        return False
+    return "base_jx" in header
 
 
 def read_csv(path: Path, needed: list, n_nodes: int) -> dict:

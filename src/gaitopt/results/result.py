@@ -41,7 +41,7 @@ import numpy as np
 from ..conventions import rpy_to_matrix
 from ..errors import GaitoptError
 from ..machine.model import Machine
-from .files import (BASE_COLUMNS, PER_LEG_ARRAYS, SCHEMA, SCHEMA_VERSION, SUMMARY_FILE, TRAJECTORY_FILE,
+from .files import (BASE_COLUMNS, has_jerk_columns, PER_LEG_ARRAYS, SCHEMA, SCHEMA_VERSION, SUMMARY_FILE, TRAJECTORY_FILE,
                         check_output_dir, first_non_finite, jsonable, column_layout, move_into_place,
                         non_finite_key, read_csv, read_summary, recover, write_csv, write_text, writing)
 from ..mechanics.state import State
@@ -94,6 +94,9 @@ class Result:
         World frame.
     base_acceleration, base_angular_acceleration : (K, 3) m/s^2, rad/s^2
         World frame.
+    base_jerk, base_angular_jerk : (K, 3) m/s^3, rad/s^3, or None
+        Rates of change of those accelerations on the interval each node starts, for a plan whose
+        accelerations vary linearly on an interval (``solver.body_acceleration = "linear"``); None: constant.
     q, dq, ddq : (K, N, 3) rad or m (and per s, per s^2)
         Joints of each leg from the body outwards.
     gdf : (K, N, 3) N m or N
@@ -139,6 +142,8 @@ class Result:
     #: 1 (two-support, N m), 3 (one-support, N m) or 6 (flight, N then N m) entries of each row; None for
     #: node results and stored results.
     motion_conditions: np.ndarray | None = None
+    base_jerk: np.ndarray | None = None
+    base_angular_jerk: np.ndarray | None = None
 
     def __post_init__(self):
         if not isinstance(self.machine, Machine):
@@ -152,6 +157,11 @@ class Result:
             put(name, _float_array(getattr(self, name), shape, name))
         if not np.all(np.isfinite(self.time)) or np.any(np.diff(self.time) < 0):
             raise GaitoptError("Result.time must be finite and non-decreasing")
+        if (self.base_jerk is None) != (self.base_angular_jerk is None):
+            raise GaitoptError("Result.base_jerk and Result.base_angular_jerk must be given together")
+        for name in ("base_jerk", "base_angular_jerk"):
+            if getattr(self, name) is not None:
+                put(name, _float_array(getattr(self, name), (K, 3), name))
         put("phase", _int_array(self.phase, (K,), "phase", int))
         put("stance", _int_array(self.stance, (K, N), "stance", bool))
         if self.mu is not None:
@@ -289,7 +299,7 @@ class Result:
     # -- tables --------------------------------------------------------------------
     def columns(self) -> dict:
         """``{column_name: (K,) array}`` of ``trajectory.csv``, in file order (see the module docstring)."""
-        layout = column_layout(self.machine)
+        layout = column_layout(self.machine, jerk=self.base_jerk is not None)
         cols = {name: getattr(self, attr)[(slice(None),) + idx] for name, attr, idx in layout}
         if len(cols) != len(layout):
             raise GaitoptError("trajectory column names collide; rename the legs or joints "
@@ -449,12 +459,13 @@ def load_result(directory) -> Result:
     n_nodes = block["n_nodes"]
     if isinstance(n_nodes, bool) or not isinstance(n_nodes, int) or n_nodes < 1:
         raise GaitoptError(f"must be an integer >= 1, got {n_nodes!r}", file=spath, key="result.n_nodes")
-    layout = column_layout(machine)
     cpath = root / TRAJECTORY_FILE
+    layout = column_layout(machine, jerk=has_jerk_columns(cpath))
     cols = read_csv(cpath, [c for c, _, _ in layout], n_nodes)
     K, N = n_nodes, machine.n_legs
     kw = {"time": np.empty(K), "phase": np.empty(K), "stance": np.empty((K, N)), "cost_density": np.empty(K)}
     kw.update({attr: np.empty((K, 3)) for attr, _, _ in BASE_COLUMNS})
+    kw.update({attr: np.empty((K, 3)) for attr in {a for _, a, _ in layout} if "jerk" in attr})
     kw.update({attr: np.empty((K, N, 3)) for attr in PER_LEG_ARRAYS})
     for name, attr, idx in layout:
         v = cols[name]

@@ -5,7 +5,9 @@ transcription, and this module evaluates it there:
 
 - body: on interval ``[t_k, t_k+1)`` the linear and angular accelerations ``W_k`` and ``eps_k`` are
   constant, so with ``s = t - t_k`` the body origin is ``p_k + V_k s + W_k s^2 / 2``, its velocity
-  ``V_k + W_k s``, the angular velocity ``omega_k + eps_k s`` (all exact), and the roll-pitch-yaw angles
+  ``V_k + W_k s``, the angular velocity ``omega_k + eps_k s`` (all exact); a plan with the body's jerks
+  (``base_jerk``, ``solver.body_acceleration = "linear"``) adds their cubic and quadratic terms
+  (``J_k s^3 / 6``, ``J_k s^2 / 2``, ...); the roll-pitch-yaw angles
   integrate ``d(rpy)/dt = T(rpy)^{-1} omega(t)`` by the same two Runge-Kutta-4 steps over ``[0, s]``
   that the optimiser uses over ``[0, h]`` (so ``s = h`` reproduces node ``k + 1``);
 - feet: the gait program stored with the result (``summary["plan"]["program"]``);
@@ -72,16 +74,20 @@ def _body(result, k, s):
     p0, r0 = result.base_position[k], result.base_rpy[k]
     v0, w0 = result.base_velocity[k], result.base_angular_velocity[k]
     a, e = result.base_acceleration[k], result.base_angular_acceleration[k]
+    z = np.zeros(3)
+    ja, je = (z, z) if result.base_jerk is None else (result.base_jerk[k], result.base_angular_jerk[k])
+    om = lambda t: w0 + e * t + je * t * t / 2
     dt = s / RPY_SUBSTEPS
     r = r0.copy()
     for i in range(RPY_SUBSTEPS):
         t0 = i * dt
-        k1 = _rpy_rate(r, w0 + e * t0)
-        k2 = _rpy_rate(r + dt / 2 * k1, w0 + e * (t0 + dt / 2))
-        k3 = _rpy_rate(r + dt / 2 * k2, w0 + e * (t0 + dt / 2))
-        k4 = _rpy_rate(r + dt * k3, w0 + e * (t0 + dt))
+        k1 = _rpy_rate(r, om(t0))
+        k2 = _rpy_rate(r + dt / 2 * k1, om(t0 + dt / 2))
+        k3 = _rpy_rate(r + dt / 2 * k2, om(t0 + dt / 2))
+        k4 = _rpy_rate(r + dt * k3, om(t0 + dt))
         r = r + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-    return p0 + v0 * s + a * s * s / 2, r, v0 + a * s, w0 + e * s, a, e
+    return (p0 + v0 * s + a * s * s / 2 + ja * s ** 3 / 6, r, v0 + a * s + ja * s * s / 2, om(s), a + ja * s,
+            e + je * s)
 
 
 def _evaluate(result, ks, ss, times, stance, restart=None) -> "object":
@@ -126,6 +132,9 @@ def _evaluate(result, ks, ss, times, stance, restart=None) -> "object":
     # enforced here: between the nodes they hold only approximately, and the dense check judges by how much
     dist = distribute_batch(m, X, stance, plan.weights, method="kkt", motion_tol=None)
     foot = pos  # the stance and swing feet as planned (equal to the legs' kinematics through the IK above)
+    if result.base_jerk is not None:  # each row keeps its interval's jerks (the next cycle's first at a restart)
+        kk = np.where(restart, 0, np.asarray(ks, int))
+        out["base_jerk"], out["base_angular_jerk"] = result.base_jerk[kk], result.base_angular_jerk[kk]
     return dataclasses.replace(
         result, time=np.asarray(times, float), phase=plan.program.schedule.phase_index(np.asarray(times)) * 1,
         stance=stance, q=q, dq=dq, ddq=ddq, gdf=dist.gdf, reactions=dist.reactions, foot_position=foot,
