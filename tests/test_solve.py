@@ -156,11 +156,14 @@ def periodic_targets(grid, attr):
     return np.concatenate([a, last], axis=0)
 
 
-def rotation_after(R, w0, eps, h, steps=400):
-    """Independent attitude propagation: dR/dt = [w0 + eps t]x R (world omega), midpoint exponential steps."""
+def rotation_after(R, w0, eps, h, steps=400, jerk=None):
+    """Independent attitude propagation: dR/dt = [w0 + eps t + jerk t^2 / 2]x R (world omega), midpoint
+    exponential steps."""
     dt = h / steps
+    jerk = np.zeros(3) if jerk is None else jerk
     for s in range(steps):
-        R = pin.exp3((w0 + eps * (s + 0.5) * dt) * dt) @ R
+        t = (s + 0.5) * dt
+        R = pin.exp3((w0 + eps * t + jerk * t * t / 2) * dt) @ R
     return R
 
 
@@ -321,7 +324,7 @@ def test_periodicity(case):
 
 
 def test_body_motion_integrates_controls(case):
-    """Row k+1 follows from row k and the interval's constant accelerations.
+    """Row k+1 follows from row k and the interval's accelerations (constant, or linear with the row's jerks).
 
     p, V, omega are exact; the attitude (RK4 with two substeps in the transcription) is compared with a fine
     independent propagation by Pinocchio's exp3, to the RK4 truncation error (1e-5 at
@@ -329,17 +332,79 @@ def test_body_motion_integrates_controls(case):
     """
     r = case.result
     worst_R = 0.0
+    z = np.zeros((r.n_nodes, 3))
+    jerk = (z, z) if r.base_jerk is None else (r.base_jerk, r.base_angular_jerk)
     for k in range(r.n_nodes - 1):
         h = r.time[k + 1] - r.time[k]
         W, eps = r.base_acceleration[k], r.base_angular_acceleration[k]
+        Jw, Je = jerk[0][k], jerk[1][k]
         p, v, w = r.base_position[k], r.base_velocity[k], r.base_angular_velocity[k]
-        assert np.abs(r.base_position[k + 1] - (p + v * h + W * h * h / 2)).max() <= 1e-8, f"position, node {k}"
-        assert np.abs(r.base_velocity[k + 1] - (v + W * h)).max() <= 1e-8, f"velocity, node {k}"
-        assert np.abs(r.base_angular_velocity[k + 1] - (w + eps * h)).max() <= 1e-8, f"omega, node {k}"
-        R1 = rotation_after(ref.rpy_matrix(r.base_rpy[k]), w, eps, h)
+        assert np.abs(r.base_position[k + 1] - (p + v * h + W * h * h / 2 + Jw * h ** 3 / 6)).max() <= 1e-8, \
+            f"position, node {k}"
+        assert np.abs(r.base_velocity[k + 1] - (v + W * h + Jw * h * h / 2)).max() <= 1e-8, f"velocity, node {k}"
+        assert np.abs(r.base_angular_velocity[k + 1] - (w + eps * h + Je * h * h / 2)).max() <= 1e-8, \
+            f"omega, node {k}"
+        R1 = rotation_after(ref.rpy_matrix(r.base_rpy[k]), w, eps, h, jerk=Je)
         worst_R = max(worst_R, float(np.abs(R1 - ref.rpy_matrix(r.base_rpy[k + 1])).max()))
     print(f"\n{case.problem.name}: attitude RK4 vs exact propagation {worst_R:.3g}")
     assert worst_R <= 1e-3, f"attitude continuity off by {worst_R:.3g} (rotation matrix entries)"
+
+
+def test_linear_accelerations_are_continuous_inside_phases(case):
+    """With body_acceleration = "linear": the acceleration at the end of an interval (row k's value plus its
+    jerk times h) is the next row's wherever the stance set does not change (also across the period)."""
+    r = case.result
+    if r.base_jerk is None:
+        pytest.skip("constant accelerations on the intervals")
+    K = r.n_nodes - 1
+    h = np.diff(r.time)
+    joins = 0
+    for k in range(K):
+        nxt = (k + 1) % K
+        end_w = r.base_acceleration[k] + r.base_jerk[k] * h[k]
+        end_e = r.base_angular_acceleration[k] + r.base_angular_jerk[k] * h[k]
+        if np.array_equal(r.stance[k], r.stance[nxt]):
+            joins += 1
+            assert np.abs(end_w - r.base_acceleration[nxt]).max() <= 1e-7, f"node {k + 1}"
+            assert np.abs(end_e - r.base_angular_acceleration[nxt]).max() <= 1e-7, f"node {k + 1}"
+    assert joins >= K // 2
+
+
+def test_motion_conditions_hold_at_the_phase_ends(case):
+    """With body_acceleration = "linear" the motion conditions also hold at the end of every phase with at
+    most two stance legs (the left limit of its last interval, which no node sees): the unproducible part
+    of the body wrench of the sampled state, by Pinocchio, to 1e-9 of M |g| (force) and M |g| L (moment)."""
+    r = case.result
+    if r.base_jerk is None:
+        pytest.skip("constant accelerations on the intervals: the conditions hold at the nodes only")
+    d = r.dense(1)
+    ks, ss = d.grid_index
+    h = np.diff(r.time)
+    rows = [i for i in range(len(ks) - 1) if ss[i] >= h[ks[i]] * (1 - 1e-12) and d.stance[i].sum() < 3]
+    assert rows, "no phase end with at most two stance legs"
+    Mg = case.pm.total_mass * 9.81
+    worst = max(float(np.abs(ref.few_leg_distribution(case.pm, d.state(i), d.stance[i], case.weights)[3]).max())
+                for i in rows) / Mg
+    print(f"\n{case.problem.name}: {len(rows)} phase ends, worst unproducible wrench {worst:.3g} M g")
+    assert worst <= 1e-8, f"motion conditions violated at a phase end by {worst:.3g} M |g|"
+
+
+def test_active_set_lists_only_bounds_that_are_met(case):
+    """The summary's active set names only finite bounds the plan meets: no friction cone or minimum normal
+    force on its (infinite) upper side, and a leg listed on its friction cone uses the whole cone somewhere
+    (by the result's own reactions, the node rows)."""
+    r = case.result
+    active = r.summary.get("active_set", [])
+    up = r.up
+    for e in active:
+        if e["what"].startswith(("friction cone", "minimum normal force", "motion condition")):
+            assert e["side"] == "lower", e
+        if e["what"].startswith("friction cone of leg "):
+            j = r.machine.leg_names.index(e["what"].rsplit(" ", 1)[1])
+            F = r.reactions[r.stance[:, j], j]
+            Fn = F @ up
+            usage = np.linalg.norm(F - np.outer(Fn, up), axis=1) / (r.mu * Fn)
+            assert usage.max() > 0.99, (e, usage.max())
 
 
 # ----------------------------------------------------------------------------- optimisation gains

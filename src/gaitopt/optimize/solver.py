@@ -298,8 +298,9 @@ def active_set(tr, x, lbg, ubg, gfun) -> list:
     for i, (what, lo, hi, node, when, _) in enumerate(tr.labels):
         if lo == hi:
             continue
-        side = "lower" if g[i] - lbg[i] <= ACTIVE_TOL * max(1.0, abs(lbg[i])) else \
-            "upper" if ubg[i] - g[i] <= ACTIVE_TOL * max(1.0, abs(ubg[i])) else None
+        # an infinite bound is never active (its tolerance would be infinite too)
+        side = "lower" if np.isfinite(lbg[i]) and g[i] - lbg[i] <= ACTIVE_TOL * max(1.0, abs(lbg[i])) else \
+            "upper" if np.isfinite(ubg[i]) and ubg[i] - g[i] <= ACTIVE_TOL * max(1.0, abs(ubg[i])) else None
         if side is None:
             continue
         base = what.replace(" (between nodes)", "")
