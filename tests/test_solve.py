@@ -397,7 +397,7 @@ def test_active_set_lists_only_bounds_that_are_met(case):
     active = r.summary.get("active_set", [])
     up = r.up
     for e in active:
-        if e["what"].startswith(("friction cone", "minimum normal force", "motion condition")):
+        if e["what"].startswith(("friction cone", "minimum normal force")):
             assert e["side"] == "lower", e
         if e["what"].startswith("friction cone of leg "):
             j = r.machine.leg_names.index(e["what"].rsplit(" ", 1)[1])

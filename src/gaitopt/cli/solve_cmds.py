@@ -131,9 +131,10 @@ def _print_solution(console, sol) -> None:
     t.add_row("status", sol.status)
     t.add_row("iterations", str(sol.iterations))
     t.add_row("time", f"{sol.wall_time:.3f} s solve + {sol.build_time:.3f} s build")
-    t.add_row("integral of J*", f"{res.integral_J():.6g} (nominal program {sol.nominal_integral:.6g}, "
-                                f"{100 * (res.integral_J() / sol.nominal_integral - 1):+.2f} %)"
-              if sol.nominal_integral else f"{res.integral_J():.6g}")
+    J = res.headline()["integral_J"]  # the optimiser's quadrature, the nominal's too
+    t.add_row("integral of J*", f"{J:.6g} (nominal program {sol.nominal_integral:.6g}, "
+                                f"{100 * (J / sol.nominal_integral - 1):+.2f} %)"
+              if sol.nominal_integral else f"{J:.6g}")
     worst = head.get("worst_friction_usage")
     if worst:
         t.add_row("worst friction-cone usage", f"{worst['value']:.3f} (leg {worst['leg']}, t={worst['time']:.3g} s)")
@@ -252,7 +253,7 @@ def _with_nominal_profile(sol):
         q = np.concatenate([prob.grid.q_guess, prob.grid.q_guess[:1]])
         rows = dataclasses.replace(res, base_position=bp, base_rpy=z, base_velocity=bv, base_angular_velocity=z,
                                    base_acceleration=ba, base_angular_acceleration=z, q=q,
-                                   summary={"plan": summary["plan"]})
+                                   base_jerk=None, base_angular_jerk=None, summary={"plan": summary["plan"]})
         J = rows.sample(t).cost_density
         # the integral by the same node quadrature as Result.integral_J, so that the two compare
         summary["nominal"] = {"cost_density": [float(v) for v in J],

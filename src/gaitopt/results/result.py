@@ -15,6 +15,9 @@ Files
   ``base_x/y/z`` [m]; ``base_roll/pitch/yaw`` (URDF rpy) [rad];
   ``base_vx/vy/vz`` [m/s]; ``base_wx/wy/wz`` (omega) [rad/s];
   ``base_ax/ay/az`` [m/s^2]; ``base_alphax/alphay/alphaz`` (eps) [rad/s^2];
+  for a plan whose accelerations vary linearly on its intervals, then
+  ``base_jx/jy/jz`` [m/s^3] and ``base_jalphax/jalphay/jalphaz`` [rad/s^3] (their
+  rates on the interval each node starts);
   per joint ``<joint>_q``, ``<joint>_dq``, ``<joint>_ddq`` [rad or m, per s,
   per s^2] and ``<joint>_gdf`` [N m or N]; per leg ``<leg>_Fx/Fy/Fz`` (force
   of the ground on the foot) [N] and ``<leg>_foot_x/y/z`` [m]; ``J`` (J*).
@@ -260,9 +263,10 @@ class Result:
 
     # -- headline figures --------------------------------------------------------
     def integral_J(self) -> float:
-        """Integral of :attr:`cost_density` over :attr:`time`: row k holds on [t_k, t_k+1).
+        """Integral of :attr:`cost_density` over :attr:`time`: row k holds on [t_k, t_k+1) (sum of J*_k h_k).
 
-        This is the quadrature the optimiser minimises (sum of J*_k h_k).
+        The optimiser's own quadrature also weighs the interior instants of every interval
+        (``solver.sub_instants``): ``headline()["integral_J"]`` (``summary["solver"]["integral_J"]``).
         """
         c, t = self.cost_density, self.time
         return float(np.sum(c[:-1] * np.diff(t))) if self.n_nodes > 1 else 0.0
