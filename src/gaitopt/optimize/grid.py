@@ -78,11 +78,16 @@ class Grid:
     #: (K, 3) the nominal body's acceleration on every interval [m/s^2] (at its midpoint: constant on a phase,
     #: the ballistic g in flight); None: zero.
     body_acc: np.ndarray = None
+    #: (K + 1, 3) the nominal body's acceleration at the nodes [m/s^2] (continuous: the initial guess of linear
+    #: accelerations); None: zero.
+    body_acc_nodes: np.ndarray = None
 
     def __post_init__(self):
         n = self.stance.shape[1]
         if self.body_acc is None:
             object.__setattr__(self, "body_acc", np.zeros((len(self.times) - 1, 3)))
+        if self.body_acc_nodes is None:
+            object.__setattr__(self, "body_acc_nodes", np.zeros((len(self.times), 3)))
         if self.extra_interval is None:
             z3 = np.zeros((0, n, 3))
             for name, value in (("extra_interval", np.zeros(0, int)), ("extra_offset", np.zeros(0)),
@@ -168,7 +173,7 @@ def build_grid(problem):
         eq[i] = _ik(ik, ebp[i:i + 1], epos[i:i + 1], q[k], te[i:i + 1], m, problem.file, _stride_key(problem))[0]
     return Grid(t, stance, np.asarray(ng.phase_index), pos, vel, acc, bp, bv, q, prog.stride_vector * prog.n_cycles,
                 prog.up, ks, ss, np.array(st, bool).reshape(-1, m.n_legs), epos, evel, eacc, eq, np.array(wt, float),
-                body_acc=prog.body_motion(0.5 * (t[:-1] + t[1:]))[2])
+                body_acc=prog.body_motion(0.5 * (t[:-1] + t[1:]))[2], body_acc_nodes=prog.body_motion(t)[2])
 
 
 def _stride_key(problem) -> str:

@@ -517,8 +517,8 @@ def initial_guess(tr: Transcription, X=None, U=None, q=None) -> np.ndarray:
     if U is None:  # the nominal body's acceleration (ballistic in flight), no angular acceleration
         U = np.zeros((K, tr.settings.n_controls))
         U[:, 0:3] = grid.body_acc
-        if tr.settings.n_controls == 12:
-            U[:, 6:9] = grid.body_acc
+        if tr.settings.n_controls == 12:  # linear: the nominal's (continuous) values at both ends
+            U[:, 0:3], U[:, 6:9] = grid.body_acc_nodes[:-1], grid.body_acc_nodes[1:]
     x0[tr.slices["U"]] = np.asarray(U).reshape(-1)
     x0[tr.slices["q"]] = (grid.q_guess if q is None else np.asarray(q)).reshape(-1)
     x0[tr.slices["q_extra"]] = grid.extra_q_guess.reshape(-1)
