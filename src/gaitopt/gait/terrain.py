@@ -87,16 +87,17 @@ class Terrain:
         if self.kind not in TERRAIN_KINDS:
             raise GaitError(f"unknown terrain type {self.kind!r}; one of {', '.join(TERRAIN_KINDS)}",
                             key="terrain.type")
-        up = np.asarray(self.up, float)
-        object.__setattr__(self, "up", tuple(up / np.linalg.norm(up)))
-        up = np.asarray(self.up)
+        unit = lambda v: v if abs(np.linalg.norm(v) - 1.0) < 1e-14 else v / np.linalg.norm(v)  # idempotent
+        up = unit(np.asarray(self.up, float))
+        object.__setattr__(self, "up", tuple(float(c) for c in up))
         if self.kind in ("step", "slope"):
             d = np.asarray(self.direction, float)
-            d = d - (d @ up) * up
+            if abs(d @ up) > 1e-14:
+                d = d - (d @ up) * up
             if np.linalg.norm(d) < 1e-9:
                 raise GaitError("must be a horizontal direction (perpendicular to up), not the vertical",
                                 key="terrain.direction")
-            object.__setattr__(self, "direction", tuple(d / np.linalg.norm(d)))
+            object.__setattr__(self, "direction", tuple(float(c) for c in unit(d)))
         if self.kind == "step" and not self.edge_margin >= 0:
             raise GaitError(f"must be >= 0 m, got {self.edge_margin!r}", key="terrain.edge_margin")
         if self.kind == "slope" and not abs(self.angle) < np.pi / 2 - 1e-6:
