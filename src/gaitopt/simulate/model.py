@@ -135,8 +135,49 @@ class SimModel:
         return np.asarray(vector)[adr]
 
 
-def build_model(machine: Machine, mu: float, *, effort_limited: bool = False, timestep: float = TIMESTEP) -> SimModel:
-    """Compile the MuJoCo model of ``machine`` on flat ground with friction ``mu``.
+def terrain_geoms(spec, terrain, contact: dict) -> None:
+    """Add the ground of ``terrain`` to ``spec``'s world, offset by the foot radius (a foot sphere touches it
+    when its foot point is on the terrain): a slope's tilted plane; a step's lower plane and a box for its
+    upper level (its top face on the higher level, its side face on the edge); a height map's height field
+    (MuJoCo triangulates each cell, the plan interpolates bilinearly: they agree at the grid points)."""
+    mujoco = require_mujoco()
+    up = np.asarray(terrain.up, float)
+    world = spec.worldbody
+    plane = lambda name, normal, height: world.add_geom(
+        name=name, type=mujoco.mjtGeom.mjGEOM_PLANE, size=[0, 0, 1], quat=_up_quat(normal),
+        pos=height * up - FOOT_RADIUS * np.asarray(normal), **contact)
+    if terrain.kind == "slope":
+        plane("ground", terrain.normal(np.zeros(3)), 0.0)
+        return
+    if terrain.kind == "step":
+        d = np.asarray(terrain.direction)
+        lo, hi = min(0.0, terrain.rise), max(0.0, terrain.rise)
+        plane("ground", up, lo)
+        if hi > lo:
+            side = 1.0 if terrain.rise > 0 else -1.0  # the higher level lies beyond the edge for a rise
+            L = 50.0
+            e2 = np.cross(up, d)
+            R = np.stack([d, e2, up], axis=1)
+            centre = (terrain.edge + side * L) * d + (lo + hi) / 2 * up - FOOT_RADIUS * up
+            world.add_geom(name="step", type=mujoco.mjtGeom.mjGEOM_BOX, size=[L, L, (hi - lo) / 2],
+                           pos=centre, quat=_quat_wxyz(R), **contact)
+        return
+    H = np.asarray(terrain.heights, float)  # heightmap: up is +Z
+    lo, hi = float(H.min()), float(H.max())
+    span = max(hi - lo, 1e-6)
+    nx, ny = H.shape
+    (x0, y0), (dx, dy) = terrain.origin, terrain.spacing
+    rx, ry = (nx - 1) * dx / 2, (ny - 1) * dy / 2
+    # MuJoCo's rows run along y and its columns along x; elevation = base + data * size[2]
+    hf = spec.add_hfield(name="terrain", size=[rx, ry, span, 0.1], nrow=ny, ncol=nx,
+                         userdata=((H.T - lo) / span).reshape(-1).tolist())
+    world.add_geom(name="ground", type=mujoco.mjtGeom.mjGEOM_HFIELD, hfieldname=hf.name,
+                   pos=[x0 + rx, y0 + ry, lo - FOOT_RADIUS], **contact)
+
+
+def build_model(machine: Machine, mu: float, *, effort_limited: bool = False, timestep: float = TIMESTEP,
+                terrain=None) -> SimModel:
+    """Compile the MuJoCo model of ``machine`` on the ground ``terrain`` (flat by default) with friction ``mu``.
 
     Parameters
     ----------
@@ -147,6 +188,9 @@ def build_model(machine: Machine, mu: float, *, effort_limited: bool = False, ti
         Clamp each motor to the joint's effort limit (where the machine has one).
     timestep : float
         Simulation time step [s].
+    terrain : gaitopt.gait.terrain.Terrain, optional
+        The plan's ground (:func:`terrain_geoms`): a tilted plane for a slope, a plane and a box for a step, a
+        height field for a height map.
 
     Returns
     -------
@@ -184,9 +228,13 @@ def build_model(machine: Machine, mu: float, *, effort_limited: bool = False, ti
     body = spec.body(machine.body.name)
     body.add_freejoint(name=f"{machine.body.name}_free")
     world = spec.worldbody
-    world.add_geom(name="ground", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[0, 0, 1], pos=-FOOT_RADIUS * up,
-                   quat=_up_quat(up), contype=0, conaffinity=1, condim=3, friction=[mu, 0.005, 1e-4],
-                   solref=list(SOLREF), solimp=list(SOLIMP) + [0.5, 2.0])
+    contact = dict(contype=0, conaffinity=1, condim=3, friction=[mu, 0.005, 1e-4], solref=list(SOLREF),
+                   solimp=list(SOLIMP) + [0.5, 2.0])
+    if terrain is None or terrain.kind == "flat":
+        world.add_geom(name="ground", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[0, 0, 1], pos=-FOOT_RADIUS * up,
+                       quat=_up_quat(up), **contact)
+    else:
+        terrain_geoms(spec, terrain, contact)
     for leg in machine.legs:
         link = spec.body(leg.links[2].name)
         link.add_geom(name=f"{leg.name}_foot_sphere", type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[FOOT_RADIUS, 0, 0],
