@@ -31,14 +31,17 @@ BASE_COLUMNS = (("base_position", "base_{}", ("x", "y", "z")), ("base_rpy", "bas
          ("base_acceleration", "base_a{}", "xyz"), ("base_angular_acceleration", "base_alpha{}", "xyz"))
 #: Written only for a plan whose body accelerations vary linearly on its intervals.
 JERK_COLUMNS = (("base_jerk", "base_j{}", "xyz"), ("base_angular_jerk", "base_jalpha{}", "xyz"))
+#: Written only for a plan on terrain: the ground normal under each foot.
+NORMAL_COLUMNS = (("ground_normal", "_n{}", "xyz"),)
 JOINT_SUFFIXES = (("q", "_q"), ("dq", "_dq"), ("ddq", "_ddq"), ("gdf", "_gdf"))
 FOOT_COLUMNS = (("reactions", "_F{}", "xyz"), ("foot_position", "_foot_{}", "xyz"))
 PER_LEG_ARRAYS = ("q", "dq", "ddq", "gdf", "reactions", "foot_position")
 
 
-def column_layout(machine: Machine, jerk: bool = False) -> list:
+def column_layout(machine: Machine, jerk: bool = False, normals: bool = False) -> list:
     """``[(column, attribute, index)]`` of ``trajectory.csv``: column = ``getattr(result, attribute)[:, *index]``
-    (with ``jerk`` the body's jerk columns follow its accelerations)."""
+    (with ``jerk`` the body's jerk columns follow its accelerations, with ``normals`` each leg's ground normal
+    follows its foot position)."""
     legs = machine.legs
     out = [("time", "time", ()), ("phase", "phase", ())]
     out += [(f"stance_{leg.name}", "stance", (j,)) for j, leg in enumerate(legs)]
@@ -46,7 +49,8 @@ def column_layout(machine: Machine, jerk: bool = False) -> list:
     out += [(pat.format(c), attr, (i,)) for attr, pat, comps in base for i, c in enumerate(comps)]
     out += [(name + suffix, attr, (j, i)) for j, leg in enumerate(legs) for i, name in enumerate(leg.joint_names)
             for attr, suffix in JOINT_SUFFIXES]
-    out += [(leg.name + pat.format(c), attr, (j, i)) for j, leg in enumerate(legs) for attr, pat, comps in FOOT_COLUMNS
+    foot = FOOT_COLUMNS + (NORMAL_COLUMNS if normals else ())
+    out += [(leg.name + pat.format(c), attr, (j, i)) for j, leg in enumerate(legs) for attr, pat, comps in foot
             for i, c in enumerate(comps)]
     return out + [("J", "cost_density", ())]
 
@@ -343,15 +347,16 @@ def read_summary(path: Path) -> dict:
     return doc
 
 
-def has_jerk_columns(path: Path) -> bool:
-    """Whether the header of ``trajectory.csv`` at ``path`` holds the body's jerk columns (False if unreadable:
-    :func:`read_csv` reports that)."""
+def optional_columns(path: Path, machine: Machine) -> dict:
+    """The optional column groups the header of ``trajectory.csv`` at ``path`` holds, as
+    :func:`column_layout`'s keywords: ``jerk`` (the body's jerks), ``normals`` (the ground normals); all False
+    if the file is unreadable (:func:`read_csv` reports that)."""
     try:
         with open(path, encoding="utf-8", newline="") as f:
             header = next(csv.reader(f), [])
     except (OSError, UnicodeDecodeError, csv.Error):
-        return False
-    return "base_jx" in header
+        return {"jerk": False, "normals": False}
+    return {"jerk": "base_jx" in header, "normals": f"{machine.legs[0].name}_nx" in header}
 
 
 def read_csv(path: Path, needed: list, n_nodes: int) -> dict:

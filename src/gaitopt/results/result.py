@@ -17,7 +17,8 @@ Files
   ``base_ax/ay/az`` [m/s^2]; ``base_alphax/alphay/alphaz`` (eps) [rad/s^2];
   for a plan whose accelerations vary linearly on its intervals, then
   ``base_jx/jy/jz`` [m/s^3] and ``base_jalphax/jalphay/jalphaz`` [rad/s^3] (their
-  rates on the interval each node starts);
+  rates on the interval each node starts); for a plan on terrain, per leg
+  ``<leg>_nx/ny/nz``, the ground normal under the foot;
   per joint ``<joint>_q``, ``<joint>_dq``, ``<joint>_ddq`` [rad or m, per s,
   per s^2] and ``<joint>_gdf`` [N m or N]; per leg ``<leg>_Fx/Fy/Fz`` (force
   of the ground on the foot) [N] and ``<leg>_foot_x/y/z`` [m]; ``J`` (J*).
@@ -44,7 +45,7 @@ import numpy as np
 from ..conventions import rpy_to_matrix
 from ..errors import GaitoptError
 from ..machine.model import Machine
-from .files import (BASE_COLUMNS, has_jerk_columns, PER_LEG_ARRAYS, SCHEMA, SCHEMA_VERSION, SUMMARY_FILE, TRAJECTORY_FILE,
+from .files import (BASE_COLUMNS, optional_columns, PER_LEG_ARRAYS, SCHEMA, SCHEMA_VERSION, SUMMARY_FILE, TRAJECTORY_FILE,
                         check_output_dir, first_non_finite, jsonable, column_layout, move_into_place,
                         non_finite_key, read_csv, read_summary, recover, write_csv, write_text, writing)
 from ..mechanics.state import State
@@ -147,6 +148,9 @@ class Result:
     motion_conditions: np.ndarray | None = None
     base_jerk: np.ndarray | None = None
     base_angular_jerk: np.ndarray | None = None
+    #: (K, N, 3) the unit ground normal under each foot (of its foothold in stance) for a plan on terrain;
+    #: None: ``up`` everywhere (flat ground).
+    ground_normal: np.ndarray | None = None
 
     def __post_init__(self):
         if not isinstance(self.machine, Machine):
@@ -165,6 +169,12 @@ class Result:
         for name in ("base_jerk", "base_angular_jerk"):
             if getattr(self, name) is not None:
                 put(name, _float_array(getattr(self, name), (K, 3), name))
+        if self.ground_normal is not None:
+            gn = _float_array(self.ground_normal, (K, N, 3), "ground_normal")
+            norms = np.linalg.norm(gn, axis=-1)
+            if not np.all(np.abs(norms - 1.0) < 1e-6):
+                raise GaitoptError("Result.ground_normal must hold unit vectors")
+            put("ground_normal", gn)
         put("phase", _int_array(self.phase, (K,), "phase", int))
         put("stance", _int_array(self.stance, (K, N), "stance", bool))
         if self.mu is not None:
@@ -210,19 +220,23 @@ class Result:
 
     @property
     def normal_force(self) -> np.ndarray:
-        """(K, N) normal component ``F . up`` of the reactions [N]."""
+        """(K, N) normal component ``F . n`` of the reactions [N]: ``n`` the ground normal under the foot
+        (:attr:`ground_normal`), ``up`` on flat ground."""
+        if self.ground_normal is not None:
+            return np.einsum("kjc,kjc->kj", self.reactions, self.ground_normal)
         return self.reactions @ self.up
 
     @property
     def tangential_force(self) -> np.ndarray:
-        """(K, N) magnitude of the reactions' component perpendicular to ``up`` [N]."""
-        ft = self.reactions - self.normal_force[..., None] * self.up
+        """(K, N) magnitude of the reactions' component along the ground (perpendicular to its normal) [N]."""
+        n = self.up if self.ground_normal is None else self.ground_normal
+        ft = self.reactions - self.normal_force[..., None] * n
         return np.linalg.norm(ft, axis=-1)
 
     def friction_usage(self, mu: float | None = None) -> np.ndarray:
         """(K, N) friction-cone usage ``|F_t| / (mu F_n)`` of stance legs; NaN for swing legs.
 
-        ``F_n = F . up`` and ``F_t = F - F_n up``. A stance leg with ``F_n <= 0``
+        ``F_n = F . n`` and ``F_t = F - F_n n``, ``n`` the ground normal (``up`` on flat ground). A stance leg with ``F_n <= 0``
         (the ground would pull) has usage ``inf``. Values above 1 leave the cone.
 
         Parameters
@@ -303,7 +317,7 @@ class Result:
     # -- tables --------------------------------------------------------------------
     def columns(self) -> dict:
         """``{column_name: (K,) array}`` of ``trajectory.csv``, in file order (see the module docstring)."""
-        layout = column_layout(self.machine, jerk=self.base_jerk is not None)
+        layout = column_layout(self.machine, jerk=self.base_jerk is not None, normals=self.ground_normal is not None)
         cols = {name: getattr(self, attr)[(slice(None),) + idx] for name, attr, idx in layout}
         if len(cols) != len(layout):
             raise GaitoptError("trajectory column names collide; rename the legs or joints "
@@ -464,12 +478,14 @@ def load_result(directory) -> Result:
     if isinstance(n_nodes, bool) or not isinstance(n_nodes, int) or n_nodes < 1:
         raise GaitoptError(f"must be an integer >= 1, got {n_nodes!r}", file=spath, key="result.n_nodes")
     cpath = root / TRAJECTORY_FILE
-    layout = column_layout(machine, jerk=has_jerk_columns(cpath))
+    layout = column_layout(machine, **optional_columns(cpath, machine))
     cols = read_csv(cpath, [c for c, _, _ in layout], n_nodes)
     K, N = n_nodes, machine.n_legs
     kw = {"time": np.empty(K), "phase": np.empty(K), "stance": np.empty((K, N)), "cost_density": np.empty(K)}
     kw.update({attr: np.empty((K, 3)) for attr, _, _ in BASE_COLUMNS})
     kw.update({attr: np.empty((K, 3)) for attr in {a for _, a, _ in layout} if "jerk" in attr})
+    if any(a == "ground_normal" for _, a, _ in layout):
+        kw["ground_normal"] = np.empty((K, N, 3))
     kw.update({attr: np.empty((K, N, 3)) for attr in PER_LEG_ARRAYS})
     for name, attr, idx in layout:
         v = cols[name]
