@@ -236,7 +236,7 @@ def _with_nominal_profile(sol):
     drawn by the cost plot) and the problem's bounds (``summary["bounds"]``, drawn by the plots).
 
     The nominal program is the one :func:`gaitopt.optimize.solver.analyze` evaluates: the body on the
-    program's own motion (no rotation), the joints from the feet by inverse kinematics; its J* is
+    program's own motion (level; turning, its own heading), the joints from the feet by inverse kinematics; its J* is
     evaluated by the plan's own distribution at the node instants (:meth:`Result.sample`).
     """
     import dataclasses
@@ -250,7 +250,8 @@ def _with_nominal_profile(sol):
         bp, bv, ba = prob.program.body_motion(t)
         z = np.zeros_like(bp)
         q = np.concatenate([prob.grid.q_guess, prob.grid.q_guess[:1]])
-        rows = dataclasses.replace(res, base_position=bp, base_rpy=z, base_velocity=bv, base_angular_velocity=z,
+        rpy, om = prob.grid.body_rpy, np.broadcast_to(prob.grid.body_omega, bp.shape)  # zero unless turning
+        rows = dataclasses.replace(res, base_position=bp, base_rpy=rpy, base_velocity=bv, base_angular_velocity=om,
                                    base_acceleration=ba, base_angular_acceleration=z, q=q,
                                    summary={"plan": summary["plan"]})
         J = rows.sample(t).cost_density

@@ -18,7 +18,11 @@ Conventions
   body frame and in the world frame.
 - The nominal body moves at constant velocity ``speed * forward`` at the
   constant height ``body_height`` along ``up``: ``p_b(t) = body_height up +
-  speed t forward``.
+  speed t forward``. A turning program (``yaw_rate`` w != 0) turns the body
+  about ``up`` at the rate w along an arc (:mod:`~gaitopt.gait.turning`): its
+  nominal attitude is the rotation by ``w t`` about ``up``, and its positions
+  are periodic up to that rotation, ``x(t + T) = R(w T) x(t) + P(T)``
+  (velocities and accelerations rotated by ``R(w T)``).
 - Legs are addressed by name and kept in the machine's order.
 - Every time-dependent quantity is periodic in the sense ``x(t + T) = x(t) +
   L forward`` for positions (L the stride) and ``x(t + T) = x(t)`` for
@@ -38,6 +42,8 @@ the ground floor):
 - :mod:`~gaitopt.gait.program`: :class:`GaitParameters`, :class:`Foothold`,
   :class:`GaitProgram`, :func:`make_program`;
 - :mod:`~gaitopt.gait.swing`: the swing-foot profiles;
+- :mod:`~gaitopt.gait.turning`: the arc of a turning program (:class:`~gaitopt.gait.turning.ArcMotion`);
+- :mod:`~gaitopt.gait.vertical`: the vertical (ballistic) profile of the nominal body;
 - :mod:`~gaitopt.gait.ik`: the legs' inverse kinematics;
 - :mod:`~gaitopt.gait.checks`: the argument checks they share.
 """

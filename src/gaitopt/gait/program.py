@@ -14,6 +14,8 @@ from ..errors import GaitError
 from .phases import PhaseTable, pattern
 from .schedule import ContactSchedule, NodeGrid
 from .swing import LegPlan, leg_excursion, leg_motion, plan_leg
+from .turning import ArcMotion, about_up, resolve_turn
+from .vertical import vertical_motion, vertical_profile
 
 
 # --- parameters ------------------------------------------------------------------------
@@ -55,6 +57,15 @@ class GaitParameters:
     gravity : float, optional
         |g| [m/s^2] > 0, for the ballistic body motion of flight phases; by default
         that of the machine given to :func:`make_program`, else 9.81.
+    yaw_rate : float, optional
+        w [rad/s], the constant turning rate of the body about ``up`` (positive
+        turns left); default 0, a straight walk. With speed 0 the body turns on
+        the spot.
+    turn_radius : float, optional
+        Signed radius [m] of the body's path (positive: the centre on the
+        left), ``w = v / turn_radius``; needs a non-zero speed. Give
+        ``yaw_rate`` or ``turn_radius`` (or both, consistent); the other is
+        derived (None without a path radius).
     """
 
     cycle_time: float
@@ -68,6 +79,8 @@ class GaitParameters:
     forward: tuple = (1.0, 0.0, 0.0)
     up: tuple | None = None
     gravity: float | None = None
+    yaw_rate: float | None = None
+    turn_radius: float | None = None
 
     def __post_init__(self):
         T = check_real(self.cycle_time, "gait.cycle_time", "cycle time")
@@ -108,7 +121,8 @@ class GaitParameters:
         up = None if self.up is None else check_unit(self.up, "gait.up", "up")
         if up is not None and abs(float(np.dot(fwd, up))) > 1e-9:
             raise GaitError(f"forward {fwd.tolist()} is not perpendicular to up {up.tolist()}", key="gait.forward")
-        for name, value in (("cycle_time", T), ("step_height", h), ("n_cycles", n), ("speed", v),
+        w, rad = resolve_turn(v, self.yaw_rate, self.turn_radius)
+        for name, value in (("yaw_rate", w), ("turn_radius", rad), ("cycle_time", T), ("step_height", h), ("n_cycles", n), ("speed", v),
                             ("step_length", L), ("body_height", bh), ("duty_factor", beta),
                             ("nominal_feet", tuple(tuple(r) for r in feet.tolist())),
                             ("forward", tuple(fwd.tolist())), ("gravity", grav),
@@ -178,7 +192,9 @@ class GaitProgram:
     Notes
     -----
     - Body: ``p_b(t) = body_height up + v t forward + z(t) up``, identity
-      attitude. ``z = 0`` without flight phases (no leg down). In a flight
+      attitude; turning (``yaw_rate`` w != 0), ``body_height up + P(t) + z(t) up``
+      on the arc of :mod:`gaitopt.gait.turning` with the attitude ``R(t)``, the
+      rotation by ``w t`` about ``up``. ``z = 0`` without flight phases (no leg down). In a flight
       phase of duration tau the body is ballistic, ``z'' = -|g|`` exactly, from
       ``z = 0`` at lift-off to ``z = 0`` at touch-down (apex ``|g| tau^2 / 8``);
       between flights, while some leg stands, ``z`` is the quintic matching
@@ -190,11 +206,14 @@ class GaitProgram:
       stays at ``F = n_j + v t_mid forward`` with ``t_mid = (t_td + t_lo) / 2`` and
       ``n_j`` the horizontal part of the nominal foot position (on the ground
       plane), so the stance foot sweeps symmetrically about its nominal place
-      relative to the body.
+      relative to the body. Turning: ``F = R(t_mid) h_j + P(t_mid)``, the
+      nominal body pose at mid-stance applied to the home point ``h_j = n_j +
+      body_height up`` (the same for w = 0).
     - Swing: from the foothold it leaves to the next one, by the profile of
       :mod:`gaitopt.gait.swing` (zero velocity and acceleration at both ends,
       clearance exactly ``step_height`` at mid-swing).
-    - Periodic for all t: ``pos(t + T) = pos(t) + L forward``.
+    - Periodic for all t: ``pos(t + T) = pos(t) + L forward``; turning,
+      ``pos(t + T) = R(T) pos(t) + P(T)`` (:meth:`cycle_motion`).
     """
 
     schedule: ContactSchedule
@@ -202,6 +221,7 @@ class GaitProgram:
     table: PhaseTable | None = None
     _plans: tuple = field(init=False, repr=False)
     _vertical: tuple = field(init=False, repr=False)
+    _arc: ArcMotion | None = field(init=False, repr=False)
 
     def __post_init__(self):
         if not isinstance(self.schedule, ContactSchedule):
@@ -218,6 +238,8 @@ class GaitProgram:
             bad = [f"{n} {d:.6g}" for n, d in zip(self.schedule.leg_names, duty) if abs(d - p.duty_factor) > 1e-9]
             raise GaitError(f"duty factor {p.duty_factor:.6g} does not match the schedule's ({', '.join(bad)})",
                             key="gait.duty_factor")
+        arc = None if p.yaw_rate == 0.0 else ArcMotion(p.speed, p.yaw_rate, self.forward, self.up, T)
+        object.__setattr__(self, "_arc", arc)
         object.__setattr__(self, "_plans", tuple(self._plan(j) for j in range(N)))
         object.__setattr__(self, "_vertical", vertical_profile(self.schedule, p.gravity))
 
@@ -230,11 +252,12 @@ class GaitProgram:
     def _plan(self, j) -> LegPlan:
         sch, p = self.schedule, self.params
         runs = sch.leg_runs(j)
-        if len(runs) == 1 and runs[0][2] and abs(p.stride) > 0:
+        if len(runs) == 1 and runs[0][2] and (abs(p.stride) > 0 or p.yaw_rate != 0.0):
             raise GaitError(f"leg '{sch.leg_names[j]}' stands for the whole cycle and cannot follow the body "
-                            f"moving {p.stride:.6g} m per cycle", key="gait.phases")
+                            f"moving {p.stride:.6g} m and turning {p.yaw_rate * p.cycle_time:.6g} rad per cycle",
+                            key="gait.phases")
         home = self.nominal_feet_body[j] + p.body_height * self.up
-        return plan_leg(runs, sch.boundaries, home, p.speed, p.stride, self.forward)
+        return plan_leg(runs, sch.boundaries, home, p.speed, p.stride, self.forward, self._arc)
 
     # -- numbers ---------------------------------------------------------------------------------
     @property
@@ -268,8 +291,40 @@ class GaitProgram:
 
     @property
     def stride_vector(self) -> np.ndarray:
-        """``L forward`` (3,) [m]: the shift of every position after one cycle."""
+        """``L forward`` (3,) [m]: the shift of every position after one cycle; turning, the body origin's
+        displacement ``P(T)`` over a cycle (positions move by :meth:`cycle_motion`)."""
+        if self._arc is not None:
+            return self._arc.cycle(1)[1]
         return self.stride * self.forward
+
+    @property
+    def yaw_rate(self) -> float:
+        """w [rad/s] about ``up`` (0: straight)."""
+        return self.params.yaw_rate
+
+    @property
+    def turning(self) -> bool:
+        """Whether the program turns (``yaw_rate != 0``)."""
+        return self._arc is not None
+
+    @property
+    def angular_velocity(self) -> np.ndarray:
+        """The nominal body's angular velocity ``w up`` (3,) [rad/s], world frame, constant."""
+        return self.yaw_rate * self.up
+
+    def cycle_motion(self, cycles=1):
+        """The rigid motion of the world carrying the program's instant t to ``t + cycles T``.
+
+        Returns
+        -------
+        R : ndarray (3, 3)
+            Rotation by ``w cycles T`` about ``up`` (identity when straight).
+        shift : ndarray (3,)
+            [m]: a position ``x`` becomes ``R x + shift`` (``cycles L forward`` when straight).
+        """
+        if self._arc is None:
+            return np.eye(3), cycles * self.stride * self.forward
+        return self._arc.cycle(cycles)
 
     @property
     def speed(self) -> float:
@@ -303,13 +358,24 @@ class GaitProgram:
     def body_motion(self, t):
         """Nominal body position, velocity and acceleration, each ``t.shape + (3,)`` [m, m/s, m/s^2].
 
-        Ballistic in flight phases (see the class notes)."""
+        Ballistic in flight phases, on the arc of :mod:`gaitopt.gait.turning` when turning (see the class notes)."""
         t = np.asarray(t, dtype=float)
-        vel = self.speed * self.forward
         z, dz, ddz = vertical_motion(self._vertical, t, self.cycle_time)
         u = self.up
+        if self._arc is not None:
+            P, V, A = self._arc.offset(t)
+            return self.body_height * u + P + z[..., None] * u, V + dz[..., None] * u, A + ddz[..., None] * u
+        vel = self.speed * self.forward
         pos = self.body_height * u + t[..., None] * vel + z[..., None] * u
         return pos, vel + dz[..., None] * u, ddz[..., None] * u
+
+    def body_heading(self, t) -> np.ndarray:
+        """The nominal heading ``psi(t) = w t`` [rad] about ``up``, shape of ``t``."""
+        return self.yaw_rate * np.asarray(t, dtype=float)
+
+    def body_attitude(self, t) -> np.ndarray:
+        """The nominal attitude, the rotation by ``psi(t)`` about ``up``, ``t.shape + (3, 3)`` (identity straight)."""
+        return about_up(self.up, self.body_heading(t))
 
     @property
     def flight_phases(self) -> tuple:
@@ -348,7 +414,8 @@ class GaitProgram:
                 stance.reshape(shape + (N,)))
 
     def feet_in_body(self, t):
-        """Foot motion relative to the nominal body, in body axes (= world axes at identity attitude).
+        """Foot motion relative to the nominal body, in body axes (= world axes at identity attitude; turning,
+        the derivatives of ``R(t)^T (p_foot - p_b)``).
 
         Returns
         -------
@@ -357,7 +424,14 @@ class GaitProgram:
         """
         pos, vel, acc, stance = self.foot_motion(t)
         bp, bv, ba = self.body_motion(t)
-        return pos - bp[..., None, :], vel - bv[..., None, :], acc - ba[..., None, :], stance
+        r, dr, ddr = pos - bp[..., None, :], vel - bv[..., None, :], acc - ba[..., None, :]
+        if self._arc is None:
+            return r, dr, ddr, stance
+        om = np.broadcast_to(self.angular_velocity, r.shape)
+        wr, wdr = np.cross(om, r), np.cross(om, dr)
+        Rt = np.swapaxes(self.body_attitude(t), -1, -2)[..., None, :, :]
+        body = lambda v: np.einsum("...ij,...j->...i", Rt, v)
+        return body(r), body(dr - wr), body(ddr - 2 * wdr + np.cross(om, wr)), stance
 
     @property
     def footholds(self) -> tuple:
@@ -379,7 +453,9 @@ class GaitProgram:
                 for c in range(-1, self.n_cycles + 1):
                     t0, t1 = a + c * T, e + c * T
                     if t1 > 1e-12 * T and t0 < D - 1e-12 * T:
-                        out.append(Foothold(name, t0, t1, plan.run_feet[r, 0] + c * self.stride_vector))
+                        F = (plan.run_feet[r, 0] + c * self.stride_vector if self._arc is None else
+                             self._arc.transform(c, plan.run_feet[r, 0]))
+                        out.append(Foothold(name, t0, t1, F))
         return tuple(sorted(out, key=lambda f: (f.t_start, self.leg_names.index(f.leg))))
 
     def max_foot_excursion(self) -> float:
@@ -398,59 +474,6 @@ class GaitProgram:
         See :meth:`ContactSchedule.node_times`; phase boundaries are grid points.
         """
         return self.schedule.node_times(nodes_per_phase, self.n_cycles if n_cycles is None else n_cycles, key=key)
-
-
-def vertical_profile(schedule: ContactSchedule, gravity: float) -> tuple:
-    """The periodic vertical offset ``z(t)`` of the nominal body, as polynomial pieces over one cycle.
-
-    Returns ``(starts, ends, flight, coeffs)``: runs of flight (no leg down) and of support covering
-    ``[starts[0], starts[0] + T)``, and each run's coefficients (6,) of ``z`` in powers of ``t - start``.
-    Flight: ``z = (g tau / 2) s - (g / 2) s^2``; support between flights: the quintic matching the
-    landing (``z = 0``, ``z' = -g tau_before / 2``, ``z'' = -g``) and the take-off
-    (``0``, ``g tau_after / 2``, ``-g``). Without flight one support run with ``z = 0``.
-    """
-    b = np.asarray(schedule.boundaries)
-    T = schedule.period
-    fl = schedule.stance_counts() == 0
-    if not fl.any():
-        return np.array([0.0]), np.array([T]), np.array([False]), np.zeros((1, 6))
-    k0 = int(np.flatnonzero(fl != np.roll(fl, 1))[0])  # a change of kind: the first run starts here
-    starts, kinds = [], []
-    for k in list(range(k0, len(fl))) + list(range(k0)):
-        if not kinds or kinds[-1] != fl[k]:
-            starts.append(b[k] + (T if k < k0 else 0.0))
-            kinds.append(bool(fl[k]))
-    starts = np.array(starts)
-    ends = np.r_[starts[1:], starts[0] + T]
-    dur = ends - starts
-    g = float(gravity)
-    n = len(starts)
-    coeffs = np.zeros((n, 6))
-    for r in range(n):
-        if kinds[r]:
-            coeffs[r, 1:3] = 0.5 * g * dur[r], -0.5 * g
-            continue
-        before, after = dur[(r - 1) % n], dur[(r + 1) % n]  # the flights around this support run
-        D = dur[r]
-        A = np.array([[1, 0, 0, 0, 0, 0], [0, 1, 0, 0, 0, 0], [0, 0, 2, 0, 0, 0],
-                      [1, D, D ** 2, D ** 3, D ** 4, D ** 5], [0, 1, 2 * D, 3 * D ** 2, 4 * D ** 3, 5 * D ** 4],
-                      [0, 0, 2, 6 * D, 12 * D ** 2, 20 * D ** 3]])
-        coeffs[r] = np.linalg.solve(A, [0.0, -0.5 * g * before, -g, 0.0, 0.5 * g * after, -g])
-    return starts, ends, np.array(kinds), coeffs
-
-
-def vertical_motion(profile: tuple, t, period: float):
-    """``(z, z', z'')`` of :func:`vertical_profile` at times ``t`` (any real, periodic) [m, m/s, m/s^2]."""
-    starts, _, _, coeffs = profile
-    t = np.asarray(t, dtype=float)
-    local = starts[0] + (t - starts[0]) % period
-    r = np.clip(np.searchsorted(starts, local, side="right") - 1, 0, len(starts) - 1)
-    s = local - starts[r]
-    c = coeffs[r]
-    z = sum(c[..., i] * s ** i for i in range(6))
-    dz = sum(i * c[..., i] * s ** (i - 1) for i in range(1, 6))
-    ddz = sum(i * (i - 1) * c[..., i] * s ** (i - 2) for i in range(2, 6))
-    return z, dz, ddz
 
 
 def make_program(machine_leg_names, table, params: GaitParameters, *, layout=None) -> GaitProgram:

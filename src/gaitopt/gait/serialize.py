@@ -3,7 +3,7 @@
 A result folder stores the program it was planned on (in ``summary.json``), so that the plan can be
 evaluated at any instant later (the feet between the shooting nodes) without the problem file. The
 record holds the contact schedule (leg names, phase boundaries [s], stance masks), the resolved gait
-parameters and the phase table if there was one; rebuilding it gives a program whose foot motion
+parameters (``yaw_rate`` only for a turning program) and the phase table if there was one; rebuilding it gives a program whose foot motion
 equals the original's to round-off.
 """
 from __future__ import annotations
@@ -29,6 +29,8 @@ def program_to_dict(program: GaitProgram) -> dict:
     for k in _PARAMS:
         v = getattr(p, k)
         params[k] = [list(r) for r in v] if k == "nominal_feet" else (list(v) if isinstance(v, tuple) else v)
+    if p.yaw_rate != 0.0:  # a turning program (a straight one's record stays as it was)
+        params["yaw_rate"] = p.yaw_rate
     out = {"schema": PROGRAM_SCHEMA, "leg_names": list(sch.leg_names), "boundaries": list(sch.boundaries),
            "masks": [list(m) for m in sch.masks], "params": params}
     if table is not None:
@@ -50,7 +52,8 @@ def program_from_dict(record: dict) -> GaitProgram:
     try:
         sch = ContactSchedule(tuple(record["leg_names"]), tuple(record["boundaries"]),
                               tuple(tuple(m) for m in record["masks"]))
-        params = GaitParameters(**{k: record["params"][k] for k in _PARAMS})
+        params = GaitParameters(**{k: record["params"][k] for k in _PARAMS},
+                                yaw_rate=record["params"].get("yaw_rate"))
         t = record.get("table")
         table = None if t is None else PhaseTable(tuple(t["leg_names"]), t["duty_factor"], tuple(t["offsets"]),
                                                   t["name"])

@@ -166,6 +166,9 @@ class LegPlan:
         ``L forward`` [m].
     home : ndarray, shape (3,)
         The nominal foot point on the ground at t = 0 [m].
+    motion : ArcMotion, optional
+        The body's horizontal motion of a turning program (:mod:`gaitopt.gait.turning`); None: straight, every
+        position of cycle k shifted by ``k stride``, else moved by ``motion.transform(k, .)``.
     """
 
     mode: str
@@ -178,9 +181,10 @@ class LegPlan:
     velocity: np.ndarray
     stride: np.ndarray
     home: np.ndarray
+    motion: object = None
 
 
-def plan_leg(runs, boundaries, home, speed, stride, forward) -> LegPlan:
+def plan_leg(runs, boundaries, home, speed, stride, forward, motion=None) -> LegPlan:
     """Footholds and swing ends of one leg.
 
     Each stance run ``[t_td, t_lo)`` holds the foot at ``home + v t_mid forward``
@@ -202,24 +206,33 @@ def plan_leg(runs, boundaries, home, speed, stride, forward) -> LegPlan:
         L = v T [m].
     forward : array_like, shape (3,)
         Unit direction of travel.
+    motion : ArcMotion, optional
+        A turning program's horizontal body motion: each stance run then holds the foot at
+        ``motion.place(t_mid, home)``, the nominal body pose at mid-stance applied to the home point, and the
+        previous cycle's foothold is ``motion.transform(-1, .)`` of this one's.
     """
     b = np.asarray(boundaries, dtype=float)
     P, T = len(b) - 1, b[-1]
     home, fwd = np.asarray(home, dtype=float), np.asarray(forward, dtype=float)
-    common = dict(velocity=speed * fwd, stride=stride * fwd, home=home)
+    common = dict(velocity=speed * fwd, stride=stride * fwd, home=home, motion=motion)
     if len(runs) == 1:
         stands = bool(runs[0][2])
         feet = np.broadcast_to(home, (P, 2, 3)).copy()
         return LegPlan("stance" if stands else "air", tuple(runs), feet[:1], np.zeros(P), np.full(P, T),
                        np.full(P, not stands), feet, **common)
-    hold = {r: home + speed * 0.5 * (a + e) * fwd for r, (a, e, s) in enumerate(runs) if s}
+    if motion is None:
+        hold = {r: home + speed * 0.5 * (a + e) * fwd for r, (a, e, s) in enumerate(runs) if s}
+        back = lambda x: x - stride * fwd
+    else:
+        hold = {r: motion.place(0.5 * (a + e), home) for r, (a, e, s) in enumerate(runs) if s}
+        back = lambda x: motion.transform(-1, x)
     last = len(runs) - 1  # runs start with a swing and end with a stance
     run_feet = np.empty((len(runs), 2, 3))
     for r, (a, e, s) in enumerate(runs):
         if s:
             run_feet[r] = hold[r]
         else:
-            run_feet[r, 0] = hold[r - 1] if r > 0 else hold[last] - stride * fwd
+            run_feet[r, 0] = hold[r - 1] if r > 0 else back(hold[last])
             run_feet[r, 1] = hold[r + 1]
     t_start, t_end = np.empty(P), np.empty(P)
     swing, feet = np.empty(P, bool), np.empty((P, 2, 3))
@@ -231,7 +244,10 @@ def plan_leg(runs, boundaries, home, speed, stride, forward) -> LegPlan:
                 break
         a, e, s = runs[r]
         t_start[k], t_end[k], swing[k] = a + shift, e + shift, not s
-        feet[k] = run_feet[r] + (shift / T) * stride * fwd
+        if motion is None:
+            feet[k] = run_feet[r] + (shift / T) * stride * fwd
+        else:
+            feet[k] = run_feet[r] if shift == 0.0 else motion.transform(-1, run_feet[r])
     return LegPlan("cyclic", tuple(runs), run_feet, t_start, t_end, swing, feet, **common)
 
 
@@ -254,10 +270,14 @@ def leg_motion(plan: LegPlan, t, cycle, local, phase, height, up):
     """
     up = np.asarray(up, dtype=float)
     K = len(t)
+    mo = plan.motion
     if plan.mode == "air":
+        if mo is not None:
+            return mo.body_point_motion(np.asarray(t, dtype=float), plan.home + height * up)
         pos = plan.home + height * up + np.asarray(t)[:, None] * plan.velocity
         return pos, np.broadcast_to(plan.velocity, (K, 3)).copy(), np.zeros((K, 3))
-    shift = np.asarray(cycle)[:, None] * plan.stride
+    # turning: cycle 0's motion, moved rigidly to each instant's cycle at the end
+    shift = np.asarray(cycle)[:, None] * plan.stride if mo is None else np.zeros((K, 3))
     feet = plan.feet[phase]
     pos, vel, acc = feet[:, 0] + shift, np.zeros((K, 3)), np.zeros((K, 3))
     sw = plan.swing[phase]
@@ -266,6 +286,9 @@ def leg_motion(plan: LegPlan, t, cycle, local, phase, height, up):
         tau = np.clip((local[sw] - ts) / (te - ts), 0.0, 1.0)
         p, v, a = swing_motion(tau, te - ts, feet[sw, 0], feet[sw, 1], height, up)
         pos[sw], vel[sw], acc[sw] = p + shift[sw], v, a
+    if mo is not None:
+        c = np.asarray(cycle)
+        return mo.transform(c, pos), mo.rotate(c, vel), mo.rotate(c, acc)
     return pos, vel, acc
 
 
@@ -281,6 +304,8 @@ def leg_excursion(plan: LegPlan, home, height, up) -> float:
     if plan.mode == "stance":
         return 0.0
     home = np.asarray(home, dtype=float)
+    if plan.motion is not None:
+        return _turning_excursion(plan, home, height, up)
     vel = plan.velocity
     worst = 0.0
     for (a, e, s), (A, B) in zip(plan.runs, plan.run_feet):
@@ -288,4 +313,25 @@ def leg_excursion(plan: LegPlan, home, height, up) -> float:
             worst = max(worst, *(float(np.linalg.norm(A - home - t * vel)) for t in (a, e)))
         else:
             worst = max(worst, max_swing_distance(A - home - a * vel, -(e - a) * vel, B - A, height, up))
+    return worst
+
+
+#: Instants per run at which :func:`leg_excursion` samples a turning program's foot relative to the body.
+EXCURSION_SAMPLES = 801
+
+
+def _turning_excursion(plan: LegPlan, home, height, up) -> float:
+    """:func:`leg_excursion` of a turning program: the foot in the nominal body's frame,
+    ``R(t)^T (p(t) - P(t)) - home``, sampled at :data:`EXCURSION_SAMPLES` instants of every run (no
+    polynomial closed form: the body turns)."""
+    mo = plan.motion
+    worst = 0.0
+    for (a, e, s), (A, B) in zip(plan.runs, plan.run_feet):
+        t = np.linspace(a, e, EXCURSION_SAMPLES)
+        if s:
+            p = np.broadcast_to(A, (len(t), 3))
+        else:
+            p, _, _ = swing_motion((t - a) / (e - a), e - a, A, B, height, up)
+        rel = np.einsum("kji,kj->ki", mo.rotation(t), p - mo.offset(t)[0]) - home
+        worst = max(worst, float(np.max(np.linalg.norm(rel, axis=1))))
     return worst

@@ -42,7 +42,7 @@ class Grid:
     q_guess : (K, N, 3)
         Joint positions of the nominal program (inverse kinematics).
     shift : (3,)
-        Periodicity: ``p_K = p_0 + shift`` (the stride of the whole horizon).
+        Periodicity: ``p_K = rotation p_0 + shift`` (the stride of the whole horizon).
     up : (3,)
         Unit vector against gravity (the ground normal).
     extra_interval : (M,) int
@@ -78,11 +78,25 @@ class Grid:
     #: (K, 3) the nominal body's acceleration on every interval [m/s^2] (at its midpoint: constant on a phase,
     #: the ballistic g in flight); None: zero.
     body_acc: np.ndarray = None
+    #: (3, 3) the rotation of the horizon's periodicity (a turning program's turn over its cycles, about the
+    #: vertical): ``p_K = rotation p_0 + shift``, ``V_K = rotation V_0``, ``omega_K = rotation omega_0``, the
+    #: yaw ``rpy_K[2] = rpy_0[2] + period_yaw``; None: the identity (a straight program).
+    rotation: np.ndarray = None
+    #: The yaw increment [rad] of the roll-pitch-yaw angles over the horizon (0 straight).
+    period_yaw: float = 0.0
+    #: (K + 1, 3) the nominal body's roll-pitch-yaw [rad] (None: zero, level and heading 0) and its angular
+    #: velocity (3,) [rad/s] (None: zero).
+    body_rpy: np.ndarray = None
+    body_omega: np.ndarray = None
 
     def __post_init__(self):
         n = self.stance.shape[1]
         if self.body_acc is None:
             object.__setattr__(self, "body_acc", np.zeros((len(self.times) - 1, 3)))
+        for name, value in (("rotation", np.eye(3)), ("body_rpy", np.zeros((len(self.times), 3))),
+                            ("body_omega", np.zeros(3))):
+            if getattr(self, name) is None:
+                object.__setattr__(self, name, value)
         if self.extra_interval is None:
             z3 = np.zeros((0, n, 3))
             for name, value in (("extra_interval", np.zeros(0, int)), ("extra_offset", np.zeros(0)),
@@ -106,11 +120,11 @@ class Grid:
         return self.times[self.extra_interval] + self.extra_offset
 
 
-def _ik(ik, body_pos, feet, seed, times, machine, file, key="gait.step_length"):
+def _ik(ik, body_pos, feet, seed, times, machine, file, key="gait.step_length", rpy=None):
     q = np.empty((len(times), machine.n_legs, 3))
     qq = seed
     for k in range(len(times)):
-        qq, err = ik.solve(body_pos[k], np.zeros(3), feet[k], qq)
+        qq, err = ik.solve(body_pos[k], np.zeros(3) if rpy is None else rpy[k], feet[k], qq)
         if err.max() > 1e-6:
             j = int(np.argmax(err))
             e = ProblemFileError(
@@ -142,8 +156,12 @@ def build_grid(problem):
     K = len(t) - 1
     pos, vel, acc, _ = prog.foot_motion(t[:-1])
     bp, bv, _ = prog.body_motion(t)
+    rpy, turn = _nominal_rpy(problem, t), {}
+    if prog.turning:
+        R, _ = prog.cycle_motion(prog.n_cycles)
+        turn = dict(rotation=R, period_yaw=float(rpy[-1, 2] - rpy[0, 2]), body_rpy=rpy, body_omega=prog.angular_velocity)
     ik = LegIK(m)
-    q = _ik(ik, bp, pos, problem.nominal_q, t[:-1], m, problem.file, _stride_key(problem))
+    q = _ik(ik, bp, pos, problem.nominal_q, t[:-1], m, problem.file, _stride_key(problem), rpy)
     S = int(getattr(problem.settings, "sub_instants", 0))
     stance = np.asarray(ng.stance, dtype=bool)
     ks, ss, st, wt = [], [], [], []
@@ -162,12 +180,37 @@ def build_grid(problem):
     te = t[ks] + ss
     epos, evel, eacc, _ = prog.foot_motion(te)
     ebp, _, _ = prog.body_motion(te)
+    erpy = _nominal_rpy(problem, te)
     eq = np.empty((len(te), m.n_legs, 3))
     for i, k in enumerate(ks):  # seeded from the interval's node: the IK stays on the same branch
-        eq[i] = _ik(ik, ebp[i:i + 1], epos[i:i + 1], q[k], te[i:i + 1], m, problem.file, _stride_key(problem))[0]
+        eq[i] = _ik(ik, ebp[i:i + 1], epos[i:i + 1], q[k], te[i:i + 1], m, problem.file, _stride_key(problem),
+                    erpy[i:i + 1])[0]
     return Grid(t, stance, np.asarray(ng.phase_index), pos, vel, acc, bp, bv, q, prog.stride_vector * prog.n_cycles,
                 prog.up, ks, ss, np.array(st, bool).reshape(-1, m.n_legs), epos, evel, eacc, eq, np.array(wt, float),
-                body_acc=prog.body_motion(0.5 * (t[:-1] + t[1:]))[2])
+                body_acc=prog.body_motion(0.5 * (t[:-1] + t[1:]))[2], **turn)
+
+
+def _nominal_rpy(problem, t) -> np.ndarray:
+    """The nominal body's roll-pitch-yaw at times ``t`` (len(t), 3) [rad]: zero for a straight program, the
+    heading as yaw (continuous, unwrapped) for a turning one.
+
+    Raises
+    ------
+    ProblemFileError
+        A turning program whose vertical is not +-Z (key ``gait.yaw_rate``): the periodicity of the
+        roll-pitch-yaw angles up to the turn is exact only for a turn about the Z axis.
+    """
+    prog = problem.program
+    out = np.zeros((len(t), 3))
+    if not prog.turning:
+        return out
+    up = prog.up
+    if abs(abs(up[2]) - 1.0) > 1e-12:
+        raise ProblemFileError(f"a turning gait needs the vertical along +-Z (up is {up.tolist()}): the body's "
+                               "roll-pitch-yaw angles repeat up to the turn only about Z", file=problem.file,
+                               key="gait.yaw_rate")
+    out[:, 2] = np.sign(up[2]) * prog.body_heading(t)
+    return out
 
 
 def _stride_key(problem) -> str:

@@ -120,6 +120,10 @@ KEYS: dict[str, Key] = {k.name: k for k in (
        "leg), N x 3, or {leg = [3 numbers]}; default the middle of the joint limits"),
     _k("gait.nominal_feet", "array", "m", (-10.0, 10.0), None, "N x 3 nominal foot positions in the body "
        "frame; default from nominal_q"),
+    _k("gait.yaw_rate", "float", "rad/s", (-10.0, 10.0), 0.0, "turning rate of the body about up (positive "
+       "left); with speed 0 a turn on the spot (or give turn_radius)"),
+    _k("gait.turn_radius", "float", "m", (-1e3, 1e3), None, "signed radius of the body's path (positive: centre "
+       "on the left), yaw_rate = speed / turn_radius; needs a speed (or give yaw_rate)"),
     _k("gait.forward", "array", "", (-1e3, 1e3), [1.0, 0.0, 0.0], "direction of travel in the body frame "
        "(3 numbers, normalised)"),
     # constraints

@@ -46,7 +46,7 @@ from .keys import KEYS, MAX_DEPTH, check_depth, check_name, check_number, check_
 TABLES = {
     "name": None, "description": None, "machine": None,
     "gait": ("pattern", "duty_factor", "offsets", "phases", "cycle_time", "speed", "step_length", "step_height",
-             "n_cycles", "body_height", "nominal_q", "nominal_feet", "forward"),
+             "n_cycles", "body_height", "nominal_q", "nominal_feet", "forward", "yaw_rate", "turn_radius"),
     "constraints": ("mu", "min_normal_force", "body_height", "height_margin", "attitude", "effort_limits",
                     "velocity_limits"),
     "cost": ("weights", "regularization", "angular_velocity", "linear_acceleration", "angular_acceleration",
@@ -165,6 +165,7 @@ class Problem:
         """Problems with equal keys share one NLP: only parameters and bounds differ."""
         s = self.settings
         return (self.machine, self.settings.formulation, self.nodes_per_phase, self.program.n_cycles,
+                self.program.turning,
                 tuple(tuple(map(tuple, ph.stance[None, :])) for ph in self.program.schedule.phases),
                 s.effort_limits, s.velocity_limits, s.regularization, s.sub_instants, s.refine_points, s.body_weights,
                 tuple(sorted(self.solver_options.items())))
@@ -180,7 +181,9 @@ class Problem:
             f"problem {self.name}: machine {self.machine.name}, {self.machine.n_legs} legs, "
             f"{self.machine.total_mass:.4g} kg",
             f"gait {p.table.name if hasattr(p.table, 'name') else 'custom'}: cycle {p.cycle_time:.4g} s x "
-            f"{p.n_cycles}, speed {p.speed:.4g} m/s, stride {p.stride:.4g} m, step height {p.step_height:.4g} m, "
+            f"{p.n_cycles}, speed {p.speed:.4g} m/s, stride {p.stride:.4g} m, "
+            + (f"yaw rate {p.yaw_rate:.4g} rad/s ({np.degrees(p.yaw_rate * p.cycle_time):.4g} deg per cycle), "
+               if p.turning else "") + f"step height {p.step_height:.4g} m, "
             f"body height {p.body_height:.4g} m, {p.schedule.n_phases} phases",
             f"constraints: mu {s.mu:.3g}, min normal force {s.min_normal_force:.3g} N, body height "
             f"[{lo:.4g}, {hi:.4g}] m, |roll|,|pitch| <= {s.attitude_bound:.3g} rad",
@@ -369,7 +372,8 @@ def _program(machine: Machine, gait: dict, nominal_q, file):
             cycle_time=gait["cycle_time"], step_height=gait["step_height"], nominal_feet=feet,
             speed=gait.get("speed"), step_length=gait.get("step_length"), n_cycles=gait.get("n_cycles", 1),
             body_height=gait.get("body_height"), duty_factor=gait.get("duty_factor"),
-            forward=gait.get("forward", (1.0, 0.0, 0.0)))
+            forward=gait.get("forward", (1.0, 0.0, 0.0)), yaw_rate=gait.get("yaw_rate"),
+            turn_radius=gait.get("turn_radius"))
         given = [k for k in ("pattern", "offsets", "phases") if k in gait]
         if len(given) != 1:
             raise _err(file, "gait.pattern", "give exactly one of pattern, offsets (with duty_factor) or phases")

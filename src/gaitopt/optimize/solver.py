@@ -427,7 +427,8 @@ def physical_violations(violations, result: Result, problem: Problem, points=Non
 
 
 def make_result(problem: Problem, tr, x, status: dict) -> Result:
-    """The Result of iterate ``x``: K + 1 rows; the last node is the periodic image of the first."""
+    """The Result of iterate ``x``: K + 1 rows; the last node is the periodic image of the first (turned by the
+    grid's rotation for a turning program: world vectors rotated, joints and driving forces equal)."""
     from ..gait.ik import LegIK
 
     parts = tr.unpack(x)
@@ -436,17 +437,19 @@ def make_result(problem: Problem, tr, x, status: dict) -> Result:
     K = grid.n_intervals
     X, U, q = parts["X"], parts["U"], parts["q"]
     wrap = lambda a: np.concatenate([a, a[:1]], axis=0)
+    turn = wrap if grid.period_yaw == 0.0 else lambda a: np.concatenate([a, a[:1] @ grid.rotation.T], axis=0)
     ik = LegIK(m)
     feet = np.stack([ik.feet(X[k, 0:3], X[k, 3:6], q[k]) for k in range(K)])
-    feet = np.concatenate([feet, feet[:1] + grid.shift], axis=0)
+    first = feet[:1] if grid.period_yaw == 0.0 else feet[:1] @ grid.rotation.T
+    feet = np.concatenate([feet, first + grid.shift], axis=0)
     stance = wrap(grid.stance)
     summary = {"problem": _jsonable_problem(problem), "solver": dict(status),
                "formulation": problem.settings.formulation, "n_nodes": K + 1, "plan": plan_record(problem)}
     res = Result(machine=m, time=grid.times, phase=wrap(grid.phase), stance=stance,
                  base_position=X[:, 0:3], base_rpy=X[:, 3:6], base_velocity=X[:, 6:9],
-                 base_angular_velocity=X[:, 9:12], base_acceleration=wrap(U[:, 0:3]),
-                 base_angular_acceleration=wrap(U[:, 3:6]), q=wrap(q), dq=wrap(ev["dq"]), ddq=wrap(ev["ddq"]),
-                 gdf=wrap(ev["gdf"]), reactions=wrap(ev["reactions"]), foot_position=feet,
+                 base_angular_velocity=X[:, 9:12], base_acceleration=turn(U[:, 0:3]),
+                 base_angular_acceleration=turn(U[:, 3:6]), q=wrap(q), dq=wrap(ev["dq"]), ddq=wrap(ev["ddq"]),
+                 gdf=wrap(ev["gdf"]), reactions=turn(ev["reactions"]), foot_position=feet,
                  cost_density=wrap(ev["J"]), mu=problem.settings.mu, up=grid.up, summary=summary)
     return res.with_headline()
 

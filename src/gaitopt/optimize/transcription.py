@@ -28,7 +28,7 @@ from itertools import combinations
 import casadi as ca
 import numpy as np
 
-from ..conventions import ca_rpy_to_matrix
+from ..conventions import ca_rpy_to_matrix, rpy_to_matrix
 from ..mechanics.distribution import (BASIS_CHOICES, basis_quality_function, kkt_expressions, paper_elimination,
                            paper_expressions, paper_gdf)
 from ..mechanics.dynamics import dynamics_expressions
@@ -292,14 +292,17 @@ def _point_arrays(grid: Grid) -> dict:
 
 def parameters(machine: Machine, settings: Settings, grid: Grid) -> np.ndarray:
     """The NLP parameter vector: per point (K nodes, then M extra points) [foot pos, vel, acc, k, mu, f_min],
-    then h (K), the periodic shift (3), the extra points' offsets into their intervals (M) and the scale of
-    the objective J_ref (1: :class:`~gaitopt.optimize.solver.Solver` sets it to the nominal program's integral)."""
+    then h (K), the periodic shift (3), the extra points' offsets into their intervals (M), the periodic
+    rotation (9, column-major), the yaw increment over the horizon (1) and the nominal yaw at the nodes (K)
+    (a turning program's; the identity and zeros straight), and the scale of the objective J_ref (1:
+    :class:`~gaitopt.optimize.solver.Solver` sets it to the nominal program's integral)."""
     pts = _point_arrays(grid)
     k = np.asarray(settings.weights, dtype=float).reshape(-1)
     P = [np.concatenate([pts["foot_pos"][i].reshape(-1), pts["foot_vel"][i].reshape(-1),
                          pts["foot_acc"][i].reshape(-1), k, [settings.mu, settings.min_normal_force]])
          for i in range(len(pts["time"]))]
-    return np.concatenate([np.concatenate(P), np.diff(grid.times), grid.shift, grid.extra_offset, [1.0]])
+    turn = [np.asarray(grid.rotation, float).reshape(-1, order="F"), [grid.period_yaw], grid.body_rpy[:-1, 2]]
+    return np.concatenate([np.concatenate(P), np.diff(grid.times), grid.shift, grid.extra_offset, *turn, [1.0]])
 
 
 def build(machine: Machine, settings: Settings, grid: Grid, symbolic: str = "MX") -> Transcription:
@@ -314,11 +317,14 @@ def build(machine: Machine, settings: Settings, grid: Grid, symbolic: str = "MX"
     NP = K + M
     SYM = ca.SX if symbolic == "SX" else ca.MX
     Xs, Us, Qs = SYM.sym("X", 12, K + 1), SYM.sym("U", 6, K), SYM.sym("q", 3 * n, NP)
-    Pall = SYM.sym("P", nP * NP + K + 3 + M + 1)
+    Pall = SYM.sym("P", nP * NP + K + 3 + M + 10 + K + 1)
     Pn = ca.reshape(Pall[0:nP * NP], nP, NP)
     h = Pall[nP * NP:nP * NP + K].T  # (1, K)
     shift = Pall[nP * NP + K:nP * NP + K + 3]
     s_extra = Pall[nP * NP + K + 3:nP * NP + K + 3 + M].T  # (1, M)
+    i_turn = nP * NP + K + 3 + M  # a turning program's periodic rotation, yaw increment and nominal yaw
+    Rg, dyaw, yaw_nom = ca.reshape(Pall[i_turn:i_turn + 9], 3, 3), Pall[i_turn + 9], Pall[i_turn + 10:-1].T
+    turning = bool(grid.period_yaw != 0.0)
     J_ref = Pall[-1]  # the objective is J / J_ref: the optimum does not depend on the weights' absolute scale
     phi = integrator_function()
     ke = [int(k) for k in grid.extra_interval]
@@ -349,7 +355,11 @@ def build(machine: Machine, settings: Settings, grid: Grid, symbolic: str = "MX"
     # labels: (what, lower, upper, node or interval, time [s], point index or -1)
     labels = [(f"continuity of the body state at node {i + 1}", 0.0, 0.0, i + 1, float(grid.times[i + 1]), -1)
               for i in range(K) for _ in range(12)]
-    g.append(Xs[:, K] - ca.vertcat(Xs[0:3, 0] + shift, Xs[3:12, 0]))
+    if turning:  # periodic up to the turn about the vertical: X_K = g(X_0)
+        g.append(Xs[:, K] - ca.vertcat(ca.mtimes(Rg, Xs[0:3, 0]) + shift, Xs[3:5, 0], Xs[5, 0] + dyaw,
+                                       ca.mtimes(Rg, Xs[6:9, 0]), ca.mtimes(Rg, Xs[9:12, 0])))
+    else:
+        g.append(Xs[:, K] - ca.vertcat(Xs[0:3, 0] + shift, Xs[3:12, 0]))
     labels += [("periodicity of the body state", 0.0, 0.0, K, float(grid.times[K]), -1)] * 12
     J = 0
     evals = []
@@ -408,7 +418,8 @@ def build(machine: Machine, settings: Settings, grid: Grid, symbolic: str = "MX"
         offset += nz * m
     # small regulariser on the change of control (periodic)
     g_acc = float(np.linalg.norm(machine.gravity))
-    dU = ca.horzcat(Us[:, 1:], Us[:, 0]) - Us
+    U_next = ca.vertcat(ca.mtimes(Rg, Us[0:3, 0]), ca.mtimes(Rg, Us[3:6, 0])) if turning else Us[:, 0]
+    dU = ca.horzcat(Us[:, 1:], U_next) - Us
     scale = ca.DM([1 / g_acc] * 3 + [0.1 / g_acc] * 3)
     reg = settings.regularization * ca.sumsqr(ca.diag(scale) @ dU) / K
     w_om, w_acc, w_eps, w_yaw = (float(v) for v in settings.body_weights)
@@ -416,7 +427,8 @@ def build(machine: Machine, settings: Settings, grid: Grid, symbolic: str = "MX"
     if w_om or w_acc or w_eps or w_yaw:  # a calmer body: mean squares over the horizon (left-point rule)
         hh = ca.repmat(h, 3, 1)
         reg += (w_om * ca.sum2(ca.sum1(Xs[9:12, :K] ** 2 * hh)) + w_acc * ca.sum2(ca.sum1(Us[0:3, :] ** 2 * hh))
-                + w_eps * ca.sum2(ca.sum1(Us[3:6, :] ** 2 * hh)) + w_yaw * ca.sum2(Xs[5, :K] ** 2 * h)) / T
+                + w_eps * ca.sum2(ca.sum1(Us[3:6, :] ** 2 * hh))
+                + w_yaw * ca.sum2((Xs[5, :K] - yaw_nom if turning else Xs[5, :K]) ** 2 * h)) / T
     x = ca.vertcat(*x_parts)
     nlp = {"x": x, "p": Pall, "f": J / J_ref + reg, "g": ca.vertcat(*g)}
     evaluator = ca.Function("evaluate", [x, Pall], evals + [J])
@@ -450,11 +462,15 @@ def _nominal_state_vector(grid: Grid, i: int) -> np.ndarray:
     z = np.zeros(3)
     K = grid.n_intervals
     if i < K:
-        p, v, q = grid.body_pos[i], grid.body_vel[i], grid.q_guess[i]
+        p, v, q, rpy = grid.body_pos[i], grid.body_vel[i], grid.q_guess[i], grid.body_rpy[i]
     else:
         e = i - K
         k, s = grid.extra_interval[e], grid.extra_offset[e]
         p, v, q = grid.body_pos[k] + grid.body_vel[k] * s, grid.body_vel[k], grid.extra_q_guess[e]
+        rpy = grid.body_rpy[k] + (grid.body_rpy[k + 1] - grid.body_rpy[k]) * s / (grid.times[k + 1] - grid.times[k])
+    if grid.period_yaw != 0.0:  # a turning program: the nominal heading and yaw rate
+        R = rpy_to_matrix(rpy).reshape(-1, order="F")
+        return np.concatenate([p, R, v, grid.body_omega, z, z, q.reshape(-1), np.zeros(q.size), np.zeros(q.size)])
     return np.concatenate([p, np.eye(3).reshape(-1), v, z, z, z, q.reshape(-1), np.zeros(q.size), np.zeros(q.size)])
 
 
@@ -466,7 +482,9 @@ def initial_guess(tr: Transcription, X=None, U=None, q=None) -> np.ndarray:
     if X is None:
         X = np.zeros((K + 1, 12))
         X[:, 0:3] = grid.body_pos
+        X[:, 3:6] = grid.body_rpy  # a turning program's heading (zero straight)
         X[:, 6:9] = grid.body_vel
+        X[:, 9:12] = grid.body_omega
     x0[tr.slices["X"]] = np.asarray(X).reshape(-1)
     if U is None:  # the nominal body's acceleration (ballistic in flight), no angular acceleration
         U = np.zeros((K, 6))

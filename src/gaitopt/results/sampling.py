@@ -106,6 +106,9 @@ def _evaluate(result, ks, ss, times, stance, restart=None) -> "object":
         p, rpy, v, w, a, e = _body(result, k, s)
         if restart[r]:  # the acceleration jumps at the period like at any node
             a, e = result.base_acceleration[0], result.base_angular_acceleration[0]
+            if plan.program.turning:  # the next cycle's start, turned with the program
+                Rp = plan.program.cycle_motion(plan.program.n_cycles)[0]
+                a, e = Rp @ a, Rp @ e
         for name, val in zip(out, (p, rpy, v, w, a, e)):
             out[name][r] = val
         h = result.time[k + 1] - result.time[k] if k < last else 1.0
