@@ -150,9 +150,10 @@ def test_motion_conditions_hold_at_the_nodes(case):
 
 
 def periodic_targets(grid, attr):
-    """(K+1, N, 3) program foot data at nodes 0..K; node K is node 0 (positions shifted by the stride)."""
+    """(K+1, N, 3) program foot data at nodes 0..K; node K is node 0 (positions shifted by the stride; a
+    turning program's rotated by the horizon's turn first, its velocities and accelerations rotated)."""
     a = getattr(grid, attr)
-    last = a[:1] + (grid.shift if attr == "foot_pos" else 0.0)
+    last = a[:1] @ grid.rotation.T + (grid.shift if attr == "foot_pos" else 0.0)
     return np.concatenate([a, last], axis=0)
 
 
@@ -310,14 +311,17 @@ def test_body_tilt_within_attitude_bound(case):
 def test_periodicity(case):
     r, grid = case.result, case.problem.grid
     K = grid.n_intervals
-    assert np.abs(r.base_position[K] - (r.base_position[0] + grid.shift)).max() <= 1e-8
-    for name in ("base_rpy", "base_velocity", "base_angular_velocity"):
+    Rg = grid.rotation  # a turning program's turn over the horizon about the vertical (identity straight)
+    assert np.abs(r.base_position[K] - (Rg @ r.base_position[0] + grid.shift)).max() <= 1e-8
+    assert np.abs(r.base_rpy[K] - (r.base_rpy[0] + [0.0, 0.0, grid.period_yaw])).max() <= 1e-8
+    assert np.abs(ref.rpy_matrix(r.base_rpy[K]) - Rg @ ref.rpy_matrix(r.base_rpy[0])).max() <= 1e-8
+    for name in ("base_velocity", "base_angular_velocity"):
         a = getattr(r, name)
-        assert np.abs(a[K] - a[0]).max() <= 1e-8, name
+        assert np.abs(a[K] - Rg @ a[0]).max() <= 1e-8, name
     assert np.array_equal(r.q[K], r.q[0])
     assert np.array_equal(r.stance[K], r.stance[0])
     # the periodic image is a real state of the program: feet at the first footholds shifted by the stride
-    assert np.abs(case.feet[K] - (case.feet[0] + grid.shift)).max() <= 1e-6
+    assert np.abs(case.feet[K] - (case.feet[0] @ Rg.T + grid.shift)).max() <= 1e-6
 
 
 def test_body_motion_integrates_controls(case):
