@@ -16,7 +16,8 @@ def _add_simulate(subparsers):
                     "distance walked against the planned one, body height and attitude errors, stance-foot "
                     "slip, the PD's share of the torque and whether it fell; write simulation.json and "
                     "tracking.png to RESULT_DIR/simulation (or --out). Exit 0 when it walked at least 90 %% of "
-                    "the planned distance without falling, 1 otherwise. Needs mujoco: pip install 'gaitopt[sim]'.")
+                    "the planned distance (and turned 90 %% of a planned turn; on the spot the turn only) without "
+                    "falling, 1 otherwise. Needs mujoco: pip install 'gaitopt[sim]'.")
     p.add_argument("result", type=Path, metavar="RESULT_DIR")
     p.add_argument("--cycles", type=int, default=2, metavar="N", help="periods of the plan to walk (default 2)")
     p.add_argument("--kp", type=float, default=None, metavar="KP",
@@ -31,6 +32,8 @@ def _add_simulate(subparsers):
 
 
 def _run_simulate(args) -> int:
+    import math
+
     from ..errors import GaitoptError, SolveError
     from ..results.result import load_result
     from ..simulate.model import require_mujoco
@@ -61,5 +64,8 @@ def _run_simulate(args) -> int:
     if not rep.walked:
         r = rep.report
         why = f"fell at t={r['fell_at']:.4g} s" if r["fell"] else f"walked only {100 * r['distance_ratio']:.1f} %"
+        if not r["fell"] and r.get("planned_heading", 0.0):
+            why = (f"turned {100 * r['heading_ratio']:.1f} % of the planned "
+                   f"{math.degrees(r['planned_heading']):.4g} deg and walked {100 * r['distance_ratio']:.1f} %")
         raise SolveError(f"{args.result}: the simulated machine {why} (planned distance {r['planned_distance']:.4g} m)")
     return 0

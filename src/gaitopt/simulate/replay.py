@@ -1,7 +1,8 @@
 """The plan replayed in MuJoCo: :func:`replay`, :func:`default_gains`, :class:`Replay`.
 
 The machine starts in the planned state at ``t = 0`` (positions and velocities) and is driven for ``cycles``
-periods of the plan, period ``c`` shifted by ``c`` times the plan's stride vector. Every motor applies
+periods of the plan, period ``c`` shifted by ``c`` times the plan's stride vector (a turning plan's moved by
+the rigid motion of ``c`` periods: turned about the vertical and shifted). Every motor applies
 
     tau = Q(t) + kp (q*(t) - q) + kd (dq*(t) - dq)
 
@@ -14,6 +15,12 @@ The machine has fallen when its body height (along ``up``, above the ground plan
 program's nominal body height or its tilt (the angle between ``up`` and the body axis that is ``up`` at the
 program's nominal, identity attitude) exceeds
 :data:`FALL_TILT`; the simulation stops there.
+
+The heading of the body is the angle about ``up`` of its ``forward`` axis projected on the ground plane,
+followed continuously from the start: the turn walked is its change over the replay, the turn planned is
+``cycles`` times the plan's turn per period. A straight plan is judged by the distance walked along
+``forward``, a turning one also by its turn (and, moving, by the distance along the chord of its planned
+displacement).
 """
 from __future__ import annotations
 
@@ -99,14 +106,19 @@ class Replay:
 
     @property
     def walked(self) -> bool:
-        """Walked at least 90 % of the planned distance without falling."""
+        """Walked at least 90 % of the planned distance (and turned 90 % of a planned turn) without falling."""
         return bool(self.report["success"])
 
     def summary_line(self) -> str:
         r = self.report
         fell = f"fell at t={r['fell_at']:.3g} s" if r["fell"] else "did not fall"
+        turn = ""
+        if r.get("planned_heading", 0.0):
+            turn = (f"turned {math.degrees(r['walked_heading']):.4g} deg of {math.degrees(r['planned_heading']):.4g}"
+                    f" deg ({100 * r['heading_ratio']:.1f} %, final position error "
+                    f"{1e3 * r['position_error']:.3g} mm), ")
         return (f"walked {r['walked_distance']:.4g} m of {r['planned_distance']:.4g} m "
-                f"({100 * r['distance_ratio']:.1f} %), {fell}; height error {1e3 * r['max_height_error']:.3g} mm, "
+                f"({100 * r['distance_ratio']:.1f} %), {turn}{fell}; height error {1e3 * r['max_height_error']:.3g} mm, "
                 f"attitude error {r['max_attitude_error']:.3g} rad, slip {1e3 * r['max_slip']['value']:.3g} mm, "
                 f"PD share {100 * r['pd_share']:.1f} % of the RMS torque")
 
@@ -129,7 +141,8 @@ class Replay:
             a.legend(loc="upper left")
             a.grid(True, alpha=0.3)
         r = self.report
-        fig.suptitle(f"MuJoCo replay: {100 * r['distance_ratio']:.1f} % of the planned distance, "
+        turn = (f"{100 * r['heading_ratio']:.1f} % of the planned turn, " if r.get("planned_heading", 0.0) else "")
+        fig.suptitle(f"MuJoCo replay: {100 * r['distance_ratio']:.1f} % of the planned distance, {turn}"
                      + (f"fell at {r['fell_at']:.3g} s" if r["fell"] else "no fall"))
         return fig
 
@@ -157,10 +170,14 @@ def replay(result, cycles: int = 2, *, kp: float | None = None, kd: float | None
     -------
     Replay
         Its report holds ``planned_distance``, ``walked_distance`` [m] along the program's forward direction
-        and their ratio ``distance_ratio``, ``max_height_error``, ``max_track_error`` [m],
+        (turning: along the planned displacement) and their ratio ``distance_ratio``, ``planned_heading``,
+        ``walked_heading`` [rad] (the turn about ``up``), ``heading_error`` (walked minus planned) and
+        ``heading_ratio`` (nan without a planned turn), ``position_error`` [m] (horizontal distance of the final
+        body origin from the plan's), ``max_height_error``, ``max_track_error`` [m],
         ``max_attitude_error``, ``max_tilt`` [rad], ``max_slip`` (``value`` [m], ``leg``, ``time``),
         ``pd_share`` (RMS of the PD torques over RMS of the motor torques, all joints and steps),
-        ``fell``/``fell_at``, ``success`` (ratio >= 0.9 and no fall), the gains and settings.
+        ``fell``/``fell_at``, ``success`` (no fall, distance ratio >= 0.9 unless the plan turns on the spot,
+        heading ratio >= 0.9 when it turns), the gains and settings.
     """
     mujoco = require_mujoco()
     from ..gait.serialize import program_from_dict
@@ -193,17 +210,29 @@ def replay(result, cycles: int = 2, *, kp: float | None = None, kd: float | None
     pd2 = tot2 = 0.0
     fell_at, last = None, total
     R = np.empty(9)
+    turning = table.heading != 0.0
+    motions = [table.period_motion(c) for c in range(cycles + 1)] if turning else None
+    f0 = table.rotation[0] @ fwd  # the body's forward axis at the start (world)
+    heading, h_prev = 0.0, 0.0
     for i in range(total + 1):
         mujoco.mj_step1(m, d)  # positions and velocities of the current state (sites, contacts)
         c, j = divmod(i, n)
-        p_ref = table.position[j] + c * table.shift
+        if turning:
+            Rc, sc = motions[c]
+            p_ref, R_ref = Rc @ table.position[j] + sc, Rc @ table.rotation[j]
+        else:
+            p_ref, R_ref = table.position[j] + c * table.shift, table.rotation[j]
         p = d.qpos[0:3]
         mujoco.mju_quat2Mat(R, d.qpos[3:7])
         Rm = R.reshape(3, 3)
         e = p - p_ref
         eh = float(e @ up)
         tilt = _angle((Rm @ b_up) @ up)
-        att = _angle((np.trace(table.rotation[j].T @ Rm) - 1) / 2)
+        att = _angle((np.trace(R_ref.T @ Rm) - 1) / 2)
+        f = Rm @ fwd
+        h_now = math.atan2(float(np.cross(f0, f) @ up), float(f0 @ f))
+        heading += (h_now - h_prev + math.pi) % (2 * math.pi) - math.pi  # followed continuously
+        h_prev = h_now
         feet = d.site_xpos[sim.foot_site]
         st = table.stance[j]
         anchor[~st] = np.nan
@@ -234,22 +263,42 @@ def replay(result, cycles: int = 2, *, kp: float | None = None, kd: float | None
             break
     series, times = series[:last + 1], times[:last + 1]
     p0 = table.position[0]
-    walked = float((d.qpos[0:3] - p0) @ fwd) if np.all(np.isfinite(d.qpos)) else float("nan")
-    planned = float((table.position[0] + cycles * table.shift - p0) @ fwd)
+    finite = np.all(np.isfinite(d.qpos))
+    if turning:  # along the chord of the planned displacement
+        Rc, sc = table.period_motion(cycles)
+        p_end = Rc @ p0 + sc
+        chord = (p_end - p0) - ((p_end - p0) @ up) * up
+        direction = chord / max(float(np.linalg.norm(chord)), 1e-300)
+        planned = float(np.linalg.norm(chord))
+        walked = float((d.qpos[0:3] - p0) @ direction) if finite else float("nan")
+    else:
+        p_end = table.position[0] + cycles * table.shift
+        walked = float((d.qpos[0:3] - p0) @ fwd) if finite else float("nan")
+        planned = float((p_end - p0) @ fwd)
     ratio = walked / planned if abs(planned) > 1e-12 else float("nan")
+    e_end = d.qpos[0:3] - p_end
+    pos_err = float(np.linalg.norm(e_end - (e_end @ up) * up)) if finite else float("nan")
+    planned_turn = float(cycles * table.heading)
+    walked_turn = heading if finite and fell_at is None else float("nan")
+    turn_ratio = walked_turn / planned_turn if turning else float("nan")
     nanmax = lambda v: float(np.nanmax(np.abs(v))) if np.any(np.isfinite(v)) else float("nan")
     report = {
         "cycles": int(cycles), "duration": float(cycles * table.period), "timestep": float(table.dt),
         "plan_rate": float(rate), "kp": kp_r, "kd": kd_r, "leg_length": L,
         "effort_limited": bool(np.any(m.actuator_forcelimited)),
         "mu": float(mu), "planned_distance": planned, "walked_distance": walked, "distance_ratio": ratio,
+        "planned_heading": planned_turn, "walked_heading": walked_turn, "heading_error": walked_turn - planned_turn,
+        "heading_ratio": turn_ratio, "position_error": pos_err,
         "max_height_error": nanmax(series[:, 0]), "max_track_error": nanmax(series[:, 1]),
         "max_attitude_error": nanmax(series[:, 2]), "max_tilt": nanmax(series[:, 3]),
         "max_slip": {"value": slip_best[0], "leg": slip_best[1], "time": slip_best[2]},
         "pd_share": math.sqrt(pd2 / tot2) if tot2 > 0 else float("nan"),
         "fell": fell_at is not None, "fell_at": fell_at,
     }
-    report["success"] = bool(not report["fell"] and math.isfinite(ratio) and ratio >= 0.9)
+    on_spot = turning and float(program.speed) == 0.0  # no distance to walk: judged by the turn
+    distance_ok = on_spot or (math.isfinite(ratio) and ratio >= 0.9)
+    turn_ok = not turning or (math.isfinite(turn_ratio) and turn_ratio >= 0.9)
+    report["success"] = bool(not report["fell"] and distance_ok and turn_ok)
     return Replay(time=times, height_error=series[:, 0], track_error=series[:, 1], attitude_error=series[:, 2],
                   tilt=series[:, 3], slip=series[:, 4], report=report)
 

@@ -45,9 +45,10 @@ class PlanTable:
     Attributes
     ----------
     period : float
-        Duration of the plan [s] (it repeats, shifted by ``shift``).
+        Duration of the plan [s] (it repeats, turned by ``turn`` and shifted by ``shift``).
     shift : (3,) m
-        Displacement of every position after one period (the program's stride vector times its cycles).
+        Displacement of every position after one period (the program's stride vector times its cycles;
+        a turning program's: a position ``x`` of one period is ``turn x + shift`` in the next).
     dt : float
         Simulation time step [s]; ``period / dt`` is an integer ``n``.
     gdf, q, dq : (n, N, 3)
@@ -59,6 +60,11 @@ class PlanTable:
     stance : (n, N) bool
     foot : (n, N, 3) m
         Planned feet.
+    turn : (3, 3), optional
+        Rotation of every position, vector and attitude after one period: a turning program's turn over its
+        cycles about the vertical; None: the identity (straight).
+    heading : float
+        The turn [rad] about the vertical over one period (0 straight).
     """
 
     period: float
@@ -72,10 +78,24 @@ class PlanTable:
     rotation: np.ndarray
     stance: np.ndarray
     foot: np.ndarray
+    turn: np.ndarray = None
+    heading: float = 0.0
+
+    def __post_init__(self):
+        if self.turn is None:
+            object.__setattr__(self, "turn", np.eye(3))
 
     @property
     def n_steps(self) -> int:
         return self.gdf.shape[0]
+
+    def period_motion(self, c: int):
+        """The rigid motion of ``c`` periods: ``(R, s)`` with a position ``x`` of the first period at
+        ``R x + s`` in period ``c`` (``R = turn^c``)."""
+        R, sh = np.eye(3), np.zeros(3)
+        for _ in range(int(c)):
+            R, sh = self.turn @ R, self.turn @ sh + self.shift
+        return R, sh
 
     @classmethod
     def from_result(cls, result, dt: float, rate: float = 1000.0) -> "PlanTable":
@@ -133,7 +153,11 @@ class PlanTable:
         q, dq = quintic(u, dl, plan.q[a], plan.dq[a], plan.ddq[a], plan.q[b], plan.dq[b], plan.ddq[b])
         rpy = lin(plan.base_rpy)
         shift = np.asarray(program.stride_vector, float) * program.n_cycles
-        return cls(period=period, shift=shift, dt=float(dt), gdf=lin(plan.gdf), q=q, dq=dq,
+        turn = {}
+        if program.turning:
+            R, shift = program.cycle_motion(program.n_cycles)
+            turn = dict(turn=R, heading=float(program.yaw_rate * program.duration))
+        return cls(period=period, shift=shift, dt=float(dt), gdf=lin(plan.gdf), q=q, dq=dq, **turn,
                    position=lin(plan.base_position), velocity=lin(plan.base_velocity),
                    rotation=np.array([rpy_to_matrix(r) for r in rpy]), stance=plan.stance[a],
                    foot=lin(plan.foot_position))
