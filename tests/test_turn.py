@@ -338,5 +338,5 @@ def test_turn_on_the_spot_replays_in_mujoco():
     r = rep.report
     assert rep.walked and not r["fell"]
     assert r["planned_heading"] == pytest.approx(2 * 0.25 * problem.program.duration)
-    assert abs(r["heading_error"]) <= 0.05 * r["planned_heading"]
+    assert abs(r["heading_error"]) <= 0.02 * r["planned_heading"]
     assert r["position_error"] <= 0.01

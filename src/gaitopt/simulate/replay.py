@@ -212,7 +212,8 @@ def replay(result, cycles: int = 2, *, kp: float | None = None, kd: float | None
     R = np.empty(9)
     turning = table.heading != 0.0
     motions = [table.period_motion(c) for c in range(cycles + 1)] if turning else None
-    f0 = table.rotation[0] @ fwd  # the body's forward axis at the start (world)
+    horizontal = lambda v: v - (v @ up) * up
+    f0 = horizontal(table.rotation[0] @ fwd)  # the body's forward axis at the start (world, on the ground plane)
     heading, h_prev = 0.0, 0.0
     for i in range(total + 1):
         mujoco.mj_step1(m, d)  # positions and velocities of the current state (sites, contacts)
@@ -229,7 +230,7 @@ def replay(result, cycles: int = 2, *, kp: float | None = None, kd: float | None
         eh = float(e @ up)
         tilt = _angle((Rm @ b_up) @ up)
         att = _angle((np.trace(R_ref.T @ Rm) - 1) / 2)
-        f = Rm @ fwd
+        f = horizontal(Rm @ fwd)
         h_now = math.atan2(float(np.cross(f0, f) @ up), float(f0 @ f))
         heading += (h_now - h_prev + math.pi) % (2 * math.pi) - math.pi  # followed continuously
         h_prev = h_now
