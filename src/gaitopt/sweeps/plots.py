@@ -51,7 +51,8 @@ def _save(fig, path: Path) -> Path:
 #: Units of the keys a sweep varies (dotted problem-file keys); a key not listed is shown without one.
 UNITS = {
     "gait.speed": "m/s", "gait.cycle_time": "s", "gait.step_length": "m", "gait.step_height": "m",
-    "gait.body_height": "m", "gait.duty_factor": "1", "gait.n_cycles": "1",
+    "gait.body_height": "m", "gait.duty_factor": "1", "gait.n_cycles": "1", "gait.yaw_rate": "rad/s",
+    "gait.turn_radius": "m",
     "constraints.mu": "1", "constraints.min_normal_force": "N", "constraints.height_margin": "m",
     "constraints.attitude": "rad", "constraints.body_height": "m",
     "cost.regularization": "1", "solver.nodes_per_phase": "1", "solver.max_iter": "1", "solver.tol": "1",
