@@ -122,8 +122,9 @@ class GaitParameters:
         if up is not None and abs(float(np.dot(fwd, up))) > 1e-9:
             raise GaitError(f"forward {fwd.tolist()} is not perpendicular to up {up.tolist()}", key="gait.forward")
         w, rad = resolve_turn(v, self.yaw_rate, self.turn_radius)
-        for name, value in (("yaw_rate", w), ("turn_radius", rad), ("cycle_time", T), ("step_height", h), ("n_cycles", n), ("speed", v),
-                            ("step_length", L), ("body_height", bh), ("duty_factor", beta),
+        for name, value in (("yaw_rate", w), ("turn_radius", rad), ("cycle_time", T), ("step_height", h),
+                            ("n_cycles", n), ("speed", v), ("step_length", L), ("body_height", bh),
+                            ("duty_factor", beta),
                             ("nominal_feet", tuple(tuple(r) for r in feet.tolist())),
                             ("forward", tuple(fwd.tolist())), ("gravity", grav),
                             ("up", None if up is None else tuple(up.tolist()))):
@@ -194,7 +195,8 @@ class GaitProgram:
     - Body: ``p_b(t) = body_height up + v t forward + z(t) up``, identity
       attitude; turning (``yaw_rate`` w != 0), ``body_height up + P(t) + z(t) up``
       on the arc of :mod:`gaitopt.gait.turning` with the attitude ``R(t)``, the
-      rotation by ``w t`` about ``up``. ``z = 0`` without flight phases (no leg down). In a flight
+      rotation by ``w t`` about ``up``. ``z = 0`` without flight phases (no leg
+      down). In a flight
       phase of duration tau the body is ballistic, ``z'' = -|g|`` exactly, from
       ``z = 0`` at lift-off to ``z = 0`` at touch-down (apex ``|g| tau^2 / 8``);
       between flights, while some leg stands, ``z`` is the quintic matching

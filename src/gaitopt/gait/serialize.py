@@ -3,8 +3,8 @@
 A result folder stores the program it was planned on (in ``summary.json``), so that the plan can be
 evaluated at any instant later (the feet between the shooting nodes) without the problem file. The
 record holds the contact schedule (leg names, phase boundaries [s], stance masks), the resolved gait
-parameters (``yaw_rate`` only for a turning program) and the phase table if there was one; rebuilding it gives a program whose foot motion
-equals the original's to round-off.
+parameters (``yaw_rate`` only for a turning program) and the phase table if there was one; rebuilding
+it gives a program whose foot motion equals the original's to round-off.
 """
 from __future__ import annotations
 

@@ -159,7 +159,8 @@ def build_grid(problem):
     rpy, turn = _nominal_rpy(problem, t), {}
     if prog.turning:
         R, _ = prog.cycle_motion(prog.n_cycles)
-        turn = dict(rotation=R, period_yaw=float(rpy[-1, 2] - rpy[0, 2]), body_rpy=rpy, body_omega=prog.angular_velocity)
+        turn = dict(rotation=R, period_yaw=float(rpy[-1, 2] - rpy[0, 2]), body_rpy=rpy,
+                    body_omega=prog.angular_velocity)
     ik = LegIK(m)
     q = _ik(ik, bp, pos, problem.nominal_q, t[:-1], m, problem.file, _stride_key(problem), rpy)
     S = int(getattr(problem.settings, "sub_instants", 0))

@@ -118,7 +118,8 @@ class Replay:
                     f" deg ({100 * r['heading_ratio']:.1f} %, final position error "
                     f"{1e3 * r['position_error']:.3g} mm), ")
         return (f"walked {r['walked_distance']:.4g} m of {r['planned_distance']:.4g} m "
-                f"({100 * r['distance_ratio']:.1f} %), {turn}{fell}; height error {1e3 * r['max_height_error']:.3g} mm, "
+                f"({100 * r['distance_ratio']:.1f} %), {turn}{fell}; "
+                f"height error {1e3 * r['max_height_error']:.3g} mm, "
                 f"attitude error {r['max_attitude_error']:.3g} rad, slip {1e3 * r['max_slip']['value']:.3g} mm, "
                 f"PD share {100 * r['pd_share']:.1f} % of the RMS torque")
 
