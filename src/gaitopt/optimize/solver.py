@@ -20,6 +20,7 @@ from ..errors import GaitoptError, SolveError
 from .hessian import HESSIANS, gauss_newton_hessian
 from .problem import Problem
 from ..results.result import Result
+from .outcome import make_result, plan_record  # noqa: F401
 from .transcription import build, initial_guess, parameters, point_states
 
 #: Relative size of a violated bound that counts as infeasible in reports.
@@ -425,65 +426,6 @@ def physical_violations(violations, result: Result, problem: Problem, points=Non
         v["unit"] = unit
         out.append(v)
     return out
-
-
-def make_result(problem: Problem, tr, x, status: dict) -> Result:
-    """The Result of iterate ``x``: K + 1 rows; the last node is the periodic image of the first."""
-    from ..gait.ik import LegIK
-
-    parts = tr.unpack(x)
-    ev = tr.evaluate(x)
-    grid, m = tr.grid, problem.machine
-    K = grid.n_intervals
-    X, U, q = parts["X"], parts["U"], parts["q"]
-    wrap = lambda a: np.concatenate([a, a[:1]], axis=0)
-    ik = LegIK(m)
-    feet = np.stack([ik.feet(X[k, 0:3], X[k, 3:6], q[k]) for k in range(K)])
-    feet = np.concatenate([feet, feet[:1] + grid.shift], axis=0)
-    jerk = {}
-    if U.shape[1] == 12:  # linear accelerations on the intervals: their rates of change
-        dU = (U[:, 6:12] - U[:, 0:6]) / np.diff(grid.times)[:, None]
-        jerk = {"base_jerk": wrap(dU[:, 0:3]), "base_angular_jerk": wrap(dU[:, 3:6])}
-    stance = wrap(grid.stance)
-    summary = {"problem": _jsonable_problem(problem), "solver": dict(status),
-               "formulation": problem.settings.formulation, "n_nodes": K + 1, "plan": plan_record(problem)}
-    res = Result(machine=m, time=grid.times, phase=wrap(grid.phase), stance=stance,
-                 base_position=X[:, 0:3], base_rpy=X[:, 3:6], base_velocity=X[:, 6:9],
-                 base_angular_velocity=X[:, 9:12], base_acceleration=wrap(U[:, 0:3]),
-                 base_angular_acceleration=wrap(U[:, 3:6]), q=wrap(q), dq=wrap(ev["dq"]), ddq=wrap(ev["ddq"]),
-                 gdf=wrap(ev["gdf"]), reactions=wrap(ev["reactions"]), foot_position=feet,
-                 cost_density=wrap(ev["J"]), mu=problem.settings.mu, up=grid.up, summary=summary, **jerk)
-    return res.with_headline()
-
-
-def plan_record(problem: Problem) -> dict:
-    """What evaluating the plan between its nodes needs (:mod:`gaitopt.results.sampling`): the gait program,
-    the weights of J and the bounds the plan must hold."""
-    from ..gait.serialize import program_to_dict
-
-    s = problem.settings
-    lo, hi = s.height_bounds
-    return {"program": program_to_dict(problem.program), "weights": [list(map(float, r)) for r in s.weights],
-            "mu": float(s.mu), "min_normal_force": float(s.min_normal_force), "height_bounds": [float(lo), float(hi)],
-            "attitude_bound": float(s.attitude_bound), "effort_limits": bool(s.effort_limits),
-            "velocity_limits": bool(s.velocity_limits), "formulation": s.formulation}
-
-
-def _jsonable_problem(problem: Problem) -> dict:
-    import json
-
-    def clean(v):
-        if isinstance(v, dict):
-            return {k: clean(x) for k, x in v.items()}
-        if isinstance(v, (list, tuple)):
-            return [clean(x) for x in v]
-        if isinstance(v, (str, int, float, bool)) or v is None:
-            return v
-        return str(v)
-
-    raw = clean(problem.raw)
-    json.dumps(raw)
-    return {"name": problem.name, "file": str(problem.file) if problem.file else None, "tables": raw}
 
 
 def solve(problem: Problem, progress=None, x0=None, refinements: int | None = None) -> Solution:

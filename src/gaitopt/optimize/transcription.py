@@ -25,217 +25,18 @@ roll-pitch-yaw kinematics ``d(rpy)/dt = T(rpy)^{-1} omega`` (:mod:`gaitopt.optim
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from itertools import combinations
 
 import casadi as ca
 import numpy as np
 
-from ..conventions import ca_rpy_to_matrix
-from ..mechanics.distribution import (BASIS_CHOICES, basis_quality_function, kkt_expressions, paper_elimination,
-                           paper_expressions, paper_gdf)
-from ..mechanics.dynamics import dynamics_expressions
-from ..mechanics.general import (CONDITION_LABELS, condition_scale, general_expressions, motion_condition_length,
-                                 stance_class)
+from ..conventions import rpy_to_matrix
+from ..mechanics.distribution import BASIS_CHOICES, basis_quality_function
 from ..errors import GaitoptError
-from ..mechanics.kinematics import forward
 from ..machine.model import Machine
 from .grid import Grid
-from .integrator import (integrator_function, linear_control_at, linear_integrator_function,
-                         state_vector as _state_vector)
-
-FORMULATIONS = ("analytic", "free", "full")
-#: How the body's accelerations vary on a shooting interval (``solver.body_acceleration``).
-BODY_ACCELERATIONS = ("constant", "linear")
-
-
-@dataclass(frozen=True)
-class Settings:
-    """Numbers of the optimal-control problem (weights (N, 3), friction, bounds)."""
-
-    weights: tuple
-    formulation: str = "analytic"
-    mu: float = 0.6
-    min_normal_force: float = 1.0
-    height_bounds: tuple = (-np.inf, np.inf)
-    attitude_bound: float = 0.3
-    regularization: float = 1e-3
-    effort_limits: bool = True
-    velocity_limits: bool = True
-    sub_instants: int = 1
-    #: Further evaluation points ``((interval, offset s), ...)``, added where a dense check found a violation.
-    refine_points: tuple = ()
-    #: Weights of the optional body-motion terms of the objective, each times the mean square over the horizon:
-    #: angular velocity [s^2/rad^2], linear acceleration [s^4/m^2], angular acceleration [s^4/rad^2],
-    #: heading (yaw from the program's) [1/rad^2].
-    body_weights: tuple = (0.0, 0.0, 0.0, 0.0)
-    #: Band of the motion condition of two-support phases at the points between the nodes, relative to its
-    #: natural scale ``M |g| L``: exact at the nodes, within +-band between them (a constant body
-    #: acceleration cannot meet it at every instant of an interval while the legs move). The conditions of
-    #: one-support and flight phases are exact at the nodes only.
-    condition_band: float = 0.005
-    #: "constant": the body's accelerations are constant on every interval; "linear": they vary linearly on
-    #: it (continuous inside a phase). With "linear" the motion conditions hold exactly at the phase ends
-    #: (the left limit of the last interval of a phase) as well as at the nodes.
-    body_acceleration: str = "constant"
-
-    @property
-    def n_controls(self) -> int:
-        """Controls per interval: 6 ("constant") or 12 ("linear")."""
-        return 12 if self.body_acceleration == "linear" else 6
-
-
-def node_layout(machine: Machine, stance, formulation):
-    """Number of formulation extras of a node with stance mask ``stance``."""
-    m = int(np.sum(stance))
-    return {"analytic": 0, "free": 3 * m - 6 if m >= 3 else 0, "full": 3 * m}[formulation]
-
-
-def node_function(machine: Machine, settings: Settings, stance, triple, basis) -> ca.Function:
-    """One node: ``(X, U, q, Z, P) -> (J, g_eq, g_in, gdf, F, dq, ddq, r)``.
-
-    P = [foot_pos (3N), foot_vel (3N), foot_acc (3N), k (3N), mu, f_min]. g_eq
-    must be zero; g_in is bounded by :func:`node_labels`. ``r`` (3, N) is the
-    weighted stance GDF ``sqrt(k) Q`` (zero for swing legs): ``J = sumsqr(r)``.
-
-    With fewer than three stance legs (formulations "analytic" and "free") the distribution is
-    :func:`gaitopt.mechanics.general.general_expressions` and ``g_eq`` ends with the stance class's
-    motion conditions (two feet: the moment about their line; one foot: the moment about it; flight:
-    the net force and moment), each divided by its natural scale (``M |g|`` or ``M |g| L``,
-    :func:`gaitopt.mechanics.general.motion_condition_length`). The "full" formulation imposes the six body equations (1)-(2),
-    which contain them.
-    """
-    n = machine.n_legs
-    stance = np.asarray(stance, dtype=bool)
-    legs = list(np.flatnonzero(stance))
-    nz = node_layout(machine, stance, settings.formulation)
-    X, U, q = ca.SX.sym("X", 12), ca.SX.sym("U", 6), ca.SX.sym("q", 3, n)
-    Z, P = ca.SX.sym("Z", nz), ca.SX.sym("P", 12 * n + 2)
-    fp, fv, fa = (ca.reshape(P[i * 3 * n:(i + 1) * 3 * n], 3, n) for i in range(3))
-    k = ca.reshape(P[9 * n:12 * n], 3, n)
-    mu, fmin = P[12 * n], P[12 * n + 1]
-    zero = ca.SX.zeros(3, n)
-    g_vec = ca.DM(machine.gravity)
-    up = -g_vec / ca.norm_2(g_vec)
-    nil = ca.SX.zeros(3)
-    # exact inverse velocity and acceleration kinematics through the leg bases
-    ex0 = dynamics_expressions(machine, _state_vector(X, U, q, zero, zero), nil, nil)
-    _, _, _, lm0 = forward(machine, _state_vector(X, U, q, zero, zero))
-    dq = ca.horzcat(*[ca.mtimes(ex0["e_recip"][:, 3 * j:3 * j + 3].T, fv[:, j] - lm0[j].foot[1]) for j in range(n)])
-    _, _, _, lm1 = forward(machine, _state_vector(X, U, q, dq, zero))
-    ddq = ca.horzcat(*[ca.mtimes(ex0["e_recip"][:, 3 * j:3 * j + 3].T, fa[:, j] - lm1[j].foot[2]) for j in range(n)])
-    x = _state_vector(X, U, q, dq, ddq)
-    ex = dynamics_expressions(machine, x, nil, nil)
-    g_eq = [ca.vec(ex["foot"] - fp)]
-    Mg = machine.total_mass * float(np.linalg.norm(machine.gravity))
-    cls = stance_class(len(legs))
-    if cls != "multi" and settings.formulation != "full":
-        out = general_expressions(machine, ex, ca.DM(stance.astype(float)), k, cls)
-        scale = ca.DM(condition_scale(machine, cls, motion_condition_length(machine)))
-        g_eq.append(out["conditions"] / scale)
-    elif settings.formulation == "analytic":
-        out = paper_expressions(machine, ex, triple, basis, k) if len(legs) == 3 else \
-            kkt_expressions(machine, ex, ca.DM(stance.astype(float)), k)
-    elif settings.formulation == "free":
-        rest = [j for j in legs if j not in triple]
-        F_rest = []
-        for r_i, j in enumerate(rest):
-            Qj = Z[3 + 3 * r_i:6 + 3 * r_i]
-            F_rest.append((j, Qj, ca.mtimes(ex["e_recip"][:, 3 * j:3 * j + 3], ex["H"][:, j] - Qj)))
-        ex_b = dict(ex)
-        for j, _, Fj in F_rest:  # the other stance legs' reactions act on the base triple as known forces
-            ex_b["E01"] = ex_b["E01"] - Fj
-            ex_b["E11"] = ex_b["E11"] - ca.cross(ex["foot"][:, j], Fj)
-        elim = paper_elimination(machine, ex_b, triple, basis)
-        out = paper_gdf(machine, ex_b, elim, Z[0:3], k)
-        gdf_cols = [out["gdf"][:, j] for j in range(n)]
-        F_cols = [out["reactions"][:, j] for j in range(n)]
-        cost = out["cost"]
-        for j, Qj, Fj in F_rest:
-            gdf_cols[j], F_cols[j] = Qj, Fj
-            cost += ca.dot(k[:, j], Qj * Qj)
-        out = {"gdf": ca.horzcat(*gdf_cols), "reactions": ca.horzcat(*F_cols), "cost": cost}
-    else:  # full
-        gdf_cols = [ex["H"][:, j] for j in range(n)]
-        F_cols = [ca.SX.zeros(3) for _ in range(n)]
-        cost = 0
-        for r_i, j in enumerate(legs):
-            Qj = Z[3 * r_i:3 * r_i + 3]
-            gdf_cols[j] = Qj
-            F_cols[j] = ca.mtimes(ex["e_recip"][:, 3 * j:3 * j + 3], ex["H"][:, j] - Qj)  # (5)
-            cost += ca.dot(k[:, j], Qj * Qj)
-        Fsum = sum(F_cols, ca.SX.zeros(3))
-        Msum = sum((ca.cross(ex["foot"][:, j], F_cols[j]) for j in legs), ca.SX.zeros(3))
-        g_eq.append((Fsum - ex["E01"]) / Mg)
-        g_eq.append((Msum - ex["E11"]) / Mg)
-        out = {"gdf": ca.horzcat(*gdf_cols), "reactions": ca.horzcat(*F_cols), "cost": cost}
-    g_in = []
-    for j in legs:
-        F = out["reactions"][:, j]
-        Fn = ca.dot(F, up)
-        Ft2 = ca.sumsqr(F - Fn * up)
-        g_in += [(Fn - fmin) / Mg, (mu * mu * Fn * Fn - Ft2) / (Mg * Mg)]
-    eff = machine.limits("effort")
-    vel = machine.limits("velocity")
-    for j in range(n):
-        for i in range(3):
-            if settings.effort_limits and np.isfinite(eff[j, i]):
-                g_in.append(out["gdf"][i, j] / eff[j, i])
-            if settings.velocity_limits and np.isfinite(vel[j, i]):
-                g_in.append(dq[i, j] / vel[j, i])
-    g_in.append(ca.dot(X[0:3], up))
-    # tilt of the body from its nominal (level) attitude, whatever the vertical: cos(tilt) = up . R up
-    g_in.append(ca.dot(up, ca.mtimes(ca_rpy_to_matrix(X[3:6]), up)))
-    # the weighted stance GDF: J* = sumsqr(r) (the residual of the Gauss-Newton Hessian)
-    mask = ca.DM(np.tile(stance.astype(float), (3, 1)))
-    r = mask * ca.sqrt(k) * out["gdf"]
-    return ca.Function("node", [X, U, ca.vec(q), Z, P],
-                       [out["cost"], ca.vertcat(*g_eq), ca.vertcat(*g_in), out["gdf"], out["reactions"], dq, ddq, r],
-                       ["X", "U", "q", "Z", "P"], ["J", "g_eq", "g_in", "gdf", "F", "dq", "ddq", "r"],
-                       {"cse": True})  # the repeated kinematic passes share their subexpressions
-
-
-def node_labels(machine: Machine, settings: Settings, stance) -> tuple:
-    """Labels and bounds of a node's (g_eq, g_in): lists of (label, lower, upper)."""
-    n = machine.n_legs
-    legs = list(np.flatnonzero(stance))
-    eq = [(f"foot position of leg {machine.leg_names[j]} ({'xyz'[c]})", 0.0, 0.0) for j in range(n) for c in range(3)]
-    cls = stance_class(len(legs))
-    if cls != "multi" and settings.formulation != "full":
-        names = ", ".join(machine.leg_names[j] for j in legs)
-        what = {"pair": f"two-support on {names}", "single": f"one-support on {names}", "flight": "flight"}[cls]
-        eq += [(f"motion condition ({what}): {lab}", 0.0, 0.0) for lab in CONDITION_LABELS[cls]]
-    if settings.formulation == "full":
-        eq += [(f"body force equation (1) ({'xyz'[c]})", 0.0, 0.0) for c in range(3)]
-        eq += [(f"body moment equation (2) ({'xyz'[c]})", 0.0, 0.0) for c in range(3)]
-    ineq = []
-    for j in legs:
-        name = machine.leg_names[j]
-        ineq += [(f"minimum normal force of leg {name}", 0.0, np.inf), (f"friction cone of leg {name}", 0.0, np.inf)]
-    eff, vel = machine.limits("effort"), machine.limits("velocity")
-    for j, leg in enumerate(machine.legs):
-        for i, joint in enumerate(leg.joints):
-            if settings.effort_limits and np.isfinite(eff[j, i]):
-                ineq.append((f"effort limit of joint {joint.name}", -1.0, 1.0))
-            if settings.velocity_limits and np.isfinite(vel[j, i]):
-                ineq.append((f"velocity limit of joint {joint.name}", -1.0, 1.0))
-    lo, hi = settings.height_bounds
-    ineq.append(("body height", float(lo), float(hi)))
-    ineq.append(("body tilt (attitude bound)", float(np.cos(min(settings.attitude_bound, np.pi))), 1.0))
-    return eq, ineq
-
-
-def support_triple(machine: Machine, stance, feet) -> tuple | None:
-    """The stance triple with the largest support triangle (feet (N, 3)), in machine order; None with
-    fewer than three stance legs."""
-    legs = list(np.flatnonzero(stance))
-    if len(legs) < 3:
-        return None
-    best, area = None, -1.0
-    for t in combinations(legs, 3):
-        a = np.linalg.norm(np.cross(feet[t[1]] - feet[t[0]], feet[t[2]] - feet[t[0]]))
-        if a > area + 1e-12:
-            best, area = t, a
-    return tuple(int(i) for i in best)
+from .integrator import integrator_function, linear_control_at, linear_integrator_function
+from .node import (BODY_ACCELERATIONS, FORMULATIONS, Settings, node_function, node_labels,  # noqa: F401
+                   node_layout, support_triple)
 
 
 @dataclass
@@ -306,14 +107,17 @@ def _point_arrays(grid: Grid) -> dict:
 
 def parameters(machine: Machine, settings: Settings, grid: Grid) -> np.ndarray:
     """The NLP parameter vector: per point (K nodes, then M extra points) [foot pos, vel, acc, k, mu, f_min],
-    then h (K), the periodic shift (3), the extra points' offsets into their intervals (M) and the scale of
-    the objective J_ref (1: :class:`~gaitopt.optimize.solver.Solver` sets it to the nominal program's integral)."""
+    then h (K), the periodic shift (3), the extra points' offsets into their intervals (M), the periodic
+    rotation (9, column-major), the yaw increment over the horizon (1) and the nominal yaw at the nodes (K)
+    (a turning program's; the identity and zeros straight), and the scale of the objective J_ref (1:
+    :class:`~gaitopt.optimize.solver.Solver` sets it to the nominal program's integral)."""
     pts = _point_arrays(grid)
     k = np.asarray(settings.weights, dtype=float).reshape(-1)
     P = [np.concatenate([pts["foot_pos"][i].reshape(-1), pts["foot_vel"][i].reshape(-1),
                          pts["foot_acc"][i].reshape(-1), k, [settings.mu, settings.min_normal_force]])
          for i in range(len(pts["time"]))]
-    return np.concatenate([np.concatenate(P), np.diff(grid.times), grid.shift, grid.extra_offset, [1.0]])
+    turn = [np.asarray(grid.rotation, float).reshape(-1, order="F"), [grid.period_yaw], grid.body_rpy[:-1, 2]]
+    return np.concatenate([np.concatenate(P), np.diff(grid.times), grid.shift, grid.extra_offset, *turn, [1.0]])
 
 
 def build(machine: Machine, settings: Settings, grid: Grid, symbolic: str = "MX") -> Transcription:
@@ -332,11 +136,16 @@ def build(machine: Machine, settings: Settings, grid: Grid, symbolic: str = "MX"
     NP = K + M
     SYM = ca.SX if symbolic == "SX" else ca.MX
     Xs, Us, Qs = SYM.sym("X", 12, K + 1), SYM.sym("U", nu, K), SYM.sym("q", 3 * n, NP)
-    Pall = SYM.sym("P", nP * NP + K + 3 + M + 1)
+    Pall = SYM.sym("P", nP * NP + K + 3 + M + 10 + K + 1)
     Pn = ca.reshape(Pall[0:nP * NP], nP, NP)
     h = Pall[nP * NP:nP * NP + K].T  # (1, K)
     shift = Pall[nP * NP + K:nP * NP + K + 3]
     s_extra = Pall[nP * NP + K + 3:nP * NP + K + 3 + M].T  # (1, M)
+    i_turn = nP * NP + K + 3 + M  # a turning program's periodic rotation, yaw increment and nominal yaw
+    Rg, dyaw, yaw_nom = ca.reshape(Pall[i_turn:i_turn + 9], 3, 3), Pall[i_turn + 9], Pall[i_turn + 10:-1].T
+    turning = bool(grid.period_yaw != 0.0)
+    # accelerations (6 x n) at the start of the next horizon: turned with the program
+    rot6 = (lambda u: ca.vertcat(ca.mtimes(Rg, u[0:3, :]), ca.mtimes(Rg, u[3:6, :]))) if turning else (lambda u: u)
     J_ref = Pall[-1]  # the objective is J / J_ref: the optimum does not depend on the weights' absolute scale
     phi = linear_integrator_function() if linear else integrator_function()
     ke = [int(k) for k in grid.extra_interval]
@@ -372,13 +181,18 @@ def build(machine: Machine, settings: Settings, grid: Grid, symbolic: str = "MX"
     # labels: (what, lower, upper, node or interval, time [s], point index or -1)
     labels = [(f"continuity of the body state at node {i + 1}", 0.0, 0.0, i + 1, float(grid.times[i + 1]), -1)
               for i in range(K) for _ in range(12)]
-    g.append(Xs[:, K] - ca.vertcat(Xs[0:3, 0] + shift, Xs[3:12, 0]))
+    if turning:  # periodic up to the turn about the vertical: X_K = g(X_0)
+        g.append(Xs[:, K] - ca.vertcat(ca.mtimes(Rg, Xs[0:3, 0]) + shift, Xs[3:5, 0], Xs[5, 0] + dyaw,
+                                       ca.mtimes(Rg, Xs[6:9, 0]), ca.mtimes(Rg, Xs[9:12, 0])))
+    else:
+        g.append(Xs[:, K] - ca.vertcat(Xs[0:3, 0] + shift, Xs[3:12, 0]))
     labels += [("periodicity of the body state", 0.0, 0.0, K, float(grid.times[K]), -1)] * 12
     n_dyn = 12 * (K + 1)
     if linear:  # the accelerations are continuous at the nodes inside a phase (and at the period)
         joins = [k for k in range(K) if np.array_equal(grid.stance[k], grid.stance[k - 1])]
-        if joins:
-            g.append(ca.vec(Us[0:6, joins] - Us[6:12, [(k - 1) % K for k in joins]]))
+        if joins:  # the next cycle starts turned with the program
+            starts = ca.horzcat(*[rot6(Us[0:6, k]) if k == 0 else Us[0:6, k] for k in joins])
+            g.append(ca.vec(starts - Us[6:12, [(k - 1) % K for k in joins]]))
             labels += [(f"continuity of the body acceleration at node {k}", 0.0, 0.0, k, float(grid.times[k]), -1)
                        for k in joins for _ in range(6)]
             n_dyn += 6 * len(joins)
@@ -443,9 +257,9 @@ def build(machine: Machine, settings: Settings, grid: Grid, symbolic: str = "MX"
     # small regulariser on the change of control (periodic)
     g_acc = float(np.linalg.norm(machine.gravity))
     if linear:  # the change within the intervals and the jumps at the phase switches
-        dU = ca.horzcat(Us[6:12, :] - Us[0:6, :], ca.horzcat(Us[0:6, 1:], Us[0:6, 0]) - Us[6:12, :])
+        dU = ca.horzcat(Us[6:12, :] - Us[0:6, :], ca.horzcat(Us[0:6, 1:], rot6(Us[0:6, 0])) - Us[6:12, :])
     else:
-        dU = ca.horzcat(Us[:, 1:], Us[:, 0]) - Us
+        dU = ca.horzcat(Us[:, 1:], rot6(Us[:, 0])) - Us
     scale = ca.DM([1 / g_acc] * 3 + [0.1 / g_acc] * 3)
     reg = settings.regularization * ca.sumsqr(ca.diag(scale) @ dU) / K
     w_om, w_acc, w_eps, w_yaw = (float(v) for v in settings.body_weights)
@@ -453,7 +267,8 @@ def build(machine: Machine, settings: Settings, grid: Grid, symbolic: str = "MX"
     if w_om or w_acc or w_eps or w_yaw:  # a calmer body: mean squares over the horizon (left-point rule)
         hh = ca.repmat(h, 3, 1)
         reg += (w_om * ca.sum2(ca.sum1(Xs[9:12, :K] ** 2 * hh)) + w_acc * ca.sum2(ca.sum1(Us[0:3, :] ** 2 * hh))
-                + w_eps * ca.sum2(ca.sum1(Us[3:6, :] ** 2 * hh)) + w_yaw * ca.sum2(Xs[5, :K] ** 2 * h)) / T
+                + w_eps * ca.sum2(ca.sum1(Us[3:6, :] ** 2 * hh))
+                + w_yaw * ca.sum2((Xs[5, :K] - yaw_nom if turning else Xs[5, :K]) ** 2 * h)) / T
     x = ca.vertcat(*x_parts)
     nlp = {"x": x, "p": Pall, "f": J / J_ref + reg, "g": ca.vertcat(*g)}
     evaluator = ca.Function("evaluate", [x, Pall], evals + [J])
@@ -496,11 +311,15 @@ def _nominal_state_vector(grid: Grid, i: int) -> np.ndarray:
     z = np.zeros(3)
     K = grid.n_intervals
     if i < K:
-        p, v, q = grid.body_pos[i], grid.body_vel[i], grid.q_guess[i]
+        p, v, q, rpy = grid.body_pos[i], grid.body_vel[i], grid.q_guess[i], grid.body_rpy[i]
     else:
         e = i - K
         k, s = grid.extra_interval[e], grid.extra_offset[e]
         p, v, q = grid.body_pos[k] + grid.body_vel[k] * s, grid.body_vel[k], grid.extra_q_guess[e]
+        rpy = grid.body_rpy[k] + (grid.body_rpy[k + 1] - grid.body_rpy[k]) * s / (grid.times[k + 1] - grid.times[k])
+    if grid.period_yaw != 0.0:  # a turning program: the nominal heading and yaw rate
+        R = rpy_to_matrix(rpy).reshape(-1, order="F")
+        return np.concatenate([p, R, v, grid.body_omega, z, z, q.reshape(-1), np.zeros(q.size), np.zeros(q.size)])
     return np.concatenate([p, np.eye(3).reshape(-1), v, z, z, z, q.reshape(-1), np.zeros(q.size), np.zeros(q.size)])
 
 
@@ -512,7 +331,9 @@ def initial_guess(tr: Transcription, X=None, U=None, q=None) -> np.ndarray:
     if X is None:
         X = np.zeros((K + 1, 12))
         X[:, 0:3] = grid.body_pos
+        X[:, 3:6] = grid.body_rpy  # a turning program's heading (zero straight)
         X[:, 6:9] = grid.body_vel
+        X[:, 9:12] = grid.body_omega
     x0[tr.slices["X"]] = np.asarray(X).reshape(-1)
     if U is None:  # the nominal body's acceleration (ballistic in flight), no angular acceleration
         U = np.zeros((K, tr.settings.n_controls))
