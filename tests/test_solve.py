@@ -395,20 +395,21 @@ def test_motion_conditions_hold_at_the_phase_ends(case):
 
 def test_active_set_lists_only_bounds_that_are_met(case):
     """The summary's active set names only finite bounds the plan meets: no friction cone or minimum normal
-    force on its (infinite) upper side, and a leg listed on its friction cone uses the whole cone somewhere
-    (by the result's own reactions, the node rows)."""
+    force on its (infinite) upper side, and a leg listed on its friction cone uses the whole cone at one of
+    the NLP's points (the plan sampled there)."""
     r = case.result
     active = r.summary.get("active_set", [])
-    up = r.up
+    # the NLP's points: nodes, interior instants and phase ends (dense(S + 1)), and the refinement points
+    d = r.dense(case.problem.settings.sub_instants + 1)
+    refine = [r.time[k] + s for k, s in r.summary["solver"].get("refine_points", [])]
+    rows = [d] + ([r.sample(np.sort(refine))] if refine else [])
     for e in active:
         if e["what"].startswith(("friction cone", "minimum normal force")):
             assert e["side"] == "lower", e
         if e["what"].startswith("friction cone of leg "):
             j = r.machine.leg_names.index(e["what"].rsplit(" ", 1)[1])
-            F = r.reactions[r.stance[:, j], j]
-            Fn = F @ up
-            usage = np.linalg.norm(F - np.outer(Fn, up), axis=1) / (r.mu * Fn)
-            assert usage.max() > 0.99, (e, usage.max())
+            usage = max(float(np.nanmax(x.friction_usage(r.mu)[:, j])) for x in rows)
+            assert usage > 0.99, (e, usage)
 
 
 # ----------------------------------------------------------------------------- optimisation gains

@@ -50,7 +50,10 @@ def _run_simulate(args) -> int:
     if mu is None:
         raise GaitoptError("the result has no friction coefficient mu", file=args.result, key="plan.mu")
     try:
-        sim = build_model(res.machine, float(mu), effort_limited=args.effort_limited)
+        from ..gait.serialize import program_from_dict
+
+        ground = program_from_dict(res.summary["plan"]["program"]).terrain if "plan" in res.summary else None
+        sim = build_model(res.machine, float(mu), effort_limited=args.effort_limited, terrain=ground)
         rep = replay(res, args.cycles, kp=args.kp, kd=args.kd, effort_limited=args.effort_limited, sim=sim)
     except GaitoptError as e:
         if e.file is not None or isinstance(e, SolveError):

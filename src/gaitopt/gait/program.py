@@ -1,167 +1,25 @@
-"""Gait programs: the numbers of a gait (:class:`GaitParameters`) and the periodic program built
-from them and a contact schedule (:class:`GaitProgram`, :func:`make_program`): nominal body motion,
-footholds and swing-foot motion. The conventions are those of :mod:`gaitopt.gait`.
+"""Gait programs: the periodic program built from the numbers of a gait (:class:`GaitParameters`, in
+:mod:`gaitopt.gait.parameters`), a contact schedule and the ground (:class:`GaitProgram`,
+:func:`make_program`): nominal body motion, footholds and swing-foot motion. The conventions are those of
+:mod:`gaitopt.gait`.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from typing import NamedTuple
 
 import numpy as np
 
-from .checks import check_feet, check_n_cycles, check_names, check_real, check_unit
+from .checks import check_feet, check_names
 from ..errors import GaitError
+from .parameters import GaitParameters  # noqa: F401 (gaitopt.gait.program.GaitParameters)
 from .phases import PhaseTable, pattern
 from .schedule import ContactSchedule, NodeGrid
 from .swing import LegPlan, leg_excursion, leg_motion, plan_leg
-from .turning import ArcMotion, about_up, resolve_turn
+from .turning import ArcMotion, about_up
 from .vertical import vertical_motion, vertical_profile
-
-
-# --- parameters ------------------------------------------------------------------------
-
-@dataclass(frozen=True, kw_only=True)
-class GaitParameters:
-    """Numbers of a gait program (all keyword-only).
-
-    Parameters
-    ----------
-    cycle_time : float
-        T [s] > 0, duration of one gait cycle.
-    step_height : float
-        h [m] >= 0: clearance of a swinging foot above the ground at mid-swing.
-    nominal_feet : array_like, shape (N, 3)
-        Nominal foot positions in the body frame [m], legs in the machine's
-        order. Only their horizontal part (perpendicular to ``up``) is used: it
-        sets the stance width and length; the feet stand on the ground,
-        ``body_height`` below the body.
-    speed : float, optional
-        v [m/s], body speed along ``forward`` (negative walks backwards).
-    step_length : float, optional
-        L [m], the stride: travel of each foot relative to the ground per cycle,
-        ``L = v T``. Give ``speed`` or ``step_length`` (or both, consistent); the
-        other is derived. With :func:`dataclasses.replace` set the one you change
-        and the other to None.
-    n_cycles : int
-        Number of cycles of the program, >= 1.
-    body_height : float, optional
-        Height [m] > 0 of the body origin above the ground along ``up``; by
-        default the mean depth of the nominal feet below the body.
-    duty_factor : float, optional
-        beta in (0, 1); when given it must match the phase table or schedule.
-    forward : array_like (3,)
-        Direction of travel in the body frame, normalised; perpendicular to ``up``.
-    up : array_like (3,), optional
-        Unit vertical; by default ``-gravity / |gravity|`` of the machine given to
-        :func:`make_program`, else +Z.
-    gravity : float, optional
-        |g| [m/s^2] > 0, for the ballistic body motion of flight phases; by default
-        that of the machine given to :func:`make_program`, else 9.81.
-    yaw_rate : float, optional
-        w [rad/s], the constant turning rate of the body about ``up`` (positive
-        turns left); default 0, a straight walk. With speed 0 the body turns on
-        the spot.
-    turn_radius : float, optional
-        Signed radius [m] of the body's path (positive: the centre on the
-        left), ``w = v / turn_radius``; needs a non-zero speed. Give
-        ``yaw_rate`` or ``turn_radius`` (or both, consistent); the other is
-        derived (None without a path radius).
-    """
-
-    cycle_time: float
-    step_height: float
-    nominal_feet: tuple
-    speed: float | None = None
-    step_length: float | None = None
-    n_cycles: int = 1
-    body_height: float | None = None
-    duty_factor: float | None = None
-    forward: tuple = (1.0, 0.0, 0.0)
-    up: tuple | None = None
-    gravity: float | None = None
-    yaw_rate: float | None = None
-    turn_radius: float | None = None
-
-    def __post_init__(self):
-        T = check_real(self.cycle_time, "gait.cycle_time", "cycle time")
-        if T <= 0:
-            raise GaitError(f"cycle time must be > 0 s, got {T}", key="gait.cycle_time")
-        h = check_real(self.step_height, "gait.step_height", "step height")
-        if h < 0:
-            raise GaitError(f"step height must be >= 0 m, got {h}", key="gait.step_height")
-        n = check_n_cycles(self.n_cycles)
-        v = None if self.speed is None else check_real(self.speed, "gait.speed", "speed")
-        L = None if self.step_length is None else check_real(self.step_length, "gait.step_length", "step length")
-        if v is None and L is None:
-            raise GaitError("give the body speed or the step length", key="gait.speed")
-        if v is None:
-            v = L / T
-        elif L is None:
-            L = v * T
-        elif abs(L - v * T) > 1e-9 * max(1.0, abs(L)):
-            raise GaitError(f"step length {L} m does not equal speed x cycle time = {v} m/s x {T} s = {v * T} m",
-                            key="gait.step_length")
-        feet = check_feet(self.nominal_feet, None)
-        bh = self.body_height
-        if bh is not None:
-            bh = check_real(bh, "gait.body_height", "body height")
-            if bh <= 0:
-                raise GaitError(f"body height must be > 0 m, got {bh}", key="gait.body_height")
-        beta = self.duty_factor
-        if beta is not None:
-            beta = check_real(beta, "gait.duty_factor", "duty factor")
-            if not 0.0 < beta < 1.0:
-                raise GaitError(f"duty factor must be in (0, 1), got {beta}", key="gait.duty_factor")
-        grav = self.gravity
-        if grav is not None:
-            grav = check_real(grav, "gait.gravity", "gravity")
-            if grav <= 0:
-                raise GaitError(f"gravity must be > 0 m/s^2, got {grav}", key="gait.gravity")
-        fwd = check_unit(self.forward, "gait.forward", "forward")
-        up = None if self.up is None else check_unit(self.up, "gait.up", "up")
-        if up is not None and abs(float(np.dot(fwd, up))) > 1e-9:
-            raise GaitError(f"forward {fwd.tolist()} is not perpendicular to up {up.tolist()}", key="gait.forward")
-        w, rad = resolve_turn(v, self.yaw_rate, self.turn_radius)
-        for name, value in (("yaw_rate", w), ("turn_radius", rad), ("cycle_time", T), ("step_height", h),
-                            ("n_cycles", n), ("speed", v), ("step_length", L), ("body_height", bh),
-                            ("duty_factor", beta),
-                            ("nominal_feet", tuple(tuple(r) for r in feet.tolist())),
-                            ("forward", tuple(fwd.tolist())), ("gravity", grav),
-                            ("up", None if up is None else tuple(up.tolist()))):
-            object.__setattr__(self, name, value)
-
-    @property
-    def stride(self) -> float:
-        """L [m], foot travel relative to the ground per cycle (= ``step_length``)."""
-        return self.step_length
-
-    @property
-    def nominal_feet_array(self) -> np.ndarray:
-        """Nominal foot positions as given, shape (N, 3) [m]."""
-        return np.array(self.nominal_feet)
-
-    def resolved(self, up=None, gravity=None) -> "GaitParameters":
-        """A copy with ``up``, ``body_height`` and ``gravity`` filled in.
-
-        Parameters
-        ----------
-        up : array_like (3,), optional
-            Used when ``self.up`` is None (e.g. ``-gravity/|gravity|``); +Z if both are None.
-        gravity : float, optional
-            |g| [m/s^2] used when ``self.gravity`` is None; 9.81 if both are None.
-        """
-        u = check_unit(self.up if self.up is not None else (up if up is not None else (0.0, 0.0, 1.0)), "gait.up", "up")
-        if abs(float(np.dot(np.array(self.forward), u))) > 1e-9:
-            raise GaitError(f"forward {list(self.forward)} is not perpendicular to up {u.tolist()}",
-                            key="gait.forward")
-        bh = self.body_height
-        if bh is None:
-            bh = -float(np.mean(self.nominal_feet_array @ u))
-            if not bh > 0:
-                raise GaitError(f"cannot derive the body height: the nominal feet are not below the body "
-                                f"(mean height {-bh:.6g} m along up); give body_height", key="gait.body_height")
-        g = self.gravity if self.gravity is not None else (9.81 if gravity is None else float(gravity))
-        return replace(self, up=tuple(u.tolist()), body_height=bh, gravity=g)
+from .ground import body_lift, check_swing_clearance, cycle_rise, foot_lift
+from .terrain import Terrain
 
 
 # --- programs ------------------------------------------------------------------------------
@@ -221,9 +79,12 @@ class GaitProgram:
     schedule: ContactSchedule
     params: GaitParameters
     table: PhaseTable | None = None
+    #: The ground (:mod:`gaitopt.gait.terrain`; :mod:`gaitopt.gait.ground` for what it changes); None: flat.
+    terrain: Terrain | None = None
     _plans: tuple = field(init=False, repr=False)
     _vertical: tuple = field(init=False, repr=False)
     _arc: ArcMotion | None = field(init=False, repr=False)
+    _rise: float = field(init=False, repr=False, default=0.0)
 
     def __post_init__(self):
         if not isinstance(self.schedule, ContactSchedule):
@@ -244,6 +105,31 @@ class GaitProgram:
         object.__setattr__(self, "_arc", arc)
         object.__setattr__(self, "_plans", tuple(self._plan(j) for j in range(N)))
         object.__setattr__(self, "_vertical", vertical_profile(self.schedule, p.gravity))
+        if self.terrain is None:
+            object.__setattr__(self, "terrain", Terrain(up=tuple(self.up)))
+        elif not isinstance(self.terrain, Terrain):
+            raise GaitError(f"terrain must be a Terrain, got {type(self.terrain).__name__}", key="terrain")
+        elif np.abs(np.asarray(self.terrain.up) - self.up).max() > 1e-9:
+            raise GaitError(f"the terrain's up {list(self.terrain.up)} is not the gait's {self.up.tolist()}",
+                            key="terrain.up")
+        if self.terrain.kind != "flat":
+            self._check_terrain()
+
+    def _check_terrain(self) -> None:
+        """The rise of the terrain over a cycle (:func:`gaitopt.gait.ground.cycle_rise`), footholds off a
+        step's edge, swings above the ground."""
+        flat, moved = [], []
+        for j, plan in enumerate(self._plans):
+            for r, (a, e, s) in enumerate(plan.runs):
+                if s and plan.mode == "cyclic":
+                    F = plan.run_feet[r, 0]
+                    flat.append((j, F))
+                    moved.append((j, F + self.stride * self.forward if self._arc is None else
+                                   self._arc.transform(1, F)))
+        object.__setattr__(self, "_rise", cycle_rise(self.terrain, self.leg_names, flat, moved))
+        for f in self.footholds:
+            self.terrain.check_foothold(f.position, f.leg, f.t_start)
+        check_swing_clearance(self.terrain, self)
 
     # -- construction helpers --------------------------------------------------------------
     @classmethod
@@ -296,8 +182,8 @@ class GaitProgram:
         """``L forward`` (3,) [m]: the shift of every position after one cycle; turning, the body origin's
         displacement ``P(T)`` over a cycle (positions move by :meth:`cycle_motion`)."""
         if self._arc is not None:
-            return self._arc.cycle(1)[1]
-        return self.stride * self.forward
+            return self._arc.cycle(1)[1] + self._rise * self.up
+        return self.stride * self.forward + self._rise * self.up
 
     @property
     def yaw_rate(self) -> float:
@@ -324,9 +210,11 @@ class GaitProgram:
         shift : ndarray (3,)
             [m]: a position ``x`` becomes ``R x + shift`` (``cycles L forward`` when straight).
         """
+        rise = cycles * self._rise * self.up  # a terrain climbed with the cycle
         if self._arc is None:
-            return np.eye(3), cycles * self.stride * self.forward
-        return self._arc.cycle(cycles)
+            return np.eye(3), cycles * self.stride * self.forward + rise
+        R, shift = self._arc.cycle(cycles)
+        return R, shift + rise
 
     @property
     def speed(self) -> float:
@@ -364,12 +252,48 @@ class GaitProgram:
         t = np.asarray(t, dtype=float)
         z, dz, ddz = vertical_motion(self._vertical, t, self.cycle_time)
         u = self.up
+        o, do, ddo = self._body_lift(t)
+        z, dz, ddz = z + o, dz + do, ddz + ddo
         if self._arc is not None:
             P, V, A = self._arc.offset(t)
             return self.body_height * u + P + z[..., None] * u, V + dz[..., None] * u, A + ddz[..., None] * u
         vel = self.speed * self.forward
         pos = self.body_height * u + t[..., None] * vel + z[..., None] * u
         return pos, vel + dz[..., None] * u, ddz[..., None] * u
+
+    def _body_lift(self, t):
+        """The terrain's lift of the nominal body and its rates (:func:`gaitopt.gait.ground.body_lift`)."""
+        t = np.asarray(t, dtype=float)
+        if self.terrain is None or self.terrain.kind == "flat":
+            z = np.zeros(t.shape)
+            return z, z, z.copy()
+        n = self.nominal_feet_body + self.body_height * self.up  # the nominal foot points, on the flat ground
+        if self._arc is None:
+            pts = n + (t[..., None] * self.speed)[..., None, :] * self.forward
+            vel = np.broadcast_to(self.speed * self.forward, pts.shape)
+            acc = np.zeros(pts.shape)
+        else:
+            P, V, A = self._arc.offset(t)
+            R = self.body_attitude(t)
+            r = np.einsum("...ij,nj->...ni", R, n)
+            w = np.broadcast_to(self.angular_velocity, r.shape)
+            pts, vel = P[..., None, :] + r, V[..., None, :] + np.cross(w, r)
+            acc = A[..., None, :] + np.cross(w, np.cross(w, r))
+        return body_lift(self.terrain, pts, vel, acc)
+
+    def body_height_offset(self, t) -> np.ndarray:
+        """The terrain's lift [m] of the nominal body at ``t`` (its height bounds move with it); 0 on flat
+        ground."""
+        return self._body_lift(t)[0]
+
+    def foot_normals(self, t) -> np.ndarray:
+        """The unit ground normal under each foot, ``t.shape + (N, 3)`` (at the foothold in stance, at the
+        one it reaches while swinging); ``up`` on flat ground."""
+        t = np.asarray(t, dtype=float)
+        if self.terrain.kind == "flat":
+            return np.broadcast_to(self.up, t.shape + (self.n_legs, 3)).copy()
+        cyc, local, phase = self.schedule.locate(t.reshape(-1))
+        return foot_lift(self.terrain, self._plans, cyc, local, phase)[3].reshape(t.shape + (self.n_legs, 3))
 
     def body_heading(self, t) -> np.ndarray:
         """The nominal heading ``psi(t) = w t`` [rad] about ``up``, shape of ``t``."""
@@ -411,6 +335,10 @@ class GaitProgram:
         stance = self.schedule.mask_array[phase]
         for j, plan in enumerate(self._plans):
             pos[:, j], vel[:, j], acc[:, j] = leg_motion(plan, tf, cyc, local, phase, self.step_height, self.up)
+        if self.terrain is not None and self.terrain.kind != "flat":
+            lift, dlift, ddlift, _ = foot_lift(self.terrain, self._plans, cyc, local, phase)
+            pos, vel, acc = pos + lift[..., None] * self.up, vel + dlift[..., None] * self.up, \
+                acc + ddlift[..., None] * self.up
         shape = t.shape
         return (pos.reshape(shape + (N, 3)), vel.reshape(shape + (N, 3)), acc.reshape(shape + (N, 3)),
                 stance.reshape(shape + (N,)))
@@ -445,7 +373,8 @@ class GaitProgram:
         T, D = self.cycle_time, self.duration
         for name, plan in zip(self.leg_names, self._plans):
             if plan.mode == "stance":
-                out.append(Foothold(name, 0.0, D, plan.feet[0, 0].copy()))
+                F = plan.feet[0, 0]
+                out.append(Foothold(name, 0.0, D, F + self.terrain.height(F) * self.up))
                 continue
             if plan.mode == "air":
                 continue
@@ -455,9 +384,9 @@ class GaitProgram:
                 for c in range(-1, self.n_cycles + 1):
                     t0, t1 = a + c * T, e + c * T
                     if t1 > 1e-12 * T and t0 < D - 1e-12 * T:
-                        F = (plan.run_feet[r, 0] + c * self.stride_vector if self._arc is None else
+                        F = (plan.run_feet[r, 0] + c * self.stride * self.forward if self._arc is None else
                              self._arc.transform(c, plan.run_feet[r, 0]))
-                        out.append(Foothold(name, t0, t1, F))
+                        out.append(Foothold(name, t0, t1, F + self.terrain.height(F) * self.up))
         return tuple(sorted(out, key=lambda f: (f.t_start, self.leg_names.index(f.leg))))
 
     def max_foot_excursion(self) -> float:

@@ -12,6 +12,7 @@ from ..errors import GaitError
 from .phases import PhaseTable
 from .program import GaitParameters, GaitProgram
 from .schedule import ContactSchedule
+from .terrain import terrain_from_table
 
 __all__ = ["program_to_dict", "program_from_dict", "PROGRAM_SCHEMA"]
 
@@ -33,6 +34,8 @@ def program_to_dict(program: GaitProgram) -> dict:
         params["yaw_rate"] = p.yaw_rate
     out = {"schema": PROGRAM_SCHEMA, "leg_names": list(sch.leg_names), "boundaries": list(sch.boundaries),
            "masks": [list(m) for m in sch.masks], "params": params}
+    if program.terrain.kind != "flat":  # a program on terrain (a flat one's record stays as it was)
+        out["terrain"] = program.terrain.to_dict()
     if table is not None:
         out["table"] = {"leg_names": list(table.leg_names), "duty_factor": table.duty_factor,
                         "offsets": list(table.offsets), "name": table.name}
@@ -57,6 +60,7 @@ def program_from_dict(record: dict) -> GaitProgram:
         t = record.get("table")
         table = None if t is None else PhaseTable(tuple(t["leg_names"]), t["duty_factor"], tuple(t["offsets"]),
                                                   t["name"])
+        terrain = None if record.get("terrain") is None else terrain_from_table(record["terrain"])
     except (KeyError, TypeError) as e:
         raise GaitError(f"incomplete gait program record ({e})", key="program") from None
-    return GaitProgram(sch, params, table)
+    return GaitProgram(sch, params, table, terrain)

@@ -335,3 +335,32 @@ def _turning_excursion(plan: LegPlan, home, height, up) -> float:
         rel = np.einsum("kji,kj->ki", mo.rotation(t), p - mo.offset(t)[0]) - home
         worst = max(worst, float(np.max(np.linalg.norm(rel, axis=1))))
     return worst
+
+
+def leg_runs_at(plan: LegPlan, cycle, local, phase):
+    """Where one leg is in its run at located times (as :func:`leg_motion` locates them).
+
+    Returns
+    -------
+    swing : ndarray of bool (K,)
+    tau, duration : ndarray (K,)
+        Normalised swing time and swing duration [s] (0 and 1 in stance).
+    start, end : ndarray (K, 3)
+        The footholds the run leaves and reaches [m], world frame, on the flat ground of the program (equal
+        in stance). A leg that never stands ("air") reports no run: ``swing`` all False, ``start`` NaN.
+    """
+    K = len(local)
+    if plan.mode == "air":
+        nan = np.full((K, 3), np.nan)
+        return np.zeros(K, bool), np.zeros(K), np.ones(K), nan, nan.copy()
+    feet = plan.feet[phase].copy()
+    sw = plan.swing[phase].copy()
+    tau, dur = np.zeros(K), np.ones(K)
+    if np.any(sw):
+        ts, te = plan.t_start[phase[sw]], plan.t_end[phase[sw]]
+        tau[sw], dur[sw] = np.clip((local[sw] - ts) / (te - ts), 0.0, 1.0), te - ts
+    c = np.asarray(cycle)
+    if plan.motion is None:
+        feet += (c[:, None] * plan.stride)[:, None, :]
+        return sw, tau, dur, feet[:, 0], feet[:, 1]
+    return sw, tau, dur, plan.motion.transform(c, feet[:, 0]), plan.motion.transform(c, feet[:, 1])

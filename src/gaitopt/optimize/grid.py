@@ -81,6 +81,12 @@ class Grid:
     #: (K + 1, 3) the nominal body's acceleration at the nodes [m/s^2] (continuous: the initial guess of linear
     #: accelerations); None: zero.
     body_acc_nodes: np.ndarray = None
+    #: (K, N, 3) and (M, N, 3): the ground normal under each foot at the nodes and the extra points (None:
+    #: ``up``, flat ground); (K,) and (M,): the terrain's lift of the nominal body there [m] (None: zero).
+    normals: np.ndarray = None
+    extra_normals: np.ndarray = None
+    height_offset: np.ndarray = None
+    extra_height_offset: np.ndarray = None
     #: (3, 3) the rotation of the horizon's periodicity (a turning program's turn over its cycles, about the
     #: vertical): ``p_K = rotation p_0 + shift``, ``V_K = rotation V_0``, ``omega_K = rotation omega_0``, the
     #: yaw ``rpy_K[2] = rpy_0[2] + period_yaw``; None: the identity (a straight program).
@@ -98,6 +104,13 @@ class Grid:
             object.__setattr__(self, "body_acc", np.zeros((len(self.times) - 1, 3)))
         if self.body_acc_nodes is None:
             object.__setattr__(self, "body_acc_nodes", np.zeros((len(self.times), 3)))
+        K, M = len(self.times) - 1, len(self.extra_interval if self.extra_interval is not None else ())
+        for name, shape in (("normals", (K, n, 3)), ("extra_normals", (M, n, 3))):
+            if getattr(self, name) is None:
+                object.__setattr__(self, name, np.broadcast_to(np.asarray(self.up, float), shape).copy())
+        for name, size in (("height_offset", K), ("extra_height_offset", M)):
+            if getattr(self, name) is None:
+                object.__setattr__(self, name, np.zeros(size))
         for name, value in (("rotation", np.eye(3)), ("body_rpy", np.zeros((len(self.times), 3))),
                             ("body_omega", np.zeros(3))):
             if getattr(self, name) is None:
@@ -192,10 +205,14 @@ def build_grid(problem):
     for i, k in enumerate(ks):  # seeded from the interval's node: the IK stays on the same branch
         eq[i] = _ik(ik, ebp[i:i + 1], epos[i:i + 1], q[k], te[i:i + 1], m, problem.file, _stride_key(problem),
                     erpy[i:i + 1])[0]
-    return Grid(t, stance, np.asarray(ng.phase_index), pos, vel, acc, bp, bv, q, prog.stride_vector * prog.n_cycles,
+    ground = {}
+    if prog.terrain.kind != "flat":  # the normals under the feet and the body's lift by the terrain
+        ground = dict(normals=prog.foot_normals(t[:-1]), extra_normals=prog.foot_normals(te),
+                      height_offset=prog.body_height_offset(t[:-1]), extra_height_offset=prog.body_height_offset(te))
+    return Grid(t, stance, np.asarray(ng.phase_index), pos, vel, acc, bp, bv, q, prog.cycle_motion(prog.n_cycles)[1],
                 prog.up, ks, ss, np.array(st, bool).reshape(-1, m.n_legs), epos, evel, eacc, eq, np.array(wt, float),
                 body_acc=prog.body_motion(0.5 * (t[:-1] + t[1:]))[2], body_acc_nodes=prog.body_motion(t)[2],
-                **turn)
+                **turn, **ground)
 
 
 def _nominal_rpy(problem, t) -> np.ndarray:

@@ -126,6 +126,21 @@ KEYS: dict[str, Key] = {k.name: k for k in (
        "on the left), yaw_rate = speed / turn_radius; needs a speed (or give yaw_rate)"),
     _k("gait.forward", "array", "", (-1e3, 1e3), [1.0, 0.0, 0.0], "direction of travel in the body frame "
        "(3 numbers, normalised)"),
+    # terrain
+    _k("terrain.type", "str", "", None, "flat", "the ground: flat, step, slope or heightmap (see "
+       "gaitopt.gait.terrain)", choices=("flat", "step", "slope", "heightmap")),
+    _k("terrain.edge", "float", "m", (-1e3, 1e3), None, "step: distance of the edge from the origin along "
+       "direction"),
+    _k("terrain.rise", "float", "m", (-1.0, 1.0), None, "step: the height beyond the edge (negative: down)"),
+    _k("terrain.edge_margin", "float", "m", (0.0, 1.0), 0.01, "step: the closest a foothold may stand to the "
+       "edge"),
+    _k("terrain.direction", "array", "", (-1e3, 1e3), None, "step or slope: horizontal direction of the rise "
+       "(3 numbers, normalised); default gait.forward"),
+    _k("terrain.angle", "float", "rad", (-1.5, 1.5), None, "slope: inclination along direction"),
+    _k("terrain.origin", "array", "m", (-1e3, 1e3), None, "height map: world x, y of heights[0][0]"),
+    _k("terrain.spacing", "array", "m", (1e-4, 1e3), None, "height map: grid steps along x and y"),
+    _k("terrain.heights", "array", "m", (-10.0, 10.0), None, "height map: heights[i][j] at x = origin[0] + i "
+       "spacing[0], y = origin[1] + j spacing[1] (at least 2 x 2)"),
     # constraints
     _k("constraints.mu", "float", "", (0.001, 10.0), 0.6, "friction coefficient of the ground"),
     _k("constraints.min_normal_force", "float", "N", (0.0, 1e6), 1.0, "least normal force on a stance foot"),
@@ -328,7 +343,7 @@ def check_value(key, value, file=None):
                     raise _err(file, f"{key}[{i}].stance", f"must be a list of leg names, got {_show(ph['stance'])}")
                 check_number(ph["duration"], f"{key}[{i}].duration", file, spec=spec)
             return value
-        depth = 2 if key in ("gait.nominal_q", "gait.nominal_feet") else 1
+        depth = 2 if key in ("gait.nominal_q", "gait.nominal_feet", "terrain.heights") else 1
         _numbers(value, key, file, spec, depth)
         return value
     if "int" in kinds or "float" in kinds:

@@ -19,7 +19,7 @@ from ..mechanics.kinematics import forward
 from ..machine.model import Machine
 from .integrator import state_vector as _state_vector
 
-__all__ = ["FORMULATIONS", "BODY_ACCELERATIONS", "Settings", "node_layout", "node_function", "node_labels",
+__all__ = ["FORMULATIONS", "BODY_ACCELERATIONS", "Settings", "point_parameters", "node_layout", "node_function", "node_labels",
            "support_triple"]
 
 FORMULATIONS = ("analytic", "free", "full")
@@ -63,6 +63,12 @@ class Settings:
         return 12 if self.body_acceleration == "linear" else 6
 
 
+def point_parameters(n_legs: int) -> int:
+    """Length of a point's parameter vector: ``[foot_pos (3N), foot_vel (3N), foot_acc (3N), k (3N), mu, f_min,
+    ground normal (3N), body lift (1)]``."""
+    return 15 * n_legs + 3
+
+
 def node_layout(machine: Machine, stance, formulation):
     """Number of formulation extras of a node with stance mask ``stance``."""
     m = int(np.sum(stance))
@@ -72,7 +78,9 @@ def node_layout(machine: Machine, stance, formulation):
 def node_function(machine: Machine, settings: Settings, stance, triple, basis) -> ca.Function:
     """One node: ``(X, U, q, Z, P) -> (J, g_eq, g_in, gdf, F, dq, ddq, r)``.
 
-    P = [foot_pos (3N), foot_vel (3N), foot_acc (3N), k (3N), mu, f_min]. g_eq
+    P = [foot_pos (3N), foot_vel (3N), foot_acc (3N), k (3N), mu, f_min, normal (3N), lift]
+    (:func:`point_parameters`): the ground normal under each foot (the friction cone's axis) and the
+    terrain's lift of the nominal body (the body height is bounded relative to it). g_eq
     must be zero; g_in is bounded by :func:`node_labels`. ``r`` (3, N) is the
     weighted stance GDF ``sqrt(k) Q`` (zero for swing legs): ``J = sumsqr(r)``.
 
@@ -88,10 +96,12 @@ def node_function(machine: Machine, settings: Settings, stance, triple, basis) -
     legs = list(np.flatnonzero(stance))
     nz = node_layout(machine, stance, settings.formulation)
     X, U, q = ca.SX.sym("X", 12), ca.SX.sym("U", 6), ca.SX.sym("q", 3, n)
-    Z, P = ca.SX.sym("Z", nz), ca.SX.sym("P", 12 * n + 2)
+    Z, P = ca.SX.sym("Z", nz), ca.SX.sym("P", point_parameters(n))
     fp, fv, fa = (ca.reshape(P[i * 3 * n:(i + 1) * 3 * n], 3, n) for i in range(3))
     k = ca.reshape(P[9 * n:12 * n], 3, n)
     mu, fmin = P[12 * n], P[12 * n + 1]
+    normal = ca.reshape(P[12 * n + 2:15 * n + 2], 3, n)  # the ground normal under each foot
+    lift = P[15 * n + 2]  # the terrain's lift of the nominal body: the height bounds move with it
     zero = ca.SX.zeros(3, n)
     g_vec = ca.DM(machine.gravity)
     up = -g_vec / ca.norm_2(g_vec)
@@ -148,10 +158,10 @@ def node_function(machine: Machine, settings: Settings, stance, triple, basis) -
         g_eq.append((Msum - ex["E11"]) / Mg)
         out = {"gdf": ca.horzcat(*gdf_cols), "reactions": ca.horzcat(*F_cols), "cost": cost}
     g_in = []
-    for j in legs:
+    for j in legs:  # friction cone and minimum normal force about the ground's normal under the foot
         F = out["reactions"][:, j]
-        Fn = ca.dot(F, up)
-        Ft2 = ca.sumsqr(F - Fn * up)
+        Fn = ca.dot(F, normal[:, j])
+        Ft2 = ca.sumsqr(F - Fn * normal[:, j])
         g_in += [(Fn - fmin) / Mg, (mu * mu * Fn * Fn - Ft2) / (Mg * Mg)]
     eff = machine.limits("effort")
     vel = machine.limits("velocity")
@@ -161,7 +171,7 @@ def node_function(machine: Machine, settings: Settings, stance, triple, basis) -
                 g_in.append(out["gdf"][i, j] / eff[j, i])
             if settings.velocity_limits and np.isfinite(vel[j, i]):
                 g_in.append(dq[i, j] / vel[j, i])
-    g_in.append(ca.dot(X[0:3], up))
+    g_in.append(ca.dot(X[0:3], up) - lift)
     # tilt of the body from its nominal (level) attitude, whatever the vertical: cos(tilt) = up . R up
     g_in.append(ca.dot(up, ca.mtimes(ca_rpy_to_matrix(X[3:6]), up)))
     # the weighted stance GDF: J* = sumsqr(r) (the residual of the Gauss-Newton Hessian)

@@ -32,6 +32,8 @@ def make_result(problem: Problem, tr, x, status: dict) -> Result:
     if U.shape[1] == 12:  # linear accelerations on the intervals: their rates of change
         dU = (U[:, 6:12] - U[:, 0:6]) / np.diff(grid.times)[:, None]
         jerk = {"base_jerk": turn(dU[:, 0:3]), "base_angular_jerk": turn(dU[:, 3:6])}
+    if problem.program.terrain.kind != "flat":  # the ground's normals under the feet
+        jerk["ground_normal"] = turn(grid.normals)
     stance = wrap(grid.stance)
     summary = {"problem": _jsonable_problem(problem), "solver": dict(status),
                "formulation": problem.settings.formulation, "n_nodes": K + 1, "plan": plan_record(problem)}

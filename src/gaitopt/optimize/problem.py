@@ -49,6 +49,7 @@ TABLES = {
     "name": None, "description": None, "machine": None,
     "gait": ("pattern", "duty_factor", "offsets", "phases", "cycle_time", "speed", "step_length", "step_height",
              "n_cycles", "body_height", "nominal_q", "nominal_feet", "forward", "yaw_rate", "turn_radius"),
+    "terrain": ("type", "edge", "rise", "direction", "edge_margin", "angle", "origin", "spacing", "heights"),
     "constraints": ("mu", "min_normal_force", "body_height", "height_margin", "attitude", "effort_limits",
                     "velocity_limits"),
     "cost": ("weights", "regularization", "angular_velocity", "linear_acceleration", "angular_acceleration",
@@ -249,7 +250,8 @@ def problem_from_dict(raw: dict, file=None, name=None) -> Problem:
     check_machine_ranges(machine, file, "machine")
     name = check_name(str(name or (Path(file).stem if file else machine.name)), "name", file)
     nominal_q = _nominal_q(machine, gait.get("nominal_q"), file)
-    program = _program(machine, gait, nominal_q, file)
+    terrain = _table(raw, "terrain", file) if "terrain" in raw else None
+    program = _program(machine, gait, nominal_q, file, terrain)
     # constraints
     mu = _number(cons["mu"], file, "constraints.mu")
     fmin = _number(cons["min_normal_force"], file, "constraints.min_normal_force")
@@ -355,9 +357,10 @@ def _weights(machine: Machine, value, file) -> np.ndarray:
     raise _err(file, key, f"must be 'effort', 'uniform', a positive number or a table of joints, got {value!r}")
 
 
-def _program(machine: Machine, gait: dict, nominal_q, file):
-    from ..gait import ContactSchedule, GaitParameters, PhaseTable, make_program
+def _program(machine: Machine, gait: dict, nominal_q, file, terrain=None):
+    from ..gait import ContactSchedule, GaitParameters, GaitProgram, PhaseTable, make_program
     from ..gait.ik import LegIK
+    from ..gait.terrain import terrain_from_table
 
     feet = gait.get("nominal_feet")
     if feet is None:
@@ -399,6 +402,9 @@ def _program(machine: Machine, gait: dict, nominal_q, file):
                 raise _err(file, "gait.phases", "must be a list of {stance = [legs], duration = s}")
             table = ContactSchedule.from_sets([(p["stance"], p["duration"]) for p in ph], machine.leg_names)
         program = make_program(machine, table, params)
+        if terrain is not None:
+            ground = terrain_from_table(terrain, up=program.up, forward=program.forward)
+            program = GaitProgram(program.schedule, program.params, program.table, ground)
     except GaitError as e:
         raise ProblemFileError(e.reason, file=file, key=e.key or "gait", instant=e.instant) from None
     return program

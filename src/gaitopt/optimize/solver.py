@@ -379,7 +379,7 @@ def _violations(tr, x, lbg, ubg, gfun, top=10) -> list:
 def physical_violations(violations, result: Result, problem: Problem, points=None) -> list:
     """Violations in physical units (``amount`` and ``unit``), read off the plan at the violating point.
 
-    ``points`` holds the NLP's arrays at every evaluation point (``reactions``, ``gdf``, ``dq`` (P, N, 3) and
+    Forces are resolved about the ground's normal under the foot. ``points`` holds the NLP's arrays at every evaluation point (``reactions``, ``gdf``, ``dq`` (P, N, 3) and
     ``rpy`` (P, 3)); without it, the node rows of ``result`` are used and a violation between nodes keeps
     the NLP's normalised amount.
 
@@ -388,6 +388,8 @@ def physical_violations(violations, result: Result, problem: Problem, points=Non
     """
     m, st = problem.machine, problem.settings
     up = result.up
+    grid = problem.grid
+    normals = np.concatenate([grid.normals, grid.extra_normals])  # the ground's under every point's feet
     joints = {j.name: (a, i, j) for a, leg in enumerate(m.legs) for i, j in enumerate(leg.joints)}
     out = []
     for v in violations:
@@ -395,8 +397,10 @@ def physical_violations(violations, result: Result, problem: Problem, points=Non
         k, what = min(v["node"], result.n_nodes - 1), v["what"]
         unit = v.get("unit", "")
         arrays = {"reactions": result.reactions, "gdf": result.gdf, "dq": result.dq, "rpy": result.base_rpy}
+        ip = k % grid.n_intervals
         if points is not None and v.get("point", -1) >= 0:
             k, arrays = v["point"], points
+            ip = k
         elif what.endswith("(between nodes)"):  # no node row holds it: the NLP's own (normalised) amount
             v["unit"] = "(normalised)"
             out.append(v)
@@ -404,9 +408,9 @@ def physical_violations(violations, result: Result, problem: Problem, points=Non
         what = what.removesuffix(" (between nodes)")
         if what.startswith(("friction cone of leg ", "minimum normal force of leg ")):
             leg = m.leg_index(what.rsplit(" ", 1)[-1])
-            F = arrays["reactions"][k, leg]
-            fn = float(F @ up)
-            ft = float(np.linalg.norm(F - fn * up))
+            F, nrm = arrays["reactions"][k, leg], normals[ip, leg]
+            fn = float(F @ nrm)
+            ft = float(np.linalg.norm(F - fn * nrm))
             v["amount"] = ft - st.mu * fn if what.startswith("friction") else st.min_normal_force - fn
             unit = "N"
         elif what.startswith(("effort limit of joint ", "velocity limit of joint ")):

@@ -36,7 +36,7 @@ from ..machine.model import Machine
 from .grid import Grid
 from .integrator import integrator_function, linear_control_at, linear_integrator_function
 from .node import (BODY_ACCELERATIONS, FORMULATIONS, Settings, node_function, node_labels,  # noqa: F401
-                   node_layout, support_triple)
+                   node_layout, point_parameters, support_triple)
 
 
 @dataclass
@@ -102,11 +102,14 @@ def _point_arrays(grid: Grid) -> dict:
             "q_guess": np.concatenate([grid.q_guess, grid.extra_q_guess]),
             "interval": np.concatenate([np.arange(grid.n_intervals), grid.extra_interval]),
             "offset": np.concatenate([np.zeros(grid.n_intervals), grid.extra_offset]),
-            "time": np.concatenate([grid.times[:-1], grid.extra_times])}
+            "time": np.concatenate([grid.times[:-1], grid.extra_times]),
+            "normal": np.concatenate([grid.normals, grid.extra_normals]),
+            "lift": np.concatenate([grid.height_offset, grid.extra_height_offset])}
 
 
 def parameters(machine: Machine, settings: Settings, grid: Grid) -> np.ndarray:
-    """The NLP parameter vector: per point (K nodes, then M extra points) [foot pos, vel, acc, k, mu, f_min],
+    """The NLP parameter vector: per point (K nodes, then M extra points) [foot pos, vel, acc, k, mu, f_min,
+    ground normals, body lift] (:func:`gaitopt.optimize.node.point_parameters`),
     then h (K), the periodic shift (3), the extra points' offsets into their intervals (M), the periodic
     rotation (9, column-major), the yaw increment over the horizon (1) and the nominal yaw at the nodes (K)
     (a turning program's; the identity and zeros straight), and the scale of the objective J_ref (1:
@@ -114,7 +117,8 @@ def parameters(machine: Machine, settings: Settings, grid: Grid) -> np.ndarray:
     pts = _point_arrays(grid)
     k = np.asarray(settings.weights, dtype=float).reshape(-1)
     P = [np.concatenate([pts["foot_pos"][i].reshape(-1), pts["foot_vel"][i].reshape(-1),
-                         pts["foot_acc"][i].reshape(-1), k, [settings.mu, settings.min_normal_force]])
+                         pts["foot_acc"][i].reshape(-1), k, [settings.mu, settings.min_normal_force],
+                         pts["normal"][i].reshape(-1), [pts["lift"][i]]])
          for i in range(len(pts["time"]))]
     turn = [np.asarray(grid.rotation, float).reshape(-1, order="F"), [grid.period_yaw], grid.body_rpy[:-1, 2]]
     return np.concatenate([np.concatenate(P), np.diff(grid.times), grid.shift, grid.extra_offset, *turn, [1.0]])
@@ -131,7 +135,7 @@ def build(machine: Machine, settings: Settings, grid: Grid, symbolic: str = "MX"
     n, K, M = machine.n_legs, grid.n_intervals, grid.n_extra
     linear, nu = settings.body_acceleration == "linear", settings.n_controls
     S = int(settings.sub_instants)
-    nP = 12 * n + 2
+    nP = point_parameters(n)
     pts = _point_arrays(grid)
     NP = K + M
     SYM = ca.SX if symbolic == "SX" else ca.MX
@@ -343,6 +347,19 @@ def initial_guess(tr: Transcription, X=None, U=None, q=None) -> np.ndarray:
     x0[tr.slices["U"]] = np.asarray(U).reshape(-1)
     x0[tr.slices["q"]] = (grid.q_guess if q is None else np.asarray(q)).reshape(-1)
     x0[tr.slices["q_extra"]] = grid.extra_q_guess.reshape(-1)
+    if tr.settings.body_acceleration == "linear" and grid.n_extra:
+        # the cubic between the nodes is not the program's own body profile: the extra points' joints follow
+        # the body the NLP integrates there (the nominal then is one consistent state at every point)
+        from ..gait.ik import LegIK
+
+        ik = LegIK(tr.machine)
+        Xp, _, _ = point_states(tr, x0)
+        qe = grid.extra_q_guess.copy()
+        for e in range(grid.n_extra):
+            qq, err = ik.solve(Xp[K + e, 0:3], Xp[K + e, 3:6], grid.extra_foot_pos[e], qe[e])
+            if err.max() <= 1e-9:
+                qe[e] = qq
+        x0[tr.slices["q_extra"]] = qe.reshape(-1)
     if any(info["nz"] for _, _, info in tr.groups):
         ana = build_analytic_evaluator(tr)  # the extras start at the analytic optimum of each node
         gdf = ana(x0)
@@ -395,7 +412,7 @@ def build_analytic_evaluator(tr: Transcription):
     s = replace(tr.settings, formulation="analytic")
     n = tr.machine.n_legs
     P = parameters(tr.machine, s, tr.grid)
-    nP = 12 * n + 2
+    nP = point_parameters(n)
     funcs = {}
 
     def run(x):

@@ -14,7 +14,8 @@ normal force         min F_n over stance feet [N]           F_n < f_min - tol ma
 joint position       joint nearest (or past) a stop         past a stop by > tol x range
 joint velocity       max |dq| / velocity limit              usage > 1 + tol
 effort               max |Q| / effort limit                 usage > 1 + tol
-body height          height along up [m]                    outside bounds by > tol x (hi - lo)
+body height          height along up over the terrain's     outside bounds by > tol x (hi - lo)
+                     lift of the nominal body [m]
 body tilt            angle between body up and up [rad]     > bound (1 + tol)
 motion condition     worst residual of a two-, one- or no-  > tol x M |g| (force) or
                      leg phase [N m or N]                   tol x M |g| L (moment)
@@ -200,7 +201,9 @@ def dense_check(result, samples: int = 10, tol: float = 0.01, dense_result=None)
             joints[3 * j + i], k, (u - 1.0 - tol).reshape(T, -1).max(axis=1))
     # body
     lo_h, hi_h = rec["height_bounds"]
-    hgt = d.base_position @ up
+    from .sampling import plan_of  # the body's height over the terrain's lift of the nominal body
+
+    hgt = d.base_position @ up - plan_of(result).program.body_height_offset(d.time)
     past = np.maximum(hgt - hi_h, lo_h - hgt)
     k = int(np.argmax(past))
     span = hi_h - lo_h if np.isfinite(hi_h - lo_h) else 1.0

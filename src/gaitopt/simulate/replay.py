@@ -188,11 +188,11 @@ def replay(result, cycles: int = 2, *, kp: float | None = None, kd: float | None
     mu = result.summary.get("plan", {}).get("mu", result.mu)
     if mu is None:
         raise GaitoptError("the result has no friction coefficient mu", key="plan.mu")
-    if sim is None:
-        sim = build_model(result.machine, float(mu), effort_limited=effort_limited)
+    program = program_from_dict(result.summary["plan"]["program"])
+    if sim is None:  # on the plan's own ground
+        sim = build_model(result.machine, float(mu), effort_limited=effort_limited, terrain=program.terrain)
     if table is None:
         table = PlanTable.from_result(result, sim.model.opt.timestep, rate)
-    program = program_from_dict(result.summary["plan"]["program"])
     up, fwd = sim.up, np.asarray(program.forward, float)
     L = _leg_length(sim, table)
     kp_a, kd_a, kp_r, kd_r = default_gains(result.machine, L, kp, kd)
