@@ -261,13 +261,29 @@ def test_foot_velocity_and_acceleration_follow_program(case):
     assert np.abs(case.foot_vel[r.stance]).max() <= 1e-6, "a stance foot moves"
 
 
+def slope_normal(problem):
+    """The ground's normal of a problem on a slope, in closed form from its [terrain] table (its angle and
+    rising direction); ``up`` on flat ground."""
+    up = np.asarray(problem.grid.up, float)
+    t = problem.raw.get("terrain")
+    if not t or t.get("type", "flat") == "flat":
+        return up
+    assert t["type"] == "slope", "the tests know slopes and flat ground"
+    d = np.asarray(t.get("direction", problem.program.forward), float)
+    d = (d - (d @ up) * up) / np.linalg.norm(d - (d @ up) * up)
+    n = up - math.tan(t["angle"]) * d
+    return n / np.linalg.norm(n)
+
+
 def test_friction_cones(case):
+    """Friction cones and the minimum normal force about the ground's normal (closed form on a slope)."""
     r, s = case.result, case.problem.settings
     up = case.problem.grid.up
     assert np.allclose(r.up, up) and r.mu == s.mu
+    n = slope_normal(case.problem)
     F = r.reactions
-    fn = F @ up
-    ft = np.linalg.norm(F - fn[..., None] * up, axis=-1)
+    fn = F @ n
+    ft = np.linalg.norm(F - fn[..., None] * n, axis=-1)
     scale = np.maximum(1.0, np.linalg.norm(F, axis=-1))
     st = r.stance
     excess = (ft - s.mu * fn) / scale
@@ -291,10 +307,24 @@ def test_joint_limits(case):
         assert ratio.max() <= 1 + REL, f"|gdf| = {ratio.max():.6g} x the effort limit"
 
 
+def test_stance_feet_on_the_terrain(case):
+    """On a slope, Pinocchio's stance feet stand on the plane h = tan(angle) (p . direction) (closed form)."""
+    t = case.problem.raw.get("terrain")
+    if not t:
+        pytest.skip("flat ground")
+    up = np.asarray(case.problem.grid.up, float)
+    n = slope_normal(case.problem)
+    st = case.result.stance
+    # a point p is on the plane through the origin with normal n when p . n = 0
+    off = np.abs(case.feet @ n)[st]
+    assert off.max() <= 1e-6, f"a stance foot is {off.max():.3g} m off the slope"
+    assert np.abs(n @ up - math.cos(t["angle"])) < 1e-12
+
+
 def test_body_bounds(case):
     r, s = case.result, case.problem.settings
     up = case.problem.grid.up
-    h = r.base_position @ up
+    h = r.base_position @ up - case.problem.program.body_height_offset(r.time)
     lo, hi = s.height_bounds
     assert np.all(h >= lo - REL) and np.all(h <= hi + REL), f"body height {h.min():.4g}..{h.max():.4g}"
     # the rpy pitch is kept away from its singularity
