@@ -207,7 +207,7 @@ def _nominal_rpy(problem, t) -> np.ndarray:
         return out
     up = prog.up
     if abs(abs(up[2]) - 1.0) > 1e-12:
-        raise ProblemFileError(f"a turning gait needs the vertical along +-Z (up is {up.tolist()}): the body's "
+        raise ProblemFileError(f"a turning gait needs the vertical along +-Z (up is {(up + 0.0).tolist()}): the body's "
                                "roll-pitch-yaw angles repeat up to the turn only about Z", file=problem.file,
                                key="gait.yaw_rate")
     out[:, 2] = np.sign(up[2]) * prog.body_heading(t)
