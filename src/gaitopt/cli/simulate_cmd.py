@@ -19,7 +19,8 @@ def _add_simulate(subparsers):
                     "the planned distance (and turned 90 %% of a planned turn; on the spot the turn only) without "
                     "falling, 1 otherwise. Needs mujoco: pip install 'gaitopt[sim]'.")
     p.add_argument("result", type=Path, metavar="RESULT_DIR")
-    p.add_argument("--cycles", type=int, default=2, metavar="N", help="periods of the plan to walk (default 2)")
+    p.add_argument("--cycles", type=int, default=None, metavar="N",
+                   help="periods of the plan to walk (default 2; a plan that starts or stops: once)")
     p.add_argument("--kp", type=float, default=None, metavar="KP",
                    help="joint stiffness [N m/rad] (prismatic joints: KP / L^2 [N/m]; default 0.5 M g L)")
     p.add_argument("--kd", type=float, default=None, metavar="KD",
@@ -38,7 +39,7 @@ def _run_simulate(args) -> int:
     from ..results.result import load_result
     from ..simulate.model import require_mujoco
 
-    if args.cycles < 1:
+    if args.cycles is not None and args.cycles < 1:
         raise GaitoptError(f"--cycles must be an integer >= 1, got {args.cycles}")
     require_mujoco()
     from ..simulate.checks import inertia_errors, inverse_dynamics_errors
@@ -52,9 +53,12 @@ def _run_simulate(args) -> int:
     try:
         from ..gait.serialize import program_from_dict
 
-        ground = program_from_dict(res.summary["plan"]["program"]).terrain if "plan" in res.summary else None
+        program = program_from_dict(res.summary["plan"]["program"]) if "plan" in res.summary else None
+        ground = None if program is None else program.terrain
         sim = build_model(res.machine, float(mu), effort_limited=args.effort_limited, terrain=ground)
-        rep = replay(res, args.cycles, kp=args.kp, kd=args.kd, effort_limited=args.effort_limited, sim=sim)
+        periodic = program is None or program.periodic
+        cycles = args.cycles if args.cycles is not None else (2 if periodic else 1)
+        rep = replay(res, cycles, kp=args.kp, kd=args.kd, effort_limited=args.effort_limited, sim=sim)
     except GaitoptError as e:
         if e.file is not None or isinstance(e, SolveError):
             raise

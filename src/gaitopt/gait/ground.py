@@ -31,15 +31,17 @@ __all__ = ["foot_lift", "body_lift", "cycle_rise", "check_swing_clearance"]
 RISE_TOL = 1e-9
 
 
-def foot_lift(terrain, plans, cycle, local, phase):
+def foot_lift(terrain, plans, cycle, local, phase, remap=None):
     """Lift of every foot by the terrain: ``(lift, dlift, ddlift, normal)``, (K, N) [m, m/s, m/s^2] along up
     and (K, N, 3) the ground normal under the foot (at the foothold in stance; at the foothold it reaches
-    while swinging). Legs that never stand are not lifted."""
+    while swinging). Legs that never stand are not lifted. ``remap(j, points)`` moves leg j's footholds (a
+    start or a stop)."""
     K, N = len(local), len(plans)
     lift, dlift, ddlift = np.zeros((K, N)), np.zeros((K, N)), np.zeros((K, N))
     normal = np.broadcast_to(np.asarray(terrain.up, float), (K, N, 3)).copy()
     for j, plan in enumerate(plans):
-        sw, tau, dur, A, B = leg_runs_at(plan, cycle, local, phase)
+        sw, tau, dur, A, B = leg_runs_at(plan, cycle, local, phase,
+                                         None if remap is None else (lambda pts, j=j: remap(j, pts)))
         if plan.mode == "air":
             continue
         hA, nA = terrain.height_and_normal(A)

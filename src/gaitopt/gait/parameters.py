@@ -10,6 +10,7 @@ import numpy as np
 
 from .checks import check_feet, check_n_cycles, check_real, check_unit
 from ..errors import GaitError
+from .startstop import check_boundaries
 from .turning import resolve_turn
 
 __all__ = ["GaitParameters"]
@@ -63,6 +64,11 @@ class GaitParameters:
         left), ``w = v / turn_radius``; needs a non-zero speed. Give
         ``yaw_rate`` or ``turn_radius`` (or both, consistent); the other is
         derived (None without a path radius).
+    start, stop : {"periodic", "rest", "free"}
+        What the program does at its ends (:mod:`gaitopt.gait.startstop`): "periodic" (both, the default:
+        the horizon repeats), or each "rest" (the nominal speed ramps from or to zero over the first or
+        last cycle; the NLP holds the body at rest there: zero twist and accelerations) or "free" (the
+        steady speed; the NLP leaves the state there free).
     """
 
     cycle_time: float
@@ -78,6 +84,8 @@ class GaitParameters:
     gravity: float | None = None
     yaw_rate: float | None = None
     turn_radius: float | None = None
+    start: str = "periodic"
+    stop: str = "periodic"
 
     def __post_init__(self):
         T = check_real(self.cycle_time, "gait.cycle_time", "cycle time")
@@ -119,6 +127,7 @@ class GaitParameters:
         if up is not None and abs(float(np.dot(fwd, up))) > 1e-9:
             raise GaitError(f"forward {fwd.tolist()} is not perpendicular to up {up.tolist()}", key="gait.forward")
         w, rad = resolve_turn(v, self.yaw_rate, self.turn_radius)
+        check_boundaries(self.start, self.stop, n, w)
         for name, value in (("yaw_rate", w), ("turn_radius", rad), ("cycle_time", T), ("step_height", h),
                             ("n_cycles", n), ("speed", v), ("step_length", L), ("body_height", bh),
                             ("duty_factor", beta),

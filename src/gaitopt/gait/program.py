@@ -15,11 +15,12 @@ from ..errors import GaitError
 from .parameters import GaitParameters  # noqa: F401 (gaitopt.gait.program.GaitParameters)
 from .phases import PhaseTable, pattern
 from .schedule import ContactSchedule, NodeGrid
-from .swing import LegPlan, leg_excursion, leg_motion, plan_leg
+from .swing import LegPlan, leg_excursion, leg_motion, leg_runs_at, plan_leg, swing_motion
 from .turning import ArcMotion, about_up
 from .vertical import vertical_motion, vertical_profile
 from .ground import body_lift, check_swing_clearance, cycle_rise, foot_lift
 from .terrain import Terrain
+from .startstop import SpeedProfile
 
 
 # --- programs ------------------------------------------------------------------------------
@@ -85,6 +86,7 @@ class GaitProgram:
     _vertical: tuple = field(init=False, repr=False)
     _arc: ArcMotion | None = field(init=False, repr=False)
     _rise: float = field(init=False, repr=False, default=0.0)
+    _speed: SpeedProfile | None = field(init=False, repr=False, default=None)
 
     def __post_init__(self):
         if not isinstance(self.schedule, ContactSchedule):
@@ -105,6 +107,12 @@ class GaitProgram:
         object.__setattr__(self, "_arc", arc)
         object.__setattr__(self, "_plans", tuple(self._plan(j) for j in range(N)))
         object.__setattr__(self, "_vertical", vertical_profile(self.schedule, p.gravity))
+        speed = None
+        if p.start != "periodic":
+            if self.flight_phases:
+                raise GaitError("a gait with flight phases cannot start or stop at rest yet", key="gait.start")
+            speed = SpeedProfile(p.speed, T, p.n_cycles, p.start, p.stop)
+        object.__setattr__(self, "_speed", speed)
         if self.terrain is None:
             object.__setattr__(self, "terrain", Terrain(up=tuple(self.up)))
         elif not isinstance(self.terrain, Terrain):
@@ -254,6 +262,11 @@ class GaitProgram:
         u = self.up
         o, do, ddo = self._body_lift(t)
         z, dz, ddz = z + o, dz + do, ddz + ddo
+        if self._speed is not None:  # a start or a stop: the ramped speed
+            X, V, A = self._speed.motion(t)
+            f = self.forward
+            return (self.body_height * u + X[..., None] * f + z[..., None] * u, V[..., None] * f + dz[..., None] * u,
+                    A[..., None] * f + ddz[..., None] * u)
         if self._arc is not None:
             P, V, A = self._arc.offset(t)
             return self.body_height * u + P + z[..., None] * u, V + dz[..., None] * u, A + ddz[..., None] * u
@@ -268,7 +281,12 @@ class GaitProgram:
             z = np.zeros(t.shape)
             return z, z, z.copy()
         n = self.nominal_feet_body + self.body_height * self.up  # the nominal foot points, on the flat ground
-        if self._arc is None:
+        if self._speed is not None:
+            X, V, A = self._speed.motion(t)
+            f = self.forward
+            pts = n + X[..., None, None] * f
+            vel, acc = np.broadcast_to(V[..., None, None] * f, pts.shape), np.broadcast_to(A[..., None, None] * f, pts.shape)
+        elif self._arc is None:
             pts = n + (t[..., None] * self.speed)[..., None, :] * self.forward
             vel = np.broadcast_to(self.speed * self.forward, pts.shape)
             acc = np.zeros(pts.shape)
@@ -293,7 +311,8 @@ class GaitProgram:
         if self.terrain.kind == "flat":
             return np.broadcast_to(self.up, t.shape + (self.n_legs, 3)).copy()
         cyc, local, phase = self.schedule.locate(t.reshape(-1))
-        return foot_lift(self.terrain, self._plans, cyc, local, phase)[3].reshape(t.shape + (self.n_legs, 3))
+        return foot_lift(self.terrain, self._plans, cyc, local, phase, self._remap)[3].reshape(
+            t.shape + (self.n_legs, 3))
 
     def body_heading(self, t) -> np.ndarray:
         """The nominal heading ``psi(t) = w t`` [rad] about ``up``, shape of ``t``."""
@@ -333,15 +352,50 @@ class GaitProgram:
         K, N = tf.size, self.n_legs
         pos, vel, acc = np.zeros((K, N, 3)), np.zeros((K, N, 3)), np.zeros((K, N, 3))
         stance = self.schedule.mask_array[phase]
+        remap = self._remap
         for j, plan in enumerate(self._plans):
-            pos[:, j], vel[:, j], acc[:, j] = leg_motion(plan, tf, cyc, local, phase, self.step_height, self.up)
+            if remap is None:
+                pos[:, j], vel[:, j], acc[:, j] = leg_motion(plan, tf, cyc, local, phase, self.step_height, self.up)
+            else:  # a start or a stop: the footholds of the ramped body (gaitopt.gait.startstop)
+                pos[:, j], vel[:, j], acc[:, j] = self._ramped_leg(j, tf, cyc, local, phase)
         if self.terrain is not None and self.terrain.kind != "flat":
-            lift, dlift, ddlift, _ = foot_lift(self.terrain, self._plans, cyc, local, phase)
+            lift, dlift, ddlift, _ = foot_lift(self.terrain, self._plans, cyc, local, phase, remap)
             pos, vel, acc = pos + lift[..., None] * self.up, vel + dlift[..., None] * self.up, \
                 acc + ddlift[..., None] * self.up
         shape = t.shape
         return (pos.reshape(shape + (N, 3)), vel.reshape(shape + (N, 3)), acc.reshape(shape + (N, 3)),
                 stance.reshape(shape + (N,)))
+
+    @property
+    def periodic(self) -> bool:
+        """Whether the program repeats (``start = stop = "periodic"``) rather than starting or ending at rest
+        or free."""
+        return self._speed is None and self.params.start == "periodic"
+
+    @property
+    def boundary(self) -> tuple:
+        """``(start, stop)``: what the program does at its ends (:mod:`gaitopt.gait.startstop`)."""
+        return self.params.start, self.params.stop
+
+    @property
+    def _remap(self):
+        """The footholds' remap of a start or stop (None when periodic)."""
+        if self._speed is None:
+            return None
+        homes = np.array([pl.home for pl in self._plans])
+        return lambda j, pts: self._speed.remap(pts, homes[j], self.forward)
+
+    def _ramped_leg(self, j, t, cyc, local, phase):
+        plan = self._plans[j]
+        if plan.mode == "air":  # rides above its home point with the body
+            X, V, A = self._speed.motion(t)
+            f = self.forward
+            return (plan.home + self.step_height * self.up + X[:, None] * f, V[:, None] * f, A[:, None] * f)
+        sw, tau, dur, a, b = leg_runs_at(plan, cyc, local, phase, lambda pts: self._remap(j, pts))
+        pos, vel, acc = a.copy(), np.zeros(a.shape), np.zeros(a.shape)
+        if np.any(sw):
+            pos[sw], vel[sw], acc[sw] = swing_motion(tau[sw], dur[sw], a[sw], b[sw], self.step_height, self.up)
+        return pos, vel, acc
 
     def feet_in_body(self, t):
         """Foot motion relative to the nominal body, in body axes (= world axes at identity attitude; turning,
@@ -386,6 +440,8 @@ class GaitProgram:
                     if t1 > 1e-12 * T and t0 < D - 1e-12 * T:
                         F = (plan.run_feet[r, 0] + c * self.stride * self.forward if self._arc is None else
                              self._arc.transform(c, plan.run_feet[r, 0]))
+                        if self._speed is not None:
+                            F = self._remap(self.leg_names.index(name), F)
                         out.append(Foothold(name, t0, t1, F + self.terrain.height(F) * self.up))
         return tuple(sorted(out, key=lambda f: (f.t_start, self.leg_names.index(f.leg))))
 

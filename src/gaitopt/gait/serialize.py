@@ -32,6 +32,8 @@ def program_to_dict(program: GaitProgram) -> dict:
         params[k] = [list(r) for r in v] if k == "nominal_feet" else (list(v) if isinstance(v, tuple) else v)
     if p.yaw_rate != 0.0:  # a turning program (a straight one's record stays as it was)
         params["yaw_rate"] = p.yaw_rate
+    if p.start != "periodic":  # a program that starts or stops
+        params["start"], params["stop"] = p.start, p.stop
     out = {"schema": PROGRAM_SCHEMA, "leg_names": list(sch.leg_names), "boundaries": list(sch.boundaries),
            "masks": [list(m) for m in sch.masks], "params": params}
     if program.terrain.kind != "flat":  # a program on terrain (a flat one's record stays as it was)
@@ -56,7 +58,9 @@ def program_from_dict(record: dict) -> GaitProgram:
         sch = ContactSchedule(tuple(record["leg_names"]), tuple(record["boundaries"]),
                               tuple(tuple(m) for m in record["masks"]))
         params = GaitParameters(**{k: record["params"][k] for k in _PARAMS},
-                                yaw_rate=record["params"].get("yaw_rate"))
+                                yaw_rate=record["params"].get("yaw_rate"),
+                                start=record["params"].get("start", "periodic"),
+                                stop=record["params"].get("stop", "periodic"))
         t = record.get("table")
         table = None if t is None else PhaseTable(tuple(t["leg_names"]), t["duty_factor"], tuple(t["offsets"]),
                                                   t["name"])

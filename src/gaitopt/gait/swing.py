@@ -337,7 +337,7 @@ def _turning_excursion(plan: LegPlan, home, height, up) -> float:
     return worst
 
 
-def leg_runs_at(plan: LegPlan, cycle, local, phase):
+def leg_runs_at(plan: LegPlan, cycle, local, phase, remap=None):
     """Where one leg is in its run at located times (as :func:`leg_motion` locates them).
 
     Returns
@@ -348,6 +348,8 @@ def leg_runs_at(plan: LegPlan, cycle, local, phase):
     start, end : ndarray (K, 3)
         The footholds the run leaves and reaches [m], world frame, on the flat ground of the program (equal
         in stance). A leg that never stands ("air") reports no run: ``swing`` all False, ``start`` NaN.
+        ``remap`` (a function of (K, 3) points) moves both footholds (a start or a stop,
+        :meth:`gaitopt.gait.startstop.SpeedProfile.remap`).
     """
     K = len(local)
     if plan.mode == "air":
@@ -362,5 +364,9 @@ def leg_runs_at(plan: LegPlan, cycle, local, phase):
     c = np.asarray(cycle)
     if plan.motion is None:
         feet += (c[:, None] * plan.stride)[:, None, :]
-        return sw, tau, dur, feet[:, 0], feet[:, 1]
-    return sw, tau, dur, plan.motion.transform(c, feet[:, 0]), plan.motion.transform(c, feet[:, 1])
+        a, b = feet[:, 0], feet[:, 1]
+    else:
+        a, b = plan.motion.transform(c, feet[:, 0]), plan.motion.transform(c, feet[:, 1])
+    if remap is not None:
+        a, b = remap(a), remap(b)
+    return sw, tau, dur, a, b

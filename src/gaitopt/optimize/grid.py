@@ -85,6 +85,9 @@ class Grid:
     #: ``up``, flat ground); (K,) and (M,): the terrain's lift of the nominal body there [m] (None: zero).
     normals: np.ndarray = None
     extra_normals: np.ndarray = None
+    #: ``(start, stop)`` of the program (:mod:`gaitopt.gait.startstop`): ("periodic", "periodic"), or each
+    #: "rest" or "free".
+    boundary: tuple = ("periodic", "periodic")
     height_offset: np.ndarray = None
     extra_height_offset: np.ndarray = None
     #: (3, 3) the rotation of the horizon's periodicity (a turning program's turn over its cycles, about the
@@ -122,6 +125,20 @@ class Grid:
                                 ("extra_foot_vel", z3), ("extra_foot_acc", z3), ("extra_q_guess", z3),
                                 ("extra_weight", np.zeros(0))):
                 object.__setattr__(self, name, value)
+
+    @property
+    def periodic(self) -> bool:
+        """Whether the horizon repeats (its last node is the periodic image of the first)."""
+        return self.boundary[0] == "periodic"
+
+    def end_point(self) -> int:
+        """Index of the extra point at the end of the horizon (the left limit of the last interval)."""
+        K = self.n_intervals
+        h = self.times[K] - self.times[K - 1]
+        for e in range(self.n_extra):
+            if self.extra_interval[e] == K - 1 and abs(self.extra_offset[e] - h) <= 1e-12 * max(1.0, h):
+                return e
+        raise ValueError("the grid has no point at the end of its horizon")
 
     @property
     def n_intervals(self) -> int:
@@ -212,7 +229,7 @@ def build_grid(problem):
     return Grid(t, stance, np.asarray(ng.phase_index), pos, vel, acc, bp, bv, q, prog.cycle_motion(prog.n_cycles)[1],
                 prog.up, ks, ss, np.array(st, bool).reshape(-1, m.n_legs), epos, evel, eacc, eq, np.array(wt, float),
                 body_acc=prog.body_motion(0.5 * (t[:-1] + t[1:]))[2], body_acc_nodes=prog.body_motion(t)[2],
-                **turn, **ground)
+                boundary=prog.boundary, **turn, **ground)
 
 
 def _nominal_rpy(problem, t) -> np.ndarray:

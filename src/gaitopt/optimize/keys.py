@@ -124,6 +124,11 @@ KEYS: dict[str, Key] = {k.name: k for k in (
        "left); with speed 0 a turn on the spot (or give turn_radius)"),
     _k("gait.turn_radius", "float", "m", (-1e3, 1e3), None, "signed radius of the body's path (positive: centre "
        "on the left), yaw_rate = speed / turn_radius; needs a speed (or give yaw_rate)"),
+    _k("gait.start", "str", "", None, "periodic", "what the program does at its start: periodic (with "
+       "stop periodic: the horizon repeats), rest (the body speeds up from rest over the first cycle; the NLP "
+       "starts at rest) or free", choices=("periodic", "rest", "free")),
+    _k("gait.stop", "str", "", None, "periodic", "what the program does at its end: periodic, rest (the body "
+       "slows to rest over the last cycle; the NLP ends at rest) or free", choices=("periodic", "rest", "free")),
     _k("gait.forward", "array", "", (-1e3, 1e3), [1.0, 0.0, 0.0], "direction of travel in the body frame "
        "(3 numbers, normalised)"),
     # terrain

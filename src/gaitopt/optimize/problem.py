@@ -48,7 +48,8 @@ from .keys import KEYS, MAX_DEPTH, check_depth, check_name, check_number, check_
 TABLES = {
     "name": None, "description": None, "machine": None,
     "gait": ("pattern", "duty_factor", "offsets", "phases", "cycle_time", "speed", "step_length", "step_height",
-             "n_cycles", "body_height", "nominal_q", "nominal_feet", "forward", "yaw_rate", "turn_radius"),
+             "n_cycles", "body_height", "nominal_q", "nominal_feet", "forward", "yaw_rate", "turn_radius",
+             "start", "stop"),
     "terrain": ("type", "edge", "rise", "direction", "edge_margin", "angle", "origin", "spacing", "heights"),
     "constraints": ("mu", "min_normal_force", "body_height", "height_margin", "attitude", "effort_limits",
                     "velocity_limits"),
@@ -381,7 +382,8 @@ def _program(machine: Machine, gait: dict, nominal_q, file, terrain=None):
             speed=gait.get("speed"), step_length=gait.get("step_length"), n_cycles=gait.get("n_cycles", 1),
             body_height=gait.get("body_height"), duty_factor=gait.get("duty_factor"),
             forward=gait.get("forward", (1.0, 0.0, 0.0)), yaw_rate=gait.get("yaw_rate"),
-            turn_radius=gait.get("turn_radius"))
+            turn_radius=gait.get("turn_radius"), start=gait.get("start", "periodic"),
+            stop=gait.get("stop", "periodic"))
         given = [k for k in ("pattern", "offsets", "phases") if k in gait]
         if len(given) != 1:
             raise _err(file, "gait.pattern", "give exactly one of pattern, offsets (with duty_factor) or phases")

@@ -185,21 +185,30 @@ def build(machine: Machine, settings: Settings, grid: Grid, symbolic: str = "MX"
     # labels: (what, lower, upper, node or interval, time [s], point index or -1)
     labels = [(f"continuity of the body state at node {i + 1}", 0.0, 0.0, i + 1, float(grid.times[i + 1]), -1)
               for i in range(K) for _ in range(12)]
-    if turning:  # periodic up to the turn about the vertical: X_K = g(X_0)
+    u_end = Us[6:12, K - 1] if linear else Us[0:6, K - 1]  # the accelerations at the end of the horizon
+    if not grid.periodic:  # a start or a stop: the ends at rest (zero twist and accelerations) or free
+        start, stop = grid.boundary
+        for end, node, acc, t_end in (("initial", 0, Us[0:6, 0], grid.times[0]), ("final", K, u_end, grid.times[K])):
+            if (start if end == "initial" else stop) == "rest":
+                g += [Xs[6:12, node], acc]
+                labels += [(f"{end} state at rest: twist", 0.0, 0.0, node, float(t_end), -1)] * 6
+                labels += [(f"{end} state at rest: accelerations", 0.0, 0.0, node, float(t_end), -1)] * 6
+    elif turning:  # periodic up to the turn about the vertical: X_K = g(X_0)
         g.append(Xs[:, K] - ca.vertcat(ca.mtimes(Rg, Xs[0:3, 0]) + shift, Xs[3:5, 0], Xs[5, 0] + dyaw,
                                        ca.mtimes(Rg, Xs[6:9, 0]), ca.mtimes(Rg, Xs[9:12, 0])))
     else:
         g.append(Xs[:, K] - ca.vertcat(Xs[0:3, 0] + shift, Xs[3:12, 0]))
-    labels += [("periodicity of the body state", 0.0, 0.0, K, float(grid.times[K]), -1)] * 12
-    n_dyn = 12 * (K + 1)
+    if grid.periodic:
+        labels += [("periodicity of the body state", 0.0, 0.0, K, float(grid.times[K]), -1)] * 12
     if linear:  # the accelerations are continuous at the nodes inside a phase (and at the period)
-        joins = [k for k in range(K) if np.array_equal(grid.stance[k], grid.stance[k - 1])]
+        joins = [k for k in range(K) if np.array_equal(grid.stance[k], grid.stance[k - 1])
+                 and (k > 0 or grid.periodic)]
         if joins:  # the next cycle starts turned with the program
             starts = ca.horzcat(*[rot6(Us[0:6, k]) if k == 0 else Us[0:6, k] for k in joins])
             g.append(ca.vec(starts - Us[6:12, [(k - 1) % K for k in joins]]))
             labels += [(f"continuity of the body acceleration at node {k}", 0.0, 0.0, k, float(grid.times[k]), -1)
                        for k in joins for _ in range(6)]
-            n_dyn += 6 * len(joins)
+    n_dyn = int(sum(v.shape[0] for v in g))
     J = 0
     evals = []
     group_info = []
@@ -264,6 +273,8 @@ def build(machine: Machine, settings: Settings, grid: Grid, symbolic: str = "MX"
         dU = ca.horzcat(Us[6:12, :] - Us[0:6, :], ca.horzcat(Us[0:6, 1:], rot6(Us[0:6, 0])) - Us[6:12, :])
     else:
         dU = ca.horzcat(Us[:, 1:], rot6(Us[:, 0])) - Us
+    if not grid.periodic:  # no wrap from the end to the start
+        dU = dU[:, :-1] if not linear else ca.horzcat(Us[6:12, :] - Us[0:6, :], Us[0:6, 1:] - Us[6:12, :-1])
     scale = ca.DM([1 / g_acc] * 3 + [0.1 / g_acc] * 3)
     reg = settings.regularization * ca.sumsqr(ca.diag(scale) @ dU) / K
     w_om, w_acc, w_eps, w_yaw = (float(v) for v in settings.body_weights)

@@ -170,15 +170,20 @@ def sample(result, times):
         An instant outside the plan, a result without a plan record, or a foot out of reach.
     """
     k, s, t = _locate(result, times)
-    stance = plan_of(result).program.stance_at(t)
+    program = plan_of(result).program
+    stance = program.stance_at(t)
     tn = result.time
     end = t >= tn[-1] - 1e-12 * max(1.0, float(abs(tn[-1])))
+    if not program.periodic:  # the plan ends there: the left limit of its last interval
+        stance[end] = result.stance[-2]
+        return _evaluate(result, k, s, t, stance)
     return _evaluate(result, k, s, t, stance, restart=end)
 
 
 def dense(result, per_interval: int = 10):
     """The plan at ``per_interval`` equally spaced instants of every shooting interval, and both sides of
-    every stance switch (two rows at the switch time, the left limit first), and the final instant.
+    every stance switch (two rows at the switch time, the left limit first), and the final instant (the
+    next cycle's start of a periodic plan, the left limit of the last interval of one that starts or stops).
 
     Parameters
     ----------
@@ -203,9 +208,12 @@ def dense(result, per_interval: int = 10):
         nxt = plan.program.stance_at(np.array([tn[k + 1]]))[0]
         if k == K - 1 or np.any(nxt != mask):  # left limit at the end of a phase (and of the plan)
             ks.append(k), ss.append(h), ts.append(tn[k + 1]), st.append(mask)
-    ks.append(K - 1), ss.append(tn[K] - tn[K - 1]), ts.append(tn[K])
-    st.append(plan.program.stance_at(np.array([tn[K]]))[0])
-    out = _evaluate(result, np.array(ks), np.array(ss), np.array(ts), np.array(st, dtype=bool), restart=np.arange(len(ts)) == len(ts) - 1)
+    restart = np.zeros(len(ts), bool)
+    if plan.program.periodic:  # the next cycle's start (a plan that starts or stops ends at its left limit)
+        ks.append(K - 1), ss.append(tn[K] - tn[K - 1]), ts.append(tn[K])
+        st.append(plan.program.stance_at(np.array([tn[K]]))[0])
+        restart = np.arange(len(ts)) == len(ts) - 1
+    out = _evaluate(result, np.array(ks), np.array(ss), np.array(ts), np.array(st, dtype=bool), restart=restart)
     # where each row lies on the grid: (interval, offset); the last row is the next cycle's start
     object.__setattr__(out, "grid_index", (np.array(ks), np.array(ss)))
     return out

@@ -29,7 +29,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..conventions import matrix_to_rpy
+from ..conventions import matrix_to_rpy, rpy_to_matrix
 from ..errors import GaitoptError
 from .model import SimModel, build_model, require_mujoco
 from .table import PlanTable
@@ -185,6 +185,9 @@ def replay(result, cycles: int = 2, *, kp: float | None = None, kd: float | None
 
     if isinstance(cycles, bool) or not isinstance(cycles, (int, np.integer)) or cycles < 1:
         raise GaitoptError(f"cycles must be an integer >= 1, got {cycles!r}")
+    if cycles > 1 and not program_from_dict(result.summary["plan"]["program"]).periodic:
+        raise GaitoptError(f"a plan that starts or stops is not periodic: it is replayed once (cycles 1), not "
+                           f"{cycles} times", key="cycles")
     mu = result.summary.get("plan", {}).get("mu", result.mu)
     if mu is None:
         raise GaitoptError("the result has no friction coefficient mu", key="plan.mu")
@@ -224,6 +227,8 @@ def replay(result, cycles: int = 2, *, kp: float | None = None, kd: float | None
             p_ref, R_ref = Rc @ table.position[j] + sc, Rc @ table.rotation[j]
         else:
             p_ref, R_ref = table.position[j] + c * table.shift, table.rotation[j]
+        if i == total and not program.periodic:  # the plan's own end, not a next cycle's start
+            p_ref, R_ref = result.base_position[-1], rpy_to_matrix(result.base_rpy[-1])
         p = d.qpos[0:3]
         mujoco.mju_quat2Mat(R, d.qpos[3:7])
         Rm = R.reshape(3, 3)

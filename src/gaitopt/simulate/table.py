@@ -153,6 +153,8 @@ class PlanTable:
         q, dq = quintic(u, dl, plan.q[a], plan.dq[a], plan.ddq[a], plan.q[b], plan.dq[b], plan.ddq[b])
         rpy = lin(plan.base_rpy)
         shift = np.asarray(program.stride_vector, float) * program.n_cycles
+        if not program.periodic:  # a plan that starts or stops: the displacement it plans, replayed once
+            shift = np.asarray(result.base_position[-1] - result.base_position[0], float)
         turn = {}
         if program.turning:
             R, shift = program.cycle_motion(program.n_cycles)
