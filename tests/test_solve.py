@@ -153,6 +153,8 @@ def periodic_targets(grid, attr):
     """(K+1, N, 3) program foot data at nodes 0..K; node K is node 0 (positions shifted by the stride; a
     turning program's rotated by the horizon's turn first, its velocities and accelerations rotated)."""
     a = getattr(grid, attr)
+    if not grid.periodic:  # a start or a stop: node K is the end of the horizon, the NLP's point there
+        return np.concatenate([a, getattr(grid, f"extra_{attr}")[grid.end_point()][None]], axis=0)
     last = a[:1] @ grid.rotation.T + (grid.shift if attr == "foot_pos" else 0.0)
     return np.concatenate([a, last], axis=0)
 
@@ -341,8 +343,26 @@ def test_body_tilt_within_attitude_bound(case):
     assert cos_tilt.min() >= np.cos(b) - REL, f"body tilted {worst:.3g} deg from up; attitude = {b} rad"
 
 
+def test_rest_at_the_ends(case):
+    """A program that starts and stops at rest: zero linear and angular velocity and acceleration at its first
+    and last rows, and a plan that is not periodic (it ends where the optimum put it)."""
+    r, grid = case.result, case.problem.grid
+    if grid.periodic:
+        pytest.skip("periodic program")
+    start, stop = grid.boundary
+    for row, kind in ((0, start), (-1, stop)):
+        if kind == "rest":
+            for name in ("base_velocity", "base_angular_velocity", "base_acceleration", "base_angular_acceleration"):
+                assert np.abs(getattr(r, name)[row]).max() <= 1e-8, (name, row)
+    # the body did travel: the program's ramps cover half a cycle less per ramp than its steady speed
+    travel = (r.base_position[-1] - r.base_position[0]) @ case.problem.program.forward
+    assert 0.5 * case.problem.program.speed * case.problem.program.duration < travel
+
+
 def test_periodicity(case):
     r, grid = case.result, case.problem.grid
+    if not grid.periodic:
+        pytest.skip("a program that starts or stops")
     K = grid.n_intervals
     Rg = grid.rotation  # a turning program's turn over the horizon about the vertical (identity straight)
     assert np.abs(r.base_position[K] - (Rg @ r.base_position[0] + grid.shift)).max() <= 1e-8
@@ -708,6 +728,8 @@ def test_export_and_report_of_every_problem(case, tmp_path):
     np.testing.assert_array_equal(z["time"], t)
     assert len(t) == int(round(res.duration * 50)) + 1
     want = case.problem.program.stance_at(t)  # the program's own stance sets (new set at a switch)
+    if not case.problem.program.periodic:  # the plan ends with its last interval's stance
+        want[-1] = res.stance[-1]
     for j, leg in enumerate(case.problem.machine.leg_names):
         np.testing.assert_array_equal(z[f"stance_{leg}"], want[:, j].astype(int), err_msg=leg)
     assert all(np.all(np.isfinite(z[k])) for k in z.files if k != "__meta__")

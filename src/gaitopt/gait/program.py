@@ -134,7 +134,8 @@ class GaitProgram:
                     flat.append((j, F))
                     moved.append((j, F + self.stride * self.forward if self._arc is None else
                                    self._arc.transform(1, F)))
-        object.__setattr__(self, "_rise", cycle_rise(self.terrain, self.leg_names, flat, moved))
+        if self.periodic:  # a start or a stop need not meet the ground it left
+            object.__setattr__(self, "_rise", cycle_rise(self.terrain, self.leg_names, flat, moved))
         for f in self.footholds:
             self.terrain.check_foothold(f.position, f.leg, f.t_start)
         check_swing_clearance(self.terrain, self)

@@ -57,6 +57,11 @@ def _open_result(problem: Problem, tr, x, status: dict, parts, ev, ik) -> Result
     K, n = grid.n_intervals, m.n_legs
     X, U, q = parts["X"], parts["U"], parts["q"]
     e = grid.end_point()
+    from .transcription import point_states
+
+    # row K: the body where the last interval's integration ends (node K itself at a solution, where the
+    # continuity holds; the nominal program's own end may differ from it), with that point's joints
+    X = np.concatenate([X[:K], point_states(tr, x)[0][K + e][None]], axis=0)
     evx = tr.evaluate(x, extra=True)
     q_end = np.asarray(x, dtype=float)[tr.slices["q_extra"]].reshape(-1, n, 3)[e]
     last = lambda a, b: np.concatenate([a, b[None]], axis=0)

@@ -358,9 +358,11 @@ def initial_guess(tr: Transcription, X=None, U=None, q=None) -> np.ndarray:
     x0[tr.slices["U"]] = np.asarray(U).reshape(-1)
     x0[tr.slices["q"]] = (grid.q_guess if q is None else np.asarray(q)).reshape(-1)
     x0[tr.slices["q_extra"]] = grid.extra_q_guess.reshape(-1)
-    if tr.settings.body_acceleration == "linear" and grid.n_extra:
-        # the cubic between the nodes is not the program's own body profile: the extra points' joints follow
-        # the body the NLP integrates there (the nominal then is one consistent state at every point)
+    if grid.n_extra:
+        # the interval's integration between the nodes need not be the program's own body profile (a linear
+        # acceleration's cubic, a ramp's or a flight's piecewise-constant acceleration): the extra points'
+        # joints follow the body the NLP integrates there, so that the nominal is one consistent state at
+        # every point (where the two agree the grid's joints already put the feet in place and stay)
         from ..gait.ik import LegIK
 
         ik = LegIK(tr.machine)
