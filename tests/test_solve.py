@@ -170,12 +170,21 @@ def rotation_after(R, w0, eps, h, steps=400, jerk=None):
     return R
 
 
-@pytest.fixture(scope="module", params=PROBLEMS, ids=[p.stem for p in PROBLEMS])
-def case(request):
-    c = solve_case(request.param)
-    print(f"\n{request.param.stem}: K={c.problem.grid.n_intervals} solve {c.seconds:.2f} s "
+#: The problems this module solves; tests/test_solve_more.py runs the same per-problem checks on the others
+#: (two files, so that the parallel suite's two workers share the solves).
+MINE = PROBLEMS[0::2]
+
+
+def solved_case(path):
+    c = solve_case(path)
+    print(f"\n{path.stem}: K={c.problem.grid.n_intervals} solve {c.seconds:.2f} s "
           f"({c.solution.status}, {c.solution.iterations} it)")
     return c
+
+
+@pytest.fixture(scope="module", params=MINE, ids=[p.stem for p in MINE])
+def case(request):
+    return solved_case(request.param)
 
 
 # ----------------------------------------------------------------------------- every problem solves
