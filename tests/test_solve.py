@@ -114,7 +114,9 @@ def pinocchio_quadrature(problem, result, node_costs, pm, weights) -> float:
 
 def solve_case(path, overrides=()):
     problem = load_problem(path, SMALL + list(overrides))
-    if dynamic(problem):  # two-support phases need the file's own grid: too coarse a one is infeasible
+    # two-support phases need the file's own grid (too coarse a one is infeasible), and so does a walk onto
+    # terrain that does not repeat (at 2 nodes per phase its joints pass their velocity limits between them)
+    if dynamic(problem) or (not problem.grid.periodic and problem.program.terrain.kind != "flat"):
         problem = load_problem(path, list(overrides))
     t0 = time.perf_counter()
     sol = solve(problem)
@@ -274,12 +276,12 @@ def test_foot_velocity_and_acceleration_follow_program(case):
 
 def slope_normal(problem):
     """The ground's normal of a problem on a slope, in closed form from its [terrain] table (its angle and
-    rising direction); ``up`` on flat ground."""
+    rising direction); ``up`` on flat ground and on the levels of a step."""
     up = np.asarray(problem.grid.up, float)
     t = problem.raw.get("terrain")
-    if not t or t.get("type", "flat") == "flat":
+    if not t or t.get("type", "flat") in ("flat", "step"):
         return up
-    assert t["type"] == "slope", "the tests know slopes and flat ground"
+    assert t["type"] == "slope", "the tests know slopes, steps and flat ground"
     d = np.asarray(t.get("direction", problem.program.forward), float)
     d = (d - (d @ up) * up) / np.linalg.norm(d - (d @ up) * up)
     n = up - math.tan(t["angle"]) * d
@@ -319,11 +321,20 @@ def test_joint_limits(case):
 
 
 def test_stance_feet_on_the_terrain(case):
-    """On a slope, Pinocchio's stance feet stand on the plane h = tan(angle) (p . direction) (closed form)."""
+    """On a slope, Pinocchio's stance feet stand on the plane h = tan(angle) (p . direction); on a step, at
+    height 0 before its edge and ``rise`` beyond it (closed forms from the problem's [terrain] table)."""
     t = case.problem.raw.get("terrain")
     if not t:
         pytest.skip("flat ground")
     up = np.asarray(case.problem.grid.up, float)
+    if t["type"] == "step":
+        d = np.asarray(t.get("direction", case.problem.program.forward), float)
+        d = d / np.linalg.norm(d)
+        feet = case.feet[case.result.stance]
+        want = np.where(feet @ d >= t["edge"], t["rise"], 0.0)
+        assert np.abs(feet @ up - want).max() <= 1e-6
+        assert np.any(want > 0) and np.any(want == 0)  # feet on both levels over the plan
+        return
     n = slope_normal(case.problem)
     st = case.result.stance
     # a point p is on the plane through the origin with normal n when p . n = 0
