@@ -173,8 +173,9 @@ def rotation_after(R, w0, eps, h, steps=400, jerk=None):
 
 
 #: The problems this module solves; tests/test_solve_more.py runs the same per-problem checks on the others
-#: (two files, so that the parallel suite's two workers share the solves).
-MINE = PROBLEMS[0::2]
+#: (two files, so that the parallel suite's two workers share the solves: the longest ones on that side).
+LONG = ("hexapod_step", "hexapod_wave", "hexapod_turn_arc", "hexapod_ripple", "hexapod_tripod", "paper_example")
+MINE = [p for p in PROBLEMS if p.stem not in LONG]
 
 
 def solved_case(path):
