@@ -23,6 +23,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import GaitError
+from .checks import check_real
 
 __all__ = ["Terrain", "TERRAIN_KINDS", "terrain_from_table", "FLAT"]
 
@@ -33,15 +34,9 @@ KIND_KEYS = {"flat": (), "step": ("edge", "rise", "direction", "edge_margin"),
 
 
 def _real(value, key) -> float:
-    if isinstance(value, bool):
+    if isinstance(value, bool):  # TOML true/false is no height
         raise GaitError(f"must be a number, got {value!r}", key=key)
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise GaitError(f"must be a number, got {value!r}", key=key) from None
-    if not np.isfinite(v):
-        raise GaitError(f"must be finite, got {value!r}", key=key)
-    return v
+    return check_real(value, key, key.rsplit(".", 1)[-1])
 
 
 def _vector(value, n, key) -> tuple:
