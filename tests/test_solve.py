@@ -116,12 +116,14 @@ def solve_case(path, overrides=()):
     problem = load_problem(path, SMALL + list(overrides))
     # two-support phases need the file's own grid (too coarse a one is infeasible), and so does a walk onto
     # terrain that does not repeat (at 2 nodes per phase its joints pass their velocity limits between them)
-    if dynamic(problem) or (not problem.grid.periodic and problem.program.terrain.kind != "flat"):
+    # and so do free footholds and durations (their shorter swings pass the velocity limits between 2 nodes)
+    if (dynamic(problem) or (not problem.grid.periodic and problem.program.terrain.kind != "flat")
+            or problem.settings.freedom.active):
         problem = load_problem(path, list(overrides))
     t0 = time.perf_counter()
     sol = solve(problem)
     seconds = time.perf_counter() - t0
-    return Case(problem, sol, seconds, *reevaluate(problem, sol.result))
+    return Case(sol.planned, sol, seconds, *reevaluate(sol.planned, sol.result))  # the program the plan follows
 
 
 def gdf_deviation(result, kkt):
@@ -527,11 +529,73 @@ def test_report_file(case, tmp_path, monkeypatch):
     assert fig["nominal_integral_J"] == case.solution.nominal_integral
 
 
+# ----------------------------------------------------------------------------- free footholds and durations
+
+def free_case(case):
+    if not case.solution.problem.settings.freedom.active:
+        pytest.skip("footholds and phase durations fixed")
+    return case.solution.problem, case.problem, case.result.summary["free"]
+
+
+def test_free_variables_within_their_bounds(case):
+    """The plan's program (what the result, the dense check and the simulator read) has every phase within
+    its bounds, the cycle time kept, and every foothold within its box about the given program's."""
+    given, planned, rec = free_case(case)
+    fr = given.settings.freedom
+    d0 = np.diff(given.program.schedule.boundaries)
+    d = np.diff(planned.program.schedule.boundaries)
+    assert np.allclose(d, rec["durations"], rtol=1e-12, atol=1e-15)
+    assert np.all(d >= fr.phase_durations[0] * d0 - 1e-9) and np.all(d <= fr.phase_durations[1] * d0 + 1e-9)
+    assert abs(d.sum() - given.program.cycle_time) <= 1e-12
+    f, up = given.program.forward, given.program.up
+    lat = np.cross(up, f)
+    for leg in given.machine.leg_names:  # the same footholds in the same order, moved within the box
+        a = [h.position for h in given.program.footholds if h.leg == leg]
+        b = [h.position for h in planned.program.footholds if h.leg == leg]
+        assert len(a) == len(b)
+        for pa, pb in zip(a, b):
+            move = pb - pa
+            assert abs(move @ up) <= 1e-12
+            assert abs(move @ f) <= fr.foothold_box[0] + 1e-9 and abs(move @ lat) <= fr.foothold_box[1] + 1e-9
+    moved = [h for h in rec["footholds"] if max(abs(h["forward"]), abs(h["lateral"])) > 1e-3]
+    print(f"\n{given.name}: phases {np.round(d, 4).tolist()} s (nominal {d0.tolist()}), {len(moved)} of "
+          f"{len(rec['footholds'])} footholds moved by more than 1 mm")
+    assert moved or not np.allclose(d, d0), "nothing moved: the free variables did not enter the NLP"
+
+
+def test_free_plan_is_the_free_nlps(case):
+    """The fixed program's NLP at the solution reproduces every constraint of the free NLP's."""
+    _, _, rec = free_case(case)
+    assert rec["residual"] <= 1e-10
+
+
+def test_free_gain_against_the_fixed_program(case):
+    """Free footholds and durations lower the optimum below the fixed program's (solved here on the same
+    grid); the free plan walks in MuJoCo."""
+    import dataclasses
+
+    from gaitopt.optimize.freedom import Freedom
+
+    given, planned, rec = free_case(case)
+    fixed = dataclasses.replace(given, settings=dataclasses.replace(given.settings, freedom=Freedom()))
+    fixed_sol = solve(fixed)
+    assert fixed_sol.success, fixed_sol.report()
+    gain = 1.0 - case.solution.integral / fixed_sol.integral
+    print(f"\n{given.name}: fixed program {fixed_sol.integral:.6g}, free {case.solution.integral:.6g} "
+          f"(-{100 * gain:.1f} %)")
+    assert gain > 0.05
+    pytest.importorskip("mujoco")
+    from gaitopt.simulate.replay import replay
+
+    rep = replay(case.result, 3).report
+    assert rep["success"] and not rep["fell"] and rep["distance_ratio"] >= 0.95, rep
+
+
 # ----------------------------------------------------------------------------- analyze (nominal program)
 
 @pytest.fixture(scope="module")
 def nominal(case):
-    problem = case.problem
+    problem = case.solution.problem  # the problem as given (free footholds and durations at their nominal)
     sol = analyze(problem)
     return problem, sol, reevaluate(problem, sol.result)
 

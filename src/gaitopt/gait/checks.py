@@ -72,3 +72,28 @@ def check_n_cycles(value, key="gait.n_cycles"):
     if not ok or int(value) < 1:
         raise GaitError(f"n_cycles must be an integer >= 1, got {value!r}", key=key)
     return int(value)
+
+
+def check_offsets(offsets, schedule, start) -> tuple:
+    """``foothold_offsets`` as ``((leg, run, (x, y, z)), ...)`` of known legs and stance runs."""
+    out = []
+    for item in offsets:
+        try:
+            leg, run, vec = item
+            vec = tuple(float(v) for v in vec)
+        except (TypeError, ValueError):
+            raise GaitError(f"a foothold offset must be (leg, run, (x, y, z)), got {item!r}",
+                            key="foothold_offsets") from None
+        if leg not in schedule.leg_names:
+            raise GaitError(f"foothold offset of unknown leg {leg!r}", key="foothold_offsets")
+        runs = schedule.leg_runs(schedule.leg_names.index(leg))
+        if len(vec) != 3 or not np.all(np.isfinite(vec)):
+            raise GaitError(f"the foothold offset of leg '{leg}' must be 3 finite numbers, got {vec}",
+                            key="foothold_offsets")
+        if not (isinstance(run, (int, np.integer)) and 0 <= run < len(runs) and runs[run][2] and len(runs) > 1):
+            raise GaitError(f"leg '{leg}' has no stance run {run!r} that lifts off (its runs: {len(runs)})",
+                            key="foothold_offsets")
+        out.append((str(leg), int(run), vec))
+    if out and start != "periodic":
+        raise GaitError("foothold offsets need a periodic program", key="foothold_offsets")
+    return tuple(out)

@@ -10,7 +10,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .checks import check_feet, check_names
+from .checks import check_feet, check_names, check_offsets
 from ..errors import GaitError
 from .parameters import GaitParameters  # noqa: F401 (gaitopt.gait.program.GaitParameters)
 from .phases import PhaseTable, pattern
@@ -82,6 +82,11 @@ class GaitProgram:
     table: PhaseTable | None = None
     #: The ground (:mod:`gaitopt.gait.terrain`; :mod:`gaitopt.gait.ground` for what it changes); None: flat.
     terrain: Terrain | None = None
+    #: Moves of single footholds, ``((leg, run, (x, y, z)), ...)`` [m]: the stance run ``run`` of
+    #: ``leg.runs`` (counted over one cycle from the leg's first lift-off) holds the foot that much away from
+    #: its nominal place, in every cycle (turned with the program when it turns); the swings to and from it
+    #: follow. Periodic programs only (what :func:`gaitopt.optimize.freedom.fixed_program` writes).
+    foothold_offsets: tuple = ()
     _plans: tuple = field(init=False, repr=False)
     _vertical: tuple = field(init=False, repr=False)
     _arc: ArcMotion | None = field(init=False, repr=False)
@@ -105,6 +110,7 @@ class GaitProgram:
                             key="gait.duty_factor")
         arc = None if p.yaw_rate == 0.0 else ArcMotion(p.speed, p.yaw_rate, self.forward, self.up, T)
         object.__setattr__(self, "_arc", arc)
+        object.__setattr__(self, "foothold_offsets", check_offsets(self.foothold_offsets, self.schedule, p.start))
         object.__setattr__(self, "_plans", tuple(self._plan(j) for j in range(N)))
         object.__setattr__(self, "_vertical", vertical_profile(self.schedule, p.gravity))
         speed = None
@@ -154,7 +160,8 @@ class GaitProgram:
                             f"moving {p.stride:.6g} m and turning {p.yaw_rate * p.cycle_time:.6g} rad per cycle",
                             key="gait.phases")
         home = self.nominal_feet_body[j] + p.body_height * self.up
-        return plan_leg(runs, sch.boundaries, home, p.speed, p.stride, self.forward, self._arc)
+        moves = {r: np.array(v) for leg, r, v in self.foothold_offsets if leg == sch.leg_names[j]}
+        return plan_leg(runs, sch.boundaries, home, p.speed, p.stride, self.forward, self._arc, moves)
 
     # -- numbers ---------------------------------------------------------------------------------
     @property
@@ -397,6 +404,21 @@ class GaitProgram:
         if np.any(sw):
             pos[sw], vel[sw], acc[sw] = swing_motion(tau[sw], dur[sw], a[sw], b[sw], self.step_height, self.up)
         return pos, vel, acc
+
+    def run_foothold(self, leg: str, run: int) -> np.ndarray:
+        """The foothold (3,) [m] of stance run ``run`` of ``leg`` (:meth:`ContactSchedule.leg_runs`), cycle 0,
+        on the flat ground."""
+        return self._plans[self.leg_names.index(leg)].run_feet[run, 0].copy()
+
+    def swing_state(self, t):
+        """Where every leg is in its run at times ``t`` (K,): ``swing`` (K, N) bool, the normalised swing time
+        ``tau`` and swing duration (K, N) [s] (0 and 1 in stance), and the footholds the run leaves and reaches
+        (K, N, 3) [m] on the program's flat ground (equal in stance; NaN for a leg that never stands)."""
+        t = np.asarray(t, dtype=float).reshape(-1)
+        cyc, local, phase = self.schedule.locate(t)
+        out = [leg_runs_at(plan, cyc, local, phase, None if self._remap is None else
+                           (lambda pts, j=j: self._remap(j, pts))) for j, plan in enumerate(self._plans)]
+        return tuple(np.stack([o[i] for o in out], axis=1) for i in range(5))
 
     def feet_in_body(self, t):
         """Foot motion relative to the nominal body, in body axes (= world axes at identity attitude; turning,

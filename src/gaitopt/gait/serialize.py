@@ -38,6 +38,8 @@ def program_to_dict(program: GaitProgram) -> dict:
            "masks": [list(m) for m in sch.masks], "params": params}
     if program.terrain.kind != "flat":  # a program on terrain (a flat one's record stays as it was)
         out["terrain"] = program.terrain.to_dict()
+    if program.foothold_offsets:  # footholds moved by an optimiser (gaitopt.optimize.freedom)
+        out["foothold_offsets"] = [[leg, run, list(v)] for leg, run, v in program.foothold_offsets]
     if table is not None:
         out["table"] = {"leg_names": list(table.leg_names), "duty_factor": table.duty_factor,
                         "offsets": list(table.offsets), "name": table.name}
@@ -65,6 +67,7 @@ def program_from_dict(record: dict) -> GaitProgram:
         table = None if t is None else PhaseTable(tuple(t["leg_names"]), t["duty_factor"], tuple(t["offsets"]),
                                                   t["name"])
         terrain = None if record.get("terrain") is None else terrain_from_table(record["terrain"])
-    except (KeyError, TypeError) as e:
+        offsets = tuple((leg, run, tuple(v)) for leg, run, v in record.get("foothold_offsets", ()))
+    except (KeyError, TypeError, ValueError) as e:
         raise GaitError(f"incomplete gait program record ({e})", key="program") from None
-    return GaitProgram(sch, params, table, terrain)
+    return GaitProgram(sch, params, table, terrain, offsets)

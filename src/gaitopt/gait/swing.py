@@ -184,7 +184,7 @@ class LegPlan:
     motion: object = None
 
 
-def plan_leg(runs, boundaries, home, speed, stride, forward, motion=None) -> LegPlan:
+def plan_leg(runs, boundaries, home, speed, stride, forward, motion=None, offsets=None) -> LegPlan:
     """Footholds and swing ends of one leg.
 
     Each stance run ``[t_td, t_lo)`` holds the foot at ``home + v t_mid forward``
@@ -210,6 +210,9 @@ def plan_leg(runs, boundaries, home, speed, stride, forward, motion=None) -> Leg
         A turning program's horizontal body motion: each stance run then holds the foot at
         ``motion.place(t_mid, home)``, the nominal body pose at mid-stance applied to the home point, and the
         previous cycle's foothold is ``motion.transform(-1, .)`` of this one's.
+    offsets : dict, optional
+        ``{run: (3,)}``: stance runs whose foothold moves by that much [m] (in cycle 0; the other cycles' move
+        with the cycle's shift or turn).
     """
     b = np.asarray(boundaries, dtype=float)
     P, T = len(b) - 1, b[-1]
@@ -226,6 +229,8 @@ def plan_leg(runs, boundaries, home, speed, stride, forward, motion=None) -> Leg
     else:
         hold = {r: motion.place(0.5 * (a + e), home) for r, (a, e, s) in enumerate(runs) if s}
         back = lambda x: motion.transform(-1, x)
+    for r, d in (offsets or {}).items():
+        hold[r] = hold[r] + np.asarray(d, dtype=float)
     last = len(runs) - 1  # runs start with a swing and end with a stance
     run_feet = np.empty((len(runs), 2, 3))
     for r, (a, e, s) in enumerate(runs):

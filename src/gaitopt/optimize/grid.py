@@ -100,6 +100,9 @@ class Grid:
     #: velocity (3,) [rad/s] (None: zero).
     body_rpy: np.ndarray = None
     body_omega: np.ndarray = None
+    #: The coefficients of the feet's expression in free footholds and phase durations
+    #: (:class:`gaitopt.optimize.freedom.FreeData`); None: the program's feet are fixed numbers.
+    free: object = None
 
     def __post_init__(self):
         n = self.stance.shape[1]
@@ -226,6 +229,14 @@ def build_grid(problem):
     if prog.terrain.kind != "flat":  # the normals under the feet and the body's lift by the terrain
         ground = dict(normals=prog.foot_normals(t[:-1]), extra_normals=prog.foot_normals(te),
                       height_offset=prog.body_height_offset(t[:-1]), extra_height_offset=prog.body_height_offset(te))
+    freedom = getattr(problem.settings, "freedom", None)
+    if freedom is not None and freedom.active:
+        from .freedom import free_data
+
+        try:
+            ground["free"] = free_data(prog, freedom, np.concatenate([t[:-1], te]), ng.phase_index)
+        except GaitError as e:
+            raise ProblemFileError(e.reason, file=problem.file, key=e.key) from None
     return Grid(t, stance, np.asarray(ng.phase_index), pos, vel, acc, bp, bv, q, prog.cycle_motion(prog.n_cycles)[1],
                 prog.up, ks, ss, np.array(st, bool).reshape(-1, m.n_legs), epos, evel, eacc, eq, np.array(wt, float),
                 body_acc=prog.body_motion(0.5 * (t[:-1] + t[1:]))[2], body_acc_nodes=prog.body_motion(t)[2],

@@ -131,6 +131,10 @@ KEYS: dict[str, Key] = {k.name: k for k in (
        "slows to rest over the last cycle; the NLP ends at rest) or free", choices=("periodic", "rest", "free")),
     _k("gait.forward", "array", "", (-1e3, 1e3), [1.0, 0.0, 0.0], "direction of travel in the body frame "
        "(3 numbers, normalised)"),
+    _k("gait.foothold_box", "array", "m", (0.0, 1.0), None, "[forward, lateral] half widths of a box about "
+       "every foothold's nominal place: the footholds become decision variables (periodic, flat ground)"),
+    _k("gait.phase_durations", "array", "", (0.05, 20.0), None, "[min, max] factors of every phase's nominal "
+       "duration: the phase durations become decision variables, the cycle time kept (periodic, flat ground)"),
     # terrain
     _k("terrain.type", "str", "", None, "flat", "the ground: flat, step, slope or heightmap (see "
        "gaitopt.gait.terrain)", choices=("flat", "step", "slope", "heightmap")),

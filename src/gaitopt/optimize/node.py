@@ -17,6 +17,7 @@ from ..mechanics.general import (CONDITION_LABELS, condition_scale, general_expr
                                  stance_class)
 from ..mechanics.kinematics import forward
 from ..machine.model import Machine
+from .freedom import Freedom
 from .integrator import state_vector as _state_vector
 
 __all__ = ["FORMULATIONS", "BODY_ACCELERATIONS", "Settings", "point_parameters", "node_layout", "node_function", "node_labels",
@@ -56,6 +57,8 @@ class Settings:
     #: it (continuous inside a phase). With "linear" the motion conditions hold exactly at the phase ends
     #: (the left limit of the last interval of a phase) as well as at the nodes.
     body_acceleration: str = "constant"
+    #: Footholds and phase durations as decision variables (:mod:`gaitopt.optimize.freedom`).
+    freedom: Freedom = Freedom()
 
     @property
     def n_controls(self) -> int:

@@ -9,7 +9,60 @@ import numpy as np
 from .problem import Problem
 from ..results.result import Result
 
-__all__ = ["make_result", "plan_record"]
+__all__ = ["make_result", "plan_record", "fixed_outcome", "free_record"]
+
+
+def fixed_outcome(problem: Problem, tr, x):
+    """The problem, transcription and iterate of a solution with free footholds or phase durations
+    (:mod:`gaitopt.optimize.freedom`) as a problem that has them fixed at the solution's values.
+
+    Returns
+    -------
+    problem, tr, x
+        The fixed problem (its program :func:`~gaitopt.optimize.freedom.fixed_program`), its NLP and the
+        iterate without the free variables.
+    residual : float
+        The largest difference between the constraints of the two NLPs at the two iterates (round-off when
+        the fixed program's feet are the free NLP's).
+    """
+    import dataclasses
+
+    import casadi as ca
+
+    from .freedom import Freedom, fixed_program, split
+    from .transcription import build, parameters
+
+    fd = tr.grid.free
+    x = np.asarray(x, dtype=float).reshape(-1)
+    lam, delta = split(fd, x[tr.slices["free"]])
+    program = fixed_program(problem.program, fd, lam, delta)
+    scale = np.ones(len(fd.interval_phase)) if lam is None else np.asarray(lam)[fd.interval_phase]
+    settings = dataclasses.replace(problem.settings, freedom=Freedom(),  # refinement points on the scaled grid
+                                   refine_points=tuple((k, s * scale[int(k)]) for k, s in problem.settings.refine_points))
+    fixed = dataclasses.replace(problem, program=program, settings=settings)
+    tr2 = build(fixed.machine, settings, fixed.grid)
+    x2 = np.concatenate([x[:tr.slices["free"].start], x[tr.slices["free"].stop:]])
+    g = ca.Function("g", [tr.nlp["x"], tr.nlp["p"]], [tr.nlp["g"]])
+    g2 = ca.Function("g", [tr2.nlp["x"], tr2.nlp["p"]], [tr2.nlp["g"]])
+    a, b = np.asarray(g(x, tr.p)).reshape(-1), np.asarray(g2(x2, tr2.p)).reshape(-1)
+    residual = float(np.max(np.abs(a[:len(b)] - b))) if len(b) else 0.0
+    return fixed, tr2, x2, residual
+
+
+def free_record(problem: Problem, tr, x, residual: float) -> dict:
+    """The summary's record of the free variables' values: the phase durations [s] against the nominal, and
+    every free foothold's move [m] along its forward and lateral axes."""
+    from .freedom import split
+
+    fd = tr.grid.free
+    lam, delta = split(fd, np.asarray(x, dtype=float).reshape(-1)[tr.slices["free"]])
+    out = {"residual": residual, "nominal_durations": fd.durations.tolist()}
+    if lam is not None:
+        out["durations"] = (fd.durations * lam).tolist()
+    if delta is not None:
+        out["footholds"] = [{"leg": leg, "run": r, "forward": float(delta[2 * f]), "lateral": float(delta[2 * f + 1])}
+                            for f, (leg, r) in enumerate(fd.footholds)]
+    return out
 
 
 def make_result(problem: Problem, tr, x, status: dict) -> Result:

@@ -49,7 +49,7 @@ TABLES = {
     "name": None, "description": None, "machine": None,
     "gait": ("pattern", "duty_factor", "offsets", "phases", "cycle_time", "speed", "step_length", "step_height",
              "n_cycles", "body_height", "nominal_q", "nominal_feet", "forward", "yaw_rate", "turn_radius",
-             "start", "stop"),
+             "start", "stop", "foothold_box", "phase_durations"),
     "terrain": ("type", "edge", "rise", "direction", "edge_margin", "angle", "origin", "spacing", "heights"),
     "constraints": ("mu", "min_normal_force", "body_height", "height_margin", "attitude", "effort_limits",
                     "velocity_limits"),
@@ -172,7 +172,9 @@ class Problem:
                 self.program.turning,
                 tuple(tuple(map(tuple, ph.stance[None, :])) for ph in self.program.schedule.phases),
                 s.effort_limits, s.velocity_limits, s.regularization, s.sub_instants, s.refine_points, s.body_weights,
-                s.body_acceleration,
+                s.body_acceleration, s.freedom,
+                # the feet's coefficients are the program's own: free problems share an NLP with their program only
+                _program_key(self.program) if s.freedom.active else None,
                 tuple(sorted(self.solver_options.items())))
 
     def with_overrides(self, overrides) -> "Problem":
@@ -194,6 +196,14 @@ class Problem:
             f"[{lo:.4g}, {hi:.4g}] m, |roll|,|pitch| <= {s.attitude_bound:.3g} rad",
             f"solver: {s.formulation}, {self.nodes_per_phase} nodes per phase",
         ])
+
+
+def _program_key(program) -> str:
+    import json
+
+    from ..gait.serialize import program_to_dict
+
+    return json.dumps(program_to_dict(program), sort_keys=True)
 
 
 def load_problem(path, overrides=()) -> Problem:
@@ -305,10 +315,32 @@ def problem_from_dict(raw: dict, file=None, name=None) -> Problem:
                         effort_limits=cons["effort_limits"], velocity_limits=cons["velocity_limits"],
                         sub_instants=sub, body_weights=body_w,
                         condition_band=0.5 * float(opts["dense_tol"]),  # half the dense check's allowance
-                        body_acceleration=check_value("solver.body_acceleration", solver["body_acceleration"], file))
+                        body_acceleration=check_value("solver.body_acceleration", solver["body_acceleration"], file),
+                        freedom=_freedom(gait, file))
+    if settings.freedom.active and opts["hessian"] == "gauss-newton":
+        raise _err(file, "solver.hessian", '"gauss-newton" is not for free footholds or phase durations (the '
+                   "feet then move with variables the residual does not see); use \"exact\"")
     prob = Problem(name, Path(file) if file else None, raw, machine, program, nominal_q, settings, int(npp), opts)
     _ = prob.grid  # inverse kinematics of the whole program: reach errors surface here
     return prob
+
+
+def _freedom(gait: dict, file):
+    """The :class:`~gaitopt.optimize.freedom.Freedom` of ``gait.foothold_box`` and ``gait.phase_durations``."""
+    from .freedom import Freedom
+
+    out = {}
+    for key, name in (("foothold_box", "[forward, lateral] half widths in m"),
+                      ("phase_durations", "[min, max] factors of the nominal durations")):
+        v = gait.get(key)
+        if v is None:
+            continue
+        if not (isinstance(v, list) and len(v) == 2):
+            raise _err(file, f"gait.{key}", f"must be {name}, got {v!r}")
+        out[key] = tuple(_number(x, file, f"gait.{key}") for x in v)
+    if "phase_durations" in out and not out["phase_durations"][0] <= 1.0 <= out["phase_durations"][1]:
+        raise _err(file, "gait.phase_durations", f"must hold 1 (the nominal), got {list(out['phase_durations'])}")
+    return Freedom(**out)
 
 
 def _nominal_q(machine: Machine, value, file) -> np.ndarray:

@@ -20,7 +20,7 @@ from ..errors import GaitoptError, SolveError
 from .hessian import HESSIANS, gauss_newton_hessian
 from .problem import Problem
 from ..results.result import Result
-from .outcome import make_result, plan_record  # noqa: F401
+from .outcome import fixed_outcome, free_record, make_result, plan_record  # noqa: F401
 from .transcription import build, initial_guess, parameters, point_states
 
 #: Relative size of a violated bound that counts as infeasible in reports.
@@ -105,6 +105,13 @@ class Solution:
     nominal_integral: float
     x: np.ndarray = field(repr=False, default=None)
     dense: object = None
+    #: The problem whose program the plan follows: ``problem`` itself, or with free footholds or phase
+    #: durations the problem with them fixed at the solution's values (:func:`fixed_outcome`).
+    planned: Problem | None = None
+
+    def __post_init__(self):
+        if self.planned is None:
+            self.planned = self.problem
 
     @property
     def integral(self) -> float:
@@ -245,10 +252,18 @@ class Solver:
             violations.insert(0, {"what": "the iterate is not finite (NaN)", "node": 0, "time": 0.0,
                                   "amount": float("nan")})
         xr = x if finite else x_nominal
-        result = make_result(problem, view, xr, {
-            "status": status, "success": success, "iterations": iters, "wall_time": wall,
-            "build_time": self.build_time, "nominal_integral_J": nominal, "integral_J": self._integral(view, xr)})
-        result, dense, success = _with_dense_check(result, problem, success)
+        status_rec = {"status": status, "success": success, "iterations": iters, "wall_time": wall,
+                      "build_time": self.build_time, "nominal_integral_J": nominal,
+                      "integral_J": self._integral(view, xr)}
+        planned, tr_r, x_r = problem, view, xr
+        if "free" in tr.slices:  # free footholds or durations: the plan is that of the program they make
+            planned, tr_r, x_r, residual = fixed_outcome(problem, view, xr)
+        result = make_result(planned, tr_r, x_r, status_rec)
+        if "free" in tr.slices:
+            result = _with_summary(result, free=free_record(problem, view, xr, residual))
+        result, dense, success = _with_dense_check(result, planned, success)
+        if dense is not None and "free" in tr.slices and dense.refine:  # refinement points on the nominal grid
+            dense = _nominal_refine(dense, view, xr)
         if finite:
             import dataclasses
 
@@ -260,7 +275,7 @@ class Solver:
             points = {"reactions": ev["reactions"], "gdf": ev["gdf"], "dq": ev["dq"],
                       "rpy": point_states(view, x)[0][:, 3:6]}
         return Solution(problem, result, success, status, iters, wall, self.build_time,
-                        physical_violations(violations, result, problem, points), nominal, x, dense)
+                        physical_violations(violations, result, problem, points), nominal, x, dense, planned)
 
     def _bounds(self, problem):
         lbg, ubg = self.tr.lbg.copy(), self.tr.ubg.copy()
@@ -337,6 +352,27 @@ def _with_dense_check(result: Result, problem: Problem, success: bool):
     summary = {**result.summary, "dense_check": check.to_dict(),
                "solver": {**result.summary["solver"], "success": ok}}
     return dataclasses.replace(result, summary=summary), check, ok
+
+
+def _with_summary(result: Result, **items) -> Result:
+    import dataclasses
+
+    return dataclasses.replace(result, summary={**result.summary, **items})
+
+
+def _nominal_refine(dense, tr, x):
+    """``dense`` with its refinement points ``(interval, offset)`` taken back from the fixed program's scaled
+    intervals to the free NLP's nominal ones."""
+    import dataclasses
+
+    from .freedom import split
+
+    fd = tr.grid.free
+    lam, _ = split(fd, np.asarray(x, dtype=float)[tr.slices["free"]])
+    if lam is None:
+        return dense
+    scale = lam[fd.interval_phase]
+    return dataclasses.replace(dense, refine=tuple((k, s / scale[k]) for k, s in dense.refine))
 
 
 def _with_grid(tr, grid, p):
@@ -479,6 +515,12 @@ def warm_start(tr, previous: Solution) -> np.ndarray:
         x0[tr.slices[key]] = old[tr.slices[key]]
     # the extra points' joints: the previous plan there (inverse kinematics of its feet)
     times = tr.grid.extra_times
+    if "free" in tr.slices:  # the free variables come last; the previous plan's instants are scaled
+        from .freedom import scaled_times, split
+
+        fd = tr.grid.free
+        x0[tr.slices["free"]] = old[len(old) - fd.n_variables:]
+        times = scaled_times(tr.grid.free, split(fd, x0[tr.slices["free"]])[0], times, previous.problem.program)
     if len(times):
         order = np.argsort(times, kind="stable")
         q = np.empty((len(times), n, 3))

@@ -34,6 +34,7 @@ from ..mechanics.distribution import BASIS_CHOICES, basis_quality_function
 from ..errors import GaitoptError
 from ..machine.model import Machine
 from .grid import Grid
+from .freedom import free_feet, interval_scale, split
 from .integrator import integrator_function, linear_control_at, linear_integrator_function
 from .node import (BODY_ACCELERATIONS, FORMULATIONS, Settings, node_function, node_labels,  # noqa: F401
                    node_layout, point_parameters, support_triple)
@@ -148,6 +149,14 @@ def build(machine: Machine, settings: Settings, grid: Grid, symbolic: str = "MX"
     i_turn = nP * NP + K + 3 + M  # a turning program's periodic rotation, yaw increment and nominal yaw
     Rg, dyaw, yaw_nom = ca.reshape(Pall[i_turn:i_turn + 9], 3, 3), Pall[i_turn + 9], Pall[i_turn + 10:-1].T
     turning = bool(grid.period_yaw != 0.0)
+    fd = grid.free  # free footholds and phase durations: the feet and the intervals are expressions of them
+    if fd is not None:
+        Zf = SYM.sym("free", fd.n_variables)
+        lam, delta = split(fd, Zf)
+        scale = interval_scale(fd, lam)
+        h = h * scale
+        s_extra = s_extra * scale[:, [int(k) for k in grid.extra_interval]] if M else s_extra
+        Pn = ca.vertcat(free_feet(fd, lam, delta), Pn[9 * n:, :])
     # accelerations (6 x n) at the start of the next horizon: turned with the program
     rot6 = (lambda u: ca.vertcat(ca.mtimes(Rg, u[0:3, :]), ca.mtimes(Rg, u[3:6, :]))) if turning else (lambda u: u)
     J_ref = Pall[-1]  # the objective is J / J_ref: the optimum does not depend on the weights' absolute scale
@@ -267,6 +276,13 @@ def build(machine: Machine, settings: Settings, grid: Grid, symbolic: str = "MX"
         group_info.append((key, idx, {"triple": triple, "basis": basis, "nz": nz,
                                       "slice": slice(offset, offset + nz * m)}))
         offset += nz * m
+    if fd is not None:  # the free variables last; the free phase durations keep the cycle time
+        x_parts.append(Zf)
+        slices["free"] = slice(offset, offset + fd.n_variables)
+        offset += fd.n_variables
+        if fd.n_lambda:
+            g.append((ca.dot(ca.DM(fd.durations), lam) - float(np.sum(fd.durations))) / float(np.sum(fd.durations)))
+            labels.append(("cycle time of the free phase durations", 0.0, 0.0, K, float(grid.times[K]), -1))
     # small regulariser on the change of control (periodic)
     g_acc = float(np.linalg.norm(machine.gravity))
     if linear:  # the change within the intervals and the jumps at the phase switches
@@ -300,6 +316,8 @@ def build(machine: Machine, settings: Settings, grid: Grid, symbolic: str = "MX"
     Xub = np.inf * np.ones((K + 1, 12))
     Xlb[:, 4], Xub[:, 4] = -1.4, 1.4
     lbx[slices["X"]], ubx[slices["X"]] = Xlb.reshape(-1), Xub.reshape(-1)
+    if fd is not None:
+        lbx[slices["free"]], ubx[slices["free"]] = fd.bounds()
     lbg = np.array([l[1] for l in labels], dtype=float)
     ubg = np.array([l[2] for l in labels], dtype=float)
     tr = Transcription(machine, settings, grid, nlp, lbx, ubx, lbg, ubg, np.zeros(nx),
@@ -358,6 +376,8 @@ def initial_guess(tr: Transcription, X=None, U=None, q=None) -> np.ndarray:
     x0[tr.slices["U"]] = np.asarray(U).reshape(-1)
     x0[tr.slices["q"]] = (grid.q_guess if q is None else np.asarray(q)).reshape(-1)
     x0[tr.slices["q_extra"]] = grid.extra_q_guess.reshape(-1)
+    if "free" in tr.slices:  # the nominal program's durations and footholds
+        x0[tr.slices["free"]] = grid.free.nominal()
     if grid.n_extra:
         # the interval's integration between the nodes need not be the program's own body profile (a linear
         # acceleration's cubic, a ramp's or a flight's piecewise-constant acceleration): the extra points'
@@ -401,15 +421,18 @@ def point_states(tr: Transcription, x):
     grid, K, n = tr.grid, tr.grid.n_intervals, tr.machine.n_legs
     xv = np.asarray(x, dtype=float).reshape(-1)
     ke = grid.extra_interval
-    h = np.diff(grid.times)
+    h, offsets = np.diff(grid.times), grid.extra_offset
+    if "free" in tr.slices:  # free phase durations scale the intervals
+        scale = np.asarray(interval_scale(grid.free, split(grid.free, xv[tr.slices["free"]])[0])).reshape(-1)
+        h, offsets = h * scale, offsets * scale[ke]
     Uk = parts["U"]
     if tr.settings.body_acceleration == "linear":
         phi = linear_integrator_function()
-        Xe = [phi(parts["X"][k], Uk[k], h[k], s) for k, s in zip(ke, grid.extra_offset)]
-        Ue = [Uk[k, 0:6] + (Uk[k, 6:12] - Uk[k, 0:6]) * s / h[k] for k, s in zip(ke, grid.extra_offset)]
+        Xe = [phi(parts["X"][k], Uk[k], h[k], s) for k, s in zip(ke, offsets)]
+        Ue = [Uk[k, 0:6] + (Uk[k, 6:12] - Uk[k, 0:6]) * s / h[k] for k, s in zip(ke, offsets)]
     else:
         phi = integrator_function()
-        Xe = [phi(parts["X"][k], Uk[k], s) for k, s in zip(ke, grid.extra_offset)]
+        Xe = [phi(parts["X"][k], Uk[k], s) for k, s in zip(ke, offsets)]
         Ue = [Uk[k] for k in ke]
     Xe = np.array([np.asarray(v).reshape(-1) for v in Xe]).reshape(-1, 12)
     X = np.concatenate([parts["X"][:K], Xe])
