@@ -116,9 +116,7 @@ def solve_case(path, overrides=()):
     problem = load_problem(path, SMALL + list(overrides))
     # two-support phases need the file's own grid (too coarse a one is infeasible), and so does a walk onto
     # terrain that does not repeat (at 2 nodes per phase its joints pass their velocity limits between them)
-    # and so do free footholds and durations (their shorter swings pass the velocity limits between 2 nodes)
-    if (dynamic(problem) or (not problem.grid.periodic and problem.program.terrain.kind != "flat")
-            or problem.settings.freedom.active):
+    if dynamic(problem) or (not problem.grid.periodic and problem.program.terrain.kind != "flat"):
         problem = load_problem(path, list(overrides))
     t0 = time.perf_counter()
     sol = solve(problem)

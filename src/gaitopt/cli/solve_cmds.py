@@ -146,6 +146,14 @@ def _print_solution(console, sol) -> None:
             t.add_row(f"  {item.name}", f"worst {item.value:.4g} {item.unit} ({item.where}, t={item.time:.3g} s), "
                                         f"{'excess' if item.excess > 0 else 'margin'} {abs(item.excess):.3g} {item.unit}"
                                         + ("" if item.holds else "  VIOLATED"))
+    free = res.summary.get("free")
+    if free:  # free footholds and phase durations: the values the optimiser chose
+        if "durations" in free:
+            t.add_row("phase durations", ", ".join(f"{d:.4g}" for d in free["durations"]) + " s (nominal "
+                      + ", ".join(f"{d:.4g}" for d in free["nominal_durations"]) + " s)")
+        if "footholds" in free:
+            t.add_row("foothold moves", "; ".join(f"{h['leg']} {100 * h['forward']:+.1f}, {100 * h['lateral']:+.1f}"
+                                                  for h in free["footholds"]) + " cm (forward, lateral)")
     console.print(t)
     active = res.summary.get("active_set") or []
     if active:

@@ -44,6 +44,9 @@ the ground floor):
 - :mod:`~gaitopt.gait.swing`: the swing-foot profiles;
 - :mod:`~gaitopt.gait.turning`: the arc of a turning program (:class:`~gaitopt.gait.turning.ArcMotion`);
 - :mod:`~gaitopt.gait.vertical`: the vertical (ballistic) profile of the nominal body;
+- :mod:`~gaitopt.gait.startstop`: the speed ramps of a program that starts or stops at rest;
+- :mod:`~gaitopt.gait.sequence`: gait sequences (:class:`~gaitopt.gait.sequence.Segment`,
+  :func:`~gaitopt.gait.sequence.make_sequence`): one program changing pattern and speed over its cycles;
 - :mod:`~gaitopt.gait.ik`: the legs' inverse kinematics;
 - :mod:`~gaitopt.gait.checks`: the argument checks they share.
 """
@@ -54,6 +57,8 @@ from .phases import MIN_STANCE, PATTERNS, PhaseTable, layout_from_feet, pattern
 from .ik import LegIK
 from .program import Foothold, GaitParameters, GaitProgram, make_program
 from .schedule import ContactSchedule, NodeGrid, Phase
+from .sequence import Segment, make_sequence
 
 __all__ = ["PATTERNS", "MIN_STANCE", "PhaseTable", "pattern", "layout_from_feet", "Phase", "NodeGrid",
-           "ContactSchedule", "GaitParameters", "Foothold", "GaitProgram", "make_program", "GaitError", "LegIK"]
+           "ContactSchedule", "GaitParameters", "Foothold", "GaitProgram", "make_program", "GaitError", "LegIK",
+           "Segment", "make_sequence"]

@@ -87,6 +87,9 @@ class GaitProgram:
     #: its nominal place, in every cycle (turned with the program when it turns); the swings to and from it
     #: follow. Periodic programs only (what :func:`gaitopt.optimize.freedom.fixed_program` writes).
     foothold_offsets: tuple = ()
+    #: A gait sequence's speed profile (:class:`gaitopt.gait.sequence.Sequence`, built by
+    #: :func:`gaitopt.gait.sequence.make_sequence`): the schedule then covers the whole horizon as one cycle.
+    sequence: object = None
     _plans: tuple = field(init=False, repr=False)
     _vertical: tuple = field(init=False, repr=False)
     _arc: ArcMotion | None = field(init=False, repr=False)
@@ -114,10 +117,19 @@ class GaitProgram:
         object.__setattr__(self, "_plans", tuple(self._plan(j) for j in range(N)))
         object.__setattr__(self, "_vertical", vertical_profile(self.schedule, p.gravity))
         speed = None
-        if p.start != "periodic":
+        if p.start != "periodic" or self.sequence is not None:
             if self.flight_phases:
                 raise GaitError("a gait with flight phases cannot start or stop at rest yet", key="gait.start")
-            speed = SpeedProfile(p.speed, T, p.n_cycles, p.start, p.stop)
+            if self.sequence is not None:  # a gait sequence: its own speed profile (gaitopt.gait.sequence)
+                if p.start == "periodic" or p.yaw_rate != 0.0:
+                    raise GaitError("a gait sequence starts and stops (\"rest\" or \"free\") and walks straight",
+                                    key="gait.start")
+                speed = self.sequence
+            elif p.start == "rest" and p.stop == "rest" and p.n_cycles < 2:
+                raise GaitError(f"starting and stopping at rest needs at least 2 cycles (one to speed up, one to "
+                                f"slow down), got {p.n_cycles}", key="gait.n_cycles")
+            else:
+                speed = SpeedProfile(p.speed, T, p.n_cycles, p.start, p.stop)
         object.__setattr__(self, "_speed", speed)
         if self.terrain is None:
             object.__setattr__(self, "terrain", Terrain(up=tuple(self.up)))

@@ -12,6 +12,7 @@ from ..errors import GaitError
 from .phases import PhaseTable
 from .program import GaitParameters, GaitProgram
 from .schedule import ContactSchedule
+from .sequence import Sequence
 from .terrain import terrain_from_table
 
 __all__ = ["program_to_dict", "program_from_dict", "PROGRAM_SCHEMA"]
@@ -38,6 +39,8 @@ def program_to_dict(program: GaitProgram) -> dict:
            "masks": [list(m) for m in sch.masks], "params": params}
     if program.terrain.kind != "flat":  # a program on terrain (a flat one's record stays as it was)
         out["terrain"] = program.terrain.to_dict()
+    if program.sequence is not None:  # a gait sequence's speed profile
+        out["sequence"] = program.sequence.to_dict()
     if program.foothold_offsets:  # footholds moved by an optimiser (gaitopt.optimize.freedom)
         out["foothold_offsets"] = [[leg, run, list(v)] for leg, run, v in program.foothold_offsets]
     if table is not None:
@@ -68,6 +71,7 @@ def program_from_dict(record: dict) -> GaitProgram:
                                                   t["name"])
         terrain = None if record.get("terrain") is None else terrain_from_table(record["terrain"])
         offsets = tuple((leg, run, tuple(v)) for leg, run, v in record.get("foothold_offsets", ()))
+        seq = None if record.get("sequence") is None else Sequence.from_dict(record["sequence"])
     except (KeyError, TypeError, ValueError) as e:
         raise GaitError(f"incomplete gait program record ({e})", key="program") from None
-    return GaitProgram(sch, params, table, terrain, offsets)
+    return GaitProgram(sch, params, table, terrain, offsets, seq)

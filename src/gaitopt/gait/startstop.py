@@ -39,10 +39,7 @@ def check_boundaries(start, stop, n_cycles, yaw_rate):
     if yaw_rate:
         raise GaitError("a turning program cannot start or stop at rest yet (give start = stop = \"periodic\")",
                         key="gait.start")
-    if start == "rest" and stop == "rest" and n_cycles < 2:
-        raise GaitError(f"starting and stopping at rest needs at least 2 cycles (one to speed up, one to slow "
-                        f"down), got {n_cycles}", key="gait.n_cycles")
-    return start, stop
+    return start, stop  # the cycles a ramp needs: gaitopt.gait.program.GaitProgram
 
 
 class SpeedProfile:

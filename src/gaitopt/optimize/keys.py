@@ -131,6 +131,9 @@ KEYS: dict[str, Key] = {k.name: k for k in (
        "slows to rest over the last cycle; the NLP ends at rest) or free", choices=("periodic", "rest", "free")),
     _k("gait.forward", "array", "", (-1e3, 1e3), [1.0, 0.0, 0.0], "direction of travel in the body frame "
        "(3 numbers, normalised)"),
+    _k("gait.segments", "array", "", (0.0, 50.0), None, "a gait sequence: [{pattern = name, speed = m/s, cycles = "
+       "n, duty_factor = beta (optional)}, ...] in time order, from rest to rest (or free), instead of pattern "
+       "and speed"),
     _k("gait.foothold_box", "array", "m", (0.0, 1.0), None, "[forward, lateral] half widths of a box about "
        "every foothold's nominal place: the footholds become decision variables (periodic, flat ground)"),
     _k("gait.phase_durations", "array", "", (0.05, 20.0), None, "[min, max] factors of every phase's nominal "
@@ -351,6 +354,14 @@ def check_value(key, value, file=None):
                 if not isinstance(ph["stance"], list) or not all(isinstance(s, str) for s in ph["stance"]):
                     raise _err(file, f"{key}[{i}].stance", f"must be a list of leg names, got {_show(ph['stance'])}")
                 check_number(ph["duration"], f"{key}[{i}].duration", file, spec=spec)
+            return value
+        if key == "gait.segments":  # tables of a pattern name and numbers, checked by the problem's parser
+            for i, sg in enumerate(value):
+                if not isinstance(sg, dict):
+                    raise _err(file, f"{key}[{i}]", "must be {pattern = name, speed = m/s, cycles = n}")
+                for k, v in sg.items():
+                    if k != "pattern":
+                        check_number(v, f"{key}[{i}].{k}", file, spec=spec)
             return value
         depth = 2 if key in ("gait.nominal_q", "gait.nominal_feet", "terrain.heights") else 1
         _numbers(value, key, file, spec, depth)

@@ -49,7 +49,7 @@ TABLES = {
     "name": None, "description": None, "machine": None,
     "gait": ("pattern", "duty_factor", "offsets", "phases", "cycle_time", "speed", "step_length", "step_height",
              "n_cycles", "body_height", "nominal_q", "nominal_feet", "forward", "yaw_rate", "turn_radius",
-             "start", "stop", "foothold_box", "phase_durations"),
+             "start", "stop", "foothold_box", "phase_durations", "segments"),
     "terrain": ("type", "edge", "rise", "direction", "edge_margin", "angle", "origin", "spacing", "heights"),
     "constraints": ("mu", "min_normal_force", "body_height", "height_margin", "attitude", "effort_limits",
                     "velocity_limits"),
@@ -187,8 +187,11 @@ class Problem:
         return "\n".join([
             f"problem {self.name}: machine {self.machine.name}, {self.machine.n_legs} legs, "
             f"{self.machine.total_mass:.4g} kg",
-            f"gait {p.table.name if hasattr(p.table, 'name') else 'custom'}: cycle {p.cycle_time:.4g} s x "
-            f"{p.n_cycles}, speed {p.speed:.4g} m/s, stride {p.stride:.4g} m, "
+            (f"gait sequence: " + ", ".join(f"{n} {v:.4g} m/s x {c}" for n, v, c in zip(
+                p.sequence.patterns, p.sequence.speeds, p.sequence.cycles)) + f" cycles of {p.sequence.cycle_time:.4g} s, "
+             if p.sequence is not None else
+             f"gait {p.table.name if hasattr(p.table, 'name') else 'custom'}: cycle {p.cycle_time:.4g} s x "
+             f"{p.n_cycles}, speed {p.speed:.4g} m/s, stride {p.stride:.4g} m, ")
             + (f"yaw rate {p.yaw_rate:.4g} rad/s ({np.degrees(p.yaw_rate * p.cycle_time):.4g} deg per cycle), "
                if p.turning else "") + f"step height {p.step_height:.4g} m, "
             f"body height {p.body_height:.4g} m, {p.schedule.n_phases} phases",
@@ -402,6 +405,8 @@ def _program(machine: Machine, gait: dict, nominal_q, file, terrain=None):
         for k in ("cycle_time", "step_height"):
             if k not in gait:
                 raise _err(file, f"gait.{k}", "missing required key")
+        if "segments" in gait:  # a gait sequence (gaitopt.gait.sequence)
+            return _sequence(machine, gait, feet, file, terrain)
         if "speed" not in gait and "step_length" not in gait:
             raise _err(file, "gait.speed", "give the body speed (m/s) or the step length (m)")
         for k in ("speed", "step_length"):  # a negative value would walk backwards without saying so
@@ -438,9 +443,57 @@ def _program(machine: Machine, gait: dict, nominal_q, file, terrain=None):
         program = make_program(machine, table, params)
         if terrain is not None:
             ground = terrain_from_table(terrain, up=program.up, forward=program.forward)
-            program = GaitProgram(program.schedule, program.params, program.table, ground)
+            program = GaitProgram(program.schedule, program.params, program.table, ground, (), program.sequence)
     except GaitError as e:
         raise ProblemFileError(e.reason, file=file, key=e.key or "gait", instant=e.instant) from None
+    return program
+
+
+#: Keys of one segment of ``[[gait.segments]]``.
+SEGMENT_KEYS = ("pattern", "speed", "cycles", "duty_factor")
+
+
+def _sequence(machine, gait, feet, file, terrain):
+    """The program of ``[[gait.segments]]`` (:func:`gaitopt.gait.sequence.make_sequence`)."""
+    from ..gait import GaitParameters, GaitProgram
+    from ..gait.sequence import Segment, make_sequence
+    from ..gait.terrain import terrain_from_table
+
+    for k in ("pattern", "offsets", "phases", "speed", "step_length", "n_cycles", "duty_factor", "yaw_rate",
+              "turn_radius", "foothold_box", "phase_durations"):
+        if k in gait:
+            raise _err(file, f"gait.{k}", "not with gait.segments (each segment gives its pattern, speed and "
+                       "cycles; a sequence walks straight with fixed footholds)")
+    raw = gait["segments"]
+    if not (isinstance(raw, list) and raw and all(isinstance(sg, dict) for sg in raw)):
+        raise _err(file, "gait.segments", "must be a list of tables {pattern = name, speed = m/s, cycles = n}")
+    segs = []
+    for i, sg in enumerate(raw):
+        key = f"gait.segments[{i}]"
+        for k in sg:
+            if k not in SEGMENT_KEYS:
+                raise _err(file, f"{key}.{k}", f"unknown key; keys of a segment are {', '.join(SEGMENT_KEYS)}")
+        for k in ("pattern", "speed", "cycles"):
+            if k not in sg:
+                raise _err(file, f"{key}.{k}", "missing required key")
+        if not isinstance(sg["pattern"], str):
+            raise _err(file, f"{key}.pattern", f"must be a pattern name, got {sg['pattern']!r}")
+        cyc = sg["cycles"]
+        if isinstance(cyc, bool) or not isinstance(cyc, int) or not 1 <= cyc <= 50:
+            raise _err(file, f"{key}.cycles", f"must be an integer in [1, 50], got {cyc!r}")
+        speed = _number(sg["speed"], file, f"{key}.speed")
+        if not 0.0 <= speed <= 10.0:
+            raise _err(file, f"{key}.speed", f"must be in [0, 10] m/s, got {speed}")
+        beta = None if "duty_factor" not in sg else _number(sg["duty_factor"], file, f"{key}.duty_factor")
+        segs.append(Segment(sg["pattern"], speed, cyc, beta))
+    params = GaitParameters(cycle_time=gait["cycle_time"], step_height=gait["step_height"], nominal_feet=feet,
+                            speed=segs[0].speed, body_height=gait.get("body_height"),
+                            forward=gait.get("forward", (1.0, 0.0, 0.0)), start=gait.get("start", "periodic"),
+                            stop=gait.get("stop", "periodic"))
+    program = make_sequence(machine, segs, params)
+    if terrain is not None:
+        ground = terrain_from_table(terrain, up=program.up, forward=program.forward)
+        program = GaitProgram(program.schedule, program.params, None, ground, (), program.sequence)
     return program
 
 
