@@ -100,7 +100,8 @@ def pinocchio_quadrature(problem, result, node_costs, pm, weights) -> float:
     grid, S = problem.grid, problem.settings.sub_instants
     h = np.diff(result.time)
     total = float(np.dot(node_costs[:-1], h)) / (S + 1)
-    interior = [(k, s) for k, s in zip(grid.extra_interval, grid.extra_offset) if s < h[k] - 1e-12 * h[k]]
+    interior = [(k, s) for k, s, w in zip(grid.extra_interval, grid.extra_offset, grid.extra_weight)
+                if w > 0]  # the sub-instants (phase ends and refinement points carry constraints only)
     if interior:
         t = np.array([result.time[k] + s for k, s in interior])
         order = np.argsort(t)
@@ -112,12 +113,22 @@ def pinocchio_quadrature(problem, result, node_costs, pm, weights) -> float:
     return total
 
 
+#: Problems solved here in a smaller form than their file's (the checks are the same). The sequence's file
+#: (wave, ripple, tripod over 7 cycles from rest to rest, 258 points) takes 10 to 15 minutes: here one change,
+#: ripple to tripod at rising speed over 2 cycles between free ends; README gives the file's own figures.
+SMALLER = {"hexapod_sequence": ["gait.start=free", "gait.stop=free",
+                                'gait.segments=[{pattern="ripple", speed=0.04, cycles=1}, '
+                                '{pattern="tripod", speed=0.07, cycles=1}]']}
+
+
 def solve_case(path, overrides=()):
-    problem = load_problem(path, SMALL + list(overrides))
+    problem = load_problem(path, SMALL + SMALLER.get(Path(path).stem, []) + list(overrides))
     # two-support phases need the file's own grid (too coarse a one is infeasible), and so does a walk onto
     # terrain that does not repeat (at 2 nodes per phase its joints pass their velocity limits between them)
-    if dynamic(problem) or (not problem.grid.periodic and problem.program.terrain.kind != "flat"):
-        problem = load_problem(path, list(overrides))
+    # and so do free footholds and durations (their shorter swings pass the velocity limits between 2 nodes)
+    if (dynamic(problem) or (not problem.grid.periodic and problem.program.terrain.kind != "flat")
+            or problem.settings.freedom.active):
+        problem = load_problem(path, SMALLER.get(Path(path).stem, []) + list(overrides))
     t0 = time.perf_counter()
     sol = solve(problem)
     seconds = time.perf_counter() - t0
@@ -375,9 +386,13 @@ def test_rest_at_the_ends(case):
         if kind == "rest":
             for name in ("base_velocity", "base_angular_velocity", "base_acceleration", "base_angular_acceleration"):
                 assert np.abs(getattr(r, name)[row]).max() <= 1e-8, (name, row)
-    # the body did travel: the program's ramps cover half a cycle less per ramp than its steady speed
-    travel = (r.base_position[-1] - r.base_position[0]) @ case.problem.program.forward
-    assert 0.5 * case.problem.program.speed * case.problem.program.duration < travel
+    # the body did travel, at least half the nominal body's way (its ramps, a sequence's speeds)
+    prog = case.problem.program
+    travel = (r.base_position[-1] - r.base_position[0]) @ prog.forward
+    nominal = (prog.body_motion(prog.duration)[0] - prog.body_motion(0.0)[0]) @ prog.forward
+    assert 0.5 * nominal < travel
+    if start == stop == "rest":  # (a free end may stand anywhere the legs reach)
+        assert travel < 1.5 * nominal
 
 
 def test_periodicity(case):
@@ -586,6 +601,18 @@ def test_free_gain_against_the_fixed_program(case):
     from gaitopt.simulate.replay import replay
 
     rep = replay(case.result, 3).report
+    assert rep["success"] and not rep["fell"] and rep["distance_ratio"] >= 0.95, rep
+
+
+def test_sequence_walks_in_mujoco(case):
+    """A gait sequence's plan, replayed once in MuJoCo, walks its way without falling."""
+    if case.problem.program.sequence is None:
+        pytest.skip("not a gait sequence")
+    pytest.importorskip("mujoco")
+    from gaitopt.simulate.replay import replay
+
+    rep = replay(case.result, 1).report
+    print(f"\n{case.problem.name}: walked {rep['walked_distance']:.4g} m of {rep['planned_distance']:.4g} m")
     assert rep["success"] and not rep["fell"] and rep["distance_ratio"] >= 0.95, rep
 
 

@@ -222,7 +222,9 @@ def free_data(program, freedom: Freedom, times, interval_phase) -> FreeData:
                 Ce[i, j] = _overlap(lift, local[i], sch.boundaries)
                 CD[i, j] = _overlap(lift, lift + d_nom[i, j], sch.boundaries)
                 e0[i, j] = D0[i, j] = 0.0
-        assert np.allclose(Ce.sum(-1) + e0, e_nom, atol=1e-9) and np.allclose(CD.sum(-1) + D0, d_nom, atol=1e-9)
+        if not (np.allclose(Ce.sum(-1) + e0, e_nom, atol=1e-9) and np.allclose(CD.sum(-1) + D0, d_nom, atol=1e-9)):
+            raise GaitError("the swings' shares of the phases do not add up to their durations",
+                            key="gait.phase_durations")
     return FreeData(freedom, tuple(holds), axes, np.diff(np.asarray(sch.boundaries, float)),
                     np.asarray(interval_phase, int), A0, B0, JA, JB, e0, D0, Ce, CD, float(program.step_height),
                     np.asarray(up, float))
