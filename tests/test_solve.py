@@ -116,11 +116,15 @@ def pinocchio_quadrature(problem, result, node_costs, pm, weights) -> float:
 #: Problems solved here in a smaller form than their file's (the checks are the same). The sequence's file
 #: (wave, ripple, tripod over 7 cycles from rest to rest, 258 points) takes 10 to 15 minutes: here one change,
 #: ripple to tripod at rising speed over 2 cycles between free ends; README gives the file's own figures.
-#: GAITOPT_FULL_PROBLEMS=1 checks the files' own segments and ends (at the module's 2 nodes per phase).
+#: The free footholds and durations at 3 nodes per phase instead of the file's 5 (2 would pass the joint
+#: velocity limits between the nodes after three refinement rounds).
+#: GAITOPT_FULL_PROBLEMS=1 checks the files' own segments and ends (the sequence at the module's 2 nodes per
+#: phase) and grids.
 SMALLER = {} if os.environ.get("GAITOPT_FULL_PROBLEMS") == "1" else {
     "hexapod_sequence": ["gait.start=free", "gait.stop=free",
                          'gait.segments=[{pattern="ripple", speed=0.04, cycles=1}, '
-                         '{pattern="tripod", speed=0.07, cycles=1}]']}
+                         '{pattern="tripod", speed=0.07, cycles=1}]'],
+    "hexapod_free": ["solver.nodes_per_phase=3"]}
 
 
 def solve_case(path, overrides=()):
