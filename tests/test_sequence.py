@@ -34,6 +34,13 @@ def leg_events(program, j):
     return np.array(lift), np.array(down)
 
 
+def distance(seq, t):
+    """The distance covered from t = 0 (0 there) by the trapezoid quadrature of the speed on the grid ``t``."""
+    _, V, _ = seq.motion(t)
+    X = np.concatenate([[0.0], np.cumsum(0.5 * (V[1:] + V[:-1]) * np.diff(t))])
+    return X - np.interp(0.0, t, X)
+
+
 def windows(program):
     """(start, end, pattern) of the parts of the horizon where one pattern alone holds."""
     s = program.sequence
@@ -97,8 +104,7 @@ def test_speed_profile_is_its_own_integral_and_derivative(seq):
     s = prog.sequence
     t = np.linspace(-1.0, prog.duration + 1.0, 400001)
     X, V, A = s.motion(t)
-    Xi = np.concatenate([[0.0], np.cumsum(0.5 * (V[1:] + V[:-1]) * np.diff(t))])
-    Xi -= np.interp(0.0, t, Xi)
+    Xi = distance(s, t)
     assert np.abs(X - Xi).max() <= 1e-9
     dV = np.gradient(V, t)
     assert np.abs(dV - A)[5:-5].max() <= 1e-4 * max(1.0, np.abs(A).max())
@@ -116,15 +122,11 @@ def test_footholds_under_the_moving_body(seq):
     """A stance foot stays put, and stands where the leg's home point is when the nominal body is at the
     middle of that stance (X by an independent quadrature of the speed)."""
     _, prog = seq
-    s = prog.sequence
     grid = np.linspace(-0.5, prog.duration + 0.5, 200001)
-    _, V, _ = s.motion(grid)
-    Xq = np.concatenate([[0.0], np.cumsum(0.5 * (V[1:] + V[:-1]) * np.diff(grid))])
-    Xq -= np.interp(0.0, grid, Xq)
+    Xq = distance(prog.sequence, grid)
     homes = prog.nominal_feet_body + prog.body_height * prog.up
     for f in prog.footholds:
         j = prog.leg_names.index(f.leg)
-        mid = 0.5 * (max(f.t_start, -0.5) + min(f.t_end, prog.duration + 0.5))
         mid = 0.5 * (f.t_start + f.t_end)
         want = homes[j] + np.interp(np.clip(mid, grid[0], grid[-1]), grid, Xq) * prog.forward
         assert np.abs(f.position - want).max() <= 1e-6, (f, want)

@@ -127,7 +127,7 @@ class GaitParameters:
         if up is not None and abs(float(np.dot(fwd, up))) > 1e-9:
             raise GaitError(f"forward {fwd.tolist()} is not perpendicular to up {up.tolist()}", key="gait.forward")
         w, rad = resolve_turn(v, self.yaw_rate, self.turn_radius)
-        check_boundaries(self.start, self.stop, n, w)
+        check_boundaries(self.start, self.stop, w)
         for name, value in (("yaw_rate", w), ("turn_radius", rad), ("cycle_time", T), ("step_height", h),
                             ("n_cycles", n), ("speed", v), ("step_length", L), ("body_height", bh),
                             ("duty_factor", beta),

@@ -28,6 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import GaitError
+from .startstop import ramp
 
 __all__ = ["Segment", "Sequence", "TRANSITION", "SNAP", "REFERENCE_SPEED", "sequence_schedule", "make_sequence"]
 
@@ -53,10 +54,7 @@ class Segment:
 
 def _s(tau):
     """Minimum-jerk progress, its integral and its derivative at ``tau`` (clipped to [0, 1])."""
-    tau = np.clip(tau, 0.0, 1.0)
-    t2 = tau * tau
-    return (t2 * tau * (10.0 + tau * (-15.0 + 6.0 * tau)), t2 * t2 * (2.5 + tau * (-3.0 + tau)),
-            30.0 * t2 * (1.0 - tau) ** 2)
+    return ramp(np.clip(tau, 0.0, 1.0))[:3]
 
 
 @dataclass(frozen=True)

@@ -18,14 +18,15 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import GaitError
+from .swing import min_jerk_terms
 
-__all__ = ["BOUNDARIES", "SpeedProfile", "check_boundaries"]
+__all__ = ["BOUNDARIES", "SpeedProfile", "check_boundaries", "ramp"]
 
 #: What a program does at its start and its end.
 BOUNDARIES = ("periodic", "rest", "free")
 
 
-def check_boundaries(start, stop, n_cycles, yaw_rate):
+def check_boundaries(start, stop, yaw_rate):
     """``(start, stop)`` validated: both "periodic", or each "rest" or "free" (GaitError naming the key)."""
     for key, v in (("gait.start", start), ("gait.stop", stop)):
         if v not in BOUNDARIES:
@@ -42,22 +43,20 @@ def check_boundaries(start, stop, n_cycles, yaw_rate):
     return start, stop  # the cycles a ramp needs: gaitopt.gait.program.GaitProgram
 
 
+def ramp(tau):
+    """Minimum-jerk progress, its integral and its two derivatives at ``tau`` in [0, 1] (a speed ramp's
+    shape: ``s``, ``S = integral of s``, ``s'``, ``s''``)."""
+    s, ds, dds = min_jerk_terms(tau)
+    t2 = tau * tau
+    return s, t2 * t2 * (2.5 + tau * (-3.0 + tau)), ds, dds
+
+
 class SpeedProfile:
     """The nominal speed ``v sigma(t)`` and distance ``X(t)`` of a program that starts or stops at rest."""
 
     def __init__(self, speed: float, cycle_time: float, n_cycles: int, start: str, stop: str):
         self.v, self.T, self.D = float(speed), float(cycle_time), float(n_cycles) * float(cycle_time)
         self.ramp_up, self.ramp_down = start == "rest", stop == "rest"
-
-    @staticmethod
-    def _s(tau):
-        """Minimum-jerk progress, its integral and its two derivatives at ``tau`` in [0, 1]."""
-        t2 = tau * tau
-        s = t2 * tau * (10.0 + tau * (-15.0 + 6.0 * tau))
-        S = t2 * t2 * (2.5 + tau * (-3.0 + tau))
-        ds = 30.0 * t2 * (1.0 - tau) ** 2
-        dds = 60.0 * tau * (1.0 - tau) * (1.0 - 2.0 * tau)
-        return s, S, ds, dds
 
     def motion(self, t):
         """``(X, V, A)``: distance [m], speed [m/s] and acceleration [m/s^2] of the nominal body along forward
@@ -67,7 +66,7 @@ class SpeedProfile:
         X, V, A = v * t, np.full(t.shape, v), np.zeros(t.shape)
         if self.ramp_up:
             tau = np.clip(t / T, 0.0, 1.0)
-            s, S, ds, _ = self._s(tau)
+            s, S, ds, _ = ramp(tau)
             inside = t < T
             X = np.where(inside, v * T * S, v * (T * 0.5 + (t - T)))  # S(1) = 1/2
             V = np.where(inside, v * s, v)
@@ -75,7 +74,7 @@ class SpeedProfile:
         if self.ramp_down:
             t0 = D - T
             tau = np.clip((t - t0) / T, 0.0, 1.0)
-            s, S, ds, _ = self._s(tau)
+            s, S, ds, _ = ramp(tau)
             X0 = self._before_down()
             late = t > t0
             X = np.where(late, X0 + v * T * (tau - S), X)
@@ -87,7 +86,7 @@ class SpeedProfile:
         """X at the start of the ramp down."""
         t0 = self.D - self.T
         if self.ramp_up:
-            return self.v * (self.T * 0.5 + (t0 - self.T)) if t0 >= self.T else float(self.v * self.T * self._s(
+            return self.v * (self.T * 0.5 + (t0 - self.T)) if t0 >= self.T else float(self.v * self.T * ramp(
                 np.clip(t0 / self.T, 0, 1))[1])
         return self.v * t0
 

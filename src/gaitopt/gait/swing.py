@@ -44,7 +44,11 @@ def min_jerk(tau):
     s, ds, dds : ndarray
         s(tau), ds/dtau, d2s/dtau2, each of the shape of ``tau``.
     """
-    tau = np.asarray(tau, dtype=float)
+    return min_jerk_terms(np.asarray(tau, dtype=float))
+
+
+def min_jerk_terms(tau):
+    """:func:`min_jerk` by arithmetic alone: for arrays or symbolic expressions (CasADi) of tau."""
     t2 = tau * tau
     s = t2 * tau * (10.0 + tau * (-15.0 + 6.0 * tau))
     ds = 30.0 * t2 * (1.0 - tau) ** 2
@@ -66,7 +70,11 @@ def bump(tau):
         b(tau), db/dtau, d2b/dtau2, each of the shape of ``tau``. b(1/2) = 1 is
         the maximum.
     """
-    tau = np.asarray(tau, dtype=float)
+    return bump_terms(np.asarray(tau, dtype=float))
+
+
+def bump_terms(tau):
+    """:func:`bump` by arithmetic alone: for arrays or symbolic expressions (CasADi) of tau."""
     u = tau * (1.0 - tau)  # u' = 1 - 2 tau, u'' = -2
     du = 1.0 - 2.0 * tau
     b = 64.0 * u ** 3

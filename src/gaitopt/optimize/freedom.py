@@ -35,6 +35,7 @@ import casadi as ca
 import numpy as np
 
 from ..errors import GaitError
+from ..gait.swing import bump_terms, min_jerk_terms
 
 __all__ = ["Freedom", "FreeData", "check_freedom", "free_data", "free_feet", "interval_scale", "fixed_program",
            "scaled_times", "split"]
@@ -263,12 +264,8 @@ def free_feet(fd: FreeData, lam, delta):
         A = A + ca.mtimes(ca.sparsify(ca.DM(fd.JA.reshape(3 * L, -1))), delta)
         B = B + ca.mtimes(ca.sparsify(ca.DM(fd.JB.reshape(3 * L, -1))), delta)
     tau = e / D
-    u = tau * (1 - tau)
-    du = 1 - 2 * tau
-    s = tau ** 3 * (10 + tau * (-15 + 6 * tau))
-    ds = 30 * tau ** 2 * (1 - tau) ** 2
-    dds = 60 * tau * (1 - tau) * (1 - 2 * tau)
-    b, db, ddb = 64 * u ** 3, 192 * u * u * du, 192 * (2 * u * du * du - 2 * u * u)
+    s, ds, dds = min_jerk_terms(tau)  # the profiles of gaitopt.gait.swing, on the symbolic tau
+    b, db, ddb = bump_terms(tau)
     rep = lambda v: ca.vec(ca.repmat(v.T, 3, 1))  # each point-leg's value for its x, y, z
     lift = lambda v: ca.vec(ca.mtimes(ca.DM(fd.up), v.T)) * fd.height
     d = B - A

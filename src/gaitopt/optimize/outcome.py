@@ -12,7 +12,7 @@ from ..results.result import Result
 __all__ = ["make_result", "plan_record", "fixed_outcome", "free_record"]
 
 
-def fixed_outcome(problem: Problem, tr, x):
+def fixed_outcome(problem: Problem, tr, x, gfun=None):
     """The problem, transcription and iterate of a solution with free footholds or phase durations
     (:mod:`gaitopt.optimize.freedom`) as a problem that has them fixed at the solution's values.
 
@@ -20,7 +20,7 @@ def fixed_outcome(problem: Problem, tr, x):
     -------
     problem, tr, x
         The fixed problem (its program :func:`~gaitopt.optimize.freedom.fixed_program`), its NLP and the
-        iterate without the free variables.
+        iterate without the free variables. ``gfun``: the free NLP's ``g(x, p)`` if built already.
     residual : float
         The largest difference between the constraints of the two NLPs at the two iterates (round-off when
         the fixed program's feet are the free NLP's).
@@ -42,7 +42,7 @@ def fixed_outcome(problem: Problem, tr, x):
     fixed = dataclasses.replace(problem, program=program, settings=settings)
     tr2 = build(fixed.machine, settings, fixed.grid)
     x2 = np.concatenate([x[:tr.slices["free"].start], x[tr.slices["free"].stop:]])
-    g = ca.Function("g", [tr.nlp["x"], tr.nlp["p"]], [tr.nlp["g"]])
+    g = gfun if gfun is not None else ca.Function("g", [tr.nlp["x"], tr.nlp["p"]], [tr.nlp["g"]])
     g2 = ca.Function("g", [tr2.nlp["x"], tr2.nlp["p"]], [tr2.nlp["g"]])
     a, b = np.asarray(g(x, tr.p)).reshape(-1), np.asarray(g2(x2, tr2.p)).reshape(-1)
     residual = float(np.max(np.abs(a[:len(b)] - b))) if len(b) else 0.0

@@ -257,7 +257,7 @@ class Solver:
                       "integral_J": self._integral(view, xr)}
         planned, tr_r, x_r = problem, view, xr
         if "free" in tr.slices:  # free footholds or durations: the plan is that of the program they make
-            planned, tr_r, x_r, residual = fixed_outcome(problem, view, xr)
+            planned, tr_r, x_r, residual = fixed_outcome(problem, view, xr, self._g)
         result = make_result(planned, tr_r, x_r, status_rec)
         if "free" in tr.slices:
             result = _with_summary(result, free=free_record(problem, view, xr, residual))
