@@ -18,7 +18,7 @@ from gaitopt.gait.serialize import program_from_dict, program_to_dict
 from gaitopt.optimize.freedom import Freedom, fixed_program, free_data, free_feet, scaled_times
 from gaitopt.optimize.outcome import fixed_outcome
 from gaitopt.optimize.problem import load_problem
-from gaitopt.optimize.transcription import build
+from gaitopt.optimize.assemble import assemble
 
 ROOT = Path(__file__).resolve().parents[1]
 PROBLEMS = ROOT / "problems"
@@ -111,17 +111,18 @@ def test_fixed_problem_reproduces_the_free_nlp(overrides):
     problem = load_problem(PROBLEMS / "hexapod_tripod.toml", FREE + ["solver.nodes_per_phase=3"] + overrides)
     problem = dataclasses.replace(problem, settings=dataclasses.replace(problem.settings,
                                                                           refine_points=((1, 0.05), (4, 0.11))))
-    tr = build(problem.machine, problem.settings, problem.grid)
+    nlp = assemble(problem.machine, problem.settings, problem.grid)
     rng = np.random.default_rng(7)
-    x = tr.x0.copy()
-    x[tr.slices["free"]] = random_free(tr.grid.free, rng)
-    x[tr.slices["X"]] += rng.normal(0.0, 1e-3, tr.slices["X"].stop)
-    fixed, tr2, x2, residual = fixed_outcome(problem, tr, x)
+    x = nlp.nominal()
+    x[nlp.layout.groups["free"]] = random_free(nlp.grid.free, rng)
+    X = nlp.layout.groups["X"]
+    x[X] += rng.normal(0.0, 1e-3, X.shape)
+    fixed, nlp2, x2, residual = fixed_outcome(problem, nlp, x)
     assert residual <= 1e-12
-    assert not fixed.settings.freedom.active and "free" not in tr2.slices
-    assert tr2.evaluate(x2)["integral"] == pytest.approx(tr.evaluate(x)["integral"], rel=1e-12)
-    assert len(tr.lbg) == len(tr2.lbg) + 1  # and the cycle time of the durations
-    assert tr.labels[-1][0] == "cycle time of the free phase durations"
+    assert not fixed.settings.freedom.active and "free" not in nlp2.layout.groups
+    assert nlp2.integral(x2) == pytest.approx(nlp.integral(x), rel=1e-12)
+    assert nlp.n_g == nlp2.n_g + 1  # and the cycle time of the durations
+    assert str(nlp.rows[nlp.n_g - 1]) == "cycle time of the free phase durations"
 
 
 def test_moved_footholds_in_the_program_and_its_record():

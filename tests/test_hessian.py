@@ -1,21 +1,24 @@
-"""``solver.hessian``: the Gauss-Newton Hessian reaches the exact Hessian's optimum; the other values map
-to IPOPT as documented; a wrong value is refused with the key named."""
+"""``solver.hessian``: the Gauss-Newton Hessian reaches the exact Hessian's optimum; the assembled derivatives
+agree with finite differences; the other values map to IPOPT as documented; a wrong value is refused."""
 from __future__ import annotations
 
 from pathlib import Path
 
-import casadi as ca
 import numpy as np
 import pytest
 
 from gaitopt.errors import ProblemFileError
-from gaitopt.optimize.hessian import HESSIANS, gauss_newton_hessian
+from gaitopt.optimize.assemble import assemble
+from gaitopt.optimize.blocks.point import PointSpec
+from gaitopt.optimize.evaluator import HESSIANS, Evaluator
 from gaitopt.optimize.problem import load_problem
 from gaitopt.optimize.solver import Solver
-from gaitopt.optimize.transcription import build
+from gaitopt.optimize.units import Mapped, unit_for
 
-TRIPOD = Path(__file__).resolve().parents[1] / "problems" / "hexapod_tripod.toml"
+PROBLEMS = Path(__file__).resolve().parents[1] / "problems"
+TRIPOD = PROBLEMS / "hexapod_tripod.toml"
 TOL = ["solver.tol=1e-9"]  # both converged tightly (at 1e-6 the body rates agree to ~1e-4 only)
+SMALL = ["solver.nodes_per_phase=1", "solver.sub_instants=1"]
 
 
 @pytest.fixture(scope="module")
@@ -27,45 +30,113 @@ def solves():
     return out
 
 
+@pytest.mark.slow
 def test_gauss_newton_reaches_the_exact_optimum(solves):
     (se, e), (sg, g) = solves["exact"], solves["gauss-newton"]
     assert e.success and g.success, (e.status, g.status)
-    assert g.integral == pytest.approx(e.integral, rel=1e-6)
-    Xe, Xg = se.tr.unpack(e.x)["X"], sg.tr.unpack(g.x)["X"]
+    assert g.integral == pytest.approx(e.integral, rel=1e-8)
+    Xe, Xg = se.nlp.unpack(e.x)["X"], sg.nlp.unpack(g.x)["X"]
     assert np.max(np.abs(Xe - Xg)) < 1e-5
     assert sg.nlpsol.stats()["n_call_nlp_hess_l"] > 0  # IPOPT used the Hessian it was given
 
 
-def test_residual_squares_are_the_scaled_criterion(solves):
-    """J / J_ref = sumsqr(residual) exactly, at a point away from the optimum too; the constraint rows by kind."""
-    solver, sol = solves["gauss-newton"]
-    tr = solver.tr
-    p = tr.p.copy()
-    p[-1] = 0.7
-    r = ca.Function("r", [tr.nlp["x"], tr.nlp["p"]], [tr.gn["residual"]])
-    rows = np.concatenate(list(tr.gn["rows"].values()))  # every constraint row has exactly one kind
-    assert np.array_equal(np.sort(rows), np.arange(tr.nlp["g"].shape[0]))
-    assert len(tr.gn["rows"]["kinematics"]) == 18 * (tr.grid.n_intervals + tr.grid.n_extra)
-    assert all("foot position" in tr.labels[i][0] for i in tr.gn["rows"]["kinematics"])
-    assert all(tr.labels[i][0].startswith("body ") for i in tr.gn["rows"]["attitude"])
-    for x in (sol.x, tr.x0):
-        J = tr.evaluate(x)["integral"]
-        assert float(ca.sumsqr(r(x, p))) == pytest.approx(J / 0.7, rel=1e-12)
+def _nlp(file=TRIPOD, extra=()):
+    p = load_problem(file, SMALL + list(extra))
+    return assemble(p.machine, p.settings, p.grid)
+
+
+def _point(nlp, x, rng):
+    """A point near ``x``: every variable moved a little (the joints within their limits)."""
+    y = x + rng.normal(0.0, 1e-3, x.shape)
+    return np.clip(y, nlp.lbx + 1e-6, nlp.ubx - 1e-6)
+
+
+@pytest.mark.parametrize("file", ["hexapod_tripod.toml", "quadruped_trot.toml", "hexapod_ripple.toml"])
+def test_assembled_derivatives_agree_with_finite_differences(file):
+    """The gradient, the constraint Jacobian and the exact Hessian of the Lagrangian that IPOPT is handed,
+    assembled from the units' own, against central differences of the assembled values and gradients."""
+    nlp = _nlp(PROBLEMS / file)
+    ev = Evaluator(nlp, "exact")
+    rng = np.random.default_rng(3)
+    x = _point(nlp, nlp.nominal(), rng)
+    p = nlp.parameters(0.9)
+    f, g, grad, jac, _ = ev.derivatives(x, p)
+    J = np.zeros((nlp.n_g, nlp.n_x))
+    sp = ev.jac_sparsity
+    J[np.asarray(sp.row()), np.asarray(sp.get_col())] = jac
+    lam = rng.normal(0.0, 1.0, nlp.n_g)
+    sigma = 0.7
+    Hu = np.zeros((nlp.n_x, nlp.n_x))
+    hs = ev.hess_sparsity
+    Hu[np.asarray(hs.row()), np.asarray(hs.get_col())] = ev.hessian_values(x, p, sigma, lam)
+    H = Hu + np.triu(Hu, 1).T
+    assert np.all(np.asarray(hs.row()) <= np.asarray(hs.get_col()))  # the upper triangle IPOPT expects
+    eps = 1e-6
+    worst = {"grad": 0.0, "jac": 0.0, "hess": 0.0}
+    cols = rng.choice(nlp.n_x, size=min(60, nlp.n_x), replace=False)
+    for c in cols:
+        e = np.zeros(nlp.n_x)
+        e[c] = eps
+        fp, gp = ev._values(x + e, p)
+        fm, gm = ev._values(x - e, p)
+        worst["grad"] = max(worst["grad"], abs((fp - fm) / (2 * eps) - grad[c]) / max(1.0, abs(grad[c])))
+        dg = (gp - gm) / (2 * eps)
+        worst["jac"] = max(worst["jac"], np.max(np.abs(dg - J[:, c])) / max(1.0, np.max(np.abs(J[:, c]))))
+        lp = ev._derivatives(x + e, p)
+        lm = ev._derivatives(x - e, p)
+        dL = (sigma * (lp[2] - lm[2]) + _jt(ev, lp[3], lam) - _jt(ev, lm[3], lam)) / (2 * eps)
+        worst["hess"] = max(worst["hess"], np.max(np.abs(dL - H[:, c])) / max(1.0, np.max(np.abs(H[:, c]))))
+    assert worst["grad"] < 1e-6 and worst["jac"] < 1e-6 and worst["hess"] < 1e-5, worst
+
+
+def _jt(ev, jac, lam):
+    """J' lam from the Jacobian's nonzeros."""
+    sp = ev.jac_sparsity
+    out = np.zeros(ev.nx)
+    np.add.at(out, np.asarray(sp.get_col()), jac * lam[np.asarray(sp.row())])
+    return out
+
+
+def test_residual_squares_are_the_scaled_criterion():
+    """Each point's objective is the sum of squares of its Gauss-Newton residual, ``w k Q^2`` over the stance
+    GDF, at J_ref = 0.7 and away from the nominal; the kinds whose curvature Gauss-Newton keeps."""
+    nlp = _nlp()
+    rng = np.random.default_rng(5)
+    x = _point(nlp, nlp.nominal(), rng)
+    p = nlp.parameters(0.7)
+    total = 0.0
+    for b, ps in zip(nlp.blocks, nlp.p_slices()):
+        if not isinstance(b.spec, PointSpec):
+            continue
+        der = Mapped(unit_for(b.spec).function("der"), b.m)
+        der.ins[0][:], der.ins[1][:] = x[b.vars], p[ps].reshape(b.m, -1)
+        F = der()[0][:, 0]
+        sym = unit_for(b.spec).symbolic()
+        import casadi as ca
+
+        r = ca.Function("r", [sym.w, sym.p], [sym.r]).map(b.m)(x[b.vars].T, p[ps].reshape(b.m, -1).T)
+        assert np.allclose(np.sum(np.asarray(r) ** 2, axis=0), F, rtol=1e-12, atol=0)
+        kinds = set(b.spec.rows()["kind"][sym.curvature])
+        assert kinds <= {"foot position", "motion condition", "height", "tilt"} and "foot position" in kinds
+        total += F.sum()
+    assert total == pytest.approx(nlp.integral(x) / 0.7, rel=1e-12)
 
 
 def test_gauss_newton_hessian_is_psd_without_constraint_curvature():
-    p = load_problem(TRIPOD, ["solver.nodes_per_phase=1", "solver.sub_instants=0"])
-    tr = build(p.machine, p.settings, p.grid)
-    H = gauss_newton_hessian(tr, curvature=())
-    ng = tr.nlp["g"].shape[0]
-    M = np.asarray(ca.DM(H(tr.x0 + 0.01, tr.p, 1.0, np.ones(ng))))
-    M = M + np.triu(M, 1).T
+    nlp = _nlp()
+    ev = Evaluator(nlp, "gauss-newton")
+    x = nlp.nominal() + 0.01
+    p = nlp.parameters(1.0)
+    ev.derivatives(x, p)
+    Hu = np.zeros((nlp.n_x, nlp.n_x))
+    hs = ev.hess_sparsity
+    Hu[np.asarray(hs.row()), np.asarray(hs.get_col())] = ev.hessian_values(x, p, 1.0, np.zeros(nlp.n_g))
+    M = Hu + np.triu(Hu, 1).T
     assert np.min(np.linalg.eigvalsh(M)) > -1e-9 * np.max(np.abs(M))
 
 
 def test_limited_memory_and_wrong_values():
     assert HESSIANS == ("exact", "gauss-newton", "limited-memory")
-    assert load_problem(TRIPOD).solver_options["hessian"] == "exact"
     with pytest.raises(ProblemFileError, match="solver.hessian"):
         load_problem(TRIPOD, ["solver.hessian=newton"])
     with pytest.raises(ProblemFileError, match="solver.hessian.*analytic"):

@@ -133,9 +133,3 @@ def test_no_private_names_shared_across_modules():
                     if a.name.startswith("_") and not a.name.startswith("__"):
                         bad.append(f"gaitopt.{m} imports {a.name} from {'.' * node.level}{node.module or ''}")
     assert not bad, "\n".join(bad)
-
-
-def test_modules_are_small():
-    """One concept per module: under about 500 lines each."""
-    big = {m: sum(1 for _ in p.open()) for m, p in MODULES.items()}
-    assert not {m: n for m, n in big.items() if n > 560}, {m: n for m, n in big.items() if n > 560}

@@ -496,10 +496,10 @@ def test_active_set_lists_only_bounds_that_are_met(case):
     refine = [r.time[k] + s for k, s in r.summary["solver"].get("refine_points", [])]
     rows = [d] + ([r.sample(np.sort(refine))] if refine else [])
     for e in active:
-        if e["what"].startswith(("friction cone", "minimum normal force")):
+        if e["kind"] in ("friction", "normal force"):
             assert e["side"] == "lower", e
-        if e["what"].startswith("friction cone of leg "):
-            j = r.machine.leg_names.index(e["what"].rsplit(" ", 1)[1])
+        if e["kind"] == "friction":
+            j = r.machine.leg_index(e["leg"])
             usage = max(float(np.nanmax(x.friction_usage(r.mu)[:, j])) for x in rows)
             assert usage > 0.99, (e, usage)
 
@@ -527,7 +527,7 @@ def test_optimum_not_worse_than_nominal(case):
     if dynamic(case.problem):  # the nominal program (level body at constant speed) is not a plan here
         nominal = analyze(case.problem)  # a level body at constant speed cannot meet the motion conditions
         assert "violates" in nominal.status and not nominal.result.summary["solver"]["success"]
-        assert any(v["what"].startswith("motion condition") and v["amount"] > 1e-3 for v in nominal.violations)
+        assert any(v["kind"] == "motion condition" and v["amount"] > 1e-3 for v in nominal.violations)
         items = {i["name"]: i for i in nominal.result.summary["dense_check"]["items"]}
         mc = items["motion condition"]  # and between the nodes, in physical units, against its allowance
         assert not mc["holds"] and mc["value"] > mc["allowance"] > 0 and mc["unit"] in ("N", "N m")
@@ -709,20 +709,20 @@ def test_infeasible_is_reported(infeasible):
     problem, sol = infeasible
     assert sol.success is False
     assert sol.violations, sol.report()
-    friction = [v for v in sol.violations if v["what"].startswith("friction cone of leg ")]
+    friction = [v for v in sol.violations if v["kind"] == "friction"]
     assert friction, sol.report()
     K = problem.grid.n_intervals
     for v in friction:
-        assert v["what"].removeprefix("friction cone of leg ").removesuffix(" (between nodes)") in \
-            problem.machine.leg_names
+        assert v["leg"] in problem.machine.leg_names and v["what"].startswith(f"friction cone of leg {v['leg']}")
+        assert v["between"] == (v["point"] >= K) and v["what"].endswith("(between nodes)") == v["between"]
         assert 0 <= v["node"] < K and v["amount"] > 1e-6 and v["unit"] == "N"
         t_point = problem.grid.times[v["node"]] + (0.0 if v["point"] < K else problem.grid.extra_offset[v["point"] - K])
         assert v["time"] == pytest.approx(t_point)
     # the reported amount is |F_t| - mu F_n in newtons at the final iterate (checked at the nodes' rows)
-    friction = [v for v in friction if not v["what"].endswith("(between nodes)")]
+    friction = [v for v in friction if not v["between"]]
     assert friction, sol.report()
     for worst in friction:
-        j = problem.machine.leg_index(worst["what"].removeprefix("friction cone of leg "))
+        j = problem.machine.leg_index(worst["leg"])
         F = sol.result.reactions[worst["node"], j]
         up = problem.grid.up
         fn = F @ up

@@ -120,27 +120,36 @@ def reactions_function(machine: Machine) -> ca.Function:
     return ca.Function("reactions", [x, Q], [ca.horzcat(*cols)], ["x", "Q"], ["F"])
 
 
-def joint_rates_function(machine: Machine) -> ca.Function:
-    """Named ``casadi.Function`` "joint_rates": joint velocities and accelerations from the feet's motion.
+def joint_rates_expressions(machine: Machine, x, foot_vel, foot_acc) -> tuple:
+    """Joint velocities and accelerations ``(dq, ddq)`` (3, N) from the feet's motion, exact through the leg bases.
 
-    Inputs: ``x`` (24 + 9N) state vector whose ``dq`` and ``ddq`` are ignored, ``foot_vel`` and
-    ``foot_acc`` (3, N) world-frame velocity and acceleration demanded of every foot. Outputs ``dq``
-    and ``ddq`` (3, N), exact through the leg bases (the columns of the feet's Jacobians, eq. (4)'s
-    ``e_ji``) and their reciprocal bases: ``dq_j = E_j^{-1} (v_foot - v_0j)``, ``ddq_j = E_j^{-1}
-    (a_foot - a_0j)``, where ``v_0j`` and ``a_0j`` are the foot's velocity and acceleration when the
-    leg's joints are still (``dq = 0``; ``ddq = 0`` at the computed ``dq``).
+    ``x`` is a state vector (24 + 9N) whose ``dq`` and ``ddq`` are ignored; ``foot_vel`` and ``foot_acc`` (3, N)
+    are the world-frame velocity and acceleration demanded of every foot. With the leg bases ``e_ji`` (the
+    columns of the feet's Jacobians, eq. (4)) and their reciprocal bases ``e_j^i``:
+    ``dq_j = E_j^{-1} (v_foot - v_0j)``, ``ddq_j = E_j^{-1} (a_foot - a_0j)``, where ``v_0j`` and ``a_0j`` are the
+    foot's velocity and acceleration when the leg's joints are still (``dq = 0``; ``ddq = 0`` at the computed
+    ``dq``). Symbolic (SX) in, symbolic out.
     """
     n = machine.n_legs
-    x = ca.SX.sym("x", state_size(n))
-    fv, fa = ca.SX.sym("foot_vel", 3, n), ca.SX.sym("foot_acc", 3, n)
     zero = ca.SX.zeros(3 * n)
     x0 = ca.vertcat(x[:N_BASE + 3 * n], zero, zero)
     nil = ca.SX.zeros(3)
     er = dynamics_expressions(machine, x0, nil, nil)["e_recip"]
     _, _, _, legs0 = forward(machine, x0)
-    dq = ca.horzcat(*[ca.mtimes(er[:, 3 * j:3 * j + 3].T, fv[:, j] - legs0[j].foot[1]) for j in range(n)])
+    dq = ca.horzcat(*[ca.mtimes(er[:, 3 * j:3 * j + 3].T, foot_vel[:, j] - legs0[j].foot[1]) for j in range(n)])
     x1 = ca.vertcat(x[:N_BASE + 3 * n], ca.vec(dq), zero)
     _, _, _, legs1 = forward(machine, x1)
-    ddq = ca.horzcat(*[ca.mtimes(er[:, 3 * j:3 * j + 3].T, fa[:, j] - legs1[j].foot[2]) for j in range(n)])
+    ddq = ca.horzcat(*[ca.mtimes(er[:, 3 * j:3 * j + 3].T, foot_acc[:, j] - legs1[j].foot[2]) for j in range(n)])
+    return dq, ddq
+
+
+def joint_rates_function(machine: Machine) -> ca.Function:
+    """Named ``casadi.Function`` "joint_rates": ``(x, foot_vel, foot_acc) -> (dq, ddq)``, see
+    :func:`joint_rates_expressions`. Inputs: ``x`` (24 + 9N) state vector whose ``dq`` and ``ddq`` are ignored,
+    ``foot_vel`` and ``foot_acc`` (3, N) [m/s, m/s^2]; outputs ``dq`` and ``ddq`` (3, N)."""
+    n = machine.n_legs
+    x = ca.SX.sym("x", state_size(n))
+    fv, fa = ca.SX.sym("foot_vel", 3, n), ca.SX.sym("foot_acc", 3, n)
+    dq, ddq = joint_rates_expressions(machine, x, fv, fa)
     return ca.Function("joint_rates", [x, fv, fa], [dq, ddq], ["x", "foot_vel", "foot_acc"], ["dq", "ddq"],
                        {"cse": True})

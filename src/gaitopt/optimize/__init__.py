@@ -1,7 +1,9 @@
 """The optimize layer: problem files, the one NLP assembler, IPOPT and its reports.
 
 - :mod:`~gaitopt.optimize.problem`: :class:`Problem` from TOML, ``--set`` overrides;
-- :mod:`~gaitopt.optimize.transcription`: the multiple-shooting NLP (its units in :mod:`~gaitopt.optimize.node`);
+- :mod:`~gaitopt.optimize.assemble`: the multiple-shooting NLP, assembled from blocks (:mod:`~gaitopt.optimize.blocks`)
+  whose units (:mod:`~gaitopt.optimize.units`) are compiled and cached; IPOPT's callbacks
+  (:mod:`~gaitopt.optimize.evaluator`); the row records (:mod:`~gaitopt.optimize.rows`);
 - :mod:`~gaitopt.optimize.freedom`: footholds and phase durations as decision variables;
 - :mod:`~gaitopt.optimize.solver`: :class:`Solver`, :func:`solve`, :func:`analyze`, failure reports.
 """

@@ -37,8 +37,8 @@ import numpy as np
 from ..errors import GaitError
 from ..gait.swing import bump_terms, min_jerk_terms
 
-__all__ = ["Freedom", "FreeData", "check_freedom", "free_data", "free_feet", "interval_scale", "fixed_program",
-           "scaled_times", "split"]
+__all__ = ["Freedom", "FreeData", "check_freedom", "free_data", "free_feet", "point_feet", "point_coefficients",
+           "fixed_program", "scaled_times", "split"]
 
 
 @dataclass(frozen=True)
@@ -238,42 +238,53 @@ def split(fd: FreeData, z):
     return lam, delta
 
 
-def interval_scale(fd: FreeData, lam):
-    """``lambda_p(k)`` of every interval, (1, K) (ones with fixed durations)."""
-    K = len(fd.interval_phase)
-    if lam is None:
-        return ca.DM.ones(1, K)
-    S = np.zeros((K, len(fd.durations)))
-    S[np.arange(K), fd.interval_phase] = 1.0
-    return ca.mtimes(ca.DM(S), lam).T
+def point_feet(c: dict, lam, delta, n_legs: int) -> tuple:
+    """The feet at one point, ``(pos, vel, acc)`` (3, N) each, from its coefficients ``c`` (``A0``, ``B0`` (3N);
+    ``JA``, ``JB`` (3N, 2F) or None; ``e0``, ``D0`` (N); ``Ce``, ``CD`` (N, P) or None; ``height``; ``up`` (3))
+    and the free variables ``lam`` (P) and ``delta`` (2F) (None where fixed): symbolic or numeric alike."""
+    n = n_legs
+    A, B = c["A0"], c["B0"]
+    if delta is not None:
+        A = A + ca.mtimes(c["JA"], delta)
+        B = B + ca.mtimes(c["JB"], delta)
+    e, D = c["e0"], c["D0"]
+    if lam is not None:
+        e = e + ca.mtimes(c["Ce"], lam)
+        D = D + ca.mtimes(c["CD"], lam)
+    tau = e / D
+    s, ds, dds = min_jerk_terms(tau)  # the profiles of gaitopt.gait.swing, on the symbolic tau
+    b, db, ddb = bump_terms(tau)
+    A3, d = ca.reshape(A, 3, n), ca.reshape(B - A, 3, n)
+    up = c["up"] * c["height"]
+    row = lambda v: ca.repmat(ca.reshape(v, 1, n), 3, 1)
+    pos = A3 + d * row(s) + ca.mtimes(up, ca.reshape(b, 1, n))
+    vel = (d * row(ds) + ca.mtimes(up, ca.reshape(db, 1, n))) / row(D)
+    acc = (d * row(dds) + ca.mtimes(up, ca.reshape(ddb, 1, n))) / row(D * D)
+    return pos, vel, acc
+
+
+def point_coefficients(fd: FreeData, i: int, lam_free: bool = True) -> dict:
+    """The coefficients of :func:`point_feet` at point ``i`` (with ``lam_free`` False: durations fixed at 1)."""
+    N = fd.e0.shape[1]
+    c = {"A0": ca.DM(fd.A0[i].reshape(-1)), "B0": ca.DM(fd.B0[i].reshape(-1)),
+         "JA": ca.DM(fd.JA[i].reshape(3 * N, -1)), "JB": ca.DM(fd.JB[i].reshape(3 * N, -1)),
+         "height": fd.height, "up": ca.DM(fd.up)}
+    if lam_free:
+        c.update(e0=ca.DM(fd.e0[i]), D0=ca.DM(fd.D0[i]), Ce=ca.DM(fd.Ce[i]), CD=ca.DM(fd.CD[i]))
+    else:
+        c.update(e0=ca.DM(fd.e0[i] + fd.Ce[i].sum(-1)), D0=ca.DM(fd.D0[i] + fd.CD[i].sum(-1)))
+    return c
 
 
 def free_feet(fd: FreeData, lam, delta):
     """The feet's positions, velocities and accelerations at the points, (9N, NP): per point
-    ``[pos (3N), vel (3N), acc (3N)]``, leg after leg (the layout of the NLP's point parameters)."""
+    ``[pos (3N), vel (3N), acc (3N)]``, leg after leg (:func:`point_feet` at every point)."""
     NP, N = fd.e0.shape
-    L = NP * N
-    flat = lambda a: ca.DM(a.reshape(L, -1))
-    if lam is None:
-        e, D = ca.DM((fd.e0 + fd.Ce.sum(-1)).reshape(L)), ca.DM((fd.D0 + fd.CD.sum(-1)).reshape(L))  # lambda = 1
-    else:
-        e = flat(fd.e0) + ca.mtimes(ca.sparsify(flat(fd.Ce)), lam)
-        D = flat(fd.D0) + ca.mtimes(ca.sparsify(flat(fd.CD)), lam)
-    A, B = ca.DM(fd.A0.reshape(3 * L)), ca.DM(fd.B0.reshape(3 * L))
-    if delta is not None:
-        A = A + ca.mtimes(ca.sparsify(ca.DM(fd.JA.reshape(3 * L, -1))), delta)
-        B = B + ca.mtimes(ca.sparsify(ca.DM(fd.JB.reshape(3 * L, -1))), delta)
-    tau = e / D
-    s, ds, dds = min_jerk_terms(tau)  # the profiles of gaitopt.gait.swing, on the symbolic tau
-    b, db, ddb = bump_terms(tau)
-    rep = lambda v: ca.vec(ca.repmat(v.T, 3, 1))  # each point-leg's value for its x, y, z
-    lift = lambda v: ca.vec(ca.mtimes(ca.DM(fd.up), v.T)) * fd.height
-    d = B - A
-    pos = A + d * rep(s) + lift(b)
-    vel = (d * rep(ds) + lift(db)) / rep(D)
-    acc = (d * rep(dds) + lift(ddb)) / rep(D * D)
-    cols = lambda v: ca.reshape(v, 3 * N, NP)
-    return ca.vertcat(cols(pos), cols(vel), cols(acc))
+    cols = []
+    for i in range(NP):
+        pos, vel, acc = point_feet(point_coefficients(fd, i, lam is not None), lam, delta, N)
+        cols.append(ca.vertcat(ca.vec(pos), ca.vec(vel), ca.vec(acc)))
+    return ca.horzcat(*cols)
 
 
 def fixed_program(program, fd: FreeData, lam=None, delta=None):

@@ -12,7 +12,7 @@ therefore evaluates the plan at
   (:func:`gaitopt.optimize.solver.solve` adds them and solves again from the previous solution).
 
 Each such point has its own joint positions (decision variables with the feet on the program), so
-the node's unit (:func:`gaitopt.optimize.transcription.node_function`) serves it unchanged.
+the node's unit (:func:`gaitopt.optimize.blocks.point.PointSpec`) serves it unchanged.
 """
 from __future__ import annotations
 

@@ -175,7 +175,7 @@ KEYS: dict[str, Key] = {k.name: k for k in (
     _k("cost.heading", "float", "1/rad^2", (0.0, 1e6), 0.0, "weight of the mean square of the body's yaw"),
     # solver
     _k("solver.formulation", "str", "", None, "analytic", "NLP formulation: analytic, free or full (see "
-       "gaitopt.optimize.transcription.FORMULATIONS)"),
+       "gaitopt.optimize.settings.FORMULATIONS)"),
     _k("solver.nodes_per_phase", "int", "", (1, 200), 5, "shooting nodes per gait phase"),
     _k("solver.sub_instants", "int", "", (0, 10), 1, "interior instants of every interval where the "
        "constraints are imposed too"),

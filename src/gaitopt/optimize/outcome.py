@@ -12,50 +12,47 @@ from ..results.result import Result
 __all__ = ["make_result", "plan_record", "fixed_outcome", "free_record"]
 
 
-def fixed_outcome(problem: Problem, tr, x, gfun=None):
-    """The problem, transcription and iterate of a solution with free footholds or phase durations
+def fixed_outcome(problem: Problem, nlp, x):
+    """The problem, NLP and iterate of a solution with free footholds or phase durations
     (:mod:`gaitopt.optimize.freedom`) as a problem that has them fixed at the solution's values.
 
     Returns
     -------
-    problem, tr, x
+    problem, nlp, x
         The fixed problem (its program :func:`~gaitopt.optimize.freedom.fixed_program`), its NLP and the
-        iterate without the free variables. ``gfun``: the free NLP's ``g(x, p)`` if built already.
+        iterate without the free variables.
     residual : float
         The largest difference between the constraints of the two NLPs at the two iterates (round-off when
         the fixed program's feet are the free NLP's).
     """
     import dataclasses
 
-    import casadi as ca
-
+    from .assemble import assemble
     from .freedom import Freedom, fixed_program, split
-    from .transcription import build, parameters
 
-    fd = tr.grid.free
+    fd = nlp.free
     x = np.asarray(x, dtype=float).reshape(-1)
-    lam, delta = split(fd, x[tr.slices["free"]])
+    lam, delta = split(fd, nlp.free_values(x))
     program = fixed_program(problem.program, fd, lam, delta)
     scale = np.ones(len(fd.interval_phase)) if lam is None else np.asarray(lam)[fd.interval_phase]
     settings = dataclasses.replace(problem.settings, freedom=Freedom(),  # refinement points on the scaled grid
                                    refine_points=tuple((k, s * scale[int(k)]) for k, s in problem.settings.refine_points))
     fixed = dataclasses.replace(problem, program=program, settings=settings)
-    tr2 = build(fixed.machine, settings, fixed.grid)
-    x2 = np.concatenate([x[:tr.slices["free"].start], x[tr.slices["free"].stop:]])
-    g = gfun if gfun is not None else ca.Function("g", [tr.nlp["x"], tr.nlp["p"]], [tr.nlp["g"]])
-    g2 = ca.Function("g", [tr2.nlp["x"], tr2.nlp["p"]], [tr2.nlp["g"]])
-    a, b = np.asarray(g(x, tr.p)).reshape(-1), np.asarray(g2(x2, tr2.p)).reshape(-1)
+    nlp2 = assemble(fixed.machine, settings, fixed.grid)
+    free = nlp.layout.slice("free")
+    x2 = np.concatenate([x[:free.start], x[free.stop:]])
+    a, b = nlp.constraints(x), nlp2.constraints(x2)
     residual = float(np.max(np.abs(a[:len(b)] - b))) if len(b) else 0.0
-    return fixed, tr2, x2, residual
+    return fixed, nlp2, x2, residual
 
 
-def free_record(problem: Problem, tr, x, residual: float) -> dict:
+def free_record(problem: Problem, nlp, x, residual: float) -> dict:
     """The summary's record of the free variables' values: the phase durations [s] against the nominal, and
     every free foothold's move [m] along its forward and lateral axes."""
     from .freedom import split
 
-    fd = tr.grid.free
-    lam, delta = split(fd, np.asarray(x, dtype=float).reshape(-1)[tr.slices["free"]])
+    fd = nlp.free
+    lam, delta = split(fd, nlp.free_values(x))
     out = {"residual": residual, "nominal_durations": fd.durations.tolist()}
     if lam is not None:
         out["durations"] = (fd.durations * lam).tolist()
@@ -65,23 +62,23 @@ def free_record(problem: Problem, tr, x, residual: float) -> dict:
     return out
 
 
-def make_result(problem: Problem, tr, x, status: dict) -> Result:
+def make_result(problem: Problem, nlp, x, status: dict) -> Result:
     """The Result of iterate ``x``: K + 1 rows; the last node is the periodic image of the first (turned by the
     grid's rotation for a turning program: world vectors rotated, joints and driving forces equal), or, for a
     program that starts or stops (not periodic), the end of the horizon: the left limit of the last interval,
     its NLP point (its joints, driving forces and reactions; the last interval's stance and accelerations)."""
     from ..gait.ik import LegIK
 
-    parts = tr.unpack(x)
-    ev = tr.evaluate(x)
-    grid, m = tr.grid, problem.machine
+    parts = nlp.unpack(x)
+    ev = nlp.evaluate(x, extra=True)
+    grid, m = nlp.grid, problem.machine
     K, n = grid.n_intervals, m.n_legs
     X, U, q = parts["X"], parts["U"], parts["q"]
     ik = LegIK(m)
     feet = np.stack([ik.feet(X[k, 0:3], X[k, 3:6], q[k]) for k in range(K)])
     dU = (U[:, 6:12] - U[:, 0:6]) / np.diff(grid.times)[:, None] if U.shape[1] == 12 else None  # jerks
-    rows = {"phase": grid.phase, "stance": grid.stance, "q": q, "dq": ev["dq"], "ddq": ev["ddq"], "gdf": ev["gdf"],
-            "reactions": ev["reactions"], "foot_position": feet, "cost_density": ev["J"],
+    rows = {"phase": grid.phase, "stance": grid.stance, "q": q, "dq": ev["dq"][:K], "ddq": ev["ddq"][:K],
+            "gdf": ev["gdf"][:K], "reactions": ev["reactions"][:K], "foot_position": feet, "cost_density": ev["J"][:K],
             "base_acceleration": U[:, 0:3], "base_angular_acceleration": U[:, 3:6], "ground_normal": grid.normals}
     if dU is not None:
         rows.update(base_jerk=dU[:, 0:3], base_angular_jerk=dU[:, 3:6])
@@ -92,20 +89,17 @@ def make_result(problem: Problem, tr, x, status: dict) -> Result:
         ends = {k: (v[0] @ R.T if k in world else v[0]) for k, v in rows.items()}
         ends["foot_position"] = ends["foot_position"] + grid.shift
     else:  # row K: the end of the horizon, the NLP's point there
-        from .transcription import point_states
-
-        e = grid.end_point()
-        evx = tr.evaluate(x, extra=True)
+        i = K + grid.end_point()
         # the body where the last interval's integration ends (node K itself at a solution, where the
         # continuity holds; the nominal program's own end may differ from it)
-        X = np.concatenate([X[:K], point_states(tr, x)[0][K + e][None]], axis=0)
-        q_end = np.asarray(x, dtype=float)[tr.slices["q_extra"]].reshape(-1, n, 3)[e]
+        X = np.concatenate([X[:K], nlp.point_states(x)[0][i][None]], axis=0)
+        q_end = parts["q_extra"][i - K]
         u_end = U[K - 1, 6:12] if U.shape[1] == 12 else U[K - 1, 0:6]
         ends = {k: v[-1] for k, v in rows.items()}  # the last interval's phase and jerks
-        ends.update({k: evx[k][K + e] for k in ("dq", "ddq", "gdf", "reactions")}, cost_density=evx["J"][K + e],
-                    q=q_end, stance=grid.extra_stance[e], foot_position=ik.feet(X[K, 0:3], X[K, 3:6], q_end),
+        ends.update({k: ev[k][i] for k in ("dq", "ddq", "gdf", "reactions")}, cost_density=ev["J"][i],
+                    q=q_end, stance=grid.extra_stance[i - K], foot_position=ik.feet(X[K, 0:3], X[K, 3:6], q_end),
                     base_acceleration=u_end[0:3], base_angular_acceleration=u_end[3:6],
-                    ground_normal=grid.extra_normals[e])
+                    ground_normal=grid.extra_normals[i - K])
     arrays = {k: np.concatenate([v, ends[k][None]], axis=0) for k, v in rows.items()}
     if problem.program.terrain.kind == "flat":  # the ground's normals are written for a plan on terrain
         del arrays["ground_normal"]

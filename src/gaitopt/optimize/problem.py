@@ -145,7 +145,7 @@ class Problem:
     program : gaitopt.gait.GaitProgram
     nominal_q : (N, 3) ndarray
         Joint-space guess of the nominal posture (inverse kinematics seed).
-    settings : gaitopt.optimize.transcription.Settings
+    settings : gaitopt.optimize.settings.Settings
     nodes_per_phase : int
     solver_options : dict
     """
@@ -243,7 +243,7 @@ def _table(raw, name, file):
 
 def problem_from_dict(raw: dict, file=None, name=None) -> Problem:
     """Validate the tables of a problem (see the module docstring)."""
-    from .transcription import FORMULATIONS, Settings
+    from .settings import FORMULATIONS, Settings
 
     if not isinstance(raw, dict):
         raise _err(file, None, f"a problem must be a table, got {type(raw).__name__}")
