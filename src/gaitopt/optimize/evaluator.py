@@ -48,9 +48,10 @@ def _csc(n_rows: int, n_cols: int, rows: np.ndarray, cols: np.ndarray) -> tuple:
 class _Part:
     """One block: its unit's functions over its instances, and where their results go."""
 
-    def __init__(self, block, g_slice, p_slice, hessian: str):
+    def __init__(self, block, g_slice, p_slice, hessian: str, notify=None):
         self.block, self.g, self.p = block, g_slice, p_slice
         self.unit = unit_for(block.spec)
+        self.notify = notify
         self.m, self.ng = block.m, block.lower.shape[1]
         self.hessian = hessian
         self._mapped = {}
@@ -59,8 +60,11 @@ class _Part:
         f = self._mapped.get(fn)
         if f is None:
             shared = (2,) if fn in ("hess", "hess_gn") else ()
-            f = self._mapped[fn] = Mapped(self.unit.function(fn), self.m, shared)
+            f = self._mapped[fn] = Mapped(self.function(fn), self.m, shared)
         return f
+
+    def function(self, fn: str):
+        return self.unit.function(fn, notify=self.notify)
 
     def load(self, fn, x, p, sigma=None, lam=None):
         f = self.mapped(fn)
@@ -80,24 +84,29 @@ class Evaluator:
     nlp : NLP
     hessian : str
         "exact", "gauss-newton" or "limited-memory" (no Hessian).
+    notify : callable, optional
+        ``notify(text)`` hears of compilations that the build waits for.
     """
 
-    def __init__(self, nlp, hessian: str = "exact"):
+    def __init__(self, nlp, hessian: str = "exact", notify=None):
         if hessian not in HESSIANS:
             raise ValueError(hessian)
         self.nx, self.ng, self.np = nlp.n_x, nlp.n_g, nlp.n_p
         self.hessian = hessian
-        self.parts = [_Part(b, gs, ps, hessian) for b, gs, ps in zip(nlp.blocks, nlp.g_slices(), nlp.p_slices())]
+        self.parts = [_Part(b, gs, ps, hessian, notify) for b, gs, ps in zip(nlp.blocks, nlp.g_slices(), nlp.p_slices())]
         self._cache = {}
         self._jacobian_layout()
         if hessian != "limited-memory":
             self._hessian_layout()
+        for part in self.parts:  # every function in place before IPOPT starts (build time, not solve time)
+            for fn in ("val", "der") + ({"exact": ("hess",), "gauss-newton": ("hess_gn",)}.get(hessian, ())):
+                part.mapped(fn)
 
     # -- layouts (once) ----------------------------------------------------------------------------------------
     def _jacobian_layout(self):
         rows, cols = [], []
         for part in self.parts:
-            lr, lc = _pattern(part.unit.function("der").sparsity_out(3))
+            lr, lc = _pattern(part.function("der").sparsity_out(3))
             part.jac_local = (lr, lc)
             offs = part.g.start + part.ng * np.arange(part.m)[:, None]
             rows.append((offs + lr[None]).reshape(-1))
@@ -116,11 +125,11 @@ class Evaluator:
             nw = part.block.vars.shape[1]
             if self.hessian == "exact":
                 local = np.zeros((nw, nw), bool)
-                hr, hc = _pattern(part.unit.function("hess").sparsity_out(0))
+                hr, hc = _pattern(part.function("hess").sparsity_out(0))
                 local[hr, hc] = True
             else:
-                hr, hc = _pattern(part.unit.function("hess_gn").sparsity_out(0))
-                jsp = part.unit.function("der").sparsity_out(4)
+                hr, hc = _pattern(part.function("hess_gn").sparsity_out(0))
+                jsp = part.function("der").sparsity_out(4)
                 jr, jc = _pattern(jsp)
                 B = np.zeros((jsp.size1(), nw), bool)
                 B[jr, jc] = True

@@ -196,7 +196,8 @@ class Solver:
                                key="solver.hessian")
         self.nlp = assemble(problem.machine, problem.settings, problem.grid)
         self.signature = self.nlp.signature()
-        self.evaluator = Evaluator(self.nlp, self.hessian)
+        notify = getattr(progress, "say", None)
+        self.evaluator = Evaluator(self.nlp, self.hessian, notify)
         cb = self.evaluator.callbacks()
         ipopt = _ipopt_options(opts)
         nlp_opts = {"ipopt": ipopt, "print_time": False, "no_nlp_grad": True, "calc_lam_p": False,
@@ -212,15 +213,39 @@ class Solver:
         self.nlpsol = ca.nlpsol("gait", "ipopt", cb["nlp"], nlp_opts)
         self.build_time = time.perf_counter() - t0
         self.units = {id(p.unit): p.unit for p in self.evaluator.parts}
+        if notify is not None:
+            notify(self.compile_summary())
 
     @property
     def tr(self) -> NLP:
         return self.nlp
 
     def compile_events(self) -> list:
-        """``(unit family, function, what)`` of this solver's units: loaded from the cache, compiled, compiling in
+        """``(unit, function, what)`` of this solver's units: loaded from the cache, compiled, compiling in
         the background, notices."""
-        return [(u.spec.family, fn, what) for u in self.units.values() for fn, what in u.events]
+        return [(u.describe(), fn, what) for u in self.units.values() for fn, what in u.events]
+
+    def compile_summary(self) -> str:
+        """One line: how this solver's units run (compiled from the cache, compiled now, interpreted while they
+        compile in the background for the next run), and any notice about the cache."""
+        used = [(u, fn) for u in self.units.values() for fn in u.compiled]
+        n = len(used)
+        compiled = sum(1 for u, fn in used if u.compiled[fn])
+        events = [what for _, _, what in self.compile_events()]
+        queued = sum(1 for w in events if w == "compiling in the background")
+        waited = [float(w.split()[2]) for w in events if w.startswith("compiled in")]
+        parts = [f"NLP of {self.nlp.n_x} variables and {self.nlp.n_g} constraints from {len(self.units)} units, "
+                 f"built in {self.build_time:.1f} s"]
+        if compiled:
+            parts.append(f"{compiled} of {n} functions compiled" + (f" ({len(waited)} now, {sum(waited):.0f} s)"
+                                                                    if waited else " (from the cache)"))
+        if queued:
+            parts.append(f"{n - compiled} interpreted this run, {queued} compiling in the background for the next")
+        elif compiled < n:
+            why = "no C compiler" if any(w == "no compiler" for w in events) else "GAITOPT_COMPILE=off"
+            parts.append(f"{n - compiled} interpreted ({why})")
+        notices = [w[len("notice: "):] for w in events if w.startswith("notice: ")]
+        return "; ".join(parts + notices)
 
     def _on_iteration(self, it, f, inf):
         if self._progress_fn is not None:

@@ -191,10 +191,14 @@ class Unit:
             raise ValueError(fn)
         return ca.Function(name, [s.w, s.p, sig, lam], [ca.triu(H)], ["w", "p", "sigma", "lam"], ["H"])
 
-    def function(self, fn: str, policy: str | None = None) -> ca.Function:
+    def describe(self) -> str:
+        """E.g. ``"point RF, LM, RH (between nodes)"``, ``"continuity"``."""
+        return self.spec.describe() if hasattr(self.spec, "describe") else self.spec.family
+
+    def function(self, fn: str, policy: str | None = None, notify=None) -> ca.Function:
         """The function ``fn`` (see :data:`FUNCTIONS`, and ``"out"``): compiled from the disk cache if there, else
         by ``policy`` (default :func:`compile_policy`): interpreted now and compiled in the background for the
-        next run, compiled now, or interpreted only."""
+        next run, compiled now, or interpreted only. ``notify(text)`` hears of a compilation that waits."""
         f = self._fn.get(fn)
         if f is not None:
             return f
@@ -212,9 +216,13 @@ class Unit:
             if f is None:
                 built = self._build(fn)
                 if policy == "wait":
-                    self.events.append((fn, "compiling"))
+                    import time
+
+                    if notify is not None:
+                        notify(f"compiling {self.describe()}: {fn} ({built.n_instructions()} operations) ...")
+                    t0 = time.perf_counter()
                     f, done = codegen.compile_cached(built, name), True
-                    self.events.append((fn, "compiled"))
+                    self.events.append((fn, f"compiled in {time.perf_counter() - t0:.1f} s"))
                 else:
                     if codegen.compile_in_background(built, name):
                         self.events.append((fn, "compiling in the background"))

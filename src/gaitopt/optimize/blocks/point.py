@@ -128,6 +128,10 @@ class PointSpec(UnitSpec):
     def __hash__(self):
         return hash(self.identity())
 
+    def describe(self) -> str:
+        legs = ", ".join(self.machine.leg_names[j] for j in self.legs) or "flight"
+        return f"point {legs} ({'between nodes' if self.interior else 'node'})"
+
     # -- rows ------------------------------------------------------------------------------------------------------
     def rows(self) -> dict:
         m = self.machine
