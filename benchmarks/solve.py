@@ -1,159 +1,217 @@
-"""Benchmark of the gait optimiser (a script, not a test): ``python benchmarks/solve.py``.
+"""Benchmark of the gait optimiser's solves (a script, not a test): ``python benchmarks/solve.py``.
 
-Prints, in one run, for problems/hexapod_tripod.toml:
+Variants run side by side in one process, on the same problem and grid, each from a cold start of its own
+(its units built or loaded, then one solve), and a second solve of the same solver (what a sweep pays per
+point). CPU seconds (``time.process_time``) and wall seconds:
 
-1. wall time, IPOPT iterations and time per iteration of the three
-   formulations ("analytic", "free", "full") at the default resolution, with
-   the optimum each reaches (they agree where no bound is active);
-2. solve time against node count (20, 40, 80, 160 nodes) with the fitted
-   scaling exponent of time ~ nodes^p;
-3. the Hessian options side by side (``solver.hessian`` = exact, gauss-newton,
-   limited-memory) at 10, 20 and 40 nodes: build, iterations, solve time, time
-   per iteration, the Hessian's share of the solve time (IPOPT's
-   ``t_wall_nlp_hess_l``), the size of the Hessian function and the optimum;
-4. the same for every shipped problem (problems/*.toml) at its default
-   resolution (``--only problems``);
-5. the NLP expanded to scalar operations or not (``solver.expand`` = true,
-   false) at 5, 10 and 20 nodes per phase: build, solve, time per iteration and
-   the optimum (``--only expand``).
+- ``legacy``: the transcription of gaitopt before the NLP was assembled from units (commit ``LEGACY``: one MX
+  graph through ``map``, CasADi's exact Hessian of it; the default then), imported from git history as the
+  package ``gaitopt_legacy``;
+- ``exact/vm``, ``gn/vm``: the units interpreted (CasADi's virtual machine), exact and Gauss-Newton Hessians;
+- ``exact/c``, ``gn/c``: the units compiled (``GAITOPT_COMPILE=wait``, -O1), timed with a warm cache; the
+  first build with compilation is reported apart (``--cold``, it takes minutes).
 
-Build times (symbolic NLP, expansion, derivative graphs) are reported apart.
-Use ``--quick`` to stop the scaling study at 80 nodes, ``--only hessian`` (or
-``formulations``, ``scaling``, ``problems``, ``expand``) to run one section.
+Per point-iteration = solve CPU / (iterations x evaluation points). Ratios are against ``legacy``.
+
+Sections (``--only``): ``points`` (the tripod at 5, 10 and 20 nodes per phase: 22, 42, 82 points),
+``problems`` (every shipped problem at its resolution, exact against Gauss-Newton, compiled), ``memory``
+(peak resident memory of each variant at 82 points, each in its own process), ``mainjob`` (the main job's
+first run on an empty cache and its second run, ``gaitopt solve problems/hexapod_tripod.toml``).
+``--write`` puts the tables in docs/benchmarks.md (between its markers).
 """
 from __future__ import annotations
 
 import argparse
+import json
+import os
+import resource
+import shutil
+import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
-import numpy as np
-
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT / "src"))
-
-from gaitopt.optimize.problem import load_problem  # noqa: E402
-from gaitopt.optimize.solver import Solver  # noqa: E402
-
 PROBLEM = ROOT / "problems" / "hexapod_tripod.toml"
+#: The last commit whose optimiser was one MX transcription (``solver.expand``, ``solver.hessian`` exact).
+LEGACY = "57cad61"
 
 
-def run(overrides, repeats=1, file=PROBLEM):
-    problem = load_problem(file, overrides)
-    solver = Solver(problem)
-    best = None
-    for _ in range(repeats):
-        t = time.perf_counter()
-        sol = solver.solve()
-        wall = time.perf_counter() - t
-        best = wall if best is None else min(best, wall)
-    return problem, solver, sol, best
+def legacy_package() -> str:
+    """Extract the legacy optimiser from git history into a cache folder; the folder to put on sys.path."""
+    dest = Path(tempfile.gettempdir()) / f"gaitopt-legacy-{LEGACY}"
+    if not (dest / "gaitopt_legacy" / "__init__.py").exists():
+        tmp = Path(tempfile.mkdtemp())
+        arch = subprocess.run(["git", "-C", str(ROOT), "archive", LEGACY, "src/gaitopt"], capture_output=True, check=True)
+        subprocess.run(["tar", "-x", "-C", str(tmp)], input=arch.stdout, check=True)
+        dest.mkdir(parents=True, exist_ok=True)
+        shutil.rmtree(dest / "gaitopt_legacy", ignore_errors=True)
+        (tmp / "src" / "gaitopt").rename(dest / "gaitopt_legacy")
+    return str(dest)
+
+
+def cpu() -> float:
+    return time.process_time()
+
+
+def run_legacy(file, overrides):
+    sys.path.insert(0, legacy_package())
+    from gaitopt_legacy.optimize.problem import load_problem as load_old
+    from gaitopt_legacy.optimize.solver import Solver as OldSolver
+
+    p = load_old(file, overrides)
+    c0, w0 = cpu(), time.perf_counter()
+    s = OldSolver(p)
+    build = (cpu() - c0, time.perf_counter() - w0)
+    out = []
+    for _ in range(2):
+        c0, w0 = cpu(), time.perf_counter()
+        sol = s.solve()
+        out.append((cpu() - c0, time.perf_counter() - w0, sol.iterations, sol.integral, sol.status))
+    points = p.grid.n_intervals + p.grid.n_extra
+    return {"build": build, "solves": out, "points": points}
+
+
+def run_new(file, overrides, hessian, policy):
+    from gaitopt.optimize import units
+    from gaitopt.optimize.problem import load_problem
+    from gaitopt.optimize.solver import Solver
+
+    os.environ["GAITOPT_COMPILE"] = policy
+    units.clear_memory()
+    p = load_problem(file, list(overrides) + [f"solver.hessian={hessian}"])
+    c0, w0 = cpu(), time.perf_counter()
+    s = Solver(p)
+    build = (cpu() - c0, time.perf_counter() - w0)
+    out = []
+    for _ in range(2):
+        c0, w0 = cpu(), time.perf_counter()
+        sol = s.solve()
+        out.append((cpu() - c0, time.perf_counter() - w0, sol.iterations, sol.integral, sol.status))
+    points = p.grid.n_intervals + p.grid.n_extra
+    return {"build": build, "solves": out, "points": points}
+
+
+VARIANTS = {"legacy": lambda f, o: run_legacy(f, o),
+            "exact/vm": lambda f, o: run_new(f, o, "exact", "off"),
+            "gn/vm": lambda f, o: run_new(f, o, "gauss-newton", "off"),
+            "exact/c": lambda f, o: run_new(f, o, "exact", "wait"),
+            "gn/c": lambda f, o: run_new(f, o, "gauss-newton", "wait")}
+
+
+def row(name, r, ref=None):
+    c1, w1, it, J, st = r["solves"][1]
+    per = 1e3 * c1 / max(it, 1) / r["points"]
+    ratio = "" if ref is None else f"{ref / per:6.1f}x"
+    return (f"| {name} | {r['points']} | {r['build'][0]:.2f} | {r['solves'][0][0]:.2f} | {c1:.2f} | {it} | "
+            f"{per:.3f} | {ratio} | {J:.10f} | {st} |")
+
+
+HEADER = ("| variant | points | build CPU s | first solve CPU s | solve CPU s | iterations | ms per point-iteration | "
+          "vs legacy | ∫J* | status |\n|---|---|---|---|---|---|---|---|---|---|")
+
+
+def points_section(args):
+    lines = ["### The tripod at three resolutions (CPU seconds, one process)", "", HEADER]
+    for npp in args.npp:
+        over = [f"solver.nodes_per_phase={npp}", f"solver.refinements=0"]
+        ref = None
+        for name in args.variants:
+            if name.endswith("/c"):  # the compiled variants with a warm cache: fill it first
+                VARIANTS[name](PROBLEM, over)
+            r = VARIANTS[name](PROBLEM, over)
+            per = 1e3 * r["solves"][1][0] / max(r["solves"][1][2], 1) / r["points"]
+            ref = per if name == "legacy" else ref
+            lines.append(row(name, r, None if name == "legacy" else ref))
+            print(lines[-1], flush=True)
+    return lines
+
+
+def problems_section(args):
+    lines = ["### Every shipped problem, compiled units, exact against Gauss-Newton", "",
+             "| problem | points | Hessian | iterations | solve CPU s | ∫J* | relative difference | status |",
+             "|---|---|---|---|---|---|---|---|"]
+    for file in sorted((ROOT / "problems").glob("*.toml")):
+        res = {}
+        for h in ("exact", "gauss-newton"):
+            run_new(file, ["solver.refinements=0"], h, "wait")
+            r = run_new(file, ["solver.refinements=0"], h, "wait")
+            res[h] = r
+        e = res["exact"]["solves"][1][3]
+        for h, r in res.items():
+            c1, _, it, J, st = r["solves"][1]
+            lines.append(f"| {file.stem} | {r['points']} | {h} | {it} | {c1:.2f} | {J:.10g} | {abs(J - e) / abs(e):.1e} | {st} |")
+            print(lines[-1], flush=True)
+    return lines
+
+
+def memory_section(args):
+    lines = ["### Peak resident memory at 82 points (each variant in its own process)", "",
+             "| variant | peak MB |", "|---|---|"]
+    for name in args.variants:
+        code = (f"import sys; sys.path.insert(0, {str(ROOT / 'benchmarks')!r}); import solve as b, resource; "
+                f"b.VARIANTS[{name!r}](b.PROBLEM, ['solver.nodes_per_phase=20', 'solver.refinements=0']); "
+                "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)")
+        out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+        mb = int(out.stdout.strip().splitlines()[-1]) / 1024 if out.returncode == 0 else float("nan")
+        lines.append(f"| {name} | {mb:.0f} |")
+        print(lines[-1], flush=True)
+    return lines
+
+
+def mainjob_section(args):
+    lines = ["### The main job, first run (empty cache) and second run", "",
+             "| run | wall s | CPU s (process and children) |", "|---|---|---|"]
+    cache = Path(tempfile.mkdtemp())
+    env = {**os.environ, "GAITOPT_CACHE": str(cache), "MPLBACKEND": "Agg"}
+    env.pop("GAITOPT_COMPILE", None)
+    gaitopt = str(Path(sys.executable).parent / "gaitopt")
+    for label in ("first (empty cache)", "second (warm cache)"):
+        if label.startswith("second"):  # the background compilations of the first run finish first
+            while any((cache / "pending").glob("u*")):
+                time.sleep(1)
+        out = Path(tempfile.mkdtemp()) / "r"
+        r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
+        w0 = time.perf_counter()
+        subprocess.run([gaitopt, "solve", str(PROBLEM), "--out", str(out), "--quiet"], env=env, check=True,
+                       capture_output=True)
+        r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+        lines.append(f"| {label} | {time.perf_counter() - w0:.1f} | "
+                     f"{r1.ru_utime + r1.ru_stime - r0.ru_utime - r0.ru_stime:.1f} |")
+        print(lines[-1], flush=True)
+    return lines
+
+
+SECTIONS = {"points": points_section, "problems": problems_section, "memory": memory_section,
+            "mainjob": mainjob_section}
+
+
+def write_docs(lines, section):
+    doc = ROOT / "docs" / "benchmarks.md"
+    text = doc.read_text() if doc.exists() else "# Benchmarks\n"
+    begin, end = f"<!-- solve:{section} -->", f"<!-- /solve:{section} -->"
+    block = "\n".join([begin, *lines, end])
+    if begin in text:
+        a, b = text.index(begin), text.index(end) + len(end)
+        text = text[:a] + block + text[b:]
+    else:
+        text = text.rstrip() + "\n\n" + block + "\n"
+    doc.write_text(text)
 
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--quick", action="store_true")
-    ap.add_argument("--repeats", type=int, default=2)
-    ap.add_argument("--only", choices=("formulations", "scaling", "hessian", "problems", "expand"))
+    ap.add_argument("--only", choices=tuple(SECTIONS), action="append")
+    ap.add_argument("--variants", nargs="+", default=list(VARIANTS), choices=tuple(VARIANTS))
+    ap.add_argument("--npp", nargs="+", type=int, default=[5, 10, 20], help="nodes per phase of 'points'")
+    ap.add_argument("--write", action="store_true", help="write the tables into docs/benchmarks.md")
     args = ap.parse_args(argv)
-    if args.only in (None, "formulations"):
-        formulations(args)
-    if args.only in (None, "scaling"):
-        scaling(args)
-    if args.only in (None, "hessian"):
-        hessians(args)
-    if args.only in (None, "problems"):
-        hessians_per_problem(args)
-    if args.only in (None, "expand"):
-        expansion(args)
-
-
-def expansion(args):
-    print("\nthe NLP expanded to scalar operations or not (analytic, exact Hessian)")
-    print(f"{'nodes/phase':>11} {'points':>6} {'expand':>6} {'build s':>8} {'iter':>5} {'solve s':>8} "
-          f"{'ms/iter':>8} {'total s':>8} {'integral J*':>12}")
-    for npp in (5, 10) if args.quick else (5, 10, 20):
-        totals = {}
-        for expand in ("true", "false"):
-            problem, solver, sol, wall = run([f"solver.nodes_per_phase={npp}", f"solver.expand={expand}"], 1)
-            points = problem.grid.n_intervals + problem.grid.n_extra
-            totals[expand] = solver.build_time + wall
-            print(f"{npp:>11} {points:>6} {expand:>6} {solver.build_time:>8.2f} {sol.iterations:>5} {wall:>8.2f} "
-                  f"{1e3 * wall / max(sol.iterations, 1):>8.1f} {totals[expand]:>8.2f} {sol.integral:>12.8f}")
-            del solver
-        print(f"{'':>11} unexpanded / expanded, build + solve: {totals['false'] / totals['true']:.2f}x")
-
-
-def formulations(args):
-    print("formulations, problems/hexapod_tripod.toml at its default resolution")
-    print(f"{'formulation':<10} {'nodes':>5} {'status':<18} {'iter':>5} {'solve s':>8} {'ms/iter':>8} "
-          f"{'build s':>8} {'integral J*':>12}")
-    rows = {}
-    for form in ("analytic", "free", "full"):
-        problem, solver, sol, wall = run([f"solver.formulation={form}"], args.repeats)
-        K = problem.grid.n_intervals
-        rows[form] = (wall, sol)
-        print(f"{form:<10} {K:>5} {sol.status:<18} {sol.iterations:>5} {wall:>8.3f} "
-              f"{1e3 * wall / max(sol.iterations, 1):>8.1f} {solver.build_time:>8.2f} {sol.integral:>12.8f}")
-    a, f = rows["analytic"], rows["full"]
-    print(f"full / analytic solve time: {f[0] / a[0]:.2f}x;  |integral difference| "
-          f"{abs(f[1].integral - a[1].integral) / a[1].integral:.2e} relative")
-    print(f"free / analytic solve time: {rows['free'][0] / a[0]:.2f}x")
-
-
-def scaling(args):
-    print("\nscaling with node count (analytic)")
-    print(f"{'nodes':>5} {'nodes/phase':>11} {'iter':>5} {'solve s':>8} {'ms/iter':>8} {'build s':>8}")
-    counts = (20, 40, 80) if args.quick else (20, 40, 80, 160)
-    ns, ts, tis = [], [], []
-    for n in counts:
-        npp = n // 2  # the tripod has two phases per cycle
-        problem, solver, sol, wall = run([f"solver.nodes_per_phase={npp}"], 1)
-        ns.append(n)
-        ts.append(wall)
-        tis.append(wall / max(sol.iterations, 1))
-        print(f"{n:>5} {npp:>11} {sol.iterations:>5} {wall:>8.3f} {1e3 * tis[-1]:>8.1f} {solver.build_time:>8.2f}"
-              f"  {sol.status}")
-    p = np.polyfit(np.log(ns), np.log(ts), 1)[0]
-    pi = np.polyfit(np.log(ns), np.log(tis), 1)[0]
-    print(f"fitted exponent: solve time ~ nodes^{p:.2f}; time per iteration ~ nodes^{pi:.2f}")
-
-
-HEADER = (f"{'nodes':>5} {'hessian':<15} {'build s':>8} {'iter':>5} {'ipopt s':>8} {'ms/iter':>8} {'hess %':>7} "
-          f"{'hess ops':>10} {'integral J*':>12} {'vs exact':>9}  status")
-
-
-def hessians(args):
-    """Exact, Gauss-Newton and limited-memory Hessians side by side, one solver of each per resolution."""
-    print("\nHessian options side by side (analytic), problems/hexapod_tripod.toml")
-    print(HEADER)
-    for npp in (5, 10, 20):
-        hessian_rows([f"solver.nodes_per_phase={npp}"])
-
-
-def hessians_per_problem(args):
-    """The Hessian options on every shipped problem at its default resolution."""
-    for file in sorted((ROOT / "problems").glob("*.toml")):
-        print(f"\nHessian options side by side, problems/{file.name}")
-        print(HEADER)
-        hessian_rows([], file)
-
-
-def hessian_rows(overrides, file=PROBLEM):
-    """One row per Hessian option (exact first: the others' optimum is compared with its)."""
-    exact = None
-    for h in ("exact", "gauss-newton", "limited-memory"):
-        problem, solver, sol, wall = run(overrides + [f"solver.hessian={h}"], 1, file)
-        st = solver.nlpsol.stats()
-        share = st.get("t_wall_nlp_hess_l", 0.0) / sol.wall_time if sol.wall_time > 0 else float("nan")
-        ops = solver.nlpsol.get_function("nlp_hess_l").n_instructions() if h != "limited-memory" else 0
-        exact = sol.integral if exact is None else exact
-        dev = abs(sol.integral - exact) / exact
-        ipopt = sol.wall_time  # in IPOPT only (the result's post-processing left out)
-        print(f"{problem.grid.n_intervals:>5} {h:<15} {solver.build_time:>8.2f} {sol.iterations:>5} {ipopt:>8.3f} "
-              f"{1e3 * ipopt / max(sol.iterations, 1):>8.1f} {100 * share:>6.0f}% {ops:>10} {sol.integral:>12.8f} "
-              f"{dev:>9.1e}  {sol.status}", flush=True)
+    print(f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores", flush=True)
+    for name in args.only or ("points",):
+        lines = SECTIONS[name](args)
+        if args.write:
+            write_docs(lines, name)
 
 
 if __name__ == "__main__":

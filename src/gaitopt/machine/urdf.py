@@ -66,6 +66,11 @@ def _yourdfpy_robot(root, file):
     logger = logging.getLogger("yourdfpy")
     if not logger.handlers:  # its warnings would reach stderr through logging's last-resort handler
         logger.addHandler(logging.NullHandler())
+    import copy
+
+    root = copy.deepcopy(root)
+    for el in root.xpath("//visual | //material"):  # appearance only: nothing gaitopt reads, nothing to refuse
+        el.getparent().remove(el)
     buf = io.BytesIO(etree.tostring(root))
     try:
         urdf = yourdfpy.URDF.load(buf, build_scene_graph=False, build_collision_scene_graph=False,
