@@ -17,9 +17,8 @@ What it does, per problem (problems/hexapod_tripod.toml; with ``--quadruped`` al
 
 1. gaitopt at the file's default grid and at ``--fine-npp`` nodes per phase (tripod: 50, i.e. 10 ms;
    crawl: ``--quadruped-fine-npp`` 8, i.e. 64 nodes),
-   with the dense-check refinements it does by default (build, solve, iterations summed over them). The
-   finer grid is built unexpanded (``solver.expand=false``): expanded, 100 tripod nodes needed more than
-   this 24 GB machine. Times are CPU seconds of the process (the machine is shared; wall times printed too).
+   with the dense-check refinements it does by default (build, solve, iterations summed over them).
+   Times are CPU seconds of the process (the machine is shared; wall times printed too).
 2. Crocoddyl on a uniform 10 ms grid: the machine's own URDF (:func:`gaitopt.machine.urdf_writer.machine_to_urdf`,
    free-flyer root, total mass checked against ``machine.total_mass``), gaitopt's contact schedule, footholds
    and swing-foot references (the gait program), ``DifferentialActionModelContactFwdDynamics`` with a
@@ -341,8 +340,8 @@ def run_problem(path, fine_npp, crocoddyl, pin, args):
     times = (np.arange(int(round(T / EVAL_DT))) + 0.5) * EVAL_DT
     weights, mu = np.asarray(base.settings.weights, float), base.settings.mu
     runs = [("gaitopt IPOPT", [])]
-    if fine_npp:  # expanded (SX), 100 tripod nodes took more than this machine's 24 GB to build
-        runs.append(("gaitopt IPOPT", [f"solver.nodes_per_phase={fine_npp}", f"solver.expand={str(args.fine_expand).lower()}"]))
+    if fine_npp:
+        runs.append(("gaitopt IPOPT", [f"solver.nodes_per_phase={fine_npp}"]))
     for label, ov in runs:
         g = solve_gaitopt(path, ov)
         print(f"{label} {' '.join(ov) or '(default grid)'}: {g['nodes']} nodes, {g['status']}, {g['iters']} "
@@ -389,7 +388,6 @@ def print_table(name, rows):
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--fine-npp", type=int, default=50, help="nodes per phase of gaitopt's finer grid (0: none)")
-    ap.add_argument("--fine-expand", action="store_true", help="expand the finer grid's NLP (needs much memory)")
     ap.add_argument("--quadruped", action="store_true", help="also problems/quadruped_crawl.toml")
     ap.add_argument("--quadruped-fine-npp", type=int, default=8)
     ap.add_argument("--max-iter", type=int, default=1000, help="Crocoddyl's iteration limit")

@@ -12,14 +12,11 @@ Prints, in one run, for problems/hexapod_tripod.toml:
    per iteration, the Hessian's share of the solve time (IPOPT's
    ``t_wall_nlp_hess_l``), the size of the Hessian function and the optimum;
 4. the same for every shipped problem (problems/*.toml) at its default
-   resolution (``--only problems``);
-5. the NLP expanded to scalar operations or not (``solver.expand`` = true,
-   false) at 5, 10 and 20 nodes per phase: build, solve, time per iteration and
-   the optimum (``--only expand``).
+   resolution (``--only problems``).
 
-Build times (symbolic NLP, expansion, derivative graphs) are reported apart.
+Build times (the NLP's assembly and its units' derivatives) are reported apart.
 Use ``--quick`` to stop the scaling study at 80 nodes, ``--only hessian`` (or
-``formulations``, ``scaling``, ``problems``, ``expand``) to run one section.
+``formulations``, ``scaling``, ``problems``) to run one section.
 """
 from __future__ import annotations
 
@@ -55,7 +52,7 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--repeats", type=int, default=2)
-    ap.add_argument("--only", choices=("formulations", "scaling", "hessian", "problems", "expand"))
+    ap.add_argument("--only", choices=("formulations", "scaling", "hessian", "problems"))
     args = ap.parse_args(argv)
     if args.only in (None, "formulations"):
         formulations(args)
@@ -65,24 +62,6 @@ def main(argv=None):
         hessians(args)
     if args.only in (None, "problems"):
         hessians_per_problem(args)
-    if args.only in (None, "expand"):
-        expansion(args)
-
-
-def expansion(args):
-    print("\nthe NLP expanded to scalar operations or not (analytic, exact Hessian)")
-    print(f"{'nodes/phase':>11} {'points':>6} {'expand':>6} {'build s':>8} {'iter':>5} {'solve s':>8} "
-          f"{'ms/iter':>8} {'total s':>8} {'integral J*':>12}")
-    for npp in (5, 10) if args.quick else (5, 10, 20):
-        totals = {}
-        for expand in ("true", "false"):
-            problem, solver, sol, wall = run([f"solver.nodes_per_phase={npp}", f"solver.expand={expand}"], 1)
-            points = problem.grid.n_intervals + problem.grid.n_extra
-            totals[expand] = solver.build_time + wall
-            print(f"{npp:>11} {points:>6} {expand:>6} {solver.build_time:>8.2f} {sol.iterations:>5} {wall:>8.2f} "
-                  f"{1e3 * wall / max(sol.iterations, 1):>8.1f} {totals[expand]:>8.2f} {sol.integral:>12.8f}")
-            del solver
-        print(f"{'':>11} unexpanded / expanded, build + solve: {totals['false'] / totals['true']:.2f}x")
 
 
 def formulations(args):

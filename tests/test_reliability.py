@@ -66,6 +66,243 @@ def test_key_table_covers_every_key_with_unit_range_default_description():
     assert rows["solver.nodes_per_phase"][3] == "[1, 200]" and rows["gait.n_cycles"][3] == "[1, 50]"
 
 
+def test_tables_defaults_settings_and_domains_come_from_the_key_table():
+    """TABLES, DEFAULTS, the Settings defaults and the domain tuples are what KEYS says, declared once."""
+    import dataclasses
+
+    from gaitopt.gait.phases import PATTERNS
+    from gaitopt.gait.schedule import NODE_SPACINGS
+    from gaitopt.gait.startstop import BOUNDARIES
+    from gaitopt.gait.terrain import TERRAIN_KINDS
+    from gaitopt.optimize import assemble, evaluator, keys, settings, solver
+
+    tables = {}
+    for k in KEYS.values():  # the tables in KEYS order, top-level keys without one
+        if "." not in k.name:
+            tables[k.name] = None
+        else:
+            t, f = k.name.split(".", 1)
+            tables[t] = tables.get(t, ()) + (f,)
+    assert TABLES == tables and list(TABLES) == list(tables)
+    assert problem_mod.TABLES is keys.TABLES and problem_mod.DEFAULTS is keys.DEFAULTS
+    assert set(problem_mod.DEFAULTS) == set(keys.FILLED_TABLES) == {"constraints", "cost", "solver"}
+    for table in keys.FILLED_TABLES:
+        want = {f: KEYS[f"{table}.{f}"].default for f in TABLES[table] if KEYS[f"{table}.{f}"].default is not None}
+        assert problem_mod.DEFAULTS[table] == want, table
+    fields = {f.name: f.default for f in dataclasses.fields(settings.Settings)}
+    assert set(fields) - set(settings.FIELD_KEYS) == {"weights", "height_bounds", "refine_points", "body_weights",
+                                                      "condition_band", "freedom"}
+    for name, key in settings.FIELD_KEYS.items():
+        assert fields[name] == KEYS[key].default, (name, key)
+    assert fields["attitude_bound"] == KEYS["constraints.attitude"].default == 0.15
+    assert fields["body_weights"] == tuple(KEYS[k].default for k in settings.BODY_WEIGHT_KEYS)
+    assert fields["condition_band"] == 0.5 * KEYS["solver.dense_tol"].default
+    # each domain declared once: the optimiser's as their keys' choices, the gait layer's in gait/
+    assert keys.FORMULATIONS is KEYS["solver.formulation"].choices is assemble.FORMULATIONS
+    assert keys.BODY_ACCELERATIONS is KEYS["solver.body_acceleration"].choices is assemble.BODY_ACCELERATIONS
+    assert keys.HESSIANS is KEYS["solver.hessian"].choices is evaluator.HESSIANS is solver.HESSIANS
+    assert KEYS["terrain.type"].choices is TERRAIN_KINDS and KEYS["solver.node_spacing"].choices is NODE_SPACINGS
+    assert KEYS["gait.start"].choices is BOUNDARIES and KEYS["gait.stop"].choices is BOUNDARIES
+    assert not hasattr(settings, "FORMULATIONS") and not hasattr(settings, "BODY_ACCELERATIONS")
+    # hand-written documentation texts name every allowed value
+    for k in KEYS.values():
+        for c in k.choices:
+            assert f'`"{c}"`' in k.allowed_cell(), (k.name, c)
+    assert all(f'`"{p}"`' in KEYS["gait.pattern"].allowed_cell() for p in PATTERNS)
+    assert "solver.expand" not in KEYS
+    assert "tilt" in KEYS["constraints.attitude"].description and "roll" not in KEYS["constraints.attitude"].meaning
+
+
+# --------------------------------------------------------------------------- structural keys
+
+def _raw(path=PROBLEM):
+    import tomllib
+
+    return tomllib.loads(Path(path).read_text())
+
+
+def _variant(base: dict, set_=None, drop=(), file=PROBLEM):
+    """A problem from ``base`` (raw tables) with dotted keys set and dropped (assembled only, never solved)."""
+    import copy
+
+    from gaitopt.optimize.problem import problem_from_dict
+
+    raw = copy.deepcopy(base)
+    for key in drop:
+        t, k = key.split(".", 1)
+        raw[t].pop(k)
+    for key, value in (set_ or {}).items():
+        node = raw
+        *parents, last = key.split(".")
+        for p in parents:
+            node = node.setdefault(p, {})
+        node[last] = value
+    return problem_from_dict(raw, file, raw.get("name"))
+
+
+SMALL = {"solver.nodes_per_phase": 1}
+#: A structural key -> (the base's changes, the variant's changes, keys the variant drops): two valid problems
+#: that differ in that key only (the machine and the segments: see _structural_pair).
+STRUCTURAL_CASES = {
+    "machine": ({}, None, ()),
+    "gait.pattern": ({}, {"gait.pattern": "ripple"}, ()),
+    "gait.duty_factor": ({}, {"gait.duty_factor": 0.6}, ()),
+    "gait.offsets": ({}, {"gait.duty_factor": 0.5, "gait.offsets": {"RF": 0.0, "LM": 0.0, "RH": 0.0, "LF": 0.5,
+                                                                    "RM": 0.5, "LH": 0.25}}, ("gait.pattern",)),
+    "gait.phases": ({}, {"gait.phases": [{"stance": ["RF", "LM", "RH"], "duration": 0.45},
+                                         {"stance": ["RF", "LM", "RH", "LF", "RM", "LH"], "duration": 0.1},
+                                         {"stance": ["LF", "RM", "LH"], "duration": 0.45}]}, ("gait.pattern",)),
+    "gait.n_cycles": ({}, {"gait.n_cycles": 2}, ()),
+    "gait.start": ({"gait.start": "free", "gait.stop": "free"}, {"gait.start": "rest"}, ()),
+    "gait.stop": ({"gait.start": "free", "gait.stop": "free"}, {"gait.stop": "rest"}, ()),
+    "gait.segments": ({}, None, ()),
+    "gait.foothold_box": ({}, {"gait.foothold_box": [0.01, 0.01]}, ()),
+    "gait.phase_durations": ({}, {"gait.phase_durations": [0.9, 1.1]}, ()),
+    "constraints.effort_limits": ({}, {"constraints.effort_limits": False}, ()),
+    "constraints.velocity_limits": ({}, {"constraints.velocity_limits": False}, ()),
+    "solver.formulation": ({}, {"solver.formulation": "full"}, ()),
+    "solver.nodes_per_phase": ({}, {"solver.nodes_per_phase": 2}, ()),
+    "solver.sub_instants": ({}, {"solver.sub_instants": 0}, ()),
+    "solver.body_acceleration": ({}, {"solver.body_acceleration": "linear"}, ()),
+    "solver.hessian": ({}, {"solver.hessian": "limited-memory"}, ()),
+    "solver.max_iter": ({}, {"solver.max_iter": 100}, ()),
+    "solver.tol": ({}, {"solver.tol": 1e-5}, ()),
+    "solver.print_level": ({}, {"solver.print_level": 1}, ()),
+}
+#: Structural keys that are baked into the IPOPT instance, not the NLP (equal NLP signatures).
+IPOPT_KEYS = ("solver.hessian", "solver.max_iter", "solver.tol", "solver.print_level")
+
+
+def _structural_pair(key):
+    """``(base, variant)``: small problems that differ in structural ``key`` only (:data:`STRUCTURAL_CASES`)."""
+    import tomllib
+
+    base_set, var_set, drop = STRUCTURAL_CASES[key]
+    file = PROBLEM
+    raw = _raw(file)
+    if key == "machine":  # the hexapod inline, 10 % heavier
+        machine = tomllib.loads((PROBLEM.parent / raw["machine"]).read_text())["machine"]
+        machine["body"]["mass"] *= 1.1
+        var_set = {"machine": machine}
+    elif key == "gait.segments":  # the shipped sequence, its first segment one cycle longer
+        file = ROOT / "problems" / "hexapod_sequence.toml"
+        raw = _raw(file)
+        segments = [dict(sg) for sg in raw["gait"]["segments"]]
+        segments[0]["cycles"] += 1
+        var_set = {"gait.segments": segments}
+    base = _variant(raw, {**SMALL, **base_set}, file=file)
+    return base, _variant(raw, {**SMALL, **base_set, **var_set}, drop, file=file)
+
+
+def test_every_structural_key_changes_the_structure_key():
+    """Each key marked structural, changed alone, changes Problem.structure_key(); and it is structural indeed:
+    the assembled NLP differs (or, for IPOPT's options and the Hessian, the IPOPT instance)."""
+    from gaitopt.optimize.assemble import assemble
+    from gaitopt.optimize.keys import STRUCTURAL, structural_keys
+
+    assert set(STRUCTURAL_CASES) == set(STRUCTURAL) == set(structural_keys())
+    for key in STRUCTURAL:
+        base, variant = _structural_pair(key)
+        if key != "machine":
+            assert base.value(key) != variant.value(key), key
+        assert base.structure_key() != variant.structure_key(), key
+        same_nlp = assemble(base.machine, base.settings, base.grid).signature() == \
+            assemble(variant.machine, variant.settings, variant.grid).signature()
+        assert same_nlp == (key in IPOPT_KEYS), key
+    import dataclasses
+
+    base = _variant(_raw(), SMALL)
+    refined = dataclasses.replace(base, settings=dataclasses.replace(base.settings, refine_points=((0, 0.1),)))
+    assert refined.structure_key() != base.structure_key()  # the refinement points are part of it too
+
+
+@pytest.fixture(scope="module")
+def tripod_solver():
+    """The solver of problems/hexapod_tripod.toml at one node per phase (built, never run)."""
+    from gaitopt.optimize.solver import Solver
+
+    return Solver(_variant(_raw(), SMALL))
+
+
+def _non_structural_cases(base):
+    feet = np.asarray(base.program.params.nominal_feet, float).tolist()
+    h = base.program.body_height
+    step = {"terrain.type": "step", "terrain.edge": 100.0, "terrain.rise": 0.05}  # far away: repeats every cycle
+    hmap = {"terrain.type": "heightmap", "terrain.origin": [-2.0, -2.0], "terrain.spacing": [1.0, 1.0],
+            "terrain.heights": [[0.0] * 4] * 4}  # flat where the feet go (-1 < x, y < 1)
+    return {
+        "name": ({"name": "other"}, ()),
+        "description": ({"description": "another"}, ()),
+        "gait.cycle_time": ({"gait.cycle_time": 1.2}, ()),
+        "gait.speed": ({"gait.speed": 0.08}, ()),
+        "gait.step_length": ({"gait.step_length": 0.08}, ("gait.speed",)),
+        "gait.step_height": ({"gait.step_height": 0.04}, ()),
+        "gait.body_height": ({"gait.body_height": h + 0.005}, ()),
+        "gait.nominal_q": ({"gait.nominal_q": [0.0, 0.32, -1.9]}, ()),
+        "gait.nominal_feet": ({"gait.nominal_feet": feet}, ()),
+        "gait.forward": ({"gait.forward": [1.0, 0.05, 0.0]}, ()),
+        "gait.yaw_rate": ({"gait.yaw_rate": 0.1}, ()),
+        "gait.turn_radius": ({"gait.turn_radius": 2.0}, ()),
+        "terrain.type": ({"terrain.type": "slope", "terrain.angle": 0.05}, ()),
+        "terrain.angle": ({"terrain.type": "slope", "terrain.angle": 0.08}, ()),
+        "terrain.direction": ({"terrain.type": "slope", "terrain.angle": 0.05, "terrain.direction": [0.0, 1.0, 0.0]},
+                              ()),
+        "terrain.edge": ({**step, "terrain.edge": 90.0}, ()),
+        "terrain.rise": ({**step, "terrain.rise": 0.04}, ()),
+        "terrain.edge_margin": ({**step, "terrain.edge_margin": 0.02}, ()),
+        "terrain.origin": ({**hmap, "terrain.origin": [-2.5, -2.0]}, ()),
+        "terrain.spacing": ({**hmap, "terrain.spacing": [1.5, 1.0]}, ()),
+        "terrain.heights": ({**hmap, "terrain.heights": [[0.01] + [0.0] * 3] + [[0.0] * 4] * 3}, ()),  # x = y = -2
+        "constraints.mu": ({"constraints.mu": 0.5}, ()),
+        "constraints.min_normal_force": ({"constraints.min_normal_force": 1.5}, ()),
+        "constraints.body_height": ({"constraints.body_height": [h - 0.03, h + 0.03]}, ()),
+        "constraints.height_margin": ({"constraints.height_margin": 0.03}, ()),
+        "constraints.attitude": ({"constraints.attitude": 0.2}, ()),
+        "cost.weights": ({"cost.weights": "uniform"}, ()),
+        "cost.angular_velocity": ({"cost.angular_velocity": 0.1}, ()),
+        "cost.linear_acceleration": ({"cost.linear_acceleration": 0.1}, ()),
+        "cost.angular_acceleration": ({"cost.angular_acceleration": 0.1}, ()),
+        "cost.heading": ({"cost.heading": 0.1}, ()),
+        "cost.regularization": ({"cost.regularization": 0.01}, ()),
+        "solver.dense_samples": ({"solver.dense_samples": 5}, ()),
+        "solver.dense_tol": ({"solver.dense_tol": 0.02}, ()),
+        "solver.refinements": ({"solver.refinements": 1}, ()),
+        "solver.node_spacing": ({"solver.node_spacing": "cosine"}, ()),
+    }
+
+
+def test_non_structural_keys_keep_the_solver_compatible(tripod_solver):
+    """Changing a key that is not structural keeps the structure key and the built solver (assembled only)."""
+    from gaitopt.optimize.keys import STRUCTURAL
+
+    base = tripod_solver.problem
+    cases = _non_structural_cases(base)
+    assert set(cases) == set(KEYS) - set(STRUCTURAL)
+    for key, (set_, drop) in cases.items():
+        variant = _variant(_raw(), {**SMALL, **set_}, drop)
+        assert variant.value(key) != base.value(key), key
+        assert variant.structure_key() == base.structure_key(), key
+        assert tripod_solver.compatible(variant), key
+
+
+@pytest.mark.parametrize("key, value", [("constraints.effort_limits", False), ("solver.sub_instants", 0),
+                                        ("solver.tol", 1e-4), ("solver.hessian", "limited-memory")])
+def test_a_key_wrongly_marked_non_structural_makes_no_compatible_solver(tripod_solver, monkeypatch, key, value):
+    """With a structural key's flag taken away the structure keys agree, but Solver.compatible still compares the
+    assembled NLPs and the IPOPT options, and refuses."""
+    import dataclasses
+
+    from gaitopt.optimize.keys import is_structural
+
+    monkeypatch.setitem(KEYS, key, dataclasses.replace(KEYS[key], structural=False))
+    assert not is_structural(key)
+    variant = _variant(_raw(), {**SMALL, key: value})
+    assert variant.structure_key() == tripod_solver.problem.structure_key()
+    assert not tripod_solver.compatible(variant)
+    with pytest.raises(GaitoptError, match="does not share"):
+        tripod_solver.solve(variant)
+
+
 @pytest.mark.parametrize("override, key, words", [
     ("gait.speed=1e300", "gait.speed", "[-10, 10] m/s"),
     ("gait.cycle_time=1e300", "gait.cycle_time", "[0.01, 60] s"),
@@ -86,10 +323,11 @@ def test_key_table_covers_every_key_with_unit_range_default_description():
     ("solver.max_iter=1e300", "solver.max_iter", "integer"),
     ("solver.max_iter=" + "9" * 400, "solver.max_iter", "[1, 100000]"),
     ("gait.speed=" + "9" * 400, "gait.speed", "too large"),
-    ("solver.expand=1", "solver.expand", "true or false"),
-    ('solver.expand="no"', "solver.expand", "true or false"),
-    ("solver.expand=nan", "solver.expand", "true or false"),
-    ("solver.expand=[true]", "solver.expand", "true or false"),
+    ("constraints.velocity_limits=1", "constraints.velocity_limits", "true or false"),
+    ('constraints.velocity_limits="no"', "constraints.velocity_limits", "true or false"),
+    ("constraints.velocity_limits=nan", "constraints.velocity_limits", "true or false"),
+    ("constraints.velocity_limits=[true]", "constraints.velocity_limits", "true or false"),
+    ("solver.expand=true", "solver.expand", "unknown key"),  # removed: the NLP is assembled from compiled units
     ("gait.forward=[[1], 0, 0]", "gait.forward[0]", "nested"),
     ("gait.forward=[true, 0, 0]", "gait.forward[0]", "boolean"),
     ("gait.forward=" + "[" * 5000 + "]" * 5000, "gait.forward", "nested more than"),

@@ -254,7 +254,8 @@ def test_problem_files_are_the_documented_turns():
     assert a.program.speed == 0.0
     assert np.degrees(a.program.yaw_rate * a.program.cycle_time) == pytest.approx(14.32, abs=0.01)
     assert b.program.params.turn_radius == 0.5 and b.program.yaw_rate == pytest.approx(0.2)
-    assert a.structure_key() != load_problem(ROOT / "problems" / "hexapod_tripod.toml").structure_key()
+    # turning is numbers of the same NLP (gait.yaw_rate and gait.speed are not structural keys)
+    assert a.structure_key() == load_problem(ROOT / "problems" / "hexapod_tripod.toml").structure_key()
 
 
 # ----------------------------------------------------------------------------- solves

@@ -36,8 +36,9 @@ from .blocks.point import PointSpec, limit_rows
 from .blocks.shooting import ContinuitySpec, CycleTimeSpec, JoinSpec, PeriodicitySpec, RestSpec, identity9
 from .grid import Grid
 from .integrator import integrator_function, linear_integrator_function
+from .keys import BODY_ACCELERATIONS, FORMULATIONS
 from .rows import RowTable
-from .settings import BODY_ACCELERATIONS, FORMULATIONS, Settings
+from .settings import Settings
 
 __all__ = ["NLP", "assemble", "Points", "support_triple"]
 

@@ -20,12 +20,10 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
+from .keys import HESSIANS  # the choices of solver.hessian
 from .units import Mapped, unit_for
 
 __all__ = ["Evaluator", "HESSIANS"]
-
-#: Allowed values of ``solver.hessian``.
-HESSIANS = ("exact", "gauss-newton", "limited-memory")
 
 
 def _pattern(sp: ca.Sparsity) -> tuple:

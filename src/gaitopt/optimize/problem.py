@@ -1,8 +1,9 @@
 """Problem = machine + gait program + costs + constraints + solver options, read from TOML.
 
 A problem file has the tables ``[machine]`` (see :mod:`gaitopt.machine.toml_io`),
-``[gait]``, ``[constraints]``, ``[cost]`` and ``[solver]``; every key is
-validated and an error names the file and the dotted key. ``--set key=value``
+``[gait]``, ``[terrain]``, ``[constraints]``, ``[cost]`` and ``[solver]``, whose keys are declared once
+in :data:`gaitopt.optimize.keys.KEYS` (:data:`TABLES` and :data:`DEFAULTS` here are derived from it);
+every key is validated and an error names the file and the dotted key. ``--set key=value``
 overrides use the same dotted keys (:func:`apply_overrides`).
 
 Example::
@@ -19,7 +20,7 @@ Example::
     mu = 0.6                       # friction coefficient
     min_normal_force = 2.0         # N
     body_height = [0.08, 0.14]     # m, or height_margin = 0.02
-    attitude = 0.15                # rad, bound on |roll| and |pitch|
+    attitude = 0.15                # rad, bound on the tilt (body up axis to world up)
     [cost]
     weights = "effort"             # 1/effort^2 ("effort"), "uniform", a number, or {joint = k}
     regularization = 1e-3
@@ -43,31 +44,11 @@ import numpy as np
 from ..errors import GaitError, ProblemFileError
 from ..machine.checks import check_machine_ranges
 from ..machine.model import Machine
-from .keys import KEYS, MAX_DEPTH, check_depth, check_name, check_number, check_size, check_value
+from .keys import (DEFAULTS, KEYS, MAX_DEPTH, TABLES, check_depth, check_name, check_number, check_size,
+                   check_value, structural_keys)
 
-TABLES = {
-    "name": None, "description": None, "machine": None,
-    "gait": ("pattern", "duty_factor", "offsets", "phases", "cycle_time", "speed", "step_length", "step_height",
-             "n_cycles", "body_height", "nominal_q", "nominal_feet", "forward", "yaw_rate", "turn_radius",
-             "start", "stop", "foothold_box", "phase_durations", "segments"),
-    "terrain": ("type", "edge", "rise", "direction", "edge_margin", "angle", "origin", "spacing", "heights"),
-    "constraints": ("mu", "min_normal_force", "body_height", "height_margin", "attitude", "effort_limits",
-                    "velocity_limits"),
-    "cost": ("weights", "regularization", "angular_velocity", "linear_acceleration", "angular_acceleration",
-             "heading"),
-    "solver": ("formulation", "nodes_per_phase", "sub_instants", "dense_samples", "dense_tol", "refinements",
-               "max_iter", "tol", "expand", "print_level", "hessian", "body_acceleration", "node_spacing"),
-}
-DEFAULTS = {
-    "constraints": {"mu": 0.6, "min_normal_force": 1.0, "height_margin": 0.02, "attitude": 0.15,
-                    "effort_limits": True, "velocity_limits": True},
-    "cost": {"weights": "effort", "regularization": 1e-3, "angular_velocity": 0.0, "linear_acceleration": 0.0,
-             "angular_acceleration": 0.0, "heading": 0.0},
-    "solver": {"formulation": "analytic", "nodes_per_phase": 5, "sub_instants": 1, "dense_samples": 10,
-               "dense_tol": 0.01, "refinements": 3, "max_iter": 500, "tol": 1e-6, "expand": "auto",
-               "print_level": 0, "hessian": "exact", "body_acceleration": "constant", "node_spacing": "uniform"},
-}
-
+__all__ = ["Problem", "TABLES", "DEFAULTS", "load_problem", "problem_from_dict", "apply_overrides", "parse_value",
+           "build_grid", "SEGMENT_KEYS"]
 
 def _err(file, key, message):
     return ProblemFileError(message, file=file, key=key)
@@ -165,17 +146,42 @@ class Problem:
         """The program sampled on the shooting grid, with inverse kinematics (raises if a foot is out of reach)."""
         return build_grid(self)
 
+    def value(self, key: str):
+        """The value of dotted ``key`` in the problem's tables (after overrides), else the key's default.
+
+        Parameters
+        ----------
+        key : str
+            A key of :data:`gaitopt.optimize.keys.KEYS`, e.g. ``"gait.n_cycles"``.
+
+        Returns
+        -------
+        object
+            As read from the file (a TOML value), or :attr:`Key.default` (None: absent and without a default).
+        """
+        node = self.raw
+        for part in key.split("."):
+            if not isinstance(node, dict) or part not in node:
+                return KEYS[key].default
+            node = node[part]
+        return node
+
     def structure_key(self) -> tuple:
-        """Problems with equal keys share one NLP: only parameters and bounds differ."""
-        s = self.settings
-        return (self.machine, self.settings.formulation, self.nodes_per_phase, self.program.n_cycles,
-                self.program.turning,
-                tuple(tuple(map(tuple, ph.stance[None, :])) for ph in self.program.schedule.phases),
-                s.effort_limits, s.velocity_limits, s.regularization, s.sub_instants, s.refine_points, s.body_weights,
-                s.body_acceleration, s.freedom,
-                # the feet's coefficients are the program's own: free problems share an NLP with their program only
-                _program_key(self.program) if s.freedom.active else None,
-                tuple(sorted(self.solver_options.items())))
+        """What a built solver fixes: the machine, the value of every structural key
+        (:func:`gaitopt.optimize.keys.structural_keys`) and the settings' refinement points.
+
+        Problems with equal keys share one NLP and one IPOPT instance: only the NLP's parameters, bounds and
+        initial guess differ. The values are the tables' (:meth:`value`), so a problem changed otherwise than
+        through them (e.g. by :func:`dataclasses.replace`) may need :meth:`gaitopt.optimize.solver.Solver.compatible`,
+        which compares the assembled NLPs.
+
+        Returns
+        -------
+        tuple
+            ``(machine, ((key, value), ...), refine_points)``, hashable.
+        """
+        values = tuple((k, _frozen(self.value(k))) for k in structural_keys() if k != "machine")
+        return (self.machine, values, tuple(self.settings.refine_points))
 
     def with_overrides(self, overrides) -> "Problem":
         """A new problem from this one's raw tables with dotted overrides applied."""
@@ -196,17 +202,18 @@ class Problem:
                if p.turning else "") + f"step height {p.step_height:.4g} m, "
             f"body height {p.body_height:.4g} m, {p.schedule.n_phases} phases",
             f"constraints: mu {s.mu:.3g}, min normal force {s.min_normal_force:.3g} N, body height "
-            f"[{lo:.4g}, {hi:.4g}] m, |roll|,|pitch| <= {s.attitude_bound:.3g} rad",
+            f"[{lo:.4g}, {hi:.4g}] m, tilt <= {s.attitude_bound:.3g} rad",
             f"solver: {s.formulation}, {self.nodes_per_phase} nodes per phase",
         ])
 
 
-def _program_key(program) -> str:
-    import json
-
-    from ..gait.serialize import program_to_dict
-
-    return json.dumps(program_to_dict(program), sort_keys=True)
+def _frozen(value):
+    """``value`` hashable: lists as tuples, tables as sorted tuples of items."""
+    if isinstance(value, dict):
+        return tuple(sorted((k, _frozen(v)) for k, v in value.items()))
+    if isinstance(value, (list, tuple)):
+        return tuple(_frozen(v) for v in value)
+    return value
 
 
 def load_problem(path, overrides=()) -> Problem:
@@ -243,7 +250,7 @@ def _table(raw, name, file):
 
 def problem_from_dict(raw: dict, file=None, name=None) -> Problem:
     """Validate the tables of a problem (see the module docstring)."""
-    from .settings import FORMULATIONS, Settings
+    from .settings import BODY_WEIGHT_KEYS, Settings
 
     if not isinstance(raw, dict):
         raise _err(file, None, f"a problem must be a table, got {type(raw).__name__}")
@@ -288,12 +295,9 @@ def problem_from_dict(raw: dict, file=None, name=None) -> Problem:
     # cost
     weights = _weights(machine, cost["weights"], file)
     reg = _number(cost["regularization"], file, "cost.regularization")
-    body_w = tuple(_number(cost[k], file, f"cost.{k}")
-                   for k in ("angular_velocity", "linear_acceleration", "angular_acceleration", "heading"))
+    body_w = tuple(_number(cost[k.split(".", 1)[1]], file, k) for k in BODY_WEIGHT_KEYS)
     # solver
-    form = solver["formulation"]
-    if form not in FORMULATIONS:
-        raise _err(file, "solver.formulation", f"must be one of {', '.join(FORMULATIONS)}, got {form!r}")
+    form = check_value("solver.formulation", solver["formulation"], file)  # one of FORMULATIONS
     npp = _number(solver["nodes_per_phase"], file, "solver.nodes_per_phase")
     sub = _number(solver["sub_instants"], file, "solver.sub_instants")
     n_phases, n_cycles = program.schedule.n_phases, program.n_cycles
@@ -302,7 +306,6 @@ def problem_from_dict(raw: dict, file=None, name=None) -> Problem:
                + (f" x {1 + sub} for the sub-instants" if sub else "") + ")")
     opts = {"max_iter": _number(solver["max_iter"], file, "solver.max_iter"),
             "tol": _number(solver["tol"], file, "solver.tol"),
-            "expand": check_value("solver.expand", solver["expand"], file),
             "dense_samples": _number(solver["dense_samples"], file, "solver.dense_samples"),
             "dense_tol": _number(solver["dense_tol"], file, "solver.dense_tol"),
             "refinements": _number(solver["refinements"], file, "solver.refinements"),
@@ -393,6 +396,11 @@ def _weights(machine: Machine, value, file) -> np.ndarray:
     raise _err(file, key, f"must be 'effort', 'uniform', a positive number or a table of joints, got {value!r}")
 
 
+def _gait(gait: dict, key: str):
+    """``gait[key]``, else the default of ``gait.<key>`` (:data:`gaitopt.optimize.keys.KEYS`)."""
+    return gait.get(key, KEYS[f"gait.{key}"].default)
+
+
 def _program(machine: Machine, gait: dict, nominal_q, file, terrain=None):
     from ..gait import ContactSchedule, GaitParameters, GaitProgram, PhaseTable, make_program
     from ..gait.ik import LegIK
@@ -416,11 +424,10 @@ def _program(machine: Machine, gait: dict, nominal_q, file, terrain=None):
                            "value and reverse gait.forward instead (e.g. forward = [-1, 0, 0])")
         params = GaitParameters(
             cycle_time=gait["cycle_time"], step_height=gait["step_height"], nominal_feet=feet,
-            speed=gait.get("speed"), step_length=gait.get("step_length"), n_cycles=gait.get("n_cycles", 1),
+            speed=gait.get("speed"), step_length=gait.get("step_length"), n_cycles=_gait(gait, "n_cycles"),
             body_height=gait.get("body_height"), duty_factor=gait.get("duty_factor"),
-            forward=gait.get("forward", (1.0, 0.0, 0.0)), yaw_rate=gait.get("yaw_rate"),
-            turn_radius=gait.get("turn_radius"), start=gait.get("start", "periodic"),
-            stop=gait.get("stop", "periodic"))
+            forward=_gait(gait, "forward"), yaw_rate=gait.get("yaw_rate"),  # None: from turn_radius, else 0
+            turn_radius=gait.get("turn_radius"), start=_gait(gait, "start"), stop=_gait(gait, "stop"))
         given = [k for k in ("pattern", "offsets", "phases") if k in gait]
         if len(given) != 1:
             raise _err(file, "gait.pattern", "give exactly one of pattern, offsets (with duty_factor) or phases")
@@ -488,8 +495,8 @@ def _sequence(machine, gait, feet, file, terrain):
         segs.append(Segment(sg["pattern"], speed, cyc, beta))
     params = GaitParameters(cycle_time=gait["cycle_time"], step_height=gait["step_height"], nominal_feet=feet,
                             speed=segs[0].speed, body_height=gait.get("body_height"),
-                            forward=gait.get("forward", (1.0, 0.0, 0.0)), start=gait.get("start", "periodic"),
-                            stop=gait.get("stop", "periodic"))
+                            forward=_gait(gait, "forward"), start=_gait(gait, "start"),
+                            stop=_gait(gait, "stop"))
     program = make_sequence(machine, segs, params)
     if terrain is not None:
         ground = terrain_from_table(terrain, up=program.up, forward=program.forward)

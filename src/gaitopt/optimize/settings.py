@@ -1,6 +1,8 @@
 """The numbers of the optimal-control problem that the NLP is built from (:class:`Settings`).
 
 Problem files fill it (:mod:`gaitopt.optimize.problem`); the assembler (:mod:`gaitopt.optimize.assemble`) reads it.
+Every field that a key of a problem file sets takes that key's default (:data:`FIELD_KEYS`,
+:data:`BODY_WEIGHT_KEYS`, :data:`gaitopt.optimize.keys.KEYS`).
 """
 from __future__ import annotations
 
@@ -9,44 +11,60 @@ from dataclasses import dataclass
 import numpy as np
 
 from .freedom import Freedom
+from .keys import KEYS
 
-__all__ = ["FORMULATIONS", "BODY_ACCELERATIONS", "Settings"]
+__all__ = ["Settings", "FIELD_KEYS", "BODY_WEIGHT_KEYS"]
 
-#: NLP formulations (``solver.formulation``): the closed-form optimum embedded, or GDF as variables.
-FORMULATIONS = ("analytic", "free", "full")
-#: How the body's accelerations vary on a shooting interval (``solver.body_acceleration``).
-BODY_ACCELERATIONS = ("constant", "linear")
+#: The key of a problem file that sets each field of :class:`Settings` (its default is the key's).
+FIELD_KEYS = {"formulation": "solver.formulation", "mu": "constraints.mu",
+              "min_normal_force": "constraints.min_normal_force", "attitude_bound": "constraints.attitude",
+              "regularization": "cost.regularization", "effort_limits": "constraints.effort_limits",
+              "velocity_limits": "constraints.velocity_limits", "sub_instants": "solver.sub_instants",
+              "body_acceleration": "solver.body_acceleration"}
+#: The keys of :attr:`Settings.body_weights`, in order.
+BODY_WEIGHT_KEYS = ("cost.angular_velocity", "cost.linear_acceleration", "cost.angular_acceleration",
+                    "cost.heading")
+
+
+def _default(field: str):
+    return KEYS[FIELD_KEYS[field]].default
 
 
 @dataclass(frozen=True)
 class Settings:
-    """Numbers of the optimal-control problem (weights (N, 3), friction, bounds)."""
+    """Numbers of the optimal-control problem (weights (N, 3), friction, bounds).
+
+    The fields a problem file sets default to their keys' defaults (:data:`FIELD_KEYS`); ``height_bounds``
+    defaults to none (the file's default is derived from the program's body height), ``condition_band`` to
+    half the default ``solver.dense_tol``.
+    """
 
     weights: tuple
-    formulation: str = "analytic"
-    mu: float = 0.6
-    min_normal_force: float = 1.0
+    formulation: str = _default("formulation")
+    mu: float = _default("mu")
+    min_normal_force: float = _default("min_normal_force")
     height_bounds: tuple = (-np.inf, np.inf)
-    attitude_bound: float = 0.3
-    regularization: float = 1e-3
-    effort_limits: bool = True
-    velocity_limits: bool = True
-    sub_instants: int = 1
+    #: Bound on the tilt [rad]: the angle between the body's up axis and the world's up.
+    attitude_bound: float = _default("attitude_bound")
+    regularization: float = _default("regularization")
+    effort_limits: bool = _default("effort_limits")
+    velocity_limits: bool = _default("velocity_limits")
+    sub_instants: int = _default("sub_instants")
     #: Further evaluation points ``((interval, offset s), ...)``, added where a dense check found a violation.
     refine_points: tuple = ()
     #: Weights of the optional body-motion terms of the objective, each times the mean square over the horizon:
     #: angular velocity [s^2/rad^2], linear acceleration [s^4/m^2], angular acceleration [s^4/rad^2],
     #: heading (yaw from the program's) [1/rad^2].
-    body_weights: tuple = (0.0, 0.0, 0.0, 0.0)
+    body_weights: tuple = tuple(KEYS[k].default for k in BODY_WEIGHT_KEYS)
     #: Band of the motion condition of two-support phases at the points between the nodes, relative to its
     #: natural scale ``M |g| L``: exact at the nodes, within +-band between them (a constant body
     #: acceleration cannot meet it at every instant of an interval while the legs move). The conditions of
     #: one-support and flight phases are exact at the nodes only.
-    condition_band: float = 0.005
+    condition_band: float = 0.5 * KEYS["solver.dense_tol"].default
     #: "constant": the body's accelerations are constant on every interval; "linear": they vary linearly on
     #: it (continuous inside a phase). With "linear" the motion conditions hold exactly at the phase ends
     #: (the left limit of the last interval of a phase) as well as at the nodes.
-    body_acceleration: str = "constant"
+    body_acceleration: str = _default("body_acceleration")
     #: Footholds and phase durations as decision variables (:mod:`gaitopt.optimize.freedom`).
     freedom: Freedom = Freedom()
 

@@ -3,8 +3,9 @@
 :class:`Solver` assembles the NLP of a problem once (:func:`gaitopt.optimize.assemble.assemble`) and hands IPOPT
 its values and sparse derivatives assembled from the units' (:mod:`gaitopt.optimize.evaluator`); the units'
 functions are generated once and kept compiled on disk (:mod:`gaitopt.optimize.units`). :meth:`Solver.solve`
-then solves any problem of the same structure (equal :meth:`NLP.signature`), passing the numbers that differ
-as parameters, bounds and the initial guess: what parameter sweeps reuse. :func:`solve` is the one-call form,
+then solves any problem of the same structure (:meth:`Solver.compatible`: equal structural keys, IPOPT options and
+:meth:`NLP.signature`), passing the numbers that differ as parameters, bounds and the initial guess: what
+parameter sweeps reuse. :func:`solve` is the one-call form,
 with refinement where the plan fails between its points (:func:`refine`); :func:`analyze` evaluates the
 nominal program without optimising (the first problem of dynamics).
 """
@@ -20,7 +21,8 @@ import numpy as np
 from ..errors import GaitoptError, SolveError
 from ..results.result import Result
 from .assemble import NLP, assemble, initial_guess
-from .evaluator import HESSIANS, Evaluator
+from .evaluator import Evaluator
+from .keys import HESSIANS
 from .outcome import fixed_outcome, free_record, make_result
 from .problem import Problem
 from .report import FEAS_TOL, active_set, violations
@@ -199,6 +201,8 @@ class Solver:
         self.evaluator = Evaluator(self.nlp, self.hessian)
         cb = self.evaluator.callbacks()
         ipopt = _ipopt_options(opts)
+        #: The IPOPT options this solver was built with (before the Hessian approximation is added).
+        self.ipopt_options = dict(ipopt)
         nlp_opts = {"ipopt": ipopt, "print_time": False, "no_nlp_grad": True, "calc_lam_p": False,
                     "grad_f": cb["grad_f"], "jac_g": cb["jac_g"]}
         if "hess_lag" in cb:
@@ -209,6 +213,7 @@ class Solver:
         self._cb = _Progress(self.nlp.n_x, self.nlp.n_g, self.nlp.lbg, self.nlp.ubg, self._on_iteration)
         nlp_opts["iteration_callback"] = self._cb
         self._callbacks = cb  # the callbacks live as long as the solver that calls them
+        self._assembled = None  # (problem, NLP): the last problem assembled on this solver's structure
         self.nlpsol = ca.nlpsol("gait", "ipopt", cb["nlp"], nlp_opts)
         self.build_time = time.perf_counter() - t0
         self.units = {id(p.unit): p.unit for p in self.evaluator.parts}
@@ -227,30 +232,52 @@ class Solver:
             self._progress_fn(it, f, inf)
 
     def compatible(self, problem: Problem) -> bool:
-        """Whether ``problem``'s NLP has this solver's structure (only numbers differ)."""
+        """Whether this solver can solve ``problem``: only the numbers of its NLP differ.
+
+        Compares, in order: the structure keys (:meth:`Problem.structure_key`), the IPOPT options and the
+        Hessian (baked into the IPOPT instance), and the signatures of the assembled NLPs
+        (:meth:`gaitopt.optimize.assemble.NLP.signature`). The last two do not rely on the keys' structural
+        flags: a key wrongly marked non-structural makes a solver incompatible, not a wrong answer.
+
+        Parameters
+        ----------
+        problem : Problem
+
+        Returns
+        -------
+        bool
+        """
         if problem is self.problem:
             return True
         if problem.structure_key() != self.key:
+            return False
+        opts = problem.solver_options
+        if _ipopt_options(opts) != self.ipopt_options or str(opts.get("hessian", "exact")) != self.hessian:
             return False
         return self._nlp_of(problem).signature() == self.signature
 
     def _nlp_of(self, problem: Problem) -> NLP:
         if problem is self.problem:
             return self.nlp
+        if self._assembled is not None and self._assembled[0] is problem:
+            return self._assembled[1]
         try:
             nlp = assemble(problem.machine, problem.settings, problem.grid, like=self.nlp)
         except KeyError:  # a stance set this solver's NLP does not have
-            return assemble(problem.machine, problem.settings, problem.grid)
-        nlp._evaluator = self.evaluator
+            nlp = assemble(problem.machine, problem.settings, problem.grid)
+        else:
+            nlp._evaluator = self.evaluator
+        self._assembled = (problem, nlp)
         return nlp
 
     def solve(self, problem: Problem | None = None, x0=None, progress=None, lam=None) -> Solution:
         """Solve ``problem`` (default: the one built for); ``x0`` warm-starts from a previous iterate, ``lam`` =
         ``(lam_g, lam_x)`` from its multipliers."""
         problem = problem or self.problem
+        if not self.compatible(problem):
+            raise GaitoptError(f"problem {problem.name} does not share this solver's NLP structure and IPOPT "
+                               "options (Solver.compatible)")
         nlp = self._nlp_of(problem)
-        if nlp.signature() != self.signature:
-            raise GaitoptError(f"problem {problem.name} does not share this solver's NLP structure")
         x_nominal = nlp.nominal()
         nominal = nlp.integral(x_nominal)
         if not (np.isfinite(nominal) and nominal > 0):

@@ -5,13 +5,17 @@ A sweep varies the keys ``--set`` takes (``gait.speed``, ``constraints.mu``,
 point with IPOPT on any :class:`concurrent.futures.Executor`: by default a
 local process pool; a Dask ``distributed.Client`` spreads it over a cluster.
 
-Reuse. Points whose NLP has the same structure (:meth:`Problem.structure_key`
-plus what is baked into the NLP at build time: attitude bound,
-regularisation, IPOPT options) share one :class:`~gaitopt.optimize.solver.Solver`.
-Each worker process caches ``{structure: Solver}`` and the points go out in
+Reuse. Points whose NLP has the same structure (:meth:`Problem.structure_key`:
+the values of the keys marked structural in :data:`gaitopt.optimize.keys.KEYS`,
+which include the IPOPT options) share one :class:`~gaitopt.optimize.solver.Solver`.
+Each worker process caches ``{structure: [Solver, ...]}`` and the points go out in
 chunks grouped by structure, so 50 speeds build the NLP once per worker. A
 structure's solvers are all built from the same point (the first of its
-group), so results do not depend on which worker ran what.
+group), so results do not depend on which worker ran what. A cached solver
+solves a point only if :meth:`~gaitopt.optimize.solver.Solver.compatible` says
+so (equal assembled NLPs and IPOPT options); otherwise the point gets a solver
+of its own, so a key wrongly marked non-structural costs a build, not a wrong
+answer.
 
 Warm start. A chunk is ordered along the grid; each point starts from the
 final iterate of the nearest solved point (normalised parameter space) of
@@ -43,6 +47,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import GaitoptError, SweepError
+from ..optimize.keys import STRUCTURAL, is_structural
 from ..optimize.problem import Problem, apply_overrides, load_problem, problem_from_dict
 from .folder import (FAILED_JSON, MANIFEST, POINT_JSON, SUMMARY_CSV, DirLock, Tracker, check_manifest, jsonable,
                      point_name, point_state, rebuild_summary, recover, write_failed, write_json)
@@ -50,17 +55,16 @@ from .plots import plot_sweep
 from .spec import make_points, parse_spec, parse_vary
 
 __all__ = ["sweep", "SweepResult", "rebuild_summary", "parse_vary", "parse_spec", "make_points", "point_state",
-           "clear_cache", "STATS", "MANIFEST", "SUMMARY_CSV"]
+           "clear_cache", "STATS", "MANIFEST", "SUMMARY_CSV", "STRUCTURAL", "sweep_structure"]
 
 SCHEMA, SCHEMA_VERSION = "gaitopt.sweep", 1
-#: Keys whose value may change the NLP's structure; the points are grouped by their values.
-STRUCTURAL = ("machine", "gait.pattern", "gait.offsets", "gait.phases", "gait.duty_factor", "gait.n_cycles",
-              "solver", "constraints.effort_limits", "constraints.velocity_limits", "constraints.attitude",
-              "cost.regularization")
+# STRUCTURAL (from gaitopt.optimize.keys): the keys whose value may change the NLP's structure; the points are
+# grouped by their values (read through is_structural, so a sweep follows KEYS as it is when it runs).
 #: Thread counts set to 1 for the workers of the default pool (unless set): a threaded BLAS in IPOPT's linear
 #: solver spins on the cores the other workers need, and is slower even alone.
 BLAS_THREADS = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
-#: Solvers kept per worker process (least recently used dropped first).
+#: Structures whose solvers are kept per worker process (least recently used dropped first), and solvers kept
+#: per structure.
 CACHE_SIZE = 8
 #: Counters of this process's workers: ``builds`` (Solver constructions), ``reuses``.
 STATS = {"builds": 0, "reuses": 0}
@@ -101,10 +105,9 @@ def _spread(values, n=16) -> list:
 # --------------------------------------------------------------------------- worker side
 
 def sweep_structure(problem: Problem) -> tuple:
-    """What one built NLP fixes: the structure key plus the bounds and options baked in at build time."""
-    s, o = problem.settings, problem.solver_options
-    return (problem.structure_key(), float(s.attitude_bound), float(s.regularization),
-            tuple(sorted((k, v) for k, v in o.items())))
+    """What one built solver fixes: :meth:`Problem.structure_key` (the machine, the values of the structural
+    keys, IPOPT's options among them, and the refinement points)."""
+    return problem.structure_key()
 
 
 def clear_cache() -> None:
@@ -120,28 +123,44 @@ def _variant(task, params) -> Problem:
 
 
 def _solver_for(task, variant, out):
-    """The cached Solver of ``variant``'s structure, built from the group's build point if it shares it."""
+    """A Solver for ``variant``: a cached one of its structure that is :meth:`~Solver.compatible` with it, else a
+    new one, built from the group's build point if that shares the structure and is compatible, else from
+    ``variant`` itself.
+
+    Returns
+    -------
+    ((Solver, threading.Lock), float)
+        The cache entry and the seconds spent building (0 for a reused solver).
+    """
     from ..optimize.solver import Solver
 
     skey = sweep_structure(variant)
     key = (task["digest"], task["file"], json.dumps(task["build"], sort_keys=True), skey)
     with _CACHE_LOCK:
-        if key in _CACHE:
-            _CACHE.move_to_end(key)
-            STATS["reuses"] += 1
-            return _CACHE[key], 0.0
-        try:
-            builder = _variant(task, task["build"])
-            builder = builder if sweep_structure(builder) == skey else variant
-        except GaitoptError:
-            builder = variant
+        entries = _CACHE.get(key, [])
+        for entry in entries:  # never reused unless the NLPs and IPOPT options agree
+            if entry[0].compatible(variant):
+                _CACHE.move_to_end(key)
+                STATS["reuses"] += 1
+                return entry, 0.0
+        builder = variant
+        if not entries:  # the structure's first solver is the build point's
+            try:
+                built = _variant(task, task["build"])
+                builder = built if sweep_structure(built) == skey else variant
+            except GaitoptError:
+                pass
         t0 = time.perf_counter()
-        _CACHE[key] = entry = (Solver(builder, reuse=True), threading.Lock())
-        STATS["builds"] += 1
-        out["builds"] += 1
+        new = [(Solver(builder, reuse=True), threading.Lock())]
+        if builder is not variant and not new[0][0].compatible(variant):
+            new.append((Solver(variant, reuse=True), threading.Lock()))  # the build point has another NLP
+        STATS["builds"] += len(new)
+        out["builds"] += len(new)
+        _CACHE[key] = (entries + new)[-CACHE_SIZE:]
+        _CACHE.move_to_end(key)
         while len(_CACHE) > CACHE_SIZE:
             _CACHE.popitem(last=False)
-        return entry, time.perf_counter() - t0
+        return new[-1], time.perf_counter() - t0
 
 
 def _nearest(seeds, coords):
@@ -465,7 +484,7 @@ def _coords(keys, points) -> list:
 
 def _groups(problem, keys, points) -> list:
     """``[(structure id, build point index)]`` per point; points are probed by their structural values only."""
-    skeys = [k for k in keys if any(k == s or k.startswith(s + ".") for s in STRUCTURAL)]
+    skeys = [k for k in keys if is_structural(k)]
     probes, out, ids = {}, [None] * len(points), {}
     for i, p in enumerate(points):
         probes.setdefault(json.dumps([p[k] for k in skeys], sort_keys=True, default=str), []).append(i)
