@@ -1,5 +1,6 @@
-"""The documentation works: the problem-file reference lists every key with its default, the
-"your own robot" walkthrough runs command by command, and every script in examples/ runs."""
+"""The documentation works: the problem-file reference's key tables are the ones generated from the key table
+and list every key with its default, the "your own robot" walkthrough runs command by command, and every
+script in examples/ runs."""
 from __future__ import annotations
 
 import os
@@ -10,6 +11,7 @@ from pathlib import Path
 
 import pytest
 
+from gaitopt.optimize.keys import KEYS, key_table, write_docs
 from gaitopt.optimize.problem import DEFAULTS, TABLES
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -44,6 +46,37 @@ def test_problem_file_reference_lists_every_key_with_its_default():
             want = ("true" if v else "false") if isinstance(v, bool) else (f'"{v}"' if isinstance(v, str) else repr(v))
             assert want in cell.replace("`", "") or (isinstance(v, float) and f"{v:g}" in cell), \
                 f"`{table}.{k}`: default {want} not in {cell!r}"
+
+
+def test_problem_file_reference_is_generated_from_the_key_table():
+    """docs/problem-files.md is what ``python -m gaitopt.optimize.keys --write-docs`` writes: its key tables (and
+    the list of structural keys) from KEYS, its prose as written."""
+    text = (DOCS / "problem-files.md").read_text()
+    assert text == write_docs(text), "run: python -m gaitopt.optimize.keys --write-docs docs/problem-files.md"
+    for table in ("top-level", "gait", "terrain", "constraints", "cost", "solver", "structural"):
+        assert f"<!-- keys: {table} -->\n{key_table(table)}\n<!-- /keys -->" in text, table
+    rows = _rows(text)
+    for name, key in KEYS.items():
+        assert rows[name] == [key.unit_cell(), key.default_cell(), key.allowed_cell(), key.meaning_cell()], name
+    assert "solver.expand" not in text
+    assert "tilt: the angle between the body's up axis and the world's up" in rows["constraints.attitude"][3]
+    out = subprocess.run([sys.executable, "-m", "gaitopt.optimize.keys", "--check", str(DOCS / "problem-files.md")],
+                         capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0 and not out.stderr, out.stderr
+
+
+def test_key_tables_need_their_markers():
+    with pytest.raises(ValueError, match="has no"):
+        write_docs("<!-- keys: gait -->\n| old |\n")
+    with pytest.raises(ValueError, match="no keys in table 'gaits'"):
+        write_docs("<!-- keys: gaits -->\n<!-- /keys -->\n")
+    with pytest.raises(ValueError, match="no '<!-- keys: TABLE -->' block for top-level, terrain"):
+        write_docs("<!-- keys: gait -->\n<!-- /keys -->\n")
+    blocks = "".join(f"<!-- keys: {t} -->\nstale\n<!-- /keys -->\n"
+                     for t in ("top-level", "gait", "terrain", "constraints", "cost", "solver"))
+    written = write_docs("# prose\n" + blocks + "more prose\n")
+    assert written.startswith("# prose\n<!-- keys: top-level -->\n| key | unit |") and written.endswith("more prose\n")
+    assert "stale" not in written and write_docs(written) == written
 
 
 def _blocks(path, lang):

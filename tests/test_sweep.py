@@ -233,6 +233,44 @@ def test_one_worker_builds_the_nlp_once(problem, tmp_path, monkeypatch):
     clear_cache()
 
 
+def test_a_key_wrongly_marked_non_structural_still_gets_the_right_nlp(tmp_path, monkeypatch):
+    """With constraints.effort_limits marked non-structural the two points share a structure key and a build
+    point, but the cached solver is not compatible with the second: that point gets a solver of its own, and
+    every point is solved on its own NLP (never silently on the other's)."""
+    import dataclasses
+
+    from gaitopt.optimize import keys as keys_module
+    from gaitopt.optimize import solver as solver_module
+    from gaitopt.optimize.assemble import assemble
+
+    key = "constraints.effort_limits"
+    monkeypatch.setitem(keys_module.KEYS, key, dataclasses.replace(keys_module.KEYS[key], structural=False))
+    small = load_problem(PROBLEM, ["solver.nodes_per_phase=1", "solver.refinements=0"])
+    on, off = small.with_overrides({key: True}), small.with_overrides({key: False})
+    assert on.structure_key() == off.structure_key()  # the flag is wrong: the keys cannot tell them apart
+    used = []
+    solve = solver_module.Solver.solve
+
+    def recording_solve(self, problem=None, *a, **kw):
+        p = problem or self.problem
+        used.append((p.settings.effort_limits, self.problem.settings.effort_limits, self.signature,
+                     assemble(p.machine, p.settings, p.grid).signature()))
+        return solve(self, problem, *a, **kw)
+
+    monkeypatch.setattr(solver_module.Solver, "solve", recording_solve)
+    clear_cache()
+    with cf.ThreadPoolExecutor(1) as one_worker:  # in this process: the patched flag holds in the worker
+        res = sweep(small, {key: [True, False]}, executor=one_worker, out=tmp_path / "flag", progress=False,
+                    plots=False)
+    assert len({r["structure"] for r in json.loads((res.directory / "sweep.json").read_text())["points"]}) == 1
+    assert [u[0] for u in used] == [True, False]
+    assert all(wanted == built and own == solver for wanted, built, solver, own in used), used
+    assert used[0][2] != used[1][2]  # two NLPs: with and without the effort rows
+    assert res.stats["builds"] == 2 and sweep_module.STATS == {"builds": 2, "reuses": 0}
+    assert [r["status"] for r in res.rows] == ["Solve_Succeeded"] * 2
+    clear_cache()
+
+
 def test_failed_points_are_recorded_and_retried(problem, tmp_path):
     d = tmp_path / "failing"
     points = [{"gait.speed": 0.1}, {"gait.speed": 3.0}]  # 3 m/s: 3 m steps, out of the legs' reach
