@@ -739,7 +739,10 @@ def main(argv=None) -> int:
     import argparse
     from pathlib import Path
 
-    ap = argparse.ArgumentParser(prog="python -m gaitopt.optimize.keys", description=main.__doc__.split(":")[0])
+    ap = argparse.ArgumentParser(prog="python -m gaitopt.optimize.keys",
+                                 description="Write the key tables of a markdown file (docs/problem-files.md) "
+                                             "from gaitopt.optimize.keys.KEYS, between <!-- keys: TABLE --> and "
+                                             "<!-- /keys -->.")
     group = ap.add_mutually_exclusive_group(required=True)
     group.add_argument("--write-docs", metavar="FILE", type=Path, help="rewrite the key tables of FILE")
     group.add_argument("--check", metavar="FILE", type=Path, help="exit 1 if the key tables of FILE are stale")

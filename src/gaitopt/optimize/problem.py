@@ -50,6 +50,7 @@ from .keys import (DEFAULTS, KEYS, MAX_DEPTH, TABLES, check_depth, check_name, c
 __all__ = ["Problem", "TABLES", "DEFAULTS", "load_problem", "problem_from_dict", "apply_overrides", "parse_value",
            "build_grid", "SEGMENT_KEYS"]
 
+
 def _err(file, key, message):
     return ProblemFileError(message, file=file, key=key)
 
@@ -171,9 +172,9 @@ class Problem:
         (:func:`gaitopt.optimize.keys.structural_keys`) and the settings' refinement points.
 
         Problems with equal keys share one NLP and one IPOPT instance: only the NLP's parameters, bounds and
-        initial guess differ. The values are the tables' (:meth:`value`), so a problem changed otherwise than
-        through them (e.g. by :func:`dataclasses.replace`) may need :meth:`gaitopt.optimize.solver.Solver.compatible`,
-        which compares the assembled NLPs.
+        initial guess differ. The values are the tables' (:meth:`value`), so for a problem changed otherwise
+        than through them (e.g. by :func:`dataclasses.replace`) only
+        :meth:`gaitopt.optimize.solver.Solver.compatible`, which compares the assembled NLPs, can tell.
 
         Returns
         -------

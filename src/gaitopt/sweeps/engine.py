@@ -58,8 +58,9 @@ __all__ = ["sweep", "SweepResult", "rebuild_summary", "parse_vary", "parse_spec"
            "clear_cache", "STATS", "MANIFEST", "SUMMARY_CSV", "STRUCTURAL", "sweep_structure"]
 
 SCHEMA, SCHEMA_VERSION = "gaitopt.sweep", 1
-# STRUCTURAL (from gaitopt.optimize.keys): the keys whose value may change the NLP's structure; the points are
-# grouped by their values (read through is_structural, so a sweep follows KEYS as it is when it runs).
+# The points are grouped by the values of the structural keys (STRUCTURAL and is_structural, re-exported from
+# gaitopt.optimize.keys; is_structural reads KEYS when a sweep runs).
+
 #: Thread counts set to 1 for the workers of the default pool (unless set): a threaded BLAS in IPOPT's linear
 #: solver spins on the cores the other workers need, and is slower even alone.
 BLAS_THREADS = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
