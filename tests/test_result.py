@@ -22,7 +22,7 @@ from gaitopt.mechanics.state import State
 ARRAYS = ("time", "phase", "stance", "base_position", "base_rpy", "base_velocity", "base_angular_velocity",
           "base_acceleration", "base_angular_acceleration", "q", "dq", "ddq", "gdf", "reactions",
           "foot_position", "cost_density", "up")
-PNGS = ("force_profiles", "foot_reactions", "gait_diagram", "body_motion", "cost_profile")
+PNGS = ("force_profiles", "foot_reactions", "gait_diagram", "body_motion", "cost_profile", "torque_speed")
 
 
 def make_result(machine=None, K=41, duration=2.0, mu=0.6, seed=0, yaw=0.05) -> Result:

@@ -123,25 +123,22 @@ def _checked_output(path) -> Path:
 def _print_solution(console, sol) -> None:
     from rich.table import Table
 
+    from ..results.report import figure_rows, joint_table
+
     res = sol.result
-    head = res.summary.get("headline", {})
+    figs = res.figures()  # the plan at every instant: the dense check's instants, the headline's numbers
     t = Table(title=f"{sol.problem.name}: {sol.problem.settings.formulation}", show_header=False)
     t.add_column("")
     t.add_column("")
     t.add_row("status", sol.status)
     t.add_row("iterations", str(sol.iterations))
     t.add_row("time", f"{sol.wall_time:.3f} s solve + {sol.build_time:.3f} s build")
-    J = res.headline()["integral_J"]  # the optimiser's quadrature, the nominal's too
-    t.add_row("integral of J*", f"{J:.6g} (nominal program {sol.nominal_integral:.6g}, "
-                                f"{100 * (J / sol.nominal_integral - 1):+.2f} %)"
-              if sol.nominal_integral else f"{J:.6g}")
-    worst = head.get("worst_friction_usage")
-    if worst:
-        t.add_row("worst friction-cone usage", f"{worst['value']:.3f} (leg {worst['leg']}, t={worst['time']:.3g} s)")
+    for label, text in figure_rows(res, figs):
+        t.add_row(label, text)
     if sol.dense is not None:
         d = sol.dense
         t.add_row("between the nodes", f"{'holds' if d.holds else 'FAILS'} ({d.samples} instants per interval, "
-                                       f"tolerance {d.tol:g}); dense integral of J* {d.integral_J:.6g}")
+                                       f"both sides of every node, {d.n_instants} in all; tolerance {d.tol:g})")
         for item in d.items:
             t.add_row(f"  {item.name}", f"worst {item.value:.4g} {item.unit} ({item.where}, t={item.time:.3g} s), "
                                         f"{'excess' if item.excess > 0 else 'margin'} {abs(item.excess):.3g} {item.unit}"
@@ -166,16 +163,13 @@ def _print_solution(console, sol) -> None:
         if len(active) > 12:
             a.add_row(f"... {len(active) - 12} more in summary.json", "", "", "", "", "")
         console.print(a)
-    g = Table(title="peak |GDF| per joint")
-    g.add_column("leg")
-    for i in range(3):
-        g.add_column(f"joint {i + 1}")
-    for leg in sol.problem.machine.legs:
-        cells = []
-        for j in leg.joints:
-            unit = "N m" if j.revolute else "N"
-            cells.append(f"{j.name}: {res.peak_gdf()[j.name]:.3g} {unit}")
-        g.add_row(leg.name, *cells)
+    rows = joint_table(res, figs)
+    where = "the plan at every instant" if figs.source == "dense" else f"the result's rows ({figs.source})"
+    g = Table(title=f"per joint, over {where}")
+    for col in rows[0]:
+        g.add_column(col)
+    for r in rows[1:]:
+        g.add_row(*r)
     console.print(g)
 
 
@@ -241,8 +235,11 @@ class _progress_printer:
 
 
 def _with_nominal_profile(sol):
-    """``sol`` whose result summary holds the nominal program's J* per node (``summary["nominal"]``,
-    drawn by the cost plot) and the problem's bounds (``summary["bounds"]``, drawn by the plots).
+    """``sol`` whose result summary holds the nominal program's J* per node and its integral
+    (``summary["nominal"]``: ``cost_density`` at the nodes, drawn by the cost plot; ``integral_J`` the trapezoid
+    over the nominal plan at the same instants as the headline's, ``source`` "dense" then;
+    ``integral_J_quadrature`` the optimiser's quadrature of it) and the problem's bounds (``summary["bounds"]``,
+    drawn by the plots).
 
     The nominal program is the one :func:`gaitopt.optimize.solver.analyze` evaluates: the body on the
     program's own motion (level; turning, its own heading), the joints from the feet by inverse kinematics; its J* is
@@ -264,9 +261,19 @@ def _with_nominal_profile(sol):
                                    base_acceleration=ba, base_angular_acceleration=z, q=q,
                                    base_jerk=None, base_angular_jerk=None, summary={"plan": summary["plan"]})
         J = rows.sample(t).cost_density
-        # the integral by the same node quadrature as Result.integral_J, so that the two compare
-        summary["nominal"] = {"cost_density": [float(v) for v in J],
-                              "integral_J": float(np.dot(J[:-1], np.diff(t)))}
+        # the integral as the headline's (the trapezoid over the plan at every instant, the same instants), so
+        # that the two compare; the nominal program as a plan: its nodes, integrated interval by interval
+        from ..errors import GaitoptError
+        from ..results.figures import figures, per_interval_of
+
+        nominal = {"cost_density": [float(v) for v in J], "integral_J": None, "source": None,
+                   "integral_J_quadrature": float(sol.nominal_integral)}
+        try:
+            nf = figures(rows, per_interval_of(res))
+            nominal.update(integral_J=nf.integral_J, source=nf.source)
+        except GaitoptError:  # the nominal program between its nodes out of reach: no dense figure
+            pass
+        summary["nominal"] = nominal
     st = sol.problem.settings
     bounds = {"min_normal_force": float(st.min_normal_force), "body_height": [float(v) for v in st.height_bounds],
               "attitude": float(st.attitude_bound), "effort_limits": bool(st.effort_limits),

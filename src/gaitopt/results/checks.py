@@ -1,8 +1,9 @@
 """The dense check: does a plan hold at every instant, not only at its shooting nodes?
 
-:func:`dense_check` evaluates the plan at ``samples`` instants of every shooting interval and on both
-sides of every stance switch (:func:`gaitopt.results.sampling.dense`: body from the interval's own
-integration, feet from the program, joints by inverse kinematics, the optimal distribution at each
+:func:`dense_check` evaluates the plan at ``samples`` instants of every shooting interval, at the left
+limit of every node (the end of every interval, with that interval's own integration and controls: a
+piecewise-constant body acceleration jumps at the node) and on both sides of every stance switch
+(:func:`gaitopt.results.sampling.dense`: body from the interval's own integration, feet from the program, joints by inverse kinematics, the optimal distribution at each
 instant) and reports, for every bound of the plan, the worst value, where and when it occurs and by how
 much it passes the bound, in physical units:
 
@@ -86,8 +87,10 @@ class CheckItem:
 class DenseCheck:
     """The result of :func:`dense_check`: ``items`` (one :class:`CheckItem` per bound), ``holds`` (all of them),
     ``samples`` per interval, ``tol``, ``n_instants`` evaluated, ``integral_J``, the trapezoid integral of J*
-    over the dense instants (each phase on its own, so a switch adds no spurious area), and ``refine``: the grid
-    points ``(interval, offset s)`` of the worst excess of each failed check in each interval."""
+    over the dense instants (interval by interval, so a jump at a node or a switch adds no spurious area; the
+    headline's :attr:`gaitopt.results.figures.Figures.integral_J`), and ``refine``: the grid points
+    ``(interval, offset s)``, ``0 < offset <= h``, of the worst excess of each failed check in each interval
+    (offset ``h``: the interval's end, the left limit of the next node)."""
 
     items: tuple
     holds: bool
@@ -120,18 +123,6 @@ def _argmax(a):
 def _item(name, value, bound, excess, allowance, unit, where, time):
     return CheckItem(name, float(value), float(bound), float(excess), float(allowance), unit, where, float(time),
                      bool(excess <= allowance + 1e-12 * max(1.0, abs(bound))))
-
-
-def _trapezoid(d) -> float:
-    """Trapezoid integral of J* over dense rows, phase by phase (rows at equal times split the phases)."""
-    t, c = d.time, d.cost_density
-    total = 0.0
-    for a in range(len(t) - 1):
-        if t[a + 1] > t[a] and np.array_equal(d.stance[a], d.stance[a + 1]):
-            total += 0.5 * (c[a] + c[a + 1]) * (t[a + 1] - t[a])
-        elif t[a + 1] > t[a]:  # a switch inside [t_a, t_a+1) without a left-limit row: left value holds
-            total += c[a] * (t[a + 1] - t[a])
-    return float(total)
 
 
 def dense_check(result, samples: int = 10, tol: float = 0.01, dense_result=None) -> DenseCheck:
@@ -214,7 +205,10 @@ def dense_check(result, samples: int = 10, tol: float = 0.01, dense_result=None)
     att = rec["attitude_bound"]
     add("body tilt", tilt[k], att, tilt[k] - att, tol * att, "rad", "body", k, tilt - att * (1 + tol))
     _motion_conditions(d, tol, add)
-    return DenseCheck(tuple(items), all(i.holds for i in items), int(samples), float(tol), d.n_nodes, _trapezoid(d),
+    from .figures import integrate  # the headline's integral (the same rows, the same rule)
+
+    return DenseCheck(tuple(items), all(i.holds for i in items), int(samples), float(tol), d.n_nodes,
+                      float(integrate(d, d.cost_density)),
                       _refinement(d, rows))
 
 
@@ -243,8 +237,10 @@ def _motion_conditions(d, tol, add) -> None:
 
 
 def _refinement(d, rows) -> tuple:
-    """Grid points ``(interval, offset)`` to add: for every check and every interval where it passes its bound,
-    the instant of the largest excess (the last dense row, the next cycle's start, is a node already)."""
+    """Grid points ``(interval, offset)``, ``0 < offset <= h``, to add: for every check and every interval where
+    it passes its bound, the instant of the largest excess (offset ``h``: the interval's end, the left limit of
+    the next node; offset 0, the node itself, and the last dense row, the next cycle's start or the plan's end,
+    are NLP points already)."""
     index = getattr(d, "grid_index", None)
     if index is None:
         return ()

@@ -51,23 +51,28 @@ def controller_times(result, rate: float) -> np.ndarray:
 
 
 def controller_table(result, rate: float) -> dict:
-    """``{column: (T,) array}`` of the plan sampled at ``rate`` [Hz] (see the module docstring).
+    """``{column: (T,) array}`` of the plan at ``rate`` [Hz] and on both sides of every node, left limit first
+    (see the module docstring).
 
     Raises
     ------
     GaitoptError
         A bad rate, or a result that cannot be evaluated between its nodes (no plan record).
     """
-    return result.sample(controller_times(result, rate)).columns()
+    from .sampling import sample_with_nodes
+
+    return sample_with_nodes(result, controller_times(result, rate)).columns()
 
 
 def _meta(result, rate) -> dict:
     m = result.machine
-    return {"schema": "gaitopt.export", "version": 1, "rate_hz": float(rate),
+    return {"schema": "gaitopt.export", "version": 2, "rate_hz": float(rate),
             "problem": (result.summary.get("problem") or {}).get("name"), "machine": m.name,
             "legs": list(m.leg_names), "joints": [j.name for leg in m.legs for j in leg.joints],
             "up": [float(v) for v in result.up],
-            "stance_convention": "at a stance switch an instant belongs to the new stance set"}
+            "stance_convention": "at a stance switch an instant belongs to the new stance set",
+            "node_rows": "every node as two rows at its time, the left limit (the end of the interval before it) "
+                         "first, then the right side (the start of the interval after it)"}
 
 
 def _encode(columns: dict, meta: dict, fmt: str) -> bytes:
@@ -100,8 +105,9 @@ def write_export(result, path, rate: float, fmt: str | None = None) -> Path:
     fmt : {"csv", "npz", "json"}, optional
         Default: from the suffix of ``path`` (else csv). CSV: a header row of
         column names, floats in ``repr`` form. NPZ: one array per column and
-        ``__meta__`` (a JSON string: rate, machine, legs, joints, up). JSON: the
-        same metadata and ``columns`` (name -> list).
+        ``__meta__`` (a JSON string: rate, machine, legs, joints, up, the stance and
+        node-row conventions). JSON: the same metadata and ``columns`` (name -> list).
+        Every node is two rows at one time, the left limit first (module docstring).
 
     Returns
     -------

@@ -32,15 +32,19 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
 
-__all__ = ["force_profiles", "foot_reactions", "gait_diagram", "body_motion", "cost_profile", "save_all",
-           "broken", "switches", "tilt", "plot_rows", "bounds", "title", "PLOTS", "DPI", "FORMATS"]
+from .figures import DEFAULT_PER_INTERVAL
+
+__all__ = ["force_profiles", "foot_reactions", "gait_diagram", "body_motion", "cost_profile", "torque_speed",
+           "save_all", "broken", "switches", "tilt", "plot_rows", "bounds", "title", "integral_text", "PLOTS", "DPI",
+           "FORMATS"]
 
 #: Default resolution of raster files [dots per inch].
 DPI = 150
 #: File formats :func:`save_all` writes.
 FORMATS = ("png", "svg", "pdf")
-#: Sub-instants per shooting interval of the drawn curves (when the result has ``dense``).
-PER_INTERVAL = 10
+#: Sub-instants per shooting interval of the drawn curves when the result does not say
+#: (:func:`gaitopt.results.figures.per_interval_of`: its dense check's).
+PER_INTERVAL = DEFAULT_PER_INTERVAL
 _STANCE = dict(color="0.5", alpha=0.15, linewidth=0)
 _BOUND = dict(color="C3", ls="--", lw=1.0)
 
@@ -87,16 +91,12 @@ def switches(rows) -> np.ndarray:
 
 
 def plot_rows(result):
-    """The rows curves are drawn from: ``result.dense(PER_INTERVAL)`` when the result carries its plan
-    (``summary["plan"]``, written by the solver), else the node rows. Computed once per result."""
-    s = result.summary
-    if result.n_nodes < 2 or not isinstance(s.get("plan"), dict) or s.get("sampled"):
-        return result
-    rows = result.__dict__.get("_plot_rows")
-    if rows is None:
-        rows = result.dense(per_interval=PER_INTERVAL)
-        object.__setattr__(result, "_plot_rows", rows)  # a cache on the frozen result, like its plan
-    return rows
+    """The rows curves are drawn from: the plan at every instant (:func:`gaitopt.results.figures.dense_rows`,
+    the same evaluation as the headline figures and the dense check) when the result carries its plan
+    (``summary["plan"]``, written by the solver), else the node rows."""
+    from .figures import dense_rows
+
+    return dense_rows(result)[0]
 
 
 def _tables(result) -> dict:
@@ -144,11 +144,24 @@ def title(result, what: str) -> str:
             bits.append(f"step {gait['step_length']:g} m")
         if "cycle_time" in gait:
             bits.append(f"cycle {gait['cycle_time']:g} s")
-    bits.append(f"\u222bJ* dt = {result.integral_J():.4g}")
-    nominal = s.get("nominal", {}).get("integral_J") if isinstance(s.get("nominal"), dict) else None
-    if isinstance(nominal, (int, float)) and nominal and s.get("solver", {}).get("iterations", 0):
-        bits[-1] += f" ({100 * (result.integral_J() / nominal - 1):+.1f} % vs nominal)"
+    bits.append(integral_text(result, 4))
     return f"{name or result.machine.name}: {what}\n" + ", ".join(bits)
+
+
+def integral_text(result, digits=4) -> str:
+    """``"∫J* dt = 0.09761 (-11.0 % vs nominal)"``: the headline integral of J* (the plan at every instant,
+    :meth:`Result.figures`) and its change against the nominal program's, integrated the same way
+    (``summary["nominal"]["integral_J"]`` when ``summary["nominal"]["source"]`` is ``"dense"``)."""
+    figs = result.figures()
+    J = figs.integral_J
+    text = f"\u222bJ* dt = {J:.{digits}g}"
+    s = result.summary if isinstance(result.summary, dict) else {}
+    nominal = s.get("nominal") if isinstance(s.get("nominal"), dict) else {}
+    Jn = nominal.get("integral_J")
+    if (isinstance(Jn, (int, float)) and Jn and nominal.get("source") == figs.source == "dense"
+            and (s.get("solver") or {}).get("iterations", 0)):
+        text += f" ({100 * (J / Jn - 1):+.1f} % vs nominal)"
+    return text
 
 
 def _shade_stance(ax, rows, j):
@@ -392,8 +405,87 @@ def cost_profile(result) -> Figure:
     return fig
 
 
+def _velocity_unit(joint) -> str:
+    return "rad/s" if joint.revolute else "m/s"
+
+
+def torque_speed(result) -> Figure:
+    """Torque-speed operating points per joint: (dq, Q) over the plan, against its limits and a motor model.
+
+    Parameters
+    ----------
+    result : Result
+
+    Returns
+    -------
+    Figure
+        N x 3 axes (row j: leg j, column i: joint i, body outwards), each with the joint's operating points
+        ``(dq, Q)`` [rad/s or m/s, N m or N] over the plan at every instant (:func:`plot_rows`) as curves in
+        time order, stance and swing in two colours (broken at jumps, and where the leg changes between
+        them); the box of the velocity and effort limits ``|dq| <= velocity``, ``|Q| <= effort`` (dashed, its
+        corners marked) and the linear motor model through ``(0, effort)`` and ``(velocity, 0)`` and its
+        mirror in the third quadrant, the default motor model: a motor whose torque falls linearly from its
+        stall torque to zero at its no-load speed (in the motoring quadrants, where ``Q dq > 0``); limits the
+        machine does not give are not drawn. One legend.
+    """
+    machine, rows = result.machine, plot_rows(result)
+    eff, vel = machine.limits("effort"), machine.limits("velocity")
+    fig = _figure(10.0, 1.4 + 2.0 * machine.n_legs)
+    axes = fig.subplots(machine.n_legs, 3, squeeze=False)
+    colours = {True: "C0", False: "C1"}
+    for j, leg in enumerate(machine.legs):
+        st = rows.stance[:, j]
+        cut = np.zeros(len(st), bool)
+        cut[1:] = st[1:] != st[:-1]
+        for i, joint in enumerate(leg.joints):
+            ax = axes[j, i]
+            dq, Q = rows.dq[:, j, i], rows.gdf[:, j, i]
+            for stance in (True, False):
+                sel = st == stance
+                if not np.any(sel):
+                    continue
+                xy = np.where(sel[:, None], np.stack([dq, Q], axis=1), np.nan)
+                t, xy = broken(rows.time, xy, cut)
+                ax.plot(xy[:, 0], xy[:, 1], color=colours[stance], lw=0.9, marker=".", ms=2.5)
+            E, V = eff[j, i], vel[j, i]
+            xmax = float(np.nanmax(np.abs(dq), initial=0.0))
+            ymax = float(np.nanmax(np.abs(Q), initial=0.0))
+            if np.isfinite(E) and np.isfinite(V):
+                ax.plot([-V, V, V, -V, -V], [-E, -E, E, E, -E], **_BOUND)
+                ax.plot([-V, V, V, -V], [-E, -E, E, E], ls="none", marker="s", ms=3.5, color="C3")
+                ax.plot([0, V], [E, 0], color="0.25", ls="-.", lw=1.0)
+                ax.plot([0, -V], [-E, 0], color="0.25", ls="-.", lw=1.0)
+            elif np.isfinite(E):
+                for sign in (1, -1):
+                    ax.axhline(sign * E, **_BOUND)
+            elif np.isfinite(V):
+                for sign in (1, -1):
+                    ax.axvline(sign * V, **_BOUND)
+            xl = max(xmax, V if np.isfinite(V) else 0.0) * 1.08 or 1.0
+            yl = max(ymax, E if np.isfinite(E) else 0.0) * 1.08 or 1.0
+            ax.set_xlim(-xl, xl)
+            ax.set_ylim(-yl, yl)
+            ax.axhline(0.0, color="0.6", lw=0.5, zorder=0)
+            ax.axvline(0.0, color="0.6", lw=0.5, zorder=0)
+            ax.set_title(joint.name, fontsize=8)
+            ax.tick_params(labelsize=7)
+            ax.grid(lw=0.4, alpha=0.5)
+            if i == 0:
+                ax.set_ylabel(f"Q [{_unit(joint)}]", fontsize=8)
+            if j == machine.n_legs - 1:
+                ax.set_xlabel(f"dq [{_velocity_unit(joint)}]", fontsize=8)
+    handles = [Line2D([], [], color="C0", lw=0.9, marker=".", label="stance"),
+               Line2D([], [], color="C1", lw=0.9, marker=".", label="swing"),
+               Line2D([], [], marker="s", ms=3.5, label="velocity and effort limits (box corners)", **_BOUND),
+               Line2D([], [], color="0.25", ls="-.", lw=1.0,
+                      label="linear motor model through (0, effort) and (velocity, 0)")]
+    _legend(fig, handles)
+    fig.suptitle(title(result, "torque-speed operating points (dq, Q)"), fontsize=10)
+    return fig
+
+
 #: Names of the plotting functions written by :func:`save_all` (also the file stems).
-PLOTS = ("force_profiles", "foot_reactions", "gait_diagram", "body_motion", "cost_profile")
+PLOTS = ("force_profiles", "foot_reactions", "gait_diagram", "body_motion", "cost_profile", "torque_speed")
 
 
 def save_all(result, directory, *, dpi: int = DPI, fmt: str = "png") -> list:

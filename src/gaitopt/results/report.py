@@ -20,7 +20,7 @@ import numpy as np
 
 from . import plots as plotting
 
-__all__ = ["write_outputs", "report_html", "bounds_reached", "REPORT_FILE"]
+__all__ = ["write_outputs", "report_html", "bounds_reached", "figure_rows", "joint_table", "REPORT_FILE"]
 
 REPORT_FILE = "report.html"
 GIF_FILE = "animation.gif"
@@ -73,8 +73,17 @@ def write_outputs(result, directory, *, fmt: str = "png", dpi: int = plotting.DP
     return paths
 
 
-def bounds_reached(result, rel: float = 0.01) -> list:
+def bounds_reached(result, rel: float = 0.01, rows=None) -> list:
     """The constraints the result reaches (within ``rel`` of the bound) or violates.
+
+    Parameters
+    ----------
+    result : Result
+    rel : float
+        Relative distance to a bound that counts as reaching it.
+    rows : Result, optional
+        The rows to judge (default: those of ``result``); ``report.html`` passes the plan at every instant
+        (:func:`gaitopt.results.plots.plot_rows`).
 
     Returns
     -------
@@ -85,6 +94,7 @@ def bounds_reached(result, rel: float = 0.01) -> list:
     """
     out = []
     b = plotting.bounds(result)
+    result = result if rows is None else rows
 
     def add(what, who, values, bound, unit, upper=True):
         v = np.asarray(values, dtype=float)
@@ -174,6 +184,74 @@ nav a { margin-right: 1em; }
 """
 
 
+def _where(figs) -> str:
+    if figs.source == "dense":
+        return (f"{figs.instants} instants: {figs.per_interval} per shooting interval, both sides of every node "
+                "and stance switch")
+    return f"{figs.instants} rows: {figs.source}"
+
+
+def _scope(figs) -> str:
+    if figs.source == "dense":
+        return f"Every figure is of the plan at every instant ({_where(figs)}), not of its nodes alone."
+    return f"The figures are of the result's {figs.instants} rows ({figs.source})."
+
+
+def _value(v, digits=4, unit=""):
+    return "-" if v is None else f"{v:.{digits}g}" + (f" {unit}" if unit else "")
+
+
+def figure_rows(result, figs=None) -> list:
+    """``[(label, text), ...]``: the plan's headline figures as the solve table and ``report.html`` show them
+    (the integral of J* with its change against the nominal program, the optimiser's quadrature labelled as
+    such, friction, normal force, work, power, Joule figure, distance, cost of transport)."""
+    figs = result.figures() if figs is None else figs
+    s = result.summary if isinstance(result.summary, dict) else {}
+    nominal = s.get("nominal") if isinstance(s.get("nominal"), dict) else {}
+    solver = s.get("solver") if isinstance(s.get("solver"), dict) else {}
+    J, Jn = figs.integral_J, nominal.get("integral_J")
+    text = f"{J:.6g}"
+    if isinstance(Jn, (int, float)) and Jn and nominal.get("source") == "dense" == figs.source:
+        text += f" (nominal program {Jn:.6g}, {100 * (J / Jn - 1):+.2f} %)"
+    rows = [("integral of J*", text + (" (the plan at every instant)" if figs.source == "dense" else ""))]
+    Jq, Jqn = figs.integral_J_quadrature, solver.get("nominal_integral_J")
+    if Jq is not None:
+        text = f"{Jq:.6g}"
+        if isinstance(Jqn, (int, float)) and Jqn:
+            text += f" (nominal program {Jqn:.6g}, {100 * (Jq / Jqn - 1):+.2f} %)"
+        rows.append(("optimiser's quadrature of J*", text))
+    w = figs.worst_friction_usage
+    if w:
+        rows.append(("worst friction-cone usage", f"{w['value']:.3f} (leg {w['leg']}, t = {w['time']:.3g} s)"))
+    f = figs.min_normal_force
+    if f:
+        rows.append(("min normal force", f"{f['value']:.4g} N (leg {f['leg']}, t = {f['time']:.3g} s)"))
+    rows += [("positive mechanical work", f"{figs.positive_work:.4g} J per cycle (sum over the joints of "
+                                          "∫ max(Q dq, 0) dt)"),
+             ("mean positive power", f"{figs.mean_positive_power_total:.4g} W (peak {figs.peak_positive_power:.4g} W)"),
+             ("Joule figure ∫ Σ k Q² dt", f"{figs.joule:.6g} (all legs, stance and swing; k the plan's weights)"),
+             ("distance along the ground", f"{figs.distance:.4g} m"),
+             ("cost of transport", "-" if figs.cost_of_transport is None else
+              f"{figs.cost_of_transport:.4g} (positive work / (M |g| distance))")]
+    return rows
+
+
+def joint_table(result, figs=None) -> list:
+    """Header and one row per joint (by name): peak and RMS |Q|, peak |dq|, peak and mean positive power,
+    positive work per cycle, motor usage; units in the cells."""
+    figs = result.figures() if figs is None else figs
+    out = [["joint", "peak |Q|", "RMS Q", "peak |dq|", "peak Q dq", "mean max(Q dq, 0)", "positive work per cycle",
+            "motor usage"]]
+    for leg in result.machine.legs:
+        for j in leg.joints:
+            n, u, v = j.name, "N m" if j.revolute else "N", "rad/s" if j.revolute else "m/s"
+            out.append([n, _value(figs.peak_gdf[n], unit=u) + f" (t = {figs.peak_gdf_time[n]:.3g} s)",
+                        _value(figs.rms_gdf[n], unit=u), _value(figs.peak_dq[n], unit=v),
+                        _value(figs.peak_power[n], unit="W"), _value(figs.mean_positive_power[n], unit="W"),
+                        _value(figs.positive_work_by_joint[n], unit="J"), _value(figs.motor_usage[n], 3)])
+    return out
+
+
 def report_html(result, *, gif=None) -> str:
     """The HTML text of ``report.html`` (self-contained; see the module docstring).
 
@@ -205,20 +283,12 @@ def report_html(result, *, gif=None) -> str:
             ("duration", f"{result.duration:.4g} s, {result.n_nodes} nodes"),
             ("formulation", s.get("formulation")),
             ("solver status", solver.get("status")), ("iterations", solver.get("iterations"))]
-    nominal = s.get("nominal", {}).get("integral_J") if isinstance(s.get("nominal"), dict) else None
-    J = result.integral_J()
-    rows.append(("integral of J*", f"{J:.6g}" + (f" (nominal program {nominal:.6g}, {100 * (J / nominal - 1):+.2f} %)"
-                                                 if isinstance(nominal, (int, float)) and nominal else "")))
-    worst = result.worst_friction_usage()
-    if worst:
-        rows.append(("worst friction-cone usage", f"{worst['value']:.3f} (leg {worst['leg']}, t = {worst['time']:.3g} s)"))
+    figs = result.figures()
+    rows += figure_rows(result, figs)
     rows = [r for r in rows if r[1] is not None]
+    joint_rows = joint_table(result, figs)
 
-    peaks = result.peak_gdf()
-    gdf_rows = [[leg.name] + [f"{j.name}: {peaks[j.name]:.4g} {'N m' if j.revolute else 'N'}" for j in leg.joints]
-                for leg in m.legs]
-
-    reached = bounds_reached(result)
+    reached = bounds_reached(result, rows=plotting.plot_rows(result))
     listed = [v for v in (s.get("violations") or []) if isinstance(v, dict)]
     parts = [f"<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n"
              f"<title>{e(name)}: gaitopt result</title>\n<style>{_CSS}</style>\n</head>\n<body>",
@@ -227,7 +297,9 @@ def report_html(result, *, gif=None) -> str:
              "<nav><a href=\"#summary\">summary</a><a href=\"#constraints\">constraints</a>"
              "<a href=\"#plots\">plots</a><a href=\"#animation\">animation</a><a href=\"#files\">files</a></nav>",
              "<h2 id=\"summary\">Summary</h2>", _table(rows, cls="kv"),
-             "<h3>Peak |GDF| per joint</h3>", _table(gdf_rows, ["leg", "joint 1", "joint 2", "joint 3"]),
+             f"<p>{e(_scope(figs))}</p>",
+             "<h3>Actuators: driving forces, rates and power per joint</h3>",
+             _table(joint_rows[1:], joint_rows[0]),
              "<h2 id=\"constraints\">Constraints at or beyond their bounds</h2>"]
     if listed:
         keys = [k for k in ("what", "node", "time", "amount", "unit") if any(k in v for v in listed)]
@@ -237,9 +309,10 @@ def report_html(result, *, gif=None) -> str:
         parts.append(_table([[r["what"], r["who"], f"{r['time']:.4g}", f"{r['value']:.4g}", f"{r['bound']:.4g}",
                               r["unit"], r["status"]] for r in reached],
                             ["constraint", "leg / joint", "t [s]", "worst value", "bound", "unit", "status"]))
-        parts.append("<p>Active: within 1 % of the bound at the worst node; violated: beyond it.</p>")
+        parts.append("<p>Active: within 1 % of the bound at the worst instant of the plan; violated: beyond it."
+                     "</p>")
     else:
-        parts.append("<p class=\"ok\">No constraint is within 1 % of its bound at the nodes.</p>")
+        parts.append("<p class=\"ok\">No constraint is within 1 % of its bound at any instant of the plan.</p>")
 
     dense = s.get("dense_check") if isinstance(s.get("dense_check"), dict) else None
     if dense and isinstance(dense.get("items"), list):
@@ -259,7 +332,10 @@ def report_html(result, *, gif=None) -> str:
                 "foot_reactions": "Normal and tangential foot forces and friction-cone usage, bounds dashed.",
                 "gait_diagram": "Stance (bars) and swing of every leg.",
                 "body_motion": "Body position, attitude, height and tilt with their bounds, velocities.",
-                "cost_profile": "The optimal criterion J* along the motion, and the nominal program's."}
+                "cost_profile": "The optimal criterion J* along the motion, and the nominal program's.",
+                "torque_speed": "Operating points (dq, Q) of every joint over the plan, stance and swing apart, "
+                                "in the box of its velocity and effort limits, with the linear motor model "
+                                "through (0, effort) and (velocity, 0)."}
     for pname in plotting.PLOTS:
         fig = getattr(plotting, pname)(result)
         parts.append(f"<figure id=\"{pname}\"><img alt=\"{pname}\" src=\"data:image/png;base64,"

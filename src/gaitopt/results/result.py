@@ -34,7 +34,6 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import math
 import shutil
 import uuid
 from dataclasses import dataclass, field
@@ -276,39 +275,36 @@ class Result:
                      self.base_angular_acceleration[k], self.q[k], self.dq[k], self.ddq[k])
 
     # -- headline figures --------------------------------------------------------
-    def integral_J(self) -> float:
-        """Integral of :attr:`cost_density` over :attr:`time`: row k holds on [t_k, t_k+1) (sum of J*_k h_k).
+    def figures(self, per_interval: int | None = None):
+        """The headline figures of the plan at every instant (:func:`gaitopt.results.figures.figures`): from
+        :meth:`dense` when the result carries its plan, else from its rows as they are."""
+        from .figures import figures
 
-        The optimiser's own quadrature also weighs the interior instants of every interval
-        (``solver.sub_instants``): ``headline()["integral_J"]`` (``summary["solver"]["integral_J"]``).
+        return figures(self, per_interval)
+
+    def integral_J(self) -> float:
+        """The headline integral of J* [the weights' unit x (N m)^2 x s]: the trapezoid over the plan at every
+        instant (:meth:`figures`; over the rows as they are for a result without a plan record).
+
+        The optimiser's own quadrature (its objective: the left-point rule on the nodes and interior points)
+        is ``summary["solver"]["integral_J"]``, ``headline()["integral_J_quadrature"]``.
         """
-        c, t = self.cost_density, self.time
-        return float(np.sum(c[:-1] * np.diff(t))) if self.n_nodes > 1 else 0.0
+        return self.figures().integral_J
 
     def peak_gdf(self) -> dict:
-        """``{joint_name: max_k |gdf|}`` [N m or N] (NaN nodes ignored)."""
-        return {n: float(np.nanmax(np.abs(v))) if np.any(np.isfinite(v)) else math.nan
-                for n, v in self.gdf_by_joint.items()}
+        """``{joint_name: max |gdf|}`` [N m or N] over the plan at every instant (:meth:`figures`)."""
+        return dict(self.figures().peak_gdf)
 
     def worst_friction_usage(self) -> dict | None:
-        """``{"value", "leg", "time"}`` of the largest friction usage, or None (no mu / no stance)."""
-        if self.mu is None:
-            return None
-        u = self.friction_usage()
-        u = np.where(np.isnan(u), -np.inf, u)
-        k, j = np.unravel_index(int(np.argmax(u)), u.shape)
-        if u[k, j] == -np.inf:
-            return None
-        return {"value": float(u[k, j]), "leg": self.machine.leg_names[j], "time": float(self.time[k])}
+        """``{"value", "leg", "time"}`` of the largest friction usage over the plan at every instant
+        (:meth:`figures`), or None (no mu / no stance)."""
+        w = self.figures().worst_friction_usage
+        return None if w is None else dict(w)
 
     def headline(self) -> dict:
-        """Headline figures: ``integral_J`` (the optimiser's own quadrature when the summary has it, else
-        :meth:`integral_J` of the rows), ``integral_J_nodes`` (:meth:`integral_J`), ``peak_gdf``,
-        ``worst_friction_usage``."""
-        nodes = self.integral_J()
-        own = (self.summary.get("solver") or {}).get("integral_J")
-        return {"integral_J": nodes if own is None else float(own), "integral_J_nodes": nodes,
-                "peak_gdf": self.peak_gdf(), "worst_friction_usage": self.worst_friction_usage()}
+        """The ``headline`` block of ``summary.json``: :meth:`figures` as a dict
+        (:meth:`gaitopt.results.figures.Figures.to_dict`)."""
+        return self.figures().to_dict()
 
     def with_headline(self) -> "Result":
         """A copy whose ``summary["headline"]`` holds :meth:`headline`."""
@@ -341,8 +337,8 @@ class Result:
         return sample(self, times)
 
     def dense(self, per_interval: int = 10) -> "Result":
-        """The plan at ``per_interval`` instants of every interval and both sides of every stance switch
-        (:func:`gaitopt.results.sampling.dense`)."""
+        """The plan at ``per_interval`` instants of every interval and on both sides of every node (the left
+        limit first) and so of every stance switch (:func:`gaitopt.results.sampling.dense`)."""
         from .sampling import dense
 
         return dense(self, per_interval)

@@ -17,21 +17,33 @@ transcription, and this module evaluates it there:
   the KKT form for more: they agree to round-off) with the plan's weights.
 
 Stance follows the half-open convention: at a stance switch an instant belongs to the new stance set.
-:func:`dense` returns both sides of every switch (two rows at the same time, the left limit first).
+:func:`dense` and :func:`sample_with_nodes` return both sides of every node (two rows at the node's time, the
+left limit first): the left limit is the end of the interval before it, from that interval's own integration
+and controls (a piecewise-constant body acceleration jumps at every node, and with it the joints'
+accelerations and the driving forces), with that interval's stance set; so both sides of every stance switch,
+which always lies on a node, are there too.
 """
 from __future__ import annotations
 
 import dataclasses
+import hashlib
+import json
+import threading
+from collections import OrderedDict
 
 import numpy as np
 
 from ..conventions import rpy_rates_matrix, rpy_to_matrix
 from ..errors import GaitoptError
 
-__all__ = ["sample", "dense", "plan_of", "RPY_SUBSTEPS"]
+__all__ = ["sample", "dense", "sample_with_nodes", "plan_of", "RPY_SUBSTEPS", "DENSE_CACHE_SIZE"]
 
 #: Runge-Kutta-4 steps integrating the roll-pitch-yaw angles over a (part of a) shooting interval.
 RPY_SUBSTEPS = 2
+#: Dense evaluations kept (:func:`dense`): the figures, the dense check and the plots of one result share one.
+DENSE_CACHE_SIZE = 4
+_DENSE_CACHE: OrderedDict = OrderedDict()
+_DENSE_LOCK = threading.Lock()
 
 
 class _Plan:
@@ -180,10 +192,54 @@ def sample(result, times):
     return _evaluate(result, k, s, t, stance, restart=end)
 
 
+def _interval_stance(program, tn, k):
+    """The stance set of interval ``k`` (that of its midpoint)."""
+    return program.stance_at(np.array([tn[k] + 0.5 * (tn[k + 1] - tn[k])]))[0]
+
+
+def _node_rows(result, k, plan):
+    """``[(interval, offset, time, stance, restart), ...]``: the rows of node ``k``: its left limit (the end of
+    interval ``k - 1``; none at the first node) and its right side (the start of interval ``k``; at the last
+    node the next cycle's start of a periodic plan, none for a plan that ends there)."""
+    tn, K = result.time, result.n_nodes - 1
+    out = []
+    if k > 0:
+        out.append((k - 1, tn[k] - tn[k - 1], tn[k], _interval_stance(plan.program, tn, k - 1), False))
+    if k < K:
+        out.append((k, 0.0, tn[k], plan.program.stance_at(np.array([tn[k]]))[0], False))
+    elif plan.program.periodic:
+        out.append((K - 1, tn[K] - tn[K - 1], tn[K], plan.program.stance_at(np.array([tn[K]]))[0], True))
+    return out
+
+
+def _rows_of(result, specs):
+    """Evaluate ``[(interval, offset, time, stance, restart), ...]``; the Result has ``grid_index``."""
+    ks, ss, ts, st, rs = zip(*specs)
+    ks, ss = np.array(ks, int), np.array(ss, float)
+    out = _evaluate(result, ks, ss, np.array(ts, float), np.array(st, dtype=bool), restart=np.array(rs, bool))
+    # where each row lies on the grid: (interval, offset); 0 < offset <= h, offset h the interval's end
+    object.__setattr__(out, "grid_index", (ks, ss))
+    return out
+
+
+def _digest(result, per_interval) -> tuple:
+    """What a dense evaluation of ``result`` depends on: its rows, the plan record, the machine (by identity)."""
+    h = hashlib.sha1()
+    for name in ("time", "base_position", "base_rpy", "base_velocity", "base_angular_velocity", "base_acceleration",
+                 "base_angular_acceleration", "base_jerk", "base_angular_jerk", "q", "ground_normal", "up"):
+        a = getattr(result, name)
+        h.update(b"-" if a is None else np.ascontiguousarray(a, dtype=float).tobytes())
+    h.update(repr(result.mu).encode())
+    h.update(json.dumps(result.summary.get("plan"), sort_keys=True, default=str).encode())
+    return id(result.machine), h.hexdigest(), int(per_interval)
+
+
 def dense(result, per_interval: int = 10):
-    """The plan at ``per_interval`` equally spaced instants of every shooting interval, and both sides of
-    every stance switch (two rows at the switch time, the left limit first), and the final instant (the
-    next cycle's start of a periodic plan, the left limit of the last interval of one that starts or stops).
+    """The plan at ``per_interval`` equally spaced instants of every shooting interval (``s = h i / n``,
+    ``i = 0 .. n - 1``), the left limit of every node (``s = h``: the end of the interval, with that
+    interval's integration, controls and stance set; two rows at every node, the left limit first, so both
+    sides of every stance switch too), and the final instant (the next cycle's start of a periodic plan; a plan
+    that starts or stops ends at its last interval's left limit).
 
     Parameters
     ----------
@@ -192,28 +248,84 @@ def dense(result, per_interval: int = 10):
     Returns
     -------
     Result
-        Rows in time order; ``time`` is non-decreasing.
+        Rows in time order; ``time`` is non-decreasing (``K (per_interval + 1) + 1`` rows for a periodic plan
+        of K intervals, one less for one that ends). ``grid_index``: ``(interval, offset)`` of every row,
+        ``0 <= offset <= h``. The evaluation is cached (:data:`DENSE_CACHE_SIZE` of them) by the result's
+        rows, plan and machine, so the figures, the dense check and the plots of a result share one.
     """
     if isinstance(per_interval, bool) or not isinstance(per_interval, (int, np.integer)) or per_interval < 1:
         raise GaitoptError(f"per_interval must be an integer >= 1, got {per_interval!r}")
     plan = plan_of(result)
+    key = _digest(result, per_interval)
+    with _DENSE_LOCK:
+        hit = _DENSE_CACHE.get(key)
+        if hit is not None:
+            _DENSE_CACHE.move_to_end(key)
+    if hit is not None:
+        rows = dataclasses.replace(hit[1], summary={**result.summary, "sampled": True})
+        object.__setattr__(rows, "grid_index", hit[1].grid_index)
+        return rows
     tn = result.time
     K = result.n_nodes - 1
-    ks, ss, ts, st = [], [], [], []
+    specs = []
     for k in range(K):
         h = tn[k + 1] - tn[k]
-        mask = plan.program.stance_at(np.array([tn[k] + 0.5 * h]))[0]
-        for j in range(per_interval):
-            ks.append(k), ss.append(j * h / per_interval), ts.append(tn[k] + j * h / per_interval), st.append(mask)
-        nxt = plan.program.stance_at(np.array([tn[k + 1]]))[0]
-        if k == K - 1 or np.any(nxt != mask):  # left limit at the end of a phase (and of the plan)
-            ks.append(k), ss.append(h), ts.append(tn[k + 1]), st.append(mask)
-    restart = np.zeros(len(ts), bool)
-    if plan.program.periodic:  # the next cycle's start (a plan that starts or stops ends at its left limit)
-        ks.append(K - 1), ss.append(tn[K] - tn[K - 1]), ts.append(tn[K])
-        st.append(plan.program.stance_at(np.array([tn[K]]))[0])
-        restart = np.arange(len(ts)) == len(ts) - 1
-    out = _evaluate(result, np.array(ks), np.array(ss), np.array(ts), np.array(st, dtype=bool), restart=restart)
-    # where each row lies on the grid: (interval, offset); the last row is the next cycle's start
-    object.__setattr__(out, "grid_index", (np.array(ks), np.array(ss)))
+        mask = _interval_stance(plan.program, tn, k)
+        specs += [(k, j * h / per_interval, tn[k] + j * h / per_interval, mask, False) for j in range(per_interval)]
+        specs += _node_rows(result, k + 1, plan)[:1]  # the left limit of node k + 1
+    specs += _node_rows(result, K, plan)[1:]  # the next cycle's start of a periodic plan
+    out = _rows_of(result, specs)
+    with _DENSE_LOCK:
+        _DENSE_CACHE[key] = (result.machine, out)  # the machine kept alive: its id stays its own
+        while len(_DENSE_CACHE) > DENSE_CACHE_SIZE:
+            _DENSE_CACHE.popitem(last=False)
     return out
+
+
+def sample_with_nodes(result, times):
+    """The plan at ``times`` [s] and on both sides of every node (left limit first), as one Result.
+
+    The rows at ``times`` are those of :func:`sample`; every node adds its left limit (the end of the interval
+    before it, with that interval's integration, controls and stance set) and its right side (the start of the
+    interval after it; at the last node the next cycle's start of a periodic plan), two rows at the node's
+    exact time. An instant of ``times`` within 1e-9 s of a node is that node's right side (its left limit at
+    the end of a plan that starts or stops), at the node's exact time. Nodes outside the span of ``times``
+    are included too (every node of the plan).
+
+    Parameters
+    ----------
+    times : (T,) s
+        Non-decreasing, within ``[time[0], time[-1]]``.
+
+    Returns
+    -------
+    Result
+        Rows in time order, with ``grid_index`` (interval, offset) per row.
+
+    Raises
+    ------
+    GaitoptError
+        An instant outside the plan, a result without a plan record, or a foot out of reach.
+    """
+    plan = plan_of(result)
+    k, s, t = _locate(result, times)
+    if np.any(np.diff(t) < 0):
+        raise GaitoptError("the instants must be non-decreasing")
+    tn = result.time
+    tol = 1e-9 * max(1.0, float(abs(tn[-1])))
+    near = np.abs(t[:, None] - tn[None, :]) <= tol  # (T, K + 1)
+    on_node = near.any(axis=1)
+    stance = plan.program.stance_at(t)
+    keyed = []  # (time, order, spec): at one instant the left limit (0) before the right side (1)
+    for r in np.flatnonzero(~on_node):
+        keyed.append((t[r], 0.5, (int(k[r]), float(s[r]), t[r], stance[r], False)))
+    for n in range(result.n_nodes):
+        rows = _node_rows(result, n, plan)
+        for spec in rows:
+            side = 0 if spec[1] > 0 and not spec[4] else 1
+            keyed.append((tn[n], side, spec))
+        extra = int(near[:, n].sum()) - 1  # an instant given twice on a node: its right side (or end) repeated
+        for _ in range(max(extra, 0)):
+            keyed.append((tn[n], 2, rows[-1]))
+    keyed.sort(key=lambda e: (e[0], e[1]))
+    return _rows_of(result, [e[2] for e in keyed])

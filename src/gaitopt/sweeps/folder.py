@@ -28,7 +28,7 @@ import numpy as np
 from ..errors import SweepError
 
 __all__ = ["rebuild_summary", "point_state", "point_name", "Tracker", "DirLock", "MANIFEST", "SUMMARY_CSV",
-           "POINT_JSON", "FAILED_JSON"]
+           "POINT_JSON", "FAILED_JSON", "FIGURE_COLUMNS", "JOINT_COLUMNS"]
 
 MANIFEST, SUMMARY_CSV, POINT_JSON, FAILED_JSON, LOCK = "sweep.json", "summary.csv", "point.json", "failed.json", \
     ".sweep.lock"
@@ -175,14 +175,50 @@ def _alive(pid) -> bool:
 
 # --------------------------------------------------------------------------- summary
 
+#: The plan-wide figures of ``summary.csv``, from a point's ``headline`` (:mod:`gaitopt.results.figures`).
+FIGURE_COLUMNS = ("integral_J", "integral_J_quadrature", "peak_gdf_max", "worst_friction_usage", "worst_friction_leg",
+                  "min_normal_force", "min_normal_force_leg", "positive_work", "mean_positive_power",
+                  "peak_positive_power", "joule", "distance", "cost_of_transport", "rms_gdf_max", "peak_dq_max",
+                  "motor_usage_max")
+#: The per-joint figures of ``summary.csv``: ``<figure>_<joint>`` for every joint, by name.
+JOINT_COLUMNS = ("peak_gdf", "rms_gdf", "peak_dq", "peak_power")
+
+
+def _headline(doc, pdir) -> dict:
+    """The point's headline figures: its ``summary.json``'s, or, written by a gaitopt before the figures of the
+    plan at every instant (no ``source`` in it), computed from its folder now (the same definitions for every
+    row of one summary); {} when that cannot be done."""
+    head = doc.get("headline") if isinstance(doc.get("headline"), dict) else {}
+    if head.get("source") is not None:
+        return head
+    try:
+        from ..results.result import load_result
+
+        return load_result(pdir).figures().to_dict()
+    except Exception:  # an unreadable old point: its figures stay empty
+        return {}
+
+
+def _largest(d) -> float | None:
+    vals = [v for v in (d or {}).values() if isinstance(v, (int, float)) and math.isfinite(v)]
+    return max(vals) if vals else None
+
+
 def rebuild_summary(directory) -> list:
     """Rebuild ``summary.csv`` from ``sweep.json`` and the point folders (atomically); returns its rows.
 
     Columns: ``index``, ``point``, the swept keys, ``status``, ``success``, ``iterations``,
-    ``wall_time`` [s], ``build_time`` [s, 0 when the solver was reused], ``integral_J``,
-    ``peak_gdf_max`` and ``peak_gdf_<joint>`` [N m or N], ``worst_friction_usage``, ``worst_friction_leg``.
-    Points not done yet have status ``not done`` and empty figures. Each row dict also has
-    ``status_kind`` (``solved``, ``failed``, ``not_done``), which is not written.
+    ``wall_time`` [s], ``build_time`` [s, 0 when the solver was reused], then the point's headline figures
+    (the plan at every instant, :mod:`gaitopt.results.figures`): ``integral_J`` (the trapezoid over the plan
+    at every instant), ``integral_J_quadrature`` (the optimiser's quadrature), ``peak_gdf_max`` [N m or N],
+    ``worst_friction_usage``, ``worst_friction_leg``, ``min_normal_force`` [N], ``min_normal_force_leg``,
+    ``positive_work`` [J per cycle], ``mean_positive_power`` [W], ``peak_positive_power`` [W], ``joule``,
+    ``distance`` [m], ``cost_of_transport``, ``rms_gdf_max``, ``peak_dq_max`` [rad/s or m/s],
+    ``motor_usage_max``, and per joint (by name) ``peak_gdf_<joint>``, ``rms_gdf_<joint>`` [N m or N],
+    ``peak_dq_<joint>`` [rad/s or m/s], ``peak_power_<joint>`` [W]. A point written by an older gaitopt (no
+    ``headline.source``) has its figures computed from its folder. Points not done yet have status
+    ``not done`` and empty figures. Each row dict also has ``status_kind`` (``solved``, ``failed``,
+    ``not_done``), which is not written.
     """
     d = Path(directory)
     try:
@@ -201,11 +237,12 @@ def rebuild_summary(directory) -> list:
             except (OSError, ValueError) as e:
                 raise SweepError(f"unreadable ({e}); delete the point's folder to solve it again", file=path) from None
         if state == "solved":
-            solver, head, info = doc.get("solver", {}), doc.get("headline", {}), doc.get("sweep", {})
+            solver, info = doc.get("solver", {}), doc.get("sweep", {})
+            head = _headline(doc, pdir)
             peaks = head.get("peak_gdf") or {}
             joints = joints or list(peaks)
             worst = head.get("worst_friction_usage") or {}
-            vals = [v for v in peaks.values() if v is not None]
+            fmin = head.get("min_normal_force") or {}
             if "wall_time" not in solver:  # kept in timing.json, out of summary.json
                 try:
                     solver = {**solver, **json.loads((pdir / "timing.json").read_text(encoding="utf-8"))["solver"]}
@@ -213,9 +250,20 @@ def rebuild_summary(directory) -> list:
                     pass
             row.update(status=solver.get("status"), success=True, iterations=solver.get("iterations"),
                        wall_time=solver.get("wall_time"), build_time=info.get("build_time"),
-                       integral_J=head.get("integral_J"), peak_gdf_max=max(vals) if vals else None,
-                       **{f"peak_gdf_{j}": v for j, v in peaks.items()},
-                       worst_friction_usage=worst.get("value"), worst_friction_leg=worst.get("leg"))
+                       integral_J=head.get("integral_J"),
+                       integral_J_quadrature=head.get("integral_J_quadrature", solver.get("integral_J")),
+                       peak_gdf_max=_largest(peaks), worst_friction_usage=worst.get("value"),
+                       worst_friction_leg=worst.get("leg"), min_normal_force=fmin.get("value"),
+                       min_normal_force_leg=fmin.get("leg"),
+                       **{k: head.get(h) for k, h in (("positive_work", "positive_work"),
+                                                      ("mean_positive_power", "mean_positive_power_total"),
+                                                      ("peak_positive_power", "peak_positive_power"),
+                                                      ("joule", "joule"), ("distance", "distance"),
+                                                      ("cost_of_transport", "cost_of_transport"))},
+                       rms_gdf_max=_largest(head.get("rms_gdf")), peak_dq_max=_largest(head.get("peak_dq")),
+                       motor_usage_max=_largest(head.get("motor_usage")))
+            for fig in JOINT_COLUMNS:
+                row.update({f"{fig}_{j}": v for j, v in (head.get(fig) or {}).items()})
         elif state == "failed":
             row.update(status=doc.get("status"), success=False, iterations=doc.get("iterations"),
                        wall_time=doc.get("wall_time"), build_time=doc.get("build_time"))
@@ -223,8 +271,8 @@ def rebuild_summary(directory) -> list:
             row.update(status="not done", success=False)
         row["status_kind"] = state or "not_done"
         rows.append(row)
-    cols = ["index", "point", *keys, "status", "success", "iterations", "wall_time", "build_time", "integral_J",
-            "peak_gdf_max", *[f"peak_gdf_{j}" for j in joints], "worst_friction_usage", "worst_friction_leg"]
+    cols = ["index", "point", *keys, "status", "success", "iterations", "wall_time", "build_time",
+            *FIGURE_COLUMNS, *[f"{fig}_{j}" for fig in JOINT_COLUMNS for j in joints]]
     lines = [",".join(_cell(c) for c in cols)] + [",".join(_cell(r.get(c)) for c in cols) for r in rows]
     write_atomic(d / SUMMARY_CSV, "\n".join(lines) + "\n")
     return rows

@@ -1,9 +1,13 @@
 """The plots of a sweep folder (:func:`plot_sweep`, :func:`figures`).
 
-- ``integral_J.png`` and ``peak_gdf.png`` (the largest peak GDF over the joints) against the swept
-  parameter: a line for one key or zipped keys, a heatmap for two, for more one panel per key with the
-  others marginalised (mean over the solved points and the min-max band);
-- ``peak_gdf_joints.png``: every joint, the maximum over the other keys;
+Every figure is a point's headline (the plan at every instant, :mod:`gaitopt.results.figures`):
+
+- ``integral_J.png`` (the trapezoid over the plan at every instant), ``peak_gdf.png`` (the largest peak GDF
+  over the joints), ``positive_work.png`` (positive mechanical work per cycle), ``cost_of_transport.png``
+  and ``joule.png`` (∫ Σ k Q² dt over all legs) against the swept parameter: a line for one key or zipped
+  keys, a heatmap for two, for more one panel per key with the others marginalised (mean over the solved
+  points and the min-max band);
+- ``peak_gdf_joints.png`` and ``rms_gdf_joints.png``: every joint, the maximum over the other keys;
 - ``feasibility.png``: solved, failed, not done.
 
 Figures are :class:`matplotlib.figure.Figure` objects on the Agg canvas (no pyplot).
@@ -21,7 +25,8 @@ from .folder import MANIFEST, rebuild_summary
 
 __all__ = ["plot_sweep", "figures", "PLOTS", "UNITS", "key_label", "colour_scale"]
 
-PLOTS = ("integral_J.png", "peak_gdf.png", "peak_gdf_joints.png", "feasibility.png")
+PLOTS = ("integral_J.png", "peak_gdf.png", "positive_work.png", "cost_of_transport.png", "joule.png",
+         "peak_gdf_joints.png", "rms_gdf_joints.png", "feasibility.png")
 _COLORS = {"solved": "tab:green", "failed": "tab:red", "not_done": "0.7"}
 _KINDS = ("solved", "failed", "not_done")
 
@@ -193,15 +198,16 @@ def _side(joint: str) -> str:
 _MARKERS = ("o", "s", "^", "D", "v", "P", "X", "*")
 
 
-def _joints(rows, keys, zipped):
-    """Peak |GDF| per joint: one panel per joint position (1, 2, 3) and swept key, a line per leg.
+def _joints(rows, keys, zipped, prefix="peak_gdf", what="peak |GDF|", heading="Peak generalised driving force"):
+    """A per-joint figure (``<prefix>_<joint>`` columns; peak |GDF| by default): one panel per joint position
+    (1, 2, 3) and swept key, a line per leg.
 
     Every leg has its own colour and marker; left legs are dashed with open markers, right legs solid
     with filled ones, so that the two sides stay visible where a symmetric machine makes them equal.
     """
     cols = []
     for r in rows:
-        cols += [c for c in r if c.startswith("peak_gdf_") and c != "peak_gdf_max" and c not in cols]
+        cols += [c for c in r if c.startswith(prefix + "_") and c != prefix + "_max" and c not in cols]
     if not cols:
         return None
     panels = keys[:1] if zipped else keys
@@ -211,7 +217,7 @@ def _joints(rows, keys, zipped):
         x, pos, labels = _axis(rows, k)
         xs = np.unique(x)
         for n, c in enumerate(cols):  # joints come leg by leg: three per leg
-            name = c[len("peak_gdf_"):]
+            name = c[len(prefix) + 1:]
             leg, i = n // 3, n % 3
             side = _side(name)
             y = np.array([_num(r.get(c)) if r["status_kind"] == "solved" else np.nan for r in rows])
@@ -225,10 +231,10 @@ def _joints(rows, keys, zipped):
             ax.set_xlabel(key_label(k))
             ax.set_title(f"joint {i + 1}", fontsize=9)
             ax.grid(alpha=0.3)
-        row[0].set_ylabel("peak |GDF| [N m or N]" + ("" if len(keys) == 1 or zipped else "\nmax over the other keys"))
+        row[0].set_ylabel(f"{what} [N m or N]" + ("" if len(keys) == 1 or zipped else "\nmax over the other keys"))
     fig.legend(*axes[0][0].get_legend_handles_labels(), loc="outside right upper", fontsize=8, frameon=False,
                title="leg (left: dashed, open)", title_fontsize=8)
-    fig.suptitle("Peak generalised driving force per joint")
+    fig.suptitle(f"{heading} per joint (the plan at every instant)")
     return fig
 
 
@@ -292,12 +298,22 @@ def _feasibility(rows, keys, zipped):
 def figures(rows, keys, zipped=False) -> dict:
     """``{file name: Figure}`` of the sweep plots (see the module docstring) for summary ``rows``."""
     keys = list(keys)
-    out = {"integral_J.png": _metric(rows, keys, zipped, "integral_J", "integral of J*", "Integral of J* (cost)"),
+    out = {"integral_J.png": _metric(rows, keys, zipped, "integral_J", "integral of J*",
+                                     "Integral of J* (cost), the plan at every instant"),
            "peak_gdf.png": _metric(rows, keys, zipped, "peak_gdf_max", "peak |GDF| over the joints [N m or N]",
-                                   "Largest peak generalised driving force")}
-    joints = _joints(rows, keys, zipped)
-    if joints is not None:
-        out["peak_gdf_joints.png"] = joints
+                                   "Largest peak generalised driving force"),
+           "positive_work.png": _metric(rows, keys, zipped, "positive_work", "positive mechanical work [J per cycle]",
+                                        "Positive mechanical work per cycle (sum over the joints of "
+                                        "\u222b max(Q dq, 0) dt)"),
+           "cost_of_transport.png": _metric(rows, keys, zipped, "cost_of_transport", "cost of transport",
+                                            "Cost of transport: positive work / (M |g| distance)"),
+           "joule.png": _metric(rows, keys, zipped, "joule", "\u222b \u03a3 k Q\u00b2 dt",
+                                "Joule figure: \u222b \u03a3 k Q\u00b2 dt over all legs, stance and swing")}
+    for prefix, what, heading in (("peak_gdf", "peak |GDF|", "Peak generalised driving force"),
+                                  ("rms_gdf", "RMS GDF", "RMS generalised driving force")):
+        joints = _joints(rows, keys, zipped, prefix, what, heading)
+        if joints is not None:
+            out[f"{prefix}_joints.png"] = joints
     out["feasibility.png"] = _feasibility(rows, keys, zipped)
     return out
 
