@@ -97,15 +97,22 @@ def test_body_between_nodes_is_the_interval_integration(tripod):
     assert np.abs(rpy_to_matrix(s.base_rpy[1]) - R).max() < 1e-6
 
 
-def test_dense_rows_show_both_sides_of_every_switch(tripod):
+def test_dense_rows_show_both_sides_of_every_node_and_switch(tripod):
+    """Two rows at every node after the first, the left limit (the end of the interval before it) first; the
+    stance sets differ across the tripod's two switches per cycle and nowhere else."""
     _, sol = tripod
-    d = sol.result.dense(4)
+    r = sol.result
+    d = r.dense(4)
     t = d.time
-    same = np.flatnonzero(np.diff(t) == 0)
-    assert len(same) >= 2  # the tripod switches twice per cycle
-    for a in same:
-        assert not np.array_equal(d.stance[a], d.stance[a + 1])
     assert np.all(np.diff(t) >= 0)
+    same = np.flatnonzero(np.diff(t) == 0)
+    np.testing.assert_array_equal(t[same], r.time[1:])  # every node but the first, once each
+    ks, ss = d.grid_index
+    h = np.diff(r.time)
+    np.testing.assert_array_equal(ks[same], np.arange(r.n_nodes - 1))  # the left limit: interval k - 1 ...
+    np.testing.assert_allclose(ss[same], h, rtol=1e-15)  # ... at its end
+    switched = [a for a in same if not np.array_equal(d.stance[a], d.stance[a + 1])]
+    assert len(switched) == 2  # 0.5 s and the period
 
 
 def test_nodes_only_plan_fails_between_nodes_and_is_no_success(coarse):

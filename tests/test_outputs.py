@@ -97,9 +97,12 @@ def test_summary_holds_nominal_profile_and_bounds(solved):
     assert len(nominal["cost_density"]) == res.n_nodes
     analyzed = gaitopt.load_result(folders[0].with_name(folders[0].name + "_nominal"))  # gaitopt analyze
     np.testing.assert_allclose(nominal["cost_density"], analyzed.cost_density, rtol=1e-6)
-    h = np.diff(res.time)
-    assert np.dot(nominal["cost_density"][:-1], h) == pytest.approx(nominal["integral_J"], rel=1e-12)
-    assert nominal["integral_J"] > res.integral_J()
+    # the nominal integral as the headline's: the trapezoid over the nominal plan at every instant, which
+    # gaitopt analyze computes by its own path (the NLP's initial guess as a result); its quadrature too
+    assert nominal["source"] == "dense"
+    assert nominal["integral_J"] == pytest.approx(analyzed.summary["headline"]["integral_J"], rel=1e-9)
+    assert nominal["integral_J_quadrature"] == pytest.approx(analyzed.summary["solver"]["integral_J"], rel=1e-12)
+    assert nominal["integral_J"] > res.integral_J() == res.summary["headline"]["integral_J"]
     assert res.summary["bounds"]["min_normal_force"] == 2.0
     lo, hi = res.summary["bounds"]["body_height"]
     assert hi - lo == pytest.approx(0.04)
@@ -119,7 +122,7 @@ def test_plot_command_formats_and_options(solved, tmp_path):
     assert out.returncode == 0, out.stderr
     written = [Path(p).name for p in out.stdout.split()]
     assert written == ["force_profiles.svg", "foot_reactions.svg", "gait_diagram.svg", "body_motion.svg",
-                       "cost_profile.svg", "report.html"]
+                       "cost_profile.svg", "torque_speed.svg", "report.html"]
     assert (copy / "body_motion.svg").read_text().lstrip().startswith("<?xml")
     out = run(["plot", copy, "--dpi", "50", "--width", "900", "--fps", "3", "--view", "top"], tmp_path)
     assert out.returncode == 0, out.stderr
@@ -136,7 +139,7 @@ def test_plot_command_formats_and_options(solved, tmp_path):
 def test_report_is_self_contained(solved):
     _, folders, _, _, _ = solved
     text = (folders[0] / "report.html").read_text()
-    assert text.count("data:image/png;base64,") == 5 and text.count("data:image/gif;base64,") == 1
+    assert text.count("data:image/png;base64,") == 6 and text.count("data:image/gif;base64,") == 1
     assert "hexapod_tripod" in text and "Solve_Succeeded" in text
     assert "http://" not in text and "https://" not in text  # nothing to fetch
     assert "body tilt" in text  # the optimum leans on the tilt bound: listed as active
@@ -173,7 +176,7 @@ def test_report_renders_in_headless_chromium(solved, tmp_path):
         "'beforeend', `<p id='probe'>${i.filter(x => x.complete && x.naturalWidth > 0).length}/${i.length}</p>`); }"
         "</script></body>"))
     out = _chromium("--dump-dom", "--virtual-time-budget=5000", probe.as_uri(), cwd=tmp_path)
-    assert "<p id=\"probe\">6/6</p>" in out.stdout, out.stdout[-500:]
+    assert "<p id=\"probe\">7/7</p>" in out.stdout, out.stdout[-500:]
 
 
 # ------------------------------------------------------------------------------ machines of problem files
@@ -243,12 +246,16 @@ def test_export_at_controller_rate(solved, tmp_path):
     with open(tmp_path / "plan.csv") as f:
         rows = list(csv.reader(f))
     header, data = rows[0], np.array(rows[1:], dtype=float)
-    assert header == list(res.columns()) and len(data) == 251  # 0 .. 1 s inclusive
+    # 0 .. 1 s inclusive, and a second row at each of the 10 nodes after the first (all on the 4 ms grid)
+    assert header == list(res.columns()) and len(data) == 251 + 10
     col = {h: data[:, i] for i, h in enumerate(header)}
-    np.testing.assert_allclose(np.diff(col["time"]), 0.004, rtol=1e-9)
-    # stance flags: the tripod switches at 0.5 s; at the switch the row belongs to the new stance set
+    step = np.diff(col["time"])
+    np.testing.assert_allclose(step[step > 0], 0.004, rtol=1e-9)
+    np.testing.assert_array_equal(col["time"][1:][step == 0], res.time[1:])  # both sides of every node
+    # stance flags: the tripod switches at 0.5 s: the left limit in the old set, then the new set
     k = int(np.flatnonzero(np.isclose(col["time"], 0.5))[0])
-    assert col["stance_RF"][k - 1] == 0 and col["stance_RF"][k] == 1 and col["stance_RM"][k] == 0
+    assert col["time"][k + 1] == col["time"][k] == 0.5
+    assert col["stance_RF"][k] == 0 and col["stance_RF"][k + 1] == 1 and col["stance_RM"][k + 1] == 0
     # at the node instants the export equals the node rows (the same plan, its own dynamics)
     nodes = run(["export", folders[0], "--rate", "10", "--format", "npz", "-o", tmp_path / "n.npz"], tmp_path)
     assert nodes.returncode == 0, nodes.stderr
@@ -256,12 +263,16 @@ def test_export_at_controller_rate(solved, tmp_path):
     meta = json.loads(str(z["__meta__"]))
     assert meta["rate_hz"] == 10.0 and meta["legs"] == list(res.machine.leg_names)
     cols = res.columns()
+    np.testing.assert_array_equal(z["time"], np.repeat(res.time, 2)[1:])  # every node twice but the first
     for name in ("base_x", "base_z", "base_roll", "base_vx", "RM_femur_q", "RM_femur_dq", "LH_tibia_gdf", "LF_Fz"):
-        np.testing.assert_allclose(z[name][:-1], cols[name][:-1], rtol=1e-6, atol=1e-7, err_msg=name)
+        right = z[name][0::2]  # the right side of every node, the start of its interval
+        np.testing.assert_allclose(right[:-1], cols[name][:-1], rtol=1e-6, atol=1e-7, err_msg=name)
+    for name in ("base_x", "base_z", "base_roll", "base_vx", "RM_femur_q"):  # the left limits: continuous
+        np.testing.assert_allclose(z[name][1::2], cols[name][1:], rtol=1e-6, atol=1e-7, err_msg=name)
     js = run(["export", folders[0], "--rate", "5", "--format", "json"], tmp_path)
     assert js.returncode == 0, js.stderr
     doc = json.loads((folders[0] / "plan_5hz.json").read_text())
-    assert doc["n_rows"] == 6 and len(doc["columns"]["LM_tibia_gdf"]) == 6
+    assert doc["n_rows"] == 21 and len(doc["columns"]["LM_tibia_gdf"]) == 21  # the 5 Hz instants are nodes
     (folders[0] / "plan_5hz.json").unlink()
 
 

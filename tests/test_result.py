@@ -385,8 +385,16 @@ def test_plots_structure():
     assert f"{r.integral_J():.4g}" in fig.axes[0].get_title()
     nominal = 1.5 * np.asarray(r.cost_density)
     fig = plots.cost_profile(Result(**{**_fields(r), "summary": {"nominal": {"cost_density": list(nominal)}}}))
-    np.testing.assert_allclose(_lines(fig.axes[0], "J* nominal")[0].get_ydata(),
-                               plots.broken(r.time, nominal, cut)[1], equal_nan=True)
+    dots = _lines(fig.axes[0], "J* nominal")[0]  # known at its nodes only: dots, no line between them
+    np.testing.assert_allclose(dots.get_ydata(), nominal)
+    assert dots.get_linestyle() == "None"
+    # with the nominal program at every instant (summary["nominal"]["dense"]): a dashed line broken at jumps
+    t2, J2 = [0.0, 0.5, 0.5, 1.0], [1.0, 2.0, 3.0, 4.0]
+    fig = plots.cost_profile(Result(**{**_fields(r), "summary": {"nominal": {
+        "cost_density": list(nominal), "dense": {"time": t2, "cost_density": J2}}}}))
+    line = _lines(fig.axes[0], "J* nominal")[0]
+    np.testing.assert_array_equal(line.get_ydata(), [1.0, 2.0, np.nan, 3.0, 4.0])
+    assert line.get_linestyle() == "--"
 
 
 def test_broken_lines_at_repeated_times():

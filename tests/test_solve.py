@@ -815,7 +815,10 @@ def test_save_load_round_trip(case, tmp_path):
     assert doc["solver"]["status"] == sol.status
     assert doc["solver"]["iterations"] == sol.iterations
     assert doc["solver"]["success"] is True
-    assert doc["headline"]["integral_J"] == pytest.approx(sol.integral, rel=1e-12)
+    # the headline's integral is the plan's at every instant (the dense check's); the optimiser's quadrature
+    # of it, its objective, is kept beside it under its own name
+    assert doc["headline"]["integral_J"] == sol.dense.integral_J
+    assert doc["headline"]["integral_J_quadrature"] == pytest.approx(sol.integral, rel=1e-12)
     assert doc["solver"]["nominal_integral_J"] == pytest.approx(sol.nominal_integral, rel=1e-12)
     assert doc["formulation"] == case.problem.settings.formulation
     assert doc["result"]["n_nodes"] == case.problem.grid.n_intervals + 1
@@ -827,7 +830,7 @@ def test_save_load_round_trip(case, tmp_path):
         assert np.array_equal(getattr(back, name), getattr(r, name)), name
     assert back.mu == r.mu
     assert back.integral_J() == r.integral_J()
-    assert back.summary["headline"]["integral_J"] == sol.integral
+    assert back.summary["headline"]["integral_J_quadrature"] == sol.integral
     assert back.machine.leg_names == r.machine.leg_names
     assert back.machine.total_mass == pytest.approx(r.machine.total_mass, rel=1e-12)
 
@@ -841,13 +844,23 @@ def test_export_and_report_of_every_problem(case, tmp_path):
     path = write_export(res, tmp_path / "plan.npz", 50.0)
     z = np.load(path)
     t = controller_times(res, 50.0)
-    np.testing.assert_array_equal(z["time"], t)
     assert len(t) == int(round(res.duration * 50)) + 1
-    want = case.problem.program.stance_at(t)  # the program's own stance sets (new set at a switch)
-    if not case.problem.program.periodic:  # the plan ends with its last interval's stance
-        want[-1] = res.stance[-1]
+    zt = z["time"]
+    assert np.all(np.diff(zt) >= 0)
+    off = t[np.min(np.abs(t[:, None] - res.time[None, :]), axis=1) > 1e-9]
+    assert np.isin(off, zt).all() and np.isin(res.time, zt).all()  # the rate's instants and every node
+    periodic = case.problem.program.periodic
+    assert len(zt) == len(off) + 2 * res.n_nodes - 1 - (not periodic)  # both sides of every node
+    first = np.concatenate([[True], np.diff(zt) > 0])  # the first row at each instant
+    last = np.concatenate([np.diff(zt) > 0, [True]])  # the last: the right side of a node
+    want = case.problem.program.stance_at(zt)  # the program's own stance sets (new set at a switch) ...
+    k = np.searchsorted(res.time, zt[~first])  # ... but a node's left limit: the interval before it
+    want[~first] = res.stance[k - 1]
+    if not periodic:  # the plan ends with its last interval's stance
+        want[-1] = res.stance[-2]
     for j, leg in enumerate(case.problem.machine.leg_names):
         np.testing.assert_array_equal(z[f"stance_{leg}"], want[:, j].astype(int), err_msg=leg)
+    assert last.sum() == len(np.unique(zt))
     assert all(np.all(np.isfinite(z[k])) for k in z.files if k != "__meta__")
     html = report_html(res)
-    assert html.count("data:image/png;base64,") == 5 and case.problem.name in html
+    assert html.count("data:image/png;base64,") == 6 and case.problem.name in html

@@ -96,11 +96,16 @@ def test_pool_sweep_writes_loadable_points(pool_sweep):
         assert res.summary["sweep"]["params"] == {"gait.speed": row["gait.speed"]}
         info = json.loads((d / row["point"] / "point.json").read_text())
         assert info["params"] == {"gait.speed": row["gait.speed"]} and info["success"]
+        # the point's headline: the plan at every instant, recomputed from the folder it was written to
         assert row["peak_gdf_max"] == max(res.peak_gdf().values())
         assert math.isclose(row["worst_friction_usage"], res.worst_friction_usage()["value"])
+        assert row["integral_J"] == res.figures().integral_J == res.summary["dense_check"]["integral_J"]
+        assert row["cost_of_transport"] == res.figures().cost_of_transport > 0
     manifest = json.loads((d / "sweep.json").read_text())
     assert manifest["grid"] == SPEEDS and [p["params"] for p in manifest["points"]] == pool_sweep.points
-    for name in ("integral_J.png", "peak_gdf.png", "peak_gdf_joints.png", "feasibility.png"):
+    from gaitopt.sweeps.plots import PLOTS
+
+    for name in PLOTS:
         assert (d / name).stat().st_size > 1000
     assert not (d / ".sweep.lock").exists()
 
@@ -288,7 +293,9 @@ def test_plots_of_every_grid_shape(tmp_path):
     for grid, zipped in shapes:
         keys, points = make_points(grid, zip=zipped)
         figs = figures(rows(points), keys, zipped)
-        assert set(figs) == {"integral_J.png", "peak_gdf.png", "peak_gdf_joints.png", "feasibility.png"}
+        # no rms_gdf_<joint> columns in these rows: no rms_gdf_joints.png
+        assert set(figs) == {"integral_J.png", "peak_gdf.png", "positive_work.png", "cost_of_transport.png",
+                             "joule.png", "peak_gdf_joints.png", "feasibility.png"}
         for name, fig in figs.items():
             fig.savefig(tmp_path / name)
 

@@ -121,6 +121,7 @@ def _checked_output(path) -> Path:
 
 
 def _print_solution(console, sol) -> None:
+    from rich.markup import escape
     from rich.table import Table
 
     from ..results.report import figure_rows, joint_table
@@ -134,13 +135,14 @@ def _print_solution(console, sol) -> None:
     t.add_row("iterations", str(sol.iterations))
     t.add_row("time", f"{sol.wall_time:.3f} s solve + {sol.build_time:.3f} s build")
     for label, text in figure_rows(res, figs):
-        t.add_row(label, text)
+        t.add_row(escape(label), escape(text))
     if sol.dense is not None:
         d = sol.dense
         t.add_row("between the nodes", f"{'holds' if d.holds else 'FAILS'} ({d.samples} instants per interval, "
                                        f"both sides of every node, {d.n_instants} in all; tolerance {d.tol:g})")
         for item in d.items:
-            t.add_row(f"  {item.name}", f"worst {item.value:.4g} {item.unit} ({item.where}, t={item.time:.3g} s), "
+            t.add_row(f"  {item.name}", f"worst {item.value:.4g}{' ' + item.unit if item.unit else ''} "
+                                        f"({item.where}, t={item.time:.3g} s), "
                                         f"{'excess' if item.excess > 0 else 'margin'} {abs(item.excess):.3g} {item.unit}"
                                         + ("" if item.holds else "  VIOLATED"))
     free = res.summary.get("free")
@@ -165,11 +167,12 @@ def _print_solution(console, sol) -> None:
         console.print(a)
     rows = joint_table(res, figs)
     where = "the plan at every instant" if figs.source == "dense" else f"the result's rows ({figs.source})"
-    g = Table(title=f"per joint, over {where}")
-    for col in rows[0]:
-        g.add_column(col)
+    g = Table(title=f"per joint, over {where} (motor usage: |Q|/effort + |dq|/velocity where Q dq > 0, "
+                    "else the larger of the two; above 1 outside the linear motor model)")
+    for i, col in enumerate(rows[0]):
+        g.add_column(escape(col), justify="left" if i == 0 else "right", overflow="fold")
     for r in rows[1:]:
-        g.add_row(*r)
+        g.add_row(*map(escape, r))
     console.print(g)
 
 
@@ -238,8 +241,8 @@ def _with_nominal_profile(sol):
     """``sol`` whose result summary holds the nominal program's J* per node and its integral
     (``summary["nominal"]``: ``cost_density`` at the nodes, drawn by the cost plot; ``integral_J`` the trapezoid
     over the nominal plan at the same instants as the headline's, ``source`` "dense" then;
-    ``integral_J_quadrature`` the optimiser's quadrature of it) and the problem's bounds (``summary["bounds"]``,
-    drawn by the plots).
+    ``integral_J_quadrature`` the optimiser's quadrature of it; ``dense``: ``time`` and ``cost_density`` at
+    those instants, drawn by the cost plot) and the problem's bounds (``summary["bounds"]``, drawn by the plots).
 
     The nominal program is the one :func:`gaitopt.optimize.solver.analyze` evaluates: the body on the
     program's own motion (level; turning, its own heading), the joints from the feet by inverse kinematics; its J* is
@@ -269,8 +272,13 @@ def _with_nominal_profile(sol):
         nominal = {"cost_density": [float(v) for v in J], "integral_J": None, "source": None,
                    "integral_J_quadrature": float(sol.nominal_integral)}
         try:
-            nf = figures(rows, per_interval_of(res))
+            n = per_interval_of(res)
+            nf = figures(rows, n)
             nominal.update(integral_J=nf.integral_J, source=nf.source)
+            if nf.source == "dense":  # its J* at those instants, drawn by the cost plot
+                nd = rows.dense(n)
+                nominal["dense"] = {"time": [float(v) for v in nd.time],
+                                    "cost_density": [float(v) for v in nd.cost_density]}
         except GaitoptError:  # the nominal program between its nodes out of reach: no dense figure
             pass
         summary["nominal"] = nominal

@@ -381,21 +381,27 @@ def cost_profile(result) -> Figure:
     Returns
     -------
     Figure
-        One axes: J* of the result (broken at jumps) and, dashed, the nominal
-        program's J* at the nodes (``summary["nominal"]["cost_density"]``).
+        One axes: J* of the result (broken at jumps) and, dashed, the nominal program's J* at the same
+        instants (``summary["nominal"]["dense"]``, broken at jumps), or as dots at its nodes when the summary
+        holds only those (``summary["nominal"]["cost_density"]``).
     """
     rows = plot_rows(result)
     fig = _figure(9.0, 3.4)
     ax = fig.add_subplot()
     ax.plot(*broken(rows.time, rows.cost_density, switches(rows)), color="C0", lw=1.4, label="J*")
     handles = [Line2D([], [], color="C0", lw=1.4, label="J* (this result)")]
-    nominal = result.summary.get("nominal", {}).get("cost_density") \
-        if isinstance(result.summary.get("nominal"), dict) else None
-    if isinstance(nominal, list) and len(nominal) == result.n_nodes:
+    block = result.summary.get("nominal") if isinstance(result.summary.get("nominal"), dict) else {}
+    nominal, dense = block.get("cost_density"), block.get("dense")
+    if (isinstance(dense, dict) and isinstance(dense.get("time"), list)
+            and len(dense["time"]) == len(dense.get("cost_density") or ())):
+        tn = np.array(dense["time"], dtype=float)
+        Jn = np.array([np.nan if v is None else v for v in dense["cost_density"]], dtype=float)
+        ax.plot(*broken(tn, Jn), color="0.35", ls="--", lw=1.0, label="J* nominal")
+        handles.append(Line2D([], [], color="0.35", ls="--", lw=1.0, label="J* (nominal program)"))
+    elif isinstance(nominal, list) and len(nominal) == result.n_nodes:
         Jn = np.array([np.nan if v is None else v for v in nominal], dtype=float)
-        ax.plot(*broken(result.time, Jn, switches(result)), color="0.35", ls="--", marker=".", lw=1.0,
-                label="J* nominal")
-        handles.append(Line2D([], [], color="0.35", ls="--", marker=".", lw=1.0, label="J* (nominal program)"))
+        ax.plot(result.time, Jn, color="0.35", ls="none", marker=".", label="J* nominal")
+        handles.append(Line2D([], [], color="0.35", ls="none", marker=".", label="J* (nominal program, at its nodes)"))
     ax.set_xlabel("time [s]")
     ax.set_ylabel("J*")
     ax.grid(lw=0.4, alpha=0.5)

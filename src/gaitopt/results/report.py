@@ -210,10 +210,10 @@ def figure_rows(result, figs=None) -> list:
     nominal = s.get("nominal") if isinstance(s.get("nominal"), dict) else {}
     solver = s.get("solver") if isinstance(s.get("solver"), dict) else {}
     J, Jn = figs.integral_J, nominal.get("integral_J")
-    text = f"{J:.6g}"
+    notes = ["the plan at every instant"] if figs.source == "dense" else []
     if isinstance(Jn, (int, float)) and Jn and nominal.get("source") == "dense" == figs.source:
-        text += f" (nominal program {Jn:.6g}, {100 * (J / Jn - 1):+.2f} %)"
-    rows = [("integral of J*", text + (" (the plan at every instant)" if figs.source == "dense" else ""))]
+        notes.append(f"nominal program {Jn:.6g}, {100 * (J / Jn - 1):+.2f} %")
+    rows = [("integral of J*", f"{J:.6g}" + (f" ({'; '.join(notes)})" if notes else ""))]
     Jq, Jqn = figs.integral_J_quadrature, solver.get("nominal_integral_J")
     if Jq is not None:
         text = f"{Jq:.6g}"
@@ -237,18 +237,19 @@ def figure_rows(result, figs=None) -> list:
 
 
 def joint_table(result, figs=None) -> list:
-    """Header and one row per joint (by name): peak and RMS |Q|, peak |dq|, peak and mean positive power,
-    positive work per cycle, motor usage; units in the cells."""
+    """A header and one row per joint (by name, legs in order): peak |Q| and its instant, RMS Q, peak |dq|,
+    peak and mean positive power, positive work per cycle, motor usage; the units in the header (N m and
+    rad/s for revolute joints, N and m/s for prismatic ones), the cells numbers as text."""
     figs = result.figures() if figs is None else figs
-    out = [["joint", "peak |Q|", "RMS Q", "peak |dq|", "peak Q dq", "mean max(Q dq, 0)", "positive work per cycle",
-            "motor usage"]]
-    for leg in result.machine.legs:
-        for j in leg.joints:
-            n, u, v = j.name, "N m" if j.revolute else "N", "rad/s" if j.revolute else "m/s"
-            out.append([n, _value(figs.peak_gdf[n], unit=u) + f" (t = {figs.peak_gdf_time[n]:.3g} s)",
-                        _value(figs.rms_gdf[n], unit=u), _value(figs.peak_dq[n], unit=v),
-                        _value(figs.peak_power[n], unit="W"), _value(figs.mean_positive_power[n], unit="W"),
-                        _value(figs.positive_work_by_joint[n], unit="J"), _value(figs.motor_usage[n], 3)])
+    kinds = {j.revolute for leg in result.machine.legs for j in leg.joints}
+    force = "N m" if kinds == {True} else "N" if kinds == {False} else "N m or N"
+    rate = "rad/s" if kinds == {True} else "m/s" if kinds == {False} else "rad/s or m/s"
+    out = [["joint", f"peak |Q| [{force}]", "at t [s]", f"RMS Q [{force}]", f"peak |dq| [{rate}]",
+            "peak Q dq [W]", "mean max(Q dq, 0) [W]", "positive work [J/cycle]", "motor usage"]]
+    for n in result.machine.joint_names:
+        out.append([n, _value(figs.peak_gdf[n]), f"{figs.peak_gdf_time[n]:.3g}", _value(figs.rms_gdf[n]),
+                    _value(figs.peak_dq[n]), _value(figs.peak_power[n]), _value(figs.mean_positive_power[n]),
+                    _value(figs.positive_work_by_joint[n]), _value(figs.motor_usage[n], 3)])
     return out
 
 
