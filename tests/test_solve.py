@@ -851,11 +851,11 @@ def test_export_and_report_of_every_problem(case, tmp_path):
     assert np.isin(off, zt).all() and np.isin(res.time, zt).all()  # the rate's instants and every node
     periodic = case.problem.program.periodic
     assert len(zt) == len(off) + 2 * res.n_nodes - 1 - (not periodic)  # both sides of every node
-    first = np.concatenate([[True], np.diff(zt) > 0])  # the first row at each instant
-    last = np.concatenate([np.diff(zt) > 0, [True]])  # the last: the right side of a node
+    left = np.concatenate([np.diff(zt) == 0, [False]])  # the first of two rows at one instant: a left limit
+    last = np.concatenate([np.diff(zt) > 0, [True]])  # the last row at each instant
     want = case.problem.program.stance_at(zt)  # the program's own stance sets (new set at a switch) ...
-    k = np.searchsorted(res.time, zt[~first])  # ... but a node's left limit: the interval before it
-    want[~first] = res.stance[k - 1]
+    k = np.searchsorted(res.time, zt[left])  # ... but a node's left limit: the interval before it
+    want[left] = res.stance[k - 1]
     if not periodic:  # the plan ends with its last interval's stance
         want[-1] = res.stance[-2]
     for j, leg in enumerate(case.problem.machine.leg_names):

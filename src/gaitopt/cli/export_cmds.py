@@ -13,7 +13,8 @@ def _add_export(subparsers):
         description="Evaluate the plan of RESULT_DIR at RATE samples per second (the body from the interval's "
                     "integration, the joints from the feet by inverse kinematics, the driving forces from the "
                     "distribution at each instant, stance flags per leg; at a stance switch an instant belongs "
-                    "to the new stance set) and write it atomically. Columns as in trajectory.csv.")
+                    "to the new stance set), with every node as two rows at its time, the left limit (the end of "
+                    "the interval before it) first, and write it atomically. Columns as in trajectory.csv.")
     p.add_argument("result", type=Path, metavar="RESULT_DIR")
     p.add_argument("--rate", type=float, required=True, metavar="HZ", help="samples per second [Hz]")
     p.add_argument("--format", dest="fmt", choices=("csv", "npz", "json"), default=None,

@@ -11,7 +11,7 @@ def _add_verify(subparsers):
     p = subparsers.add_parser(
         "verify", help="check a result's plan at many instants between its nodes",
         description="Evaluate the plan of RESULT_DIR at SAMPLES instants of every shooting interval and on "
-                    "both sides of every stance switch (body from the interval's integration, feet from the "
+                    "both sides of every node and stance switch (body from the interval's integration, feet from the "
                     "program, joints by inverse kinematics, the optimal distribution at each instant) and "
                     "report the worst friction usage, normal force, joint positions, velocities and efforts "
                     "against their limits, and body height and tilt against their bounds, with time and "
