@@ -133,7 +133,7 @@ def test_linear_plan_sampled_between_nodes_by_finite_differences(linear_tripod):
     assert np.allclose(s.base_acceleration[1], r.base_acceleration[k] + 0.6 * h * r.base_jerk[k], atol=1e-12)
     d = r.dense(1)
     ks, ss = d.grid_index
-    i = next(i for i in range(len(ks) - 1) if ss[i] > 0)  # the left limit at the first phase end
+    i = next(i for i in range(len(ks) - 1) if ss[i] > 0)  # the left limit of node 1 (every node has one)
     j = ks[i] + 1
     for name in ("base_position", "base_velocity", "base_angular_velocity"):
         assert np.abs(getattr(d, name)[i] - getattr(r, name)[j]).max() < 1e-9, name

@@ -476,7 +476,9 @@ def test_motion_conditions_hold_at_the_phase_ends(case):
     d = r.dense(1)
     ks, ss = d.grid_index
     h = np.diff(r.time)
-    rows = [i for i in range(len(ks) - 1) if ss[i] >= h[ks[i]] * (1 - 1e-12) and d.stance[i].sum() < 3]
+    # the left limits (every node has one) that end a phase: the stance set changes after them, or the horizon
+    rows = [i for i in range(len(ks) - 1) if ss[i] >= h[ks[i]] * (1 - 1e-12) and d.stance[i].sum() < 3
+            and (ks[i] == len(h) - 1 or not np.array_equal(d.stance[i], d.stance[i + 1]))]
     assert rows, "no phase end with at most two stance legs"
     Mg = case.pm.total_mass * 9.81
     worst = max(float(np.abs(ref.few_leg_distribution(case.pm, d.state(i), d.stance[i], case.weights)[3]).max())

@@ -2,6 +2,8 @@
 
 - :mod:`~gaitopt.results.result`: :class:`Result`, :func:`load_result`;
 - :mod:`~gaitopt.results.files`: the column layout and the atomic writing of a result folder;
+- :mod:`~gaitopt.results.figures`: the headline figures of a plan at every instant (:class:`Figures`,
+  :func:`~gaitopt.results.figures.figures`, :meth:`Result.figures`);
 - :mod:`~gaitopt.results.plots`: Figures of a result (no ``plt.show()``);
 - :mod:`~gaitopt.results.animation`: the stick-figure GIF.
 """
@@ -12,6 +14,7 @@ _NAMES = {
     "Result": "result",
     "load_result": "result",
     "save_all": "plots",
+    "Figures": "figures",
     "stick_figure_gif": "animation",
 }
 __all__ = list(_NAMES)

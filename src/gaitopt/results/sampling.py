@@ -174,7 +174,8 @@ def sample(result, times):
     """The plan at ``times`` [s] (non-decreasing, within ``[time[0], time[-1]]``), as a :class:`Result` with one
     row per instant.
 
-    At a stance switch an instant belongs to the new stance set (use :func:`dense` for both sides).
+    At a stance switch an instant belongs to the new stance set (use :func:`dense` or :func:`sample_with_nodes`
+    for both sides of every node).
 
     Raises
     ------
