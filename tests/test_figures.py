@@ -41,6 +41,13 @@ def export(tripod, tmp_path_factory):
     return {h: np.array([float(r[i]) for r in rows[1:]]) for i, h in enumerate(rows[0])}
 
 
+@pytest.fixture(scope="module")
+def html(tripod):
+    from gaitopt.results.report import report_html
+
+    return report_html(tripod)
+
+
 def _trapezoid(y, t):
     """Plain trapezoid rule (two rows at one time, a jump, bound no area)."""
     return float(np.sum(0.5 * (y[1:] + y[:-1]) * np.diff(t)))
@@ -278,11 +285,8 @@ def test_solve_table_prints_the_dense_figures(tripod):
     assert cells[3] == f"{f.rms_gdf['RH_coxa']:.4g}" and cells[4] == f"{f.peak_dq['RH_coxa']:.4g}"
 
 
-def test_report_and_plot_titles_carry_the_headline(tripod):
-    from gaitopt.results.report import report_html
-
+def test_report_and_plot_titles_carry_the_headline(tripod, html):
     f = tripod.figures()
-    html = report_html(tripod)
     assert html.count("data:image/png;base64,") == len(plots.PLOTS) == 6
     assert f"<td>{f.integral_J:.6g} (the plan at every instant; nominal program" in html
     assert f"<td>{f.integral_J_quadrature:.6g} (nominal program" in html
@@ -291,6 +295,23 @@ def test_report_and_plot_titles_carry_the_headline(tripod):
         assert f"<tr><td>{n}</td><td>{f.peak_gdf[n]:.4g}</td>" in html
     fig = plots.cost_profile(tripod)
     assert f"\u222bJ* dt = {f.integral_J:.4g} (" in fig.axes[0].get_title() and "% vs nominal" in fig.axes[0].get_title()
+
+
+def test_report_judges_the_bounds_over_the_plan_at_every_instant(tripod, html):
+    """The tilt bound, met at the nodes, is passed between them by 2.7e-5 rad: within the dense check's
+    tolerance (1 % of the 0.15 rad bound), so the report says so, and a bound passed by more is violated."""
+    from gaitopt.results.report import bounds_reached
+
+    at_nodes = {b["what"]: b for b in bounds_reached(tripod)}
+    dense = {b["what"]: b for b in bounds_reached(tripod, rows=plots.plot_rows(tripod), allow=0.01)}
+    assert at_nodes["body tilt"]["status"] == "active" and at_nodes["body tilt"]["value"] <= 0.15
+    tilt = dense["body tilt"]
+    assert tilt["status"] == "within tolerance" and 0 < tilt["value"] - 0.15 < 1e-4
+    assert tilt["value"] == {i.name: i for i in dense_check(tripod).items}["body tilt"].value
+    strict = {b["what"]: b for b in bounds_reached(tripod, rows=plots.plot_rows(tripod), allow=1e-6)}
+    assert strict["body tilt"]["status"] == "violated"
+    assert "<td>body tilt</td><td></td><td>0.81</td><td>0.15</td><td>0.15</td><td>rad</td><td>within tolerance</td>" \
+        in html
 
 
 def test_torque_speed_plot(tripod, tmp_path):

@@ -166,7 +166,7 @@ def _print_solution(console, sol) -> None:
             a.add_row(f"... {len(active) - 12} more in summary.json", "", "", "", "", "")
         console.print(a)
     rows = joint_table(res, figs)
-    where = "the plan at every instant" if figs.source == "dense" else f"the result's rows ({figs.source})"
+    where = "the plan at every instant" if figs.source == "dense" else "the result's rows"
     g = Table(title=f"per joint, over {where} (motor usage: |Q|/effort + |dq|/velocity where Q dq > 0, "
                     "else the larger of the two; above 1 outside the linear motor model)")
     for i, col in enumerate(rows[0]):

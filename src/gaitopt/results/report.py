@@ -73,7 +73,7 @@ def write_outputs(result, directory, *, fmt: str = "png", dpi: int = plotting.DP
     return paths
 
 
-def bounds_reached(result, rel: float = 0.01, rows=None) -> list:
+def bounds_reached(result, rel: float = 0.01, rows=None, allow: float = 1e-6) -> list:
     """The constraints the result reaches (within ``rel`` of the bound) or violates.
 
     Parameters
@@ -84,13 +84,17 @@ def bounds_reached(result, rel: float = 0.01, rows=None) -> list:
     rows : Result, optional
         The rows to judge (default: those of ``result``); ``report.html`` passes the plan at every instant
         (:func:`gaitopt.results.plots.plot_rows`).
+    allow : float
+        Relative excess past a bound (of ``|bound|``, or 1 for a bound 0) that is not a violation: 1e-6 at
+        the NLP's points; ``report.html`` passes the dense check's tolerance for the plan between them.
 
     Returns
     -------
     list of dict
         ``what``, ``leg`` (or joint, or ""), ``time`` [s], ``value``, ``bound``
         and ``unit``, the worst instant of each constraint and leg; ``status``
-        is ``"violated"`` or ``"active"``.
+        is ``"violated"`` (past the bound by more than ``allow``), ``"within tolerance"`` (past it, by less)
+        or ``"active"``.
     """
     out = []
     b = plotting.bounds(result)
@@ -105,7 +109,8 @@ def bounds_reached(result, rel: float = 0.01, rows=None) -> list:
         slack = (bound - x) if upper else (x - bound)
         if slack <= rel * max(abs(bound), 1e-12):
             out.append({"what": what, "who": who, "time": float(result.time[k]), "value": x, "bound": float(bound),
-                        "unit": unit, "status": "violated" if slack < -1e-6 * max(abs(bound), 1.0) else "active"})
+                        "unit": unit, "status": "violated" if slack < -allow * (abs(bound) or 1.0) else
+                        "within tolerance" if slack < -1e-6 * max(abs(bound), 1.0) else "active"})
 
     names = result.machine.leg_names
     if result.mu is not None:
@@ -188,13 +193,14 @@ def _where(figs) -> str:
     if figs.source == "dense":
         return (f"{figs.instants} instants: {figs.per_interval} per shooting interval, both sides of every node "
                 "and stance switch")
-    return f"{figs.instants} rows: {figs.source}"
+    return f"{figs.instants} rows"
 
 
 def _scope(figs) -> str:
     if figs.source == "dense":
         return f"Every figure is of the plan at every instant ({_where(figs)}), not of its nodes alone."
-    return f"The figures are of the result's {figs.instants} rows ({figs.source})."
+    why = "it carries no plan to evaluate between them" if figs.source == "rows" else figs.source[len("rows ("):-1]
+    return f"The figures are of the result's {figs.instants} rows ({why})."
 
 
 def _value(v, digits=4, unit=""):
@@ -289,7 +295,9 @@ def report_html(result, *, gif=None) -> str:
     rows = [r for r in rows if r[1] is not None]
     joint_rows = joint_table(result, figs)
 
-    reached = bounds_reached(result, rows=plotting.plot_rows(result))
+    tol = (s.get("dense_check") or {}).get("tol") if isinstance(s.get("dense_check"), dict) else None
+    tol = float(tol) if isinstance(tol, (int, float)) and not isinstance(tol, bool) else 0.01
+    reached = bounds_reached(result, rows=plotting.plot_rows(result), allow=max(tol, 1e-6))
     listed = [v for v in (s.get("violations") or []) if isinstance(v, dict)]
     parts = [f"<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n"
              f"<title>{e(name)}: gaitopt result</title>\n<style>{_CSS}</style>\n</head>\n<body>",
@@ -310,8 +318,8 @@ def report_html(result, *, gif=None) -> str:
         parts.append(_table([[r["what"], r["who"], f"{r['time']:.4g}", f"{r['value']:.4g}", f"{r['bound']:.4g}",
                               r["unit"], r["status"]] for r in reached],
                             ["constraint", "leg / joint", "t [s]", "worst value", "bound", "unit", "status"]))
-        parts.append("<p>Active: within 1 % of the bound at the worst instant of the plan; violated: beyond it."
-                     "</p>")
+        parts.append("<p>Active: within 1 % of the bound at the worst instant of the plan; within tolerance: past "
+                     f"it by less than the dense check's tolerance {tol:g} (relative); violated: beyond that.</p>")
     else:
         parts.append("<p class=\"ok\">No constraint is within 1 % of its bound at any instant of the plan.</p>")
 
@@ -320,7 +328,7 @@ def report_html(result, *, gif=None) -> str:
         verdict = "holds" if dense.get("holds") else "FAILS"
         parts.append(f"<h3>Between the nodes</h3><p class=\"{'ok' if dense.get('holds') else 'violated'}\">"
                      f"The plan evaluated at {e(_fmt(dense.get('instants')))} instants "
-                     f"({e(_fmt(dense.get('samples_per_interval')))} per interval and both sides of every stance "
+                     f"({e(_fmt(dense.get('samples_per_interval')))} per interval and both sides of every node and stance "
                      f"switch) {verdict} within the relative tolerance {e(_fmt(dense.get('tol')))}.</p>")
         items = [it for it in dense["items"] if isinstance(it, dict)]
         parts.append(_table([[it.get("name"), it.get("where"), it.get("time"), it.get("value"), it.get("bound"),
