@@ -379,7 +379,9 @@ KEYS: dict[str, Key] = {k.name: k for k in (
        meaning="Extra instants per shooting interval where the constraints are imposed too."),
     _k("solver.dense_samples", "int", "", (1, 1000), 10, "instants per interval of the dense check of a "
        "solved plan",
-       meaning="Instants per interval of the check after the solve (is the plan valid between the nodes?)."),
+       meaning="Instants per interval of the check after the solve (is the plan valid between the nodes?), "
+       "besides both sides of every node; the headline figures (summary.json, the solve table, report, plot "
+       "titles, a sweep's summary.csv) are of the same instants."),
     _k("solver.dense_tol", "float", "", (0.0, 1e3), 0.01, "relative tolerance of the dense check",
        meaning="Relative tolerance of that check."),
     _k("solver.refinements", "int", "", (0, 20), 3, "rounds of refinement: points added where the dense check "
