@@ -6,6 +6,32 @@ place of the fault: the file, the key, the leg or the instant. The CLI prints
 """
 from __future__ import annotations
 
+#: Longest run of non-blank characters (a value, a name, a path) a message shows whole [characters].
+MAX_WORD = 240
+#: Longest message shown whole [characters].
+MAX_MESSAGE = 3000
+
+
+def shorten(text: str, max_word: int = MAX_WORD, max_message: int = MAX_MESSAGE) -> str:
+    """``text`` on one line (whitespace collapsed) with every over-long word and an over-long whole cut.
+
+    A word (a run of non-blank characters: a value, a name, a path) longer than ``max_word`` keeps its
+    first ``max_word - 40`` and last 20 characters around ``...[N characters]...``, so a 5,000-character
+    name echoed by an error still names itself recognisably in one readable line; a message longer than
+    ``max_message`` keeps its start and end the same way.
+    """
+    def cut(word, limit):
+        if len(word) <= limit:
+            return word
+        head, tail = limit - 40, 20
+        return f"{word[:head]}...[{len(word)} characters]...{word[-tail:]}"
+
+    text = " ".join(cut(w, max_word) for w in str(text).split())
+    if len(text) > max_message:
+        head, tail = max_message - 500, 400
+        text = f"{text[:head]} ...[{len(text)} characters in all]... {text[-tail:]}"
+    return text
+
 
 class GaitoptError(Exception):
     """Base class of gaitopt's errors.
@@ -16,6 +42,8 @@ class GaitoptError(Exception):
         What is wrong.
     file, key, leg, instant : optional
         Where it is wrong; each given one is prefixed to the message.
+
+    The text is one line, over-long values cut (:func:`shorten`); ``reason`` keeps ``message`` as given.
     """
 
     def __init__(self, message: str, *, file=None, key=None, leg=None, instant=None):
@@ -31,7 +59,7 @@ class GaitoptError(Exception):
         if instant is not None:
             where.append(f"t={instant:.6g} s" if isinstance(instant, (int, float)) else f"at {instant}")
         text = (": ".join(where) + ": " + message) if where else message
-        super().__init__(" ".join(text.split()))
+        super().__init__(shorten(text))
 
 
 class ModelError(GaitoptError, ValueError):

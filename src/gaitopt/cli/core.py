@@ -48,7 +48,7 @@ import warnings
 from pathlib import Path
 from typing import Callable
 
-from ..errors import GaitoptError, SolveError
+from ..errors import GaitoptError, SolveError, shorten
 
 PROG = "gaitopt"
 
@@ -101,7 +101,7 @@ def exit_code(error: BaseException) -> int | None:
 
 
 def error_message(error: BaseException) -> str:
-    """One line describing a handled error (whitespace and newlines collapsed)."""
+    """One line describing a handled error (whitespace and newlines collapsed, over-long values cut)."""
     if isinstance(error, KeyboardInterrupt):
         text = "interrupted"
     elif isinstance(error, OSError) and not isinstance(error, GaitoptError) and error.strerror:
@@ -109,7 +109,7 @@ def error_message(error: BaseException) -> str:
         text = f"{where}: {error.strerror}" if where is not None else error.strerror
     else:
         text = str(error) or type(error).__name__
-    return " ".join(text.split())
+    return shorten(text)
 
 
 #: Seconds an interrupt may wait for Python to handle it before the process exits with 130 on its own.

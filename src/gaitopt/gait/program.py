@@ -527,10 +527,14 @@ def make_program(machine_leg_names, table, params: GaitParameters, *, layout=Non
         up = -np.asarray(machine_leg_names.gravity, dtype=float)
         grav = float(np.linalg.norm(up))
         names = tuple(machine_leg_names.leg_names)
+        if params.up is None and not (np.all(np.isfinite(up)) and grav > 0):
+            # the program's vertical is -gravity / |gravity|: the machine's gravity is what is wrong
+            raise GaitError(f"gravity {[float(v) for v in -up]} m/s^2 gives no vertical: a gait program needs "
+                            "gravity (e.g. [0, 0, -9.81]), whose opposite is up", key="machine.gravity")
     else:
         names = check_names(machine_leg_names)
+    check_feet(params.nominal_feet, len(names))  # one row per leg, before anything is derived from them
     p = params.resolved(up, grav)
-    check_feet(p.nominal_feet, len(names))
     src = None
     if isinstance(table, str):
         table = pattern(table, names, p.duty_factor, layout=layout, nominal_feet=p.nominal_feet,

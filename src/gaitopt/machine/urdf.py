@@ -467,8 +467,45 @@ def example_robot_data_path(relpath: str) -> Path:
     except importlib.metadata.PackageNotFoundError:
         raise URDFError("the package example-robot-data is not installed (pip install example-robot-data)",
                         file=relpath) from None
-    suffix = "share/example-robot-data/robots/" + rel.lstrip("/")
+    suffix = ROBOTS_FOLDER + rel.lstrip("/")
     for f in files:
         if str(f).endswith(suffix):
             return Path(f.locate())
-    raise URDFError("no such file in example-robot-data", file=relpath)
+    raise URDFError(_not_in_robot_data(rel.lstrip("/"), files), file=relpath)
+
+
+#: The folder of the robots inside the example-robot-data wheel's install prefix.
+ROBOTS_FOLDER = "share/example-robot-data/robots/"
+
+
+def example_robot_data_root(files=None) -> Path | None:
+    """The installed ``.../share/example-robot-data/robots`` folder (None: the package is not installed)."""
+    import importlib.metadata
+
+    if files is None:
+        try:
+            files = importlib.metadata.files("example-robot-data") or ()
+        except importlib.metadata.PackageNotFoundError:
+            return None
+    for f in files:
+        text = str(f)
+        if ROBOTS_FOLDER in text:
+            located = Path(f.locate())
+            depth = len(Path(text.split(ROBOTS_FOLDER, 1)[1]).parts)
+            return located.parents[depth - 1] if depth else located
+    return None
+
+
+def _not_in_robot_data(rel: str, files) -> str:
+    """What an example-robot-data path that is not installed tried, and what is there instead."""
+    root = example_robot_data_root(files)
+    if root is None:
+        return "no such file in example-robot-data (the package holds no robots folder)"
+    inside = [str(f).split(ROBOTS_FOLDER, 1)[1] for f in files if ROBOTS_FOLDER in str(f)]
+    robots = sorted({p.split("/", 1)[0] for p in inside if "/" in p})
+    top = rel.split("/", 1)[0]
+    text = f"no such file in example-robot-data: tried {root / rel}"
+    if top in robots:  # the robot is there, the file is not: its URDFs
+        urdfs = sorted(p for p in inside if p.startswith(top + "/") and p.lower().endswith(".urdf"))
+        return text + (f"; the URDF files of {top}: {', '.join(urdfs)}" if urdfs else f"; {top} holds no URDF file")
+    return text + f"; the robot folders there: {', '.join(robots)}"
