@@ -154,7 +154,7 @@ def test_check_problem_file_with_problem_reader(tmp_path, capsys, monkeypatch):
     path.write_text(HEXAPOD_TOML.read_text() + '\n[gait]\npattern = "tripod"\n')
     code, out, err = run(capsys, "check", path)
     assert code == 0 and err == "" and calls == [path]
-    assert "gait: tripod, 2 cycles" in out and "problem: valid ([gait] checked)" in out
+    assert "gait: tripod, 2 cycles" in out and "problem: valid ([machine], [gait] checked)" in out
     bad = tmp_path / "bad.toml"
     bad.write_text(HEXAPOD_TOML.read_text() + '\n[gait]\npatern = "tripod"\n')
     code, out, err = run(capsys, "check", bad)
@@ -203,7 +203,8 @@ def test_export_urdf_file_loads_back_equal(which, tmp_path, capsys):
     out_path = tmp_path / "out" / "m.urdf"
     out_path.parent.mkdir()
     code, out, err = run(capsys, "export-urdf", src, "-o", out_path)
-    assert code == 0 and out == "" and err == ""
+    assert code == 0 and err == ""
+    assert out == f"machine {m.name} ({m.n_legs} legs) written as URDF to {out_path}\n"  # where it wrote
     assert load_urdf(out_path) == m == load_machine(src)
     assert sorted(p.name for p in out_path.parent.iterdir()) == ["m.urdf"]  # no temporary left
 
@@ -358,3 +359,125 @@ def test_version_is_the_installed_metadata():
     with pytest.raises(SystemExit) as e:
         build_parser().parse_args(["--version"])
     assert e.value.code == 0
+
+
+# --------------------------------------------------------------------------- what the user reads
+
+PROBLEM = ROOT / "problems" / "hexapod_tripod.toml"
+
+
+def test_check_takes_set_like_solve(tmp_path, capsys):
+    """``check FILE --set`` validates the problem with the overrides (a refused value names its key)."""
+    code, out, err = run(capsys, "check", PROBLEM)
+    assert code == 0 and err == "" and "stride 0.1 m" in out
+    assert "problem: valid (name, description, [machine], [gait], [constraints], [cost], [solver] checked)" in out
+    code, out, err = run(capsys, "check", PROBLEM, "--set", "gait.speed=0.05", "--set", "gait.step_height=0.02")
+    assert code == 0 and err == "" and "stride 0.05 m" in out and "stride 0.1 m" not in out
+    assert "checked; with 2 --set overrides)" in out
+    code, out, err = run(capsys, "check", PROBLEM, "--set", "gait.speed=-1")
+    assert code == 2 and out == ""
+    assert_one_line_error(err, "hexapod_tripod.toml", "key 'gait.speed'")
+    # a machine file takes machine.* keys, and nothing else; a URDF takes none
+    code, out, err = run(capsys, "check", HEXAPOD_TOML, "--set", "machine.gravity=[0, 0, -3.7]")
+    assert code == 0 and err == "" and "gravity       (0, 0, -3.7) m/s^2" in out
+    code, out, err = run(capsys, "check", HEXAPOD_TOML, "--set", "gait.speed=0.1")
+    assert code == 2 and out == ""
+    assert_one_line_error(err, "hexapod.toml", "key 'gait.speed'", "machine.* keys only")
+    urdf = tmp_path / "m.urdf"
+    urdf.write_text(machine_to_urdf(machines.hexapod()))
+    code, out, err = run(capsys, "check", urdf, "--set", "machine.gravity=[0, 0, -3.7]")
+    assert code == 2 and out == ""
+    assert_one_line_error(err, "m.urdf", "--set applies to the keys of a TOML")
+
+
+def test_help_texts_give_the_folders_written(capsys):
+    code, out, _ = run(capsys, "analyze", "--help")
+    text = " ".join(out.split())
+    assert code == 0 and "default results/<name>_nominal/" in text and "results/<name>-<6 hex digits>_nominal/" in text
+    code, out, _ = run(capsys, "solve", "--help")
+    text = " ".join(out.split())
+    assert code == 0 and "default results/<name>/" in text and "results/<name>-<6 hex digits>/" in text
+    code, out, _ = run(capsys, "simulate", "--help")
+    text = " ".join(out.split())
+    assert code == 0 and "at least 90 % of the planned distance" in text and "%%" not in out
+    assert "RESULT_DIR.simulation/" in text
+    code, out, _ = run(capsys, "export", "--help")
+    assert code == 0 and "RESULT_DIR.export/plan_<RATE>hz.<format>" in " ".join(out.split())
+
+
+def test_verify_prints_ratios_without_a_dangling_unit(tmp_path, capsys):
+    result = tmp_path / "tripod"
+    import shutil
+
+    shutil.copytree(ROOT / "results" / "hexapod_tripod", result)
+    code, out, err = run(capsys, "verify", result)
+    assert code == 0 and err == ""
+    lines = out.splitlines()
+    friction = next(line for line in lines if line.strip().startswith("friction:"))
+    assert friction.strip() == "friction: worst 0.6345 (RH, t=1 s) against 1: margin 0.365, holds"
+    assert "normal force: worst 12.8 N (RF, t=0.6 s) against 2 N: margin 10.8 N, holds" in out
+    assert not [line for line in lines if " ," in line or " :" in line or line != line.rstrip()]
+
+
+def test_check_item_of_a_pulling_foot_says_so():
+    from gaitopt.results.checks import CheckItem
+
+    item = CheckItem("friction", float("inf"), 1.0, float("inf"), 0.01, "", "LH", 0.25, False, "pulls, F_n = -1.42 N")
+    assert item.describe() == "friction: pulls, F_n = -1.42 N (LH, t=0.25 s): outside every friction cone, VIOLATED"
+    ok = CheckItem("friction", 0.5, 1.0, -0.5, 0.01, "", "LH", 0.25, True)
+    assert ok.describe() == "friction: worst 0.5 (LH, t=0.25 s) against 1: margin 0.5, holds"
+
+
+def test_analyze_of_a_pulling_foot_prints_its_normal_force(tmp_path, capsys):
+    """The body's centre of mass far ahead of the front feet: the hind feet pull in the nominal program."""
+    import re
+
+    machine = HEXAPOD_TOML.read_text().replace("box = [0.40, 0.20, 0.08]", "box = [0.40, 0.20, 0.08]\ncom = [0.35, 0, 0]")
+    text = re.sub(r"^machine = .*\n", "", PROBLEM.read_text(), flags=re.M) + "\n" + machine
+    path = tmp_path / "pull.toml"
+    path.write_text(text)
+    code, out, err = run(capsys, "analyze", path, "--no-plots", "--out", tmp_path / "nominal",
+                         "--set", "solver.nodes_per_phase=2")
+    assert code == 0, err
+    assert "inf" not in out.replace("info", "")
+    row = next(line for line in out.splitlines() if "worst friction-cone usage" in line)
+    fn = float(re.search(r"pulls, F_n = (-[0-9.]+) N", row).group(1))
+    assert "leg LH pulls" in row and fn < 0
+    assert re.search(r"friction: pulls, F_n = -[0-9.]+ N \(LH, t=0 s\): outside every friction cone, VIOLATED", out)
+    from gaitopt.results.result import load_result
+
+    res = load_result(tmp_path / "nominal")
+    assert res.normal_force[0, res.machine.leg_index("LH")] == pytest.approx(fn, abs=0.006)
+
+
+def test_wrong_example_robot_data_path_names_the_path_and_the_robots(capsys):
+    from gaitopt.machine.urdf import example_robot_data_root
+
+    root = example_robot_data_root()
+    if root is None:
+        pytest.skip("example-robot-data is not installed")
+    assert (root / "go1_description" / "urdf" / "go1.urdf").is_file()
+    code, out, err = run(capsys, "check", "example-robot-data:go7_description/urdf/go7.urdf")
+    assert code == 2 and out == ""
+    assert_one_line_error(err, f"tried {root / 'go7_description/urdf/go7.urdf'}", "the robot folders there: ",
+                          "a1_description", "go1_description, go2_description", "solo_description")
+    code, out, err = run(capsys, "check", "example-robot-data:go1_description/urdf/go2.urdf")
+    assert code == 2
+    assert_one_line_error(err, f"tried {root / 'go1_description/urdf/go2.urdf'}",
+                          "the URDF files of go1_description: go1_description/urdf/go1.urdf")
+
+
+def test_long_values_are_cut_in_error_messages(tmp_path, capsys):
+    from gaitopt.errors import shorten
+
+    text = HEXAPOD_TOML.read_text().replace('name = "hexapod"', 'name = "' + "x" * 5000 + '"')
+    path = tmp_path / "long.toml"
+    path.write_text(text[:text.index('[[machine.legs]]\nname = "RH"')])  # two legs: refused, naming the machine
+    code, out, err = run(capsys, "check", path)
+    assert code == 2 and out == ""
+    assert_one_line_error(err, str(path), "machine 'xxxxxxxxxx", "...[5003 characters]...", "needs at least 4 legs")
+    assert len(err) < 600
+    assert shorten("a " + "y" * 300 + " b") == "a " + "y" * 200 + "...[300 characters]..." + "y" * 20 + " b"
+    assert shorten("short words stay") == "short words stay"
+    long = " ".join(["word"] * 2000)
+    assert len(shorten(long)) < 3100 and "[9999 characters in all]" in shorten(long)

@@ -282,3 +282,30 @@ def test_machine_table_mutation(tmp_path_factory, where, text):
         assert code == 2, (code, err)
         line = _one_line(err)
         assert str(path) in line and ("key 'machine" in line or "malformed TOML" in line or "nested" in line), line
+
+
+# --------------------------------------------------------------------------- what fuzzing found
+
+@pytest.mark.parametrize("key, text, words", [
+    ("machine.gravity", "[0, 0, 0]", ("key 'machine.gravity'", "gives no vertical")),
+    ("gait.nominal_feet", "[[0.0, 0.0, 0.1]]", ("key 'gait.nominal_feet'", "shape (6, 3)", "got (1, 3)")),
+    ("gait.nominal_feet", "[[0.25, -0.2, -0.1], [0.0, -0.25, -0.1]]", ("key 'gait.nominal_feet'", "got (2, 3)")),
+])
+def test_found_by_fuzzing_names_the_key_at_fault(tmp_path, key, text, words):
+    """Zero gravity was refused naming gait.up, nominal feet of a wrong shape naming gait.body_height."""
+    raw = dict(RAW)
+    if key.startswith("machine."):  # an inline machine table, with its gravity changed
+        raw = {k: v for k, v in RAW.items() if k != "machine"}
+        path = tmp_path / "p.toml"
+        machine = (ROOT / "tests" / "data" / "hexapod.toml").read_text().replace("gravity = [0, 0, -9.81]",
+                                                                                f"gravity = {text}")
+        path.write_text(_problem_text(raw, "name", '"zero_g"') + "\n" + machine)
+    else:
+        path = tmp_path / "p.toml"
+        path.write_text(_problem_text(raw, key, text))
+    code, out, err = _run(["check", path])
+    assert code == 2 and out == ""
+    line = _one_line(err)
+    for w in words:
+        assert w in line, line
+    assert "gait.up" not in line and "gait.body_height" not in line

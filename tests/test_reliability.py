@@ -272,6 +272,44 @@ def test_sigkill_mid_replace_loses_nothing(tmp_path, nominal):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["res"]
 
 
+def test_partial_folder_of_a_killed_first_write_is_cleaned_by_the_next_write(tmp_path, nominal, capsys):
+    """A SIGKILL during the first write of a folder (no journal: nothing to replace) leaves its hidden
+    .partial folder; the next write of that folder removes it, and leaves a live writer's alone."""
+    target = tmp_path / "res"
+    nominal.save(tmp_path / "src", plots=False)
+    script = textwrap.dedent(f"""
+        import os, signal
+        from gaitopt.results import files, result
+        from gaitopt.results.result import load_result
+        res = load_result({str(tmp_path / "src")!r})
+        def write_csv(path, columns):
+            open(path, "w").write("half")
+            os.kill(os.getpid(), signal.SIGKILL)
+        result.write_csv = write_csv
+        res.save({str(target)!r}, plots=False)
+    """)
+    p = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120)
+    assert p.returncode == -signal.SIGKILL, p.stderr
+    left = [q for q in tmp_path.iterdir() if q.name.startswith(".res.") and q.name.endswith(".partial")]
+    assert len(left) == 1 and (left[0] / files.OWNER_FILE).is_file() and not target.exists()
+    # a write in progress by a live process (here: a sleeping child) is not touched
+    sleeper = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])
+    try:
+        live = tmp_path / ".res.0123456789ab.partial"
+        live.mkdir()
+        (live / files.OWNER_FILE).write_text(json.dumps({"pid": sleeper.pid, "host": os.uname().nodename}))
+        code = cli.main(["analyze", str(PROBLEM), "--no-plots", "--out", str(target)])
+        err = capsys.readouterr().err
+        assert code == 0 and f"removed {left[0]}, left by an interrupted write" in err, err
+        assert sorted(q.name for q in tmp_path.iterdir()) == [".res.0123456789ab.partial", "res", "src"]
+        assert files.OWNER_FILE not in os.listdir(target)  # the writer's record stays out of the result
+    finally:
+        sleeper.kill()
+        sleeper.wait()
+    nominal.save(target, plots=False)  # its writer is gone now: the next write removes it
+    assert sorted(q.name for q in tmp_path.iterdir()) == ["res", "src"]
+
+
 def test_replace_interrupted_in_process_restores(tmp_path, nominal, monkeypatch):
     target = tmp_path / "res"
     nominal.save(target, plots=False)

@@ -371,3 +371,12 @@ def vec(v, digits: int = 4) -> str:
     v = [float(x) for x in v]
     tiny = 1e-12 * max([abs(x) for x in v] + [1.0])
     return "(" + ", ".join(f"{(0.0 if abs(x) < tiny else x):.{digits}g}" for x in v) + ")"
+
+
+def derived_folder(result, what: str) -> Path:
+    """``<RESULT_DIR>.<what>/``: the default place of what a command derives from a result folder (``export``,
+    ``simulate``), beside it, so that the result folder itself (a committed one too) stays as it was written."""
+    p = Path(os.path.normpath(result))
+    if p.name in ("", ".", ".."):
+        p = Path(os.path.abspath(result))
+    return p.with_name(f"{p.name}.{what}")

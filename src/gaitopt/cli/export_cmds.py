@@ -3,7 +3,18 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from .core import command
+from .core import command, derived_folder
+
+
+def _make_folder(folder: Path) -> None:
+    from ..errors import GaitoptError
+
+    if folder.exists() and not folder.is_dir():
+        raise GaitoptError("exists and is not a directory (give -o OUT)", file=folder)
+    try:
+        folder.mkdir(exist_ok=True)
+    except OSError as e:
+        raise GaitoptError(f"cannot create the folder ({e.strerror}); give -o OUT", file=folder) from None
 
 
 @command("export")
@@ -19,7 +30,8 @@ def _add_export(subparsers):
     p.add_argument("--format", dest="fmt", choices=("csv", "npz", "json"), default=None,
                    help="file format (default: from the suffix of -o, else csv)")
     p.add_argument("-o", "--output", type=Path, default=None, metavar="OUT",
-                   help="output file (default RESULT_DIR/plan_<RATE>hz.<format>)")
+                   help="output file (default RESULT_DIR.export/plan_<RATE>hz.<format>, a folder beside the "
+                        "result: the result folder itself is never written to)")
     p.set_defaults(run=_run_export)
     return p
 
@@ -31,7 +43,12 @@ def _run_export(args) -> int:
     res = load_result(args.result)
     fmt = args.fmt or (args.output.suffix.lstrip(".").lower() if args.output is not None
                        and args.output.suffix.lstrip(".").lower() in ("csv", "npz", "json") else "csv")
-    out = args.output if args.output is not None else Path(args.result) / f"plan_{args.rate:g}hz.{fmt}"
+    if args.output is not None:
+        out = args.output
+    else:
+        folder = derived_folder(args.result, "export")
+        _make_folder(folder)
+        out = folder / f"plan_{args.rate:g}hz.{fmt}"
     path = write_export(res, out, args.rate, fmt)
     print(f"plan at {args.rate:g} Hz written to {path}")
     return 0

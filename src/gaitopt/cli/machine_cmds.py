@@ -75,6 +75,16 @@ def _other_tables(path: Path) -> list:
     return [k for k in doc if k != "machine"]
 
 
+def _checked_text(path: Path) -> str:
+    """The top-level keys of the problem file checked, in file order: ``name, [machine], [gait], ...``
+    (tables bracketed; ``machine = "file"`` is the [machine] table of that file)."""
+    import tomllib
+
+    with open(path, "rb") as f:
+        doc = tomllib.load(f)
+    return ", ".join(f"[{k}]" if isinstance(v, dict) or k == "machine" else k for k, v in doc.items())
+
+
 # --------------------------------------------------------------------------- check
 
 @command("check")
@@ -85,6 +95,9 @@ def _add_check(subparsers):
                     "masses, centre of mass, gravity, legs and joints with their limits, inertias. "
                     "For a problem file the rest of the problem is validated too.")
     p.add_argument("file", type=Path, metavar="FILE", help="a .toml problem or machine file, or a .urdf")
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a value of the file by its dotted key, as solve does (e.g. gait.speed=0.2); "
+                        "a machine file takes machine.* keys")
     p.set_defaults(run=_run_check)
     return p
 
@@ -97,19 +110,50 @@ def _run_check(args) -> int:
         others = _other_tables(path) if path.suffix.lower() == ".toml" and path.is_file() else []
     except (ValueError, UnicodeDecodeError, RecursionError):  # malformed TOML: the reader reports it
         others = []
+    overrides = list(args.overrides)
+    if overrides and not others:
+        machine = _machine_with_overrides(path, overrides)
+    else:
+        machine = None
     problem = None
     if others:
         from ..optimize.problem import load_problem
 
-        problem = load_problem(path)
-    machine = getattr(problem, "machine", None) or load_machine(path)
+        problem = load_problem(path, overrides) if overrides else load_problem(path)
+    machine = machine or getattr(problem, "machine", None) or load_machine(path)
     console = make_console()
     _machine_summary(console, machine, path)
     if others:
         console.print()
         console.print(problem.describe(), markup=False, highlight=False)
-        console.print(f"problem: valid ({', '.join('[' + k + ']' for k in others)} checked)", markup=False)
+        console.print(f"problem: valid ({_checked_text(path)} checked"
+                      + (f"; with {len(overrides)} --set override{'s' if len(overrides) > 1 else ''}"
+                         if overrides else "") + ")", markup=False)
     return 0
+
+
+def _machine_with_overrides(path: Path, overrides: list):
+    """The machine of a machine file (TOML) with ``machine.*`` overrides applied; other files refuse --set."""
+    import tomllib
+
+    from ..errors import ProblemFileError
+    from ..machine.load import load_machine, resolve_machine
+    from ..optimize.problem import apply_overrides
+
+    if path.suffix.lower() != ".toml":
+        raise ProblemFileError("--set applies to the keys of a TOML problem or machine file, not to a "
+                               f"{path.suffix or 'extensionless'} file; write the machine as a problem file's "
+                               "[machine] table (machine.urdf = ...) to override its keys", file=path)
+    load_machine(path)  # the file as it is: its own errors first, named as usual
+    for item in overrides:
+        key = item.split("=", 1)[0].strip()
+        if key.split(".")[0] != "machine":
+            raise ProblemFileError(f"a machine file takes --set machine.* keys only, got {key!r}; the other keys "
+                                   "belong to a problem file", file=path, key=key)
+    with open(path, "rb") as f:
+        raw = tomllib.load(f)
+    raw = apply_overrides(raw, overrides, path)
+    return resolve_machine(raw["machine"], path)
 
 
 # --------------------------------------------------------------------------- export-urdf
@@ -132,9 +176,11 @@ def _run_export_urdf(args) -> int:
 
     from ..machine.urdf_writer import machine_to_urdf
 
-    text = machine_to_urdf(load_machine(args.file))
+    machine = load_machine(args.file)
+    text = machine_to_urdf(machine)
     if args.output in (None, "-"):
         sys.stdout.write(text if text.endswith("\n") else text + "\n")
     else:
         write_atomic(args.output, text)
+        print(f"machine {machine.name} ({machine.n_legs} legs) written as URDF to {args.output}")
     return 0

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from .core import command
+from .core import command, derived_folder
 
 
 @command("simulate")
@@ -15,8 +15,9 @@ def _add_simulate(subparsers):
                     "cycles with the planned driving forces plus a joint PD on the planned motion. Report the "
                     "distance walked against the planned one, body height and attitude errors, stance-foot "
                     "slip, the PD's share of the torque and whether it fell; write simulation.json and "
-                    "tracking.png to RESULT_DIR/simulation (or --out). Exit 0 when it walked at least 90 %% of "
-                    "the planned distance (and turned 90 %% of a planned turn; on the spot the turn only) without "
+                    "tracking.png to RESULT_DIR.simulation/, a folder beside the result (or --out). Exit 0 when it "
+                    "walked at least 90 % of the planned distance (and turned 90 % of a planned turn; on the spot "
+                    "the turn only) without "
                     "falling, 1 otherwise. Needs mujoco: pip install 'gaitopt[sim]'.")
     p.add_argument("result", type=Path, metavar="RESULT_DIR")
     p.add_argument("--cycles", type=int, default=None, metavar="N",
@@ -27,7 +28,8 @@ def _add_simulate(subparsers):
                    help="joint damping [N m s/rad] (default 0.05 s * KP)")
     p.add_argument("--effort-limited", action="store_true", help="clamp the motors to the joints' effort limits")
     p.add_argument("--out", type=Path, default=None, metavar="DIR",
-                   help="where to write the report (default RESULT_DIR/simulation)")
+                   help="where to write the report (default RESULT_DIR.simulation/, beside the result: the "
+                        "result folder itself is never written to)")
     p.set_defaults(run=_run_simulate)
     return p
 
@@ -65,7 +67,7 @@ def _run_simulate(args) -> int:
         raise GaitoptError(str(e), file=args.result) from None
     model = {**{f"{k}_error": v for k, v in inertia_errors(sim).items()},
              "inverse_dynamics_error": float(inverse_dynamics_errors(sim, res).max())}
-    out = save_replay(rep, args.out if args.out is not None else args.result / "simulation",
+    out = save_replay(rep, args.out if args.out is not None else derived_folder(args.result, "simulation"),
                       extra={"result": str(args.result), "model": model})
     print(f"{args.result}: {rep.summary_line()} (report in {out})")
     if not rep.walked:

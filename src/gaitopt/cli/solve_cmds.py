@@ -1,17 +1,26 @@
 """The ``solve``, ``analyze`` and ``plot`` commands."""
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
-from .core import command, interrupted, native_call
+from .core import command, console as make_console, interrupted, native_call
 
 
 # --------------------------------------------------------------------------- solve, analyze, plot
 
-def _add_problem_args(p):
+#: The default result folder of each command, as its --out help gives it.
+OUT_HELP = {
+    "solve": "result folder (default results/<name>/, <name> the problem's name; with --set "
+             "results/<name>-<6 hex digits>/, a hash of the overrides, so that other values never overwrite it)",
+    "analyze": "result folder (default results/<name>_nominal/, <name> the problem's name; with --set "
+               "results/<name>-<6 hex digits>_nominal/, a hash of the overrides)",
+}
+
+
+def _add_problem_args(p, command):
     p.add_argument("problem", type=Path, metavar="PROBLEM", help="a problem .toml file")
-    p.add_argument("--out", type=Path, default=None, metavar="DIR",
-                   help="result folder (default results/<problem name>/)")
+    p.add_argument("--out", type=Path, default=None, metavar="DIR", help=OUT_HELP[command])
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                    help="override a value of the problem file by its dotted key, e.g. gait.speed=0.2")
     p.add_argument("--no-plots", action="store_true", help="write trajectory.csv and summary.json only")
@@ -62,7 +71,7 @@ def _add_solve(subparsers):
         "solve", help="optimise the body motion of a gait program (IPOPT)",
         description="Find the body trajectory minimising the integral of the optimal criterion J* "
                     "of the force distribution, and write the result folder.")
-    _add_problem_args(p)
+    _add_problem_args(p, "solve")
     p.add_argument("--quiet", action="store_true", help="no progress display")
     p.set_defaults(run=_run_solve)
     return p
@@ -74,7 +83,7 @@ def _add_analyze(subparsers):
         "analyze", help="evaluate the nominal program without optimising",
         description="Evaluate the nominal gait program (the first problem of dynamics) and write the "
                     "same kind of result folder as solve.")
-    _add_problem_args(p)
+    _add_problem_args(p, "analyze")
     p.set_defaults(run=_run_analyze)
     return p
 
@@ -82,8 +91,12 @@ def _add_analyze(subparsers):
 @command("plot")
 def _add_plot(subparsers):
     p = subparsers.add_parser("plot", help="redraw the plots of a result folder",
-                              description="Redraw the plots, the animation and report.html of RESULT_DIR.")
+                              description="Redraw the plots, the animation and report.html of RESULT_DIR (in "
+                                          "place, or into --out DIR, leaving RESULT_DIR as it is).")
     p.add_argument("result", type=Path, metavar="RESULT_DIR")
+    p.add_argument("--out", type=Path, default=None, metavar="DIR",
+                   help="write the plots, the animation and report.html there instead (created if missing; "
+                        "default RESULT_DIR itself)")
     p.add_argument("--no-animation", action="store_true", help="skip the GIF")
     _add_output_args(p)
     p.set_defaults(run=_run_plot)
@@ -111,11 +124,13 @@ def _checked_output(path) -> Path:
     """Recover an interrupted replacement of ``path`` (saying so on stderr), then check it can be written."""
     import sys
 
-    from ..results.files import check_output_dir, recover
+    from ..results.files import check_output_dir, clean_partials, recover
 
     note = recover(path)
     if note:
         print(f"gaitopt: note: {note}", file=sys.stderr)
+    for p in clean_partials(path):
+        print(f"gaitopt: note: removed {p}, left by an interrupted write of {path}", file=sys.stderr)
     check_output_dir(path)
     return path
 
@@ -137,15 +152,13 @@ def _print_solution(console, sol) -> None:
               if sol.nominal_integral else f"{J:.6g}")
     worst = head.get("worst_friction_usage")
     if worst:
-        t.add_row("worst friction-cone usage", f"{worst['value']:.3f} (leg {worst['leg']}, t={worst['time']:.3g} s)")
+        t.add_row("worst friction-cone usage", _friction_text(res, worst))
     if sol.dense is not None:
         d = sol.dense
         t.add_row("between the nodes", f"{'holds' if d.holds else 'FAILS'} ({d.samples} instants per interval, "
                                        f"tolerance {d.tol:g}); dense integral of J* {d.integral_J:.6g}")
         for item in d.items:
-            t.add_row(f"  {item.name}", f"worst {item.value:.4g} {item.unit} ({item.where}, t={item.time:.3g} s), "
-                                        f"{'excess' if item.excess > 0 else 'margin'} {abs(item.excess):.3g} {item.unit}"
-                                        + ("" if item.holds else "  VIOLATED"))
+            t.add_row(f"  {item.name}", _item_text(item))
     free = res.summary.get("free")
     if free:  # free footholds and phase durations: the values the optimiser chose
         if "durations" in free:
@@ -179,6 +192,40 @@ def _print_solution(console, sol) -> None:
     console.print(g)
 
 
+def _quantity(value, unit, fmt=".4g") -> str:
+    """``"0.365"`` or ``"10.8 N"``: a number with its unit, none for a ratio (no dangling space)."""
+    return f"{value:{fmt}}" + (f" {unit}" if unit else "")
+
+
+def _item_text(item) -> str:
+    """A dense-check item in the solve table: worst value, where and when, margin or excess."""
+    if not math.isfinite(item.value):  # a stance foot that pulls: no friction cone holds it
+        return f"worst: {item.note or 'infinite'} ({item.where}, t={item.time:.3g} s)" + \
+            ("" if item.holds else "  VIOLATED")
+    return (f"worst {_quantity(item.value, item.unit)} ({item.where}, t={item.time:.3g} s), "
+            f"{'excess' if item.excess > 0 else 'margin'} {_quantity(abs(item.excess), item.unit, '.3g')}"
+            + ("" if item.holds else "  VIOLATED"))
+
+
+def _friction_text(res, worst) -> str:
+    """The worst friction-cone usage at the nodes; a foot that pulls (usage infinite) by its normal force."""
+    if math.isfinite(worst["value"]):
+        return f"{worst['value']:.3f} (leg {worst['leg']}, t={worst['time']:.3g} s)"
+    import numpy as np
+
+    k = int(np.argmin(np.abs(res.time - worst["time"])))
+    fn = float(res.normal_force[k, res.machine.leg_index(worst["leg"])])
+    return f"leg {worst['leg']} pulls, F_n = {fn:.3g} N (t={worst['time']:.3g} s): outside every friction cone"
+
+
+def _passes(bad) -> str:
+    """How a failed dense-check item passes its bound, for the one-line error."""
+    if not math.isfinite(bad.value):
+        return f"{bad.name}: {bad.note or 'infinite'} at t={bad.time:.4g} s ({bad.where})"
+    return (f"{bad.name} passes its bound by {_quantity(bad.excess, bad.unit, '.3g')} at t={bad.time:.4g} s "
+            f"({bad.where})")
+
+
 def _run_solve(args) -> int:
     from rich.console import Console
 
@@ -197,17 +244,16 @@ def _run_solve(args) -> int:
     if interrupted():  # IPOPT's callback turned Ctrl-C into a status
         raise KeyboardInterrupt
     sol = _with_nominal_profile(sol)
-    console = Console()
+    console = make_console()  # wide without a terminal: logs get whole lines
     _print_solution(console, sol)
     if not sol.success:
-        console.print(sol.report(), markup=False, highlight=False)
+        console.print(sol.report(), markup=False, highlight=False, soft_wrap=True)
         first = sol.violations[0] if sol.violations else None
-        where = (f"; worst: {first['what']} violated by {first['amount']:.3g} {first.get('unit', '')} at "
+        where = (f"; worst: {first['what']} violated by {_quantity(first['amount'], first.get('unit'), '.3g')} at "
                  f"t={first['time']:.4g} s" if first else "")
         if not first and sol.dense is not None and not sol.dense.holds:
             bad = sol.dense.violations[0]
-            where = (f"; it holds at its points but not between them: {bad.name} passes its bound by "
-                     f"{bad.excess:.3g} {bad.unit} at t={bad.time:.4g} s ({bad.where})")
+            where = f"; it holds at its points but not between them: {_passes(bad)}"
         raise SolveError(f"{problem.name}: no valid result ({sol.status}){where}; nothing was written")
     out = sol.result.save(out, plots=not args.no_plots, plot_options=_plot_options(args))
     print(f"result written to {out}", flush=True)  # one line, never wrapped (logs, scripts)
@@ -276,8 +322,6 @@ def _with_nominal_profile(sol):
 
 
 def _run_analyze(args) -> int:
-    from rich.console import Console
-
     from ..optimize.problem import load_problem
     from ..optimize.solver import analyze
 
@@ -288,11 +332,11 @@ def _run_analyze(args) -> int:
     if interrupted():
         raise KeyboardInterrupt
     sol = _with_nominal_profile(sol)
-    console = Console()
+    console = make_console()  # wide without a terminal: logs get whole lines
     _print_solution(console, sol)
     if sol.violations:
         console.print("the nominal program violates constraints:", markup=False)
-        console.print(sol.report(), markup=False, highlight=False)
+        console.print(sol.report(), markup=False, highlight=False, soft_wrap=True)
     out = sol.result.save(out, plots=not args.no_plots, plot_options=_plot_options(args))
     print(f"result written to {out}", flush=True)  # one line, never wrapped (logs, scripts)
     return 0
@@ -303,6 +347,22 @@ def _run_plot(args) -> int:
     from ..results.result import load_result
 
     res = load_result(args.result)
-    for p in write_outputs(res, args.result, **_plot_options(args)):
+    out = args.result if args.out is None else _plot_folder(args.out, args.result)
+    for p in write_outputs(res, out, **_plot_options(args)):
         print(p)
     return 0
+
+
+def _plot_folder(out: Path, result: Path) -> Path:
+    """``--out`` of ``plot``: a folder (made if missing) that is not the result itself and holds no other result."""
+    from ..errors import GaitoptError
+
+    if out.exists() and not out.is_dir():
+        raise GaitoptError("exists and is not a directory", file=out)
+    if out.exists() and out.resolve() != result.resolve() and (out / "summary.json").exists():
+        raise GaitoptError("holds another result; redrawing into it would mix two results' plots", file=out)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise GaitoptError(f"cannot create the folder ({e.strerror})", file=out) from None
+    return out

@@ -29,6 +29,7 @@ def _run_verify(args) -> int:
     from ..errors import GaitoptError, SolveError
     from ..results.checks import dense_check
     from ..results.result import load_result
+    from .solve_cmds import _passes
 
     if args.samples < 1:
         raise GaitoptError(f"--samples must be an integer >= 1, got {args.samples}")
@@ -40,6 +41,5 @@ def _run_verify(args) -> int:
     print(check.report())
     if not check.holds:
         worst = check.violations[0]
-        raise SolveError(f"{args.result}: the plan does not hold between its nodes: {worst.name} at "
-                         f"t={worst.time:.4g} s ({worst.where}) passes its bound by {worst.excess:.3g} {worst.unit}")
+        raise SolveError(f"{args.result}: the plan does not hold between its nodes: {_passes(worst)}")
     return 0

@@ -63,6 +63,8 @@ class CheckItem:
     time : float
         The instant [s].
     holds : bool
+    note : str
+        What a value cannot say (a pulling foot's friction usage is infinite: ``"pulls, F_n = -3.2 N"``).
     """
 
     name: str
@@ -74,12 +76,16 @@ class CheckItem:
     where: str
     time: float
     holds: bool
+    note: str = ""
 
     def describe(self) -> str:
         state = "holds" if self.holds else "VIOLATED"
-        return (f"{self.name}: worst {self.value:.4g} {self.unit} ({self.where}, t={self.time:.4g} s) against "
-                f"{self.bound:.4g} {self.unit}: {'excess' if self.excess > 0 else 'margin'} "
-                f"{abs(self.excess):.3g} {self.unit}, {state}")
+        u = f" {self.unit}" if self.unit else ""  # a usage has no unit: no dangling space
+        if not np.isfinite(self.value):  # a stance foot that pulls: outside every friction cone
+            return (f"{self.name}: {self.note or 'infinite'} ({self.where}, t={self.time:.4g} s): outside every "
+                    f"friction cone, {state}")
+        return (f"{self.name}: worst {self.value:.4g}{u} ({self.where}, t={self.time:.4g} s) against "
+                f"{self.bound:.4g}{u}: {'excess' if self.excess > 0 else 'margin'} {abs(self.excess):.3g}{u}, {state}")
 
 
 @dataclass(frozen=True)
@@ -104,7 +110,7 @@ class DenseCheck:
     def to_dict(self) -> dict:
         return {"holds": self.holds, "samples_per_interval": self.samples, "tol": self.tol,
                 "instants": self.n_instants, "integral_J": self.integral_J,
-                "items": [asdict(i) for i in self.items]}
+                "items": [{k: v for k, v in asdict(i).items() if k != "note" or v} for i in self.items]}
 
     def report(self) -> str:
         head = (f"dense check ({self.samples} instants per interval, {self.n_instants} in all, tolerance "
@@ -117,9 +123,9 @@ def _argmax(a):
     return np.unravel_index(int(np.argmax(a)), a.shape)
 
 
-def _item(name, value, bound, excess, allowance, unit, where, time):
+def _item(name, value, bound, excess, allowance, unit, where, time, note=""):
     return CheckItem(name, float(value), float(bound), float(excess), float(allowance), unit, where, float(time),
-                     bool(excess <= allowance + 1e-12 * max(1.0, abs(bound))))
+                     bool(excess <= allowance + 1e-12 * max(1.0, abs(bound))), note)
 
 
 def _trapezoid(d) -> float:
@@ -163,8 +169,8 @@ def dense_check(result, samples: int = 10, tol: float = 0.01, dense_result=None)
     T = d.n_nodes
     items, rows = [], []  # rows: per check, the (T,) excess over the allowance (> 0: the bound is passed)
 
-    def add(name, value, bound, excess, allowance, unit, where, k, row_excess):
-        items.append(_item(name, value, bound, excess, allowance, unit, where, d.time[k]))
+    def add(name, value, bound, excess, allowance, unit, where, k, row_excess, note=""):
+        items.append(_item(name, value, bound, excess, allowance, unit, where, d.time[k], note))
         rows.append(row_excess)
 
     # friction and normal force (stance feet)
@@ -172,7 +178,8 @@ def dense_check(result, samples: int = 10, tol: float = 0.01, dense_result=None)
     usage = d.friction_usage(mu)
     k, j = _argmax(usage)
     add("friction", usage[k, j], 1.0, usage[k, j] - 1.0, tol, "", legs[j], k,
-        np.nanmax(np.where(np.isnan(usage), -np.inf, usage), axis=1) - 1.0 - tol)
+        np.nanmax(np.where(np.isnan(usage), -np.inf, usage), axis=1) - 1.0 - tol,
+        f"pulls, F_n = {d.normal_force[k, j]:.3g} N" if np.isinf(usage[k, j]) else "")
     fn = np.where(d.stance, d.normal_force, np.inf)
     k, j = np.unravel_index(int(np.argmin(fn)), fn.shape)
     Mg = m.total_mass * float(np.linalg.norm(m.gravity))

@@ -134,6 +134,71 @@ def _fsync_dir(path: Path):
         os.close(fd)
 
 
+#: The owner record inside a result folder being written (``.<name>.<random>.partial``): pid and host.
+OWNER_FILE = ".gaitopt-writer.json"
+#: A partial folder without an owner record is taken as abandoned once it is this old [s] (a writer records
+#: itself right after creating the folder; older gaitopt versions wrote no record).
+UNOWNED_STALE_AFTER = 600.0
+
+
+def make_partial(tmp: Path) -> Path:
+    """Create the hidden folder ``tmp`` a result is written into and record its writer (pid and host) there,
+    so that a later write of the same result can tell an abandoned one (:func:`clean_partials`)."""
+    tmp = Path(tmp)
+    tmp.mkdir()  # unlike mkdtemp, honours the umask
+    write_text(tmp / OWNER_FILE, json.dumps({"pid": os.getpid(), "host": socket.gethostname()}) + "\n")
+    return tmp
+
+
+def _partials(target: Path) -> list:
+    """The hidden ``.<name>.<12 hex>.partial`` folders of writes of ``target``."""
+    import re
+
+    pattern = re.compile(re.escape(f".{target.name}.") + r"[0-9a-f]{12}\.partial")
+    try:
+        names = os.listdir(target.parent)
+    except OSError:
+        return []
+    return [target.parent / n for n in names if pattern.fullmatch(n)]
+
+
+def clean_partials(target) -> list:
+    """Remove the partial folders of ``target`` that an interrupted write left (a kill during a first write,
+    which no journal covers); returns their paths.
+
+    A partial folder is abandoned when its writer (the owner record of :func:`make_partial`) is not a live
+    process of this host, or, without a record, when it has not changed for :data:`UNOWNED_STALE_AFTER`
+    seconds. The folders of live writers, of this process and of other hosts are left alone.
+    """
+    import time
+
+    target = Path(os.path.abspath(target))
+    removed = []
+    for p in _partials(target):
+        if not p.is_dir() or p.is_symlink():
+            continue
+        try:
+            owner = json.loads((p / OWNER_FILE).read_text(encoding="utf-8"))
+        except (OSError, ValueError):
+            owner = None
+        if isinstance(owner, dict):
+            pid, host = owner.get("pid"), owner.get("host")
+            if host != socket.gethostname() or pid == os.getpid() or _alive(pid, host):
+                continue
+        else:
+            try:
+                if time.time() - p.stat().st_mtime < UNOWNED_STALE_AFTER:
+                    continue
+            except OSError:
+                continue
+        shutil.rmtree(p, ignore_errors=True)
+        if not p.exists():
+            removed.append(p)
+    if removed:
+        _fsync_dir(target.parent)
+    return removed
+
+
 def journal_path(target: Path) -> Path:
     """The journal of an in-progress replacement of the result folder ``target``."""
     return target.parent / f".{target.name}.replacing.json"
@@ -152,6 +217,7 @@ def move_into_place(tmp: Path, target: Path):
     """
     target, tmp = Path(target), Path(tmp)
     parent = target.parent
+    (tmp / OWNER_FILE).unlink(missing_ok=True)  # the writer's record stays out of the result
     if not target.exists():
         os.rename(tmp, target)
         COMMITTED.append(str(target))
@@ -244,7 +310,8 @@ def _alive(pid, host) -> bool:
 def check_output_dir(directory, overwrite: bool = True) -> Path:
     """Check that a result folder can be written at ``directory`` (before any work is done).
 
-    An interrupted replacement of it is recovered first (:func:`recover`). The place
+    An interrupted replacement of it is recovered first (:func:`recover`), and the partial folders that
+    interrupted writes of it left are removed (:func:`clean_partials`). The place
     must be a missing path or a gaitopt result folder (an empty folder too), and
     its nearest existing parent a directory where a folder can be created (tried
     with a hidden probe folder, removed at once).
@@ -265,6 +332,7 @@ def check_output_dir(directory, overwrite: bool = True) -> Path:
         raise GaitoptError("a folder name cannot hold a NUL character", file=repr(os.fspath(directory)))
     target = Path(os.path.abspath(directory))
     recover(target)
+    clean_partials(target)
     if target.exists() or target.is_symlink():
         if not target.is_dir():
             raise GaitoptError("exists and is not a directory", file=target)

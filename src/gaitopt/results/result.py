@@ -423,7 +423,8 @@ class Result:
             return self._write(tmp, target, columns, document, plots, plot_options)
 
     def _write(self, tmp, target, columns, document, plots, plot_options=None) -> Path:
-        tmp.mkdir()  # unlike mkdtemp, honours the umask
+        from .files import make_partial  # honours the umask; records its writer, so that an abandoned one is
+        make_partial(tmp)                # cleaned by a later write (files.clean_partials)
         try:
             write_csv(tmp / TRAJECTORY_FILE, columns)
             if plots:
