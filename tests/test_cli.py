@@ -481,3 +481,69 @@ def test_long_values_are_cut_in_error_messages(tmp_path, capsys):
     assert shorten("short words stay") == "short words stay"
     long = " ".join(["word"] * 2000)
     assert len(shorten(long)) < 3100 and "[9999 characters in all]" in shorten(long)
+
+
+def _tree(folder: Path) -> dict:
+    return {p.relative_to(folder).as_posix(): p.read_bytes() for p in sorted(folder.rglob("*")) if p.is_file()}
+
+
+def test_derived_outputs_go_beside_the_result_never_into_it(tmp_path, capsys, monkeypatch):
+    """export and simulate (without -o / --out) and plot --out leave a (committed) result folder as it was."""
+    import shutil
+
+    monkeypatch.chdir(tmp_path)
+    result = Path("results") / "hexapod_tripod"
+    shutil.copytree(ROOT / result, tmp_path / result)
+    before = _tree(tmp_path / result)
+    code, out, err = run(capsys, "export", result, "--rate", "20")
+    assert code == 0 and err == ""
+    assert out == "plan at 20 Hz written to results/hexapod_tripod.export/plan_20hz.csv\n"
+    assert len((tmp_path / "results/hexapod_tripod.export/plan_20hz.csv").read_text().splitlines()) == 1 + 21
+    code, out, err = run(capsys, "export", result, "--rate", "10", "--format", "json")
+    assert code == 0 and (tmp_path / "results/hexapod_tripod.export/plan_10hz.json").is_file()
+    code, out, err = run(capsys, "plot", result, "--no-animation", "--format", "svg", "--out", "results/redrawn")
+    assert code == 0 and err == "" and out.split() == [f"results/redrawn/{n}" for n in (
+        "force_profiles.svg", "foot_reactions.svg", "gait_diagram.svg", "body_motion.svg", "cost_profile.svg",
+        "report.html")]
+    shutil.copytree(ROOT / result, tmp_path / "results" / "other")
+    code, out, err = run(capsys, "plot", result, "--out", "results/other")  # no result's plots into another one
+    assert code == 2
+    assert_one_line_error(err, "results/other", "holds another result")
+    assert _tree(tmp_path / result) == before
+    pytest.importorskip("mujoco")
+    code, out, err = run(capsys, "simulate", result, "--cycles", "1")
+    assert code == 0 and err == "" and "(report in results/hexapod_tripod.simulation)" in out
+    assert sorted(os.listdir(tmp_path / "results/hexapod_tripod.simulation")) == ["simulation.json", "tracking.png"]
+    assert _tree(tmp_path / result) == before  # nothing written into the result folder
+
+
+def test_readme_commands_write_only_where_git_ignores():
+    """Every file the README's command examples write is ignored by git (git status stays clean), and none
+    writes into the committed result folder."""
+    import re
+
+    text = (ROOT / "README.md").read_text()
+    block = text.split("## Using it", 1)[1].split("```sh", 1)[1].split("```", 1)[0]
+    lines = [line.split("#")[0].strip() for line in block.strip().splitlines()]
+    written = []
+    for line in lines:
+        words = line.split()
+        if words[:2] == ["gaitopt", "export"] or words[:2] == ["gaitopt", "simulate"]:
+            if "-o" not in words and "--out" not in words:
+                written.append(words[2].rstrip("/") + (".export/x.csv" if words[1] == "export" else ".simulation/x"))
+        if words[:2] == ["gaitopt", "analyze"]:
+            written.append("results/" + Path(words[2]).stem + "_nominal/x")
+        if words[:2] == ["gaitopt", "solve"]:
+            written.append("results/" + Path(words[2]).stem + "-abcdef/x")
+        if words[:2] == ["gaitopt", "plot"]:
+            assert "--out" in words, line  # redrawn elsewhere: the committed plots stay as solved
+        for flag in ("-o", "--out"):
+            if flag in words:
+                written.append(words[words.index(flag) + 1] + ("/x" if flag == "--out" else ""))
+    assert len(written) >= 5, written
+    assert not [w for w in written if w.startswith("results/hexapod_tripod/")]
+    out = subprocess.run(["git", "check-ignore", "--no-index", *written], cwd=ROOT, capture_output=True, text=True)
+    assert sorted(out.stdout.split()) == sorted(written), (written, out.stdout, out.stderr)
+    kept = subprocess.run(["git", "check-ignore", "--no-index", "results/hexapod_tripod/summary.json"], cwd=ROOT,
+                          capture_output=True, text=True)
+    assert kept.returncode == 1  # the committed result stays tracked

@@ -260,9 +260,12 @@ def test_export_at_controller_rate(solved, tmp_path):
         np.testing.assert_allclose(z[name][:-1], cols[name][:-1], rtol=1e-6, atol=1e-7, err_msg=name)
     js = run(["export", folders[0], "--rate", "5", "--format", "json"], tmp_path)
     assert js.returncode == 0, js.stderr
-    doc = json.loads((folders[0] / "plan_5hz.json").read_text())
+    beside = folders[0].with_name(folders[0].name + ".export")  # the default: beside the result, not in it
+    assert js.stdout.strip() == f"plan at 5 Hz written to {beside / 'plan_5hz.json'}"
+    doc = json.loads((beside / "plan_5hz.json").read_text())
     assert doc["n_rows"] == 6 and len(doc["columns"]["LM_tibia_gdf"]) == 6
-    (folders[0] / "plan_5hz.json").unlink()
+    assert not (folders[0] / "plan_5hz.json").exists()
+    shutil.rmtree(beside)
 
 
 @pytest.mark.parametrize("argv, words", [
