@@ -287,8 +287,8 @@ class _progress_printer:
 
 
 def _with_nominal_profile(sol):
-    """``sol`` whose result summary holds the nominal program's J* per node (``summary["nominal"]``,
-    drawn by the cost plot) and the problem's bounds (``summary["bounds"]``, drawn by the plots).
+    """``sol`` whose result summary holds the nominal program's J* per node and between the nodes
+    (``summary["nominal"]``, ``["dense"]`` at the plots' instants; drawn by the cost plot) and the problem's bounds (``summary["bounds"]``, drawn by the plots).
 
     The nominal program is the one :func:`gaitopt.optimize.solver.analyze` evaluates: the body on the
     program's own motion (level; turning, its own heading), the joints from the feet by inverse kinematics; its J* is
@@ -297,6 +297,8 @@ def _with_nominal_profile(sol):
     import dataclasses
 
     import numpy as np
+
+    from ..errors import GaitoptError
 
     res, prob = sol.result, sol.problem
     summary = dict(res.summary)
@@ -313,6 +315,15 @@ def _with_nominal_profile(sol):
         # the integral by the same node quadrature as Result.integral_J, so that the two compare
         summary["nominal"] = {"cost_density": [float(v) for v in J],
                               "integral_J": float(np.dot(J[:-1], np.diff(t)))}
+        try:  # between the nodes too, at the instants the plots draw (both sides of every switch)
+            from ..results.plots import PER_INTERVAL
+
+            between = rows.dense(per_interval=PER_INTERVAL)
+            if np.all(np.isfinite(between.cost_density)):
+                summary["nominal"]["dense"] = {"time": [float(v) for v in between.time],
+                                               "cost_density": [float(v) for v in between.cost_density]}
+        except GaitoptError:  # a nominal foot out of reach between the nodes: the node values alone
+            pass
     st = sol.problem.settings
     bounds = {"min_normal_force": float(st.min_normal_force), "body_height": [float(v) for v in st.height_bounds],
               "attitude": float(st.attitude_bound), "effort_limits": bool(st.effort_limits),

@@ -13,10 +13,10 @@ from .generators import box_inertial, cartesian_hexapod, hexapod, mixed_hexapod,
 from .load import load_machine
 from .model import Inertial, Joint, Leg, Link, Machine
 from .toml_io import dump_machine_toml, load_machine_toml, machine_from_table, machine_to_table
-from .urdf import example_robot_data_path, load_urdf, load_urdf_string
+from .urdf import example_robot_data_path, example_robot_data_root, load_urdf, load_urdf_string
 from .urdf_writer import machine_to_urdf
 
 __all__ = ["Inertial", "Joint", "Leg", "Link", "Machine", "load_machine", "load_urdf", "load_urdf_string",
            "machine_to_urdf", "machine_from_table", "machine_to_table", "dump_machine_toml", "load_machine_toml",
-           "example_robot_data_path", "hexapod", "cartesian_hexapod", "mixed_hexapod", "box_inertial",
+           "example_robot_data_path", "example_robot_data_root", "hexapod", "cartesian_hexapod", "mixed_hexapod", "box_inertial",
            "rod_inertial"]

@@ -34,7 +34,7 @@ _MOVING = ("revolute", "continuous", "prismatic")
 _UNSUPPORTED = ("floating", "planar")
 _SEPARATORS = "_-./: "
 
-__all__ = ["load_urdf", "load_urdf_string", "example_robot_data_path"]
+__all__ = ["load_urdf", "load_urdf_string", "example_robot_data_path", "example_robot_data_root"]
 
 
 # --------------------------------------------------------------------------- parsing

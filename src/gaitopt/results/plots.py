@@ -180,8 +180,30 @@ def _time_axis(ax, result):
         ax.set_xlim(result.time[0], result.time[-1])
 
 
+def _limit_groups(leg) -> list:
+    """``[(effort limit, [joint indices])]`` of a leg's finite effort limits, equal limits together."""
+    groups = []
+    for i, joint in enumerate(leg.joints):
+        e = joint.effort
+        if e is None or not np.isfinite(e) or e <= 0:
+            continue
+        for g in groups:
+            if abs(g[0] - e) <= 1e-9 * e and _unit(leg.joints[g[1][0]]) == _unit(joint):
+                g[1].append(i)
+                break
+        else:
+            groups.append((float(e), [i]))
+    return groups
+
+
 def force_profiles(result) -> Figure:
-    """GDF against time: one subplot per leg with its three joints, stance shaded, effort limits dashed.
+    """GDF against time: one subplot per leg with its three joints, stance shaded, effort limits marked.
+
+    The axes are scaled to the driving forces (the same scale for every leg, 1.2 times the largest
+    |GDF|), so that profiles far below their limits stay readable. An effort limit inside that range is
+    a dashed line (one grey line for joints sharing it, else in the joint's colour); a limit outside it is
+    written in the panel with the leg's peak as a share of it. Where the three joints of a leg share one
+    limit, the right-hand axis gives the GDF in % of it.
 
     Parameters
     ----------
@@ -191,29 +213,42 @@ def force_profiles(result) -> Figure:
     -------
     Figure
         N axes (legs in the machine's order), 3 curves each (joint 1..3, the
-        same colour in every panel), broken at jumps; the effort limits
-        ``+-effort`` as dashed lines in the joint's colour when the problem
-        bounds them; one legend.
+        same colour in every panel), broken at jumps; one legend.
     """
     machine, rows = result.machine, plot_rows(result)
     show_limits = bool(bounds(result).get("effort_limits", True))
     cut = switches(rows)
     fig = _figure(10.0, 1.2 + 1.35 * machine.n_legs)
     axes = fig.subplots(machine.n_legs, 1, sharex=True, squeeze=False)[:, 0]
+    peak = float(np.nanmax(np.abs(rows.gdf), initial=0.0))
+    top = 1.2 * peak if peak > 0 else 1.0
+    shared_line, any_line, off_scale = False, False, {}
+    labels = _joint_labels(machine)
     for j, (ax, leg) in enumerate(zip(axes, machine.legs)):
         _shade_stance(ax, rows, j)
-        lim = 0.0
         for i, joint in enumerate(leg.joints):
             ax.plot(*broken(rows.time, rows.gdf[:, j, i], cut), color=f"C{i}", lw=1.2,
                     label=f"{joint.name} [{_unit(joint)}]")
-            if show_limits and joint.effort is not None and np.isfinite(joint.effort):
-                lim = max(lim, joint.effort)
+        ax.set_ylim(-top, top)
+        groups = _limit_groups(leg) if show_limits else []
+        for lim, members in groups:
+            if lim <= top:  # in view: a dashed line
+                colour = "0.3" if len(members) > 1 else f"C{members[0]}"
+                shared_line |= len(members) > 1
+                any_line = True
                 for sign in (1, -1):
-                    ax.axhline(sign * joint.effort, color=f"C{i}", ls="--", lw=0.8, alpha=0.7,
-                               label=f"{joint.name} effort limit")
-        peak = float(np.nanmax(np.abs(rows.gdf[:, j]), initial=0.0))
-        if lim > 0:  # the limits in view
-            ax.set_ylim(-1.08 * max(peak, lim), 1.08 * max(peak, lim))
+                    ax.axhline(sign * lim, color=colour, ls="--", lw=0.9, alpha=0.8)
+            else:  # beyond the scale: said once for the figure, with the largest share of it reached
+                key = (round(lim, 9), _unit(leg.joints[members[0]]), tuple(members))
+                share = float(np.nanmax(np.abs(rows.gdf[:, j, members]), initial=0.0)) / lim
+                if key not in off_scale or share > off_scale[key][0]:
+                    off_scale[key] = (share, leg.name)
+        if len(groups) == 1 and len(groups[0][1]) == 3:  # one limit for the leg: the right axis in % of it
+            lim = groups[0][0]
+            right = ax.secondary_yaxis("right", functions=(lambda q, L=lim: 100.0 * q / L,
+                                                           lambda u, L=lim: u * L / 100.0))
+            right.set_ylabel("% of limit", fontsize=7)
+            right.tick_params(labelsize=7)
         units = sorted({_unit(jt) for jt in leg.joints})
         ax.set_ylabel(f"{leg.name}\nGDF [{', '.join(units)}]", fontsize=8)
         ax.axhline(0.0, color="0.6", lw=0.5, zorder=0)
@@ -221,11 +256,19 @@ def force_profiles(result) -> Figure:
         _time_axis(ax, result)
     axes[-1].set_xlabel("time [s]")
     handles = [Line2D([], [], color=f"C{i}", lw=1.2, label=lab) for i, lab in enumerate(_joint_labels(machine))]
-    if show_limits:
-        handles.append(Line2D([], [], color="0.3", ls="--", lw=0.8, label="effort limit (joint colour)"))
+    if any_line:
+        handles.append(Line2D([], [], color="0.3" if shared_line else "0.5", ls="--", lw=0.9,
+                              label="effort limit (grey: shared by the joints; else the joint's colour)"))
     handles.append(Patch(label="stance", **_STANCE))
     _legend(fig, handles)
-    fig.suptitle(title(result, "joint driving forces (GDF)"), fontsize=10)
+    note = ""
+    if off_scale:
+        parts = []
+        for (lim, unit, members), (share, where) in sorted(off_scale.items()):
+            names = "every joint" if len(members) == 3 else ", ".join(labels[i] for i in members)
+            parts.append(f"±{lim:.4g} {unit} ({names}; the peak is {100 * share:.0f} % of it, {where})")
+        note = "\neffort limits beyond the scale: " + "; ".join(parts)
+    fig.suptitle(title(result, "joint driving forces (GDF)") + note, fontsize=10)
     return fig
 
 
@@ -243,7 +286,9 @@ def foot_reactions(result) -> Figure:
         2N axes, row j = leg j; one legend.
     """
     machine, rows = result.machine, plot_rows(result)
-    fn, ft = rows.normal_force, rows.tangential_force
+    swing = ~np.asarray(rows.stance, dtype=bool)
+    fn = np.where(swing, np.nan, rows.normal_force)  # a swinging foot has no reaction: no line through it
+    ft = np.where(swing, np.nan, rows.tangential_force)
     if rows.mu is not None:
         usage, ulabel = rows.friction_usage(), f"friction usage |F_t| / (mu F_n), mu = {rows.mu:g}"
     else:
@@ -265,6 +310,8 @@ def foot_reactions(result) -> Figure:
         left.plot(*broken(rows.time, ft[:, j], cut), color="C1", lw=1.2, label="tangential |F_t|")
         if fmin is not None:
             left.axhline(float(fmin), label="min normal force", **_BOUND)
+        low = float(np.nanmin(np.concatenate([fn[:, j], ft[:, j]]), initial=0.0))
+        left.set_ylim(bottom=min(0.0, 1.05 * low))  # forces from zero: the bound and a pull in proportion
         left.set_ylabel(f"{leg.name}\nforce [N]", fontsize=8)
         right.plot(*broken(rows.time, usage[:, j], cut), color="C2", lw=1.2, label="friction usage")
         if rows.mu is not None:
@@ -369,16 +416,23 @@ def cost_profile(result) -> Figure:
     -------
     Figure
         One axes: J* of the result (broken at jumps) and, dashed, the nominal
-        program's J* at the nodes (``summary["nominal"]["cost_density"]``).
+        program's J* at the same instants (``summary["nominal"]["dense"]``; a summary
+        without it: at the nodes, ``summary["nominal"]["cost_density"]``).
     """
     rows = plot_rows(result)
     fig = _figure(9.0, 3.4)
     ax = fig.add_subplot()
     ax.plot(*broken(rows.time, rows.cost_density, switches(rows)), color="C0", lw=1.4, label="J*")
     handles = [Line2D([], [], color="C0", lw=1.4, label="J* (this result)")]
-    nominal = result.summary.get("nominal", {}).get("cost_density") \
-        if isinstance(result.summary.get("nominal"), dict) else None
-    if isinstance(nominal, list) and len(nominal) == result.n_nodes:
+    record = result.summary.get("nominal") if isinstance(result.summary.get("nominal"), dict) else {}
+    nominal = record.get("cost_density")
+    between = record.get("dense") if isinstance(record.get("dense"), dict) else {}
+    tn, Jd = between.get("time"), between.get("cost_density")
+    if isinstance(tn, list) and isinstance(Jd, list) and len(tn) == len(Jd) > 1:  # between the nodes too
+        Jd = np.array([np.nan if v is None else v for v in Jd], dtype=float)
+        ax.plot(*broken(np.asarray(tn, dtype=float), Jd), color="0.35", ls="--", lw=1.0, label="J* nominal")
+        handles.append(Line2D([], [], color="0.35", ls="--", lw=1.0, label="J* (nominal program)"))
+    elif isinstance(nominal, list) and len(nominal) == result.n_nodes:  # at the nodes alone (older results)
         Jn = np.array([np.nan if v is None else v for v in nominal], dtype=float)
         ax.plot(*broken(result.time, Jn, switches(result)), color="0.35", ls="--", marker=".", lw=1.0,
                 label="J* nominal")
