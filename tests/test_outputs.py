@@ -100,6 +100,12 @@ def test_summary_holds_nominal_profile_and_bounds(solved):
     h = np.diff(res.time)
     assert np.dot(nominal["cost_density"][:-1], h) == pytest.approx(nominal["integral_J"], rel=1e-12)
     assert nominal["integral_J"] > res.integral_J()
+    # between the nodes too, at the plots' instants: every phase to its end, both sides of every switch
+    dense = analyzed.dense(10)
+    assert nominal["dense"]["time"] == pytest.approx(dense.time.tolist(), abs=1e-12)
+    np.testing.assert_allclose(nominal["dense"]["cost_density"], dense.cost_density, rtol=1e-6)
+    t = np.asarray(nominal["dense"]["time"])
+    assert t[-1] == res.time[-1] and np.sum(t == 0.5) == 2  # the tripod's switch at 0.5 s: both sides
     assert res.summary["bounds"]["min_normal_force"] == 2.0
     lo, hi = res.summary["bounds"]["body_height"]
     assert hi - lo == pytest.approx(0.04)

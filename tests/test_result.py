@@ -354,14 +354,30 @@ def test_plots_structure():
         labels = [ln.get_label() for ln in _lines(ax) if "limit" not in ln.get_label()]
         assert labels == [f"{leg.joints[0].name} [N m]", f"{leg.joints[1].name} [N m]",
                           f"{leg.joints[2].name} [N]"]
-        for i, joint in enumerate(leg.joints):  # +-effort drawn for every joint with a limit
-            ys = sorted(ln.get_ydata()[0] for ln in _lines(ax, f"{joint.name} effort limit"))
-            assert ys == ([-joint.effort, joint.effort] if joint.effort else [])
+        top = ax.get_ylim()[1]  # the axes are scaled to the forces: 1.2 x the largest |GDF| of all legs
+        assert top == pytest.approx(1.2 * np.abs(r.gdf).max()) and ax.get_ylim()[0] == -top
+        for i, joint in enumerate(leg.joints):  # +-effort drawn for every joint whose limit is in view
+            ys = sorted(ln.get_ydata()[0] for ln in _lines(ax) if "limit" in ln.get_label()
+                        and joint.name in ln.get_label().split("limit of ")[1].split(", "))
+            assert ys == ([-joint.effort, joint.effort] if joint.effort and joint.effort <= top else [])
     y = np.asarray(_lines(fig.axes[3], f"{r.machine.legs[3].joints[2].name} [N]")[0].get_ydata(), float)
     np.testing.assert_array_equal(y, plots.broken(r.time, r.gdf[:, 3, 2], cut)[1])
     assert np.isnan(y).sum() == cut.sum() > 0  # a break at every stance switch, no ramp across it
+    limits = sorted({j.effort for leg in r.machine.legs for j in leg.joints if j.effort})
+    small = Result(**{**_fields(r), "gdf": np.asarray(r.gdf) * 0.1})  # far below every limit
+    fig = plots.force_profiles(small)
+    assert not [ln for ax in fig.axes for ln in _lines(ax) if "limit" in ln.get_label()]
+    assert "effort limits beyond the scale: " in fig.get_suptitle()
+    assert all(f"\u00b1{v:.4g} N" in fig.get_suptitle() for v in limits)
     fig = plots.foot_reactions(r)
     assert len(fig.axes) == 2 * N and len(fig.legends) == 1
+    for j in range(N):  # no force drawn while a foot swings (the line breaks), none missing in stance
+        for name in ("normal F_n", "tangential |F_t|"):
+            xs, ys = (np.asarray(a, float) for a in (_lines(fig.axes[2 * j], name)[0].get_xdata(),
+                                                     _lines(fig.axes[2 * j], name)[0].get_ydata()))
+            swinging = np.interp(xs, r.time, ~r.stance[:, j]) == 1
+            assert np.all(np.isnan(ys[swinging])) and swinging.any()
+            assert np.isfinite(ys).sum() == r.stance[:, j].sum()  # every stance row drawn
     assert _lines(fig.axes[1], "cone limit")[0].get_ydata()[0] == 1.0
     u = np.asarray(_lines(fig.axes[2 * 2 + 1], "friction usage")[0].get_ydata(), float)
     np.testing.assert_allclose(u, plots.broken(r.time, r.friction_usage()[:, 2], cut)[1], equal_nan=True)
@@ -380,10 +396,18 @@ def test_plots_structure():
     assert sorted(ln.get_ydata()[0] for ln in _lines(fig.axes[2], "height bound")) == [0.1, 0.15]
     assert _lines(fig.axes[3], "tilt bound")[0].get_ydata()[0] == 0.2
     np.testing.assert_allclose(_lines(fig.axes[3], "tilt")[0].get_ydata(), 0.0, atol=1e-12)  # yaw only
+    # the nominal program between the nodes: every phase to its end, broken at the switches
+    d = plots.plot_rows(r)
+    fig = plots.cost_profile(Result(**{**_fields(r), "summary": {"nominal": {
+        "cost_density": list(nominal := 1.5 * np.asarray(r.cost_density)),
+        "dense": {"time": [0.0, 0.25, 0.5, 0.5, 0.75, 1.0], "cost_density": [1.0, 2.0, 3.0, 4.0, 5.0, 6.0]}}}}))
+    line = _lines(fig.axes[0], "J* nominal")[0]
+    np.testing.assert_array_equal(line.get_xdata(), [0.0, 0.25, 0.5, 0.5, 0.5, 0.75, 1.0])
+    np.testing.assert_array_equal(line.get_ydata(), [1.0, 2.0, 3.0, np.nan, 4.0, 5.0, 6.0])
+    assert d is r  # no plan record: the node rows are drawn
     fig = plots.cost_profile(r)
     assert len(fig.axes) == 1 and len(_lines(fig.axes[0])) == 1
     assert f"{r.integral_J():.4g}" in fig.axes[0].get_title()
-    nominal = 1.5 * np.asarray(r.cost_density)
     fig = plots.cost_profile(Result(**{**_fields(r), "summary": {"nominal": {"cost_density": list(nominal)}}}))
     np.testing.assert_allclose(_lines(fig.axes[0], "J* nominal")[0].get_ydata(),
                                plots.broken(r.time, nominal, cut)[1], equal_nan=True)

@@ -237,7 +237,8 @@ def force_profiles(result) -> Figure:
                 shared_line |= len(members) > 1
                 any_line = True
                 for sign in (1, -1):
-                    ax.axhline(sign * lim, color=colour, ls="--", lw=0.9, alpha=0.8)
+                    ax.axhline(sign * lim, color=colour, ls="--", lw=0.9, alpha=0.8,
+                               label="effort limit of " + ", ".join(leg.joints[i].name for i in members))
             else:  # beyond the scale: said once for the figure, with the largest share of it reached
                 key = (round(lim, 9), _unit(leg.joints[members[0]]), tuple(members))
                 share = float(np.nanmax(np.abs(rows.gdf[:, j, members]), initial=0.0)) / lim
