@@ -438,6 +438,34 @@ def test_save_all_formats(result, tmp_path, fmt):
     assert leftovers(tmp_path) == []
 
 
+def test_gif_points_the_way_it_travels(tmp_path):
+    """The arrow on the ground lies along the body's displacement over a cycle; none for a turn on the spot."""
+    from gaitopt.results import animation
+
+    r = make_result(K=21, duration=2.0)  # 0.1 m/s along +x
+    D = animation._display_frame(r)
+    ts = np.linspace(0.0, 2.0, 5)
+    np.testing.assert_allclose(animation._travel(r, ts, D), np.tile([1.0, 0.0], (5, 1)), atol=1e-12)
+    np.testing.assert_allclose(D[0], [1.0, 0.0, 0.0], atol=1e-12)
+    fields = _fields(r)
+    yaw = np.linspace(0.0, 0.5, r.n_nodes)
+    spot = Result(**{**fields, "base_position": np.tile(r.base_position[0], (r.n_nodes, 1)),
+                     "base_rpy": np.stack([0 * yaw, 0 * yaw, yaw], axis=1)})
+    assert not np.any(animation._travel(spot, ts, animation._display_frame(spot))) and animation._turning(spot)
+    path = stick_figure_gif(r, tmp_path / "walk.gif", fps=2, width=400)
+    with Image.open(path) as im:
+        im.seek(1)
+        px = np.asarray(im.convert("RGB")).reshape(-1, 3).astype(int)
+    arrow = np.array([0xE6, 0x00, 0x7E])
+    moving = int(np.sum(np.abs(px - arrow).max(axis=1) < 40))
+    spot_gif = stick_figure_gif(spot, tmp_path / "spot.gif", fps=2, width=400)
+    with Image.open(spot_gif) as im:
+        im.seek(1)
+        px = np.asarray(im.convert("RGB")).reshape(-1, 3).astype(int)
+    legend = int(np.sum(np.abs(px - arrow).max(axis=1) < 40))
+    assert legend > 0 and moving > 2 * legend  # the arrow drawn, beside its legend entry; on the spot the entry only
+
+
 @pytest.mark.parametrize("machine", [machines.hexapod, lambda: machines.cartesian_hexapod(up="y")])
 def test_gif(tmp_path, machine):
     r = make_result(machine(), K=31, duration=3.0)

@@ -8,7 +8,8 @@ translates along it by q; the foot is ``Leg.foot`` in the third link's frame.
 The picture is a 3/4 perspective view in a display frame whose vertical is the
 result's ``up`` and whose first axis is the horizontal direction of travel; the
 ground (the plane through the world origin perpendicular to ``up``) is drawn as
-a grid, stance feet as filled dots, swing feet as open circles.
+a grid, stance feet as filled dots, swing feet as open circles, and a red arrow on the ground ahead of the
+body points the way it travels (its displacement over a gait cycle about each frame).
 """
 from __future__ import annotations
 
@@ -122,12 +123,40 @@ def _sample(result, n_frames):
             interp(result.q).reshape(n_frames, result.n_legs, 3), result.stance[k])
 
 
+def _travel(result, ts, D) -> np.ndarray:
+    """(F, 2) unit direction of travel in the display frame's ground plane at the frame times ``ts``: the
+    body's displacement over one gait cycle centred on the instant (clipped to the horizon), so that the
+    sway within a step does not turn the arrow; zeros where the body does not travel (a turn on the spot)."""
+    t, p = result.time, result.base_position @ D.T
+    gait = result.summary.get("problem", {}).get("tables", {}).get("gait", {}) \
+        if isinstance(result.summary.get("problem"), dict) else {}
+    cycle = gait.get("cycle_time") if isinstance(gait, dict) else None
+    half = 0.5 * (float(cycle) if isinstance(cycle, (int, float)) and cycle > 0 else max(result.duration, 1e-9))
+    out = np.zeros((len(ts), 2))
+    for f, tf in enumerate(ts):
+        a, b = max(t[0], tf - half), min(t[-1], tf + half)
+        if b <= a:
+            continue
+        d = np.array([np.interp(b, t, p[:, i]) - np.interp(a, t, p[:, i]) for i in range(2)])
+        if np.linalg.norm(d) > 1e-3 * (b - a):  # at least 1 mm/s: travelling
+            out[f] = d / np.linalg.norm(d)
+    return out
+
+
+def _turning(result) -> bool:
+    """Whether the body's heading changes by more than 0.05 rad over the horizon."""
+    yaw = np.unwrap(result.base_rpy[:, 2])
+    return bool(np.ptp(yaw) > 0.05) if len(yaw) else False
+
+
 def _nice_step(span) -> float:
     raw = max(span, 1e-6) / 8
     mag = 10 ** np.floor(np.log10(raw))
     return float(mag * min((1, 2, 5, 10), key=lambda m: abs(m * mag - raw)))
 
 
+#: Colour of the arrow of the direction of travel (none of the legs' C0..C9).
+ARROW = "#e6007e"
 #: Camera of each view: (elevation, azimuth) [deg] in the display frame (x = travel, z = up).
 VIEWS = {"3d": (25.0, -60.0), "side": (0.0, -90.0), "top": (90.0, -90.0)}
 
@@ -206,6 +235,9 @@ def stick_figure_gif(result, path, *, fps: float = 20, max_frames: int = 240, wi
     grid = [[ax.plot([], [], [], color="0.85", lw=0.6)[0] for _ in range(int(2 * h / step) + 2)] for h in half]
     body, = ax.plot([], [], [], color="k", lw=2.0)
     legs = [ax.plot([], [], [], color=f"C{j % 10}", lw=2.0)[0] for j in range(N)]
+    arrow = [ax.plot([], [], [], color=ARROW, lw=2.5, solid_capstyle="round")[0] for _ in range(3)]  # shaft, head
+    head_up = abs(elev) < 30.0  # seen from the side the head stands up, else it lies on the ground
+    travel = _travel(result, ts, D)
     feet_st, = ax.plot([], [], [], ls="", marker="o", ms=6, color="k")
     feet_sw, = ax.plot([], [], [], ls="", marker="o", ms=6, mfc="none", color="0.4")
     title = fig.suptitle("", fontsize=10)
@@ -214,7 +246,8 @@ def stick_figure_gif(result, path, *, fps: float = 20, max_frames: int = 240, wi
     handles = [Line2D([], [], color=f"C{j % 10}", lw=2.0, label=name) for j, name in enumerate(machine.leg_names)]
     handles += [Line2D([], [], ls="", marker="o", ms=6, color="k", label="stance foot"),
                 Line2D([], [], ls="", marker="o", ms=6, mfc="none", color="0.4", label="swing foot"),
-                Line2D([], [], color="k", lw=2.0, label="body")]
+                Line2D([], [], color="k", lw=2.0, label="body"),
+                Line2D([], [], color=ARROW, lw=2.5, marker=">", ms=7, label="direction of travel")]
     fig.legend(handles=handles, loc="center right", fontsize=8, frameon=False)
     name = result.summary.get("problem", {}).get("name") if isinstance(result.summary.get("problem"), dict) else None
     label = f"{name} ({machine.name})" if name else machine.name
@@ -241,7 +274,20 @@ def stick_figure_gif(result, path, *, fps: float = 20, max_frames: int = 240, wi
                 xy = np.empty((2, 2))
                 xy[:, d], xy[:, e] = at[n], (c[e] - half[e], c[e] + half[e])
                 line.set_data_3d(xy[:, 0], xy[:, 1], [0.0, 0.0])
-        title.set_text(f"{label}   t = {ts[f]:.2f} s")
+        u = travel[f]  # the arrow on the ground ahead of the body, along the direction of travel
+        if np.any(u):
+            u3 = np.array([u[0], u[1], 0.0])
+            side = np.array([0.0, 0.0, 1.0]) if head_up else np.array([-u[1], u[0], 0.0])
+            ground = np.array([c[0], c[1], 0.1 * reach if head_up else 0.0])  # standing: just above the ground
+            tail, tip = ground + 0.45 * reach * u3, ground + 0.9 * reach * u3
+            wings = [tip - 0.12 * reach * (u3 + sgn * 0.6 * side) for sgn in (1, -1)]
+            for line, (a, b) in zip(arrow, ((tail, tip), (wings[0], tip), (wings[1], tip))):
+                line.set_data_3d([a[0], b[0]], [a[1], b[1]], [a[2], b[2]])
+        else:
+            for line in arrow:
+                line.set_data_3d([], [], [])
+        title.set_text(f"{label}   t = {ts[f]:.2f} s" + ("" if np.any(u) else "   (turning on the spot)"
+                                                         if _turning(result) else ""))
 
     tmp = path.with_name(f".{path.stem}.partial{path.suffix or '.gif'}")
     try:

@@ -28,7 +28,7 @@ import numpy as np
 from ..errors import SweepError
 
 __all__ = ["rebuild_summary", "point_state", "point_name", "Tracker", "DirLock", "MANIFEST", "SUMMARY_CSV",
-           "POINT_JSON", "FAILED_JSON"]
+           "POINT_JSON", "FAILED_JSON", "USAGE_COLUMNS"]
 
 MANIFEST, SUMMARY_CSV, POINT_JSON, FAILED_JSON, LOCK = "sweep.json", "summary.csv", "point.json", "failed.json", \
     ".sweep.lock"
@@ -180,7 +180,11 @@ def rebuild_summary(directory) -> list:
 
     Columns: ``index``, ``point``, the swept keys, ``status``, ``success``, ``iterations``,
     ``wall_time`` [s], ``build_time`` [s, 0 when the solver was reused], ``integral_J``,
-    ``peak_gdf_max`` and ``peak_gdf_<joint>`` [N m or N], ``worst_friction_usage``, ``worst_friction_leg``.
+    ``peak_gdf_max`` and ``peak_gdf_<joint>`` [N m or N], ``worst_friction_usage``, ``worst_friction_leg``
+    (at the nodes), then from the dense check (between the nodes, :data:`USAGE_COLUMNS`): the usage of each
+    bound, value / limit (``usage_friction`` |F_t| / (mu F_n), ``usage_joint_velocity`` |dq| / limit,
+    ``usage_effort`` |Q| / limit, ``usage_tilt`` tilt / bound), each with the leg or joint where it peaks
+    (``..._at``), and ``min_normal_force`` [N].
     Points not done yet have status ``not done`` and empty figures. Each row dict also has
     ``status_kind`` (``solved``, ``failed``, ``not_done``), which is not written.
     """
@@ -215,7 +219,8 @@ def rebuild_summary(directory) -> list:
                        wall_time=solver.get("wall_time"), build_time=info.get("build_time"),
                        integral_J=head.get("integral_J"), peak_gdf_max=max(vals) if vals else None,
                        **{f"peak_gdf_{j}": v for j, v in peaks.items()},
-                       worst_friction_usage=worst.get("value"), worst_friction_leg=worst.get("leg"))
+                       worst_friction_usage=worst.get("value"), worst_friction_leg=worst.get("leg"),
+                       **_usages(doc))
         elif state == "failed":
             row.update(status=doc.get("status"), success=False, iterations=doc.get("iterations"),
                        wall_time=doc.get("wall_time"), build_time=doc.get("build_time"))
@@ -224,10 +229,32 @@ def rebuild_summary(directory) -> list:
         row["status_kind"] = state or "not_done"
         rows.append(row)
     cols = ["index", "point", *keys, "status", "success", "iterations", "wall_time", "build_time", "integral_J",
-            "peak_gdf_max", *[f"peak_gdf_{j}" for j in joints], "worst_friction_usage", "worst_friction_leg"]
+            "peak_gdf_max", *[f"peak_gdf_{j}" for j in joints], "worst_friction_usage", "worst_friction_leg",
+            *[c for name in USAGE_COLUMNS for c in (name, f"{name}_at")], "min_normal_force"]
     lines = [",".join(_cell(c) for c in cols)] + [",".join(_cell(r.get(c)) for c in cols) for r in rows]
     write_atomic(d / SUMMARY_CSV, "\n".join(lines) + "\n")
     return rows
+
+
+#: The usage columns of ``summary.csv`` and the dense-check item each is read from (value / bound).
+USAGE_COLUMNS = {"usage_friction": "friction", "usage_joint_velocity": "joint velocity", "usage_effort": "effort",
+                 "usage_tilt": "body tilt"}
+
+
+def _usages(doc: dict) -> dict:
+    """The usage of every bound in a point's dense check (value / bound, where), and its least normal force."""
+    dense = doc.get("dense_check") if isinstance(doc.get("dense_check"), dict) else {}
+    items = {i.get("name"): i for i in dense.get("items", []) if isinstance(i, dict)}
+    out = {}
+    for column, name in USAGE_COLUMNS.items():
+        item = items.get(name, {})
+        v, b = item.get("value"), item.get("bound")
+        ok = isinstance(v, (int, float)) and isinstance(b, (int, float)) and b > 0 and math.isfinite(v)
+        out[column] = abs(v) / b if ok else None
+        out[f"{column}_at"] = item.get("where") if ok else None
+    fn = items.get("normal force", {}).get("value")
+    out["min_normal_force"] = fn if isinstance(fn, (int, float)) else None
+    return out
 
 
 def _cell(v) -> str:

@@ -3,8 +3,16 @@
 - ``integral_J.png`` and ``peak_gdf.png`` (the largest peak GDF over the joints) against the swept
   parameter: a line for one key or zipped keys, a heatmap for two, for more one panel per key with the
   others marginalised (mean over the solved points and the min-max band);
-- ``peak_gdf_joints.png``: every joint, the maximum over the other keys;
+- ``peak_gdf_joints.png``: every joint, the maximum over the other keys, one panel per joint of the legs
+  (``coxa joints [N m]``);
+- ``limits.png``: how much of each bound the plan uses between its nodes (the dense check): friction
+  |F_t| / (mu F_n), joint velocity and effort against their limits, tilt against its bound, with the limit
+  at 1; the bounds a point reaches (binding) are marked;
 - ``feasibility.png``: solved, failed, not done.
+
+Line plots of values that cannot be negative start at zero (a 1 % change looks like one); heatmaps of a
+narrow range colour the % above the minimum on a scale of at least :data:`MIN_RELATIVE_SPAN` %. Driving
+forces carry the machine's units (N m for revolute joints, N for prismatic ones).
 
 Figures are :class:`matplotlib.figure.Figure` objects on the Agg canvas (no pyplot).
 """
@@ -19,9 +27,9 @@ import numpy as np
 
 from .folder import MANIFEST, rebuild_summary
 
-__all__ = ["plot_sweep", "figures", "PLOTS", "UNITS", "key_label", "colour_scale"]
+__all__ = ["plot_sweep", "figures", "PLOTS", "UNITS", "key_label", "colour_scale", "MIN_RELATIVE_SPAN"]
 
-PLOTS = ("integral_J.png", "peak_gdf.png", "peak_gdf_joints.png", "feasibility.png")
+PLOTS = ("integral_J.png", "peak_gdf.png", "peak_gdf_joints.png", "limits.png", "feasibility.png")
 _COLORS = {"solved": "tab:green", "failed": "tab:red", "not_done": "0.7"}
 _KINDS = ("solved", "failed", "not_done")
 
@@ -69,6 +77,8 @@ def key_label(key: str) -> str:
 
 #: A colour scale whose values span less than this fraction of their size shows the deviation in %.
 RELATIVE_BELOW = 0.1
+#: The least span [%] of such a relative colour scale: a 1 % range is coloured as 1 % of 10 %, not as 0 .. 100 %.
+MIN_RELATIVE_SPAN = 100 * RELATIVE_BELOW
 
 
 def colour_scale(Z):
@@ -137,8 +147,22 @@ def _line(ax, rows, key, column, label, keys, marginal):
     ax.set_xlabel(key_label(key) + (f" (zipped with {', '.join(others)})" if others and not marginal else ""))
     ax.set_ylabel(label)
     ax.grid(alpha=0.3)
+    _from_zero(ax, y)
     if bad or marginal:
         ax.legend(fontsize=8)
+
+
+def _from_zero(ax, y):
+    """A y axis from zero for values that cannot be negative (a 1 % change then looks like 1 %), with the
+    range of the values in the title."""
+    fin = np.asarray(y, dtype=float)
+    fin = fin[np.isfinite(fin)]
+    if fin.size == 0 or fin.min() < 0:
+        return
+    lo, hi = float(fin.min()), float(fin.max())
+    ax.set_ylim(0.0, 1.08 * hi if hi > 0 else 1.0)
+    if hi > 0:
+        ax.set_title(f"range {lo:.4g} .. {hi:.4g} ({100 * (hi - lo) / hi:.2g} % of the largest)", fontsize=9)
 
 
 def _heatmap(fig, ax, rows, keys, column, label):
@@ -150,6 +174,8 @@ def _heatmap(fig, ax, rows, keys, column, label):
             else np.nan
     C, suffix, (lo, hi) = colour_scale(Z)
     im = ax.imshow(C, origin="lower", aspect="auto", cmap="viridis", interpolation="nearest")
+    if suffix and np.any(np.isfinite(C)):  # relative: at least MIN_RELATIVE_SPAN %, so 1 % is no drama
+        im.set_clim(0.0, max(MIN_RELATIVE_SPAN, float(np.nanmax(C))))
     ax.set_xticks(range(len(xs)), xl if xl else [_fmt(float(v)) for v in xs], rotation=45, ha="right")
     ax.set_yticks(range(len(ys)), yl if yl else [_fmt(float(v)) for v in ys])
     ax.set_xlabel(key_label(keys[0]))
@@ -193,17 +219,47 @@ def _side(joint: str) -> str:
 _MARKERS = ("o", "s", "^", "D", "v", "P", "X", "*")
 
 
-def _joints(rows, keys, zipped):
+def _joint_units(machine) -> dict:
+    """``{joint name: "N m" or "N"}`` (empty without a machine)."""
+    if machine is None:
+        return {}
+    return {j.name: ("N m" if j.revolute else "N") for leg in machine.legs for j in leg.joints}
+
+
+def _gdf_unit(units: dict, names=None) -> str:
+    """The unit of the driving forces of ``names`` (all joints by default): "N m", "N", or both, named."""
+    found = {units.get(n) for n in (units if names is None else names)} - {None}
+    if not found:
+        return "N m or N"
+    return found.pop() if len(found) == 1 else "N m (revolute), N (prismatic)"
+
+
+def _position_names(cols) -> list:
+    """A name for each joint position 1..3 of the legs: the suffix the legs' joint names share after their
+    leg prefix (``coxa`` for RF_coxa, LF_coxa, ...; ``hip_joint`` for FR_hip_joint, ...), else ``joint i``."""
+    out = []
+    for i in range(3):
+        names = [c[len("peak_gdf_"):] for n, c in enumerate(cols) if n % 3 == i]
+        suffixes = {n.split("_", 1)[1] if "_" in n else None for n in names}
+        s = suffixes.pop() if len(suffixes) == 1 else None
+        out.append(s if s else f"joint {i + 1}")
+    return out
+
+
+def _joints(rows, keys, zipped, machine=None):
     """Peak |GDF| per joint: one panel per joint position (1, 2, 3) and swept key, a line per leg.
 
     Every leg has its own colour and marker; left legs are dashed with open markers, right legs solid
     with filled ones, so that the two sides stay visible where a symmetric machine makes them equal.
+    Panels are named by the joints (``coxa joints``) and carry their unit.
     """
     cols = []
     for r in rows:
         cols += [c for c in r if c.startswith("peak_gdf_") and c != "peak_gdf_max" and c not in cols]
     if not cols:
         return None
+    units = _joint_units(machine)
+    positions = _position_names(cols)
     panels = keys[:1] if zipped else keys
     fig = _figure(12.0, 1.0 + 3.2 * len(panels))
     axes = fig.subplots(len(panels), 3, squeeze=False, sharey="col")
@@ -223,9 +279,15 @@ def _joints(rows, keys, zipped):
         for i, ax in enumerate(row):
             _ticks(ax, pos, labels)
             ax.set_xlabel(key_label(k))
-            ax.set_title(f"joint {i + 1}", fontsize=9)
+            names = [c[len("peak_gdf_"):] for n, c in enumerate(cols) if n % 3 == i]
+            unit = _gdf_unit(units, names)
+            what = f"{positions[i]} joints" if not positions[i].startswith("joint ") else positions[i]
+            ax.set_title(f"{what} [{unit}]", fontsize=9)
+            ax.set_ylabel(f"peak |GDF| [{unit}]" + ("" if len(keys) == 1 or zipped else "\nmax over the other keys"),
+                          fontsize=8 if i else None)
             ax.grid(alpha=0.3)
-        row[0].set_ylabel("peak |GDF| [N m or N]" + ("" if len(keys) == 1 or zipped else "\nmax over the other keys"))
+            tops = [np.nanmax(ln.get_ydata()) for ln in ax.lines if np.any(np.isfinite(ln.get_ydata()))]
+            ax.set_ylim(0.0, 1.08 * max(tops) if tops and max(tops) > 0 else 1.0)  # magnitudes: from zero
     fig.legend(*axes[0][0].get_legend_handles_labels(), loc="outside right upper", fontsize=8, frameon=False,
                title="leg (left: dashed, open)", title_fontsize=8)
     fig.suptitle("Peak generalised driving force per joint")
@@ -289,17 +351,111 @@ def _feasibility(rows, keys, zipped):
     return fig
 
 
-def figures(rows, keys, zipped=False) -> dict:
-    """``{file name: Figure}`` of the sweep plots (see the module docstring) for summary ``rows``."""
+#: The bounds of ``limits.png``: summary column, label.
+USAGES = (("usage_friction", "friction |F_t| / (mu F_n)"), ("usage_joint_velocity", "joint velocity / limit"),
+          ("usage_effort", "effort |GDF| / limit"), ("usage_tilt", "tilt / bound"))
+#: A bound used to within this share of it is binding (the dense check's default tolerance).
+BINDING = 0.99
+
+
+def _limits(rows, keys, zipped):
+    """How much of each bound the points use between their nodes (value / limit, the limit at 1): a line per
+    bound against one key (or zipped keys), a heatmap per bound for two, for more the maximum over the other
+    keys in one panel per key. A bound reached at some point (>= :data:`BINDING`) is marked binding."""
+    present = [(c, lab) for c, lab in USAGES if any(isinstance(r.get(c), (int, float)) for r in rows)]
+    if not present:
+        return None
+    solved = [r for r in rows if r["status_kind"] == "solved"]
+
+    def values(c):
+        return np.array([_num(r.get(c)) if r["status_kind"] == "solved" else np.nan for r in rows])
+
+    def label(c, lab):
+        top = np.nanmax(values(c)) if np.any(np.isfinite(values(c))) else np.nan
+        where = {r.get(f"{c}_at") for r in solved if _num(r.get(c)) >= BINDING} - {None}
+        return lab + (f" (binding: {', '.join(sorted(where)[:3])})" if top >= BINDING else "")
+
+    if len(keys) == 2 and not zipped:
+        fig = _figure(11.0, 4.2 * ((len(present) + 1) // 2))
+        axes = fig.subplots((len(present) + 1) // 2, 2, squeeze=False).ravel()
+        (x, xp, xl), (y, yp, yl) = _axis(rows, keys[0]), _axis(rows, keys[1])
+        xs, ys = np.unique(x), np.unique(y)
+        for ax, (c, lab) in zip(axes, present):
+            Z = np.full((len(ys), len(xs)), np.nan)
+            for v, a, b in zip(values(c), x, y):
+                Z[np.searchsorted(ys, b), np.searchsorted(xs, a)] = v
+            im = ax.imshow(Z, origin="lower", aspect="auto", cmap="magma_r", interpolation="nearest", vmin=0.0,
+                           vmax=1.0)
+            ax.set_xticks(range(len(xs)), xl if xl else [_fmt(float(v)) for v in xs], rotation=45, ha="right")
+            ax.set_yticks(range(len(ys)), yl if yl else [_fmt(float(v)) for v in ys])
+            ax.set_xlabel(key_label(keys[0]))
+            ax.set_ylabel(key_label(keys[1]))
+            ax.set_title(label(c, lab), fontsize=9)
+            if Z.size <= 144:
+                for (i, j), v in np.ndenumerate(Z):
+                    ax.text(j, i, f"{v:.2f}" if np.isfinite(v) else "x", ha="center", va="center", fontsize=7,
+                            color="w" if np.isfinite(v) and v > 0.5 else "k")
+            fig.colorbar(im, ax=ax, label="share of the limit (1: at the limit)")
+        for ax in axes[len(present):]:
+            ax.set_visible(False)
+    else:
+        panels = keys[:1] if (len(keys) == 1 or zipped) else keys
+        fig = _figure(max(6.5, 4.8 * len(panels)), 4.4)
+        for ax, k in zip(fig.subplots(1, len(panels), squeeze=False)[0], panels):
+            x, pos, labels = _axis(rows, k)
+            xs = np.unique(x)
+            for n, (c, lab) in enumerate(present):
+                v = values(c)
+                m = [np.nanmax(v[x == u]) if np.any(np.isfinite(v[x == u])) else np.nan for u in xs]
+                binding = np.nanmax(v) >= BINDING if np.any(np.isfinite(v)) else False
+                ax.plot(xs, m, "o-", color=f"C{n}", lw=2.2 if binding else 1.2, ms=6 if binding else 4,
+                        label=label(c, lab))
+            ax.axhline(1.0, color="C3", ls="--", lw=1.0, label="limit")
+            top = max([1.0] + [float(np.nanmax(values(c))) for c, _ in present if np.any(np.isfinite(values(c)))])
+            ax.set_ylim(0.0, 1.1 * top)
+            _ticks(ax, pos, labels)
+            others = [o for o in keys if o != k]
+            ax.set_xlabel(key_label(k) + (f" (zipped with {', '.join(others)})" if zipped and others else ""))
+            ax.set_ylabel("share of the limit" + ("" if len(panels) == 1 else "\nmax over the other keys"))
+            ax.grid(alpha=0.3)
+        fig.legend(*fig.axes[0].get_legend_handles_labels(), loc="outside lower center", fontsize=8, ncols=3,
+                   frameon=False)
+    fig.suptitle("Bounds used between the nodes (dense check)")
+    return fig
+
+
+def figures(rows, keys, zipped=False, machine=None) -> dict:
+    """``{file name: Figure}`` of the sweep plots (see the module docstring) for summary ``rows``; ``machine``
+    (the points' :class:`~gaitopt.machine.model.Machine`) gives the driving forces their units."""
     keys = list(keys)
+    unit = _gdf_unit(_joint_units(machine))
     out = {"integral_J.png": _metric(rows, keys, zipped, "integral_J", "integral of J*", "Integral of J* (cost)"),
-           "peak_gdf.png": _metric(rows, keys, zipped, "peak_gdf_max", "peak |GDF| over the joints [N m or N]",
+           "peak_gdf.png": _metric(rows, keys, zipped, "peak_gdf_max", f"peak |GDF| over the joints [{unit}]",
                                    "Largest peak generalised driving force")}
-    joints = _joints(rows, keys, zipped)
+    joints = _joints(rows, keys, zipped, machine)
     if joints is not None:
         out["peak_gdf_joints.png"] = joints
+    limits = _limits(rows, keys, zipped)
+    if limits is not None:
+        out["limits.png"] = limits
     out["feasibility.png"] = _feasibility(rows, keys, zipped)
     return out
+
+
+def _machine(directory: Path, rows):
+    """The machine of the first solved point (from its summary.json), or None."""
+    from ..machine.toml_io import machine_from_table
+
+    for r in rows:
+        if r.get("status_kind") != "solved":
+            continue
+        path = directory / r["point"] / "summary.json"
+        try:
+            block = json.loads(path.read_text(encoding="utf-8"))["result"]
+            return machine_from_table(block["machine"], path, key_prefix="result.machine")
+        except Exception:  # noqa: BLE001 - the units are a nicety; an unreadable point is reported elsewhere
+            return None
+    return None
 
 
 def plot_sweep(directory, rows=None) -> list:
@@ -313,4 +469,5 @@ def plot_sweep(directory, rows=None) -> list:
     d = Path(directory)
     manifest = json.loads((d / MANIFEST).read_text(encoding="utf-8"))
     rows = rebuild_summary(d) if rows is None else rows
-    return [_save(fig, d / name) for name, fig in figures(rows, manifest["keys"], manifest["zip"]).items()]
+    machine = _machine(d, rows)
+    return [_save(fig, d / name) for name, fig in figures(rows, manifest["keys"], manifest["zip"], machine).items()]
