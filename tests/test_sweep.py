@@ -278,7 +278,9 @@ def test_plots_of_every_grid_shape(tmp_path):
     def rows(points):
         kinds = ["solved", "failed", "solved", "not_done"]
         return [{"index": i, **p, "status_kind": kinds[i % 4], "integral_J": 0.09 + 0.001 * i,
-                 "peak_gdf_max": 1.0 + i, "peak_gdf_RF_coxa": 0.5, "peak_gdf_RF_femur": 1.0 + i}
+                 "peak_gdf_max": 1.0 + i, "peak_gdf_RF_coxa": 0.5, "peak_gdf_RF_femur": 1.0 + i,
+                 "usage_friction": 0.5 + 0.1 * i, "usage_joint_velocity": 1.0, "usage_joint_velocity_at": "RF_femur",
+                 "usage_tilt": 0.3}
                 for i, p in enumerate(points)]
 
     shapes = [({"gait.speed": [0.05, 0.1, 0.15, 0.2]}, False), ({"gait.pattern": ["tripod", "wave"]}, False),
@@ -288,7 +290,7 @@ def test_plots_of_every_grid_shape(tmp_path):
     for grid, zipped in shapes:
         keys, points = make_points(grid, zip=zipped)
         figs = figures(rows(points), keys, zipped)
-        assert set(figs) == {"integral_J.png", "peak_gdf.png", "peak_gdf_joints.png", "feasibility.png"}
+        assert set(figs) == {"integral_J.png", "peak_gdf.png", "peak_gdf_joints.png", "limits.png", "feasibility.png"}
         for name, fig in figs.items():
             fig.savefig(tmp_path / name)
 
@@ -325,6 +327,65 @@ def test_sweep_plots_units_relative_colour_scale_and_both_sides():
     assert (rf.get_linestyle(), lf.get_linestyle()) == ("-", "--")
     assert rf.get_marker() != lf.get_marker() and lf.get_markerfacecolor() == "none"
     assert rf.get_color() != lf.get_color()
+    # joints named and in their units; magnitudes from zero
+    assert [ax.get_title() for ax in joints.axes[:3]] == ["coxa joints [N m or N]", "femur joints [N m or N]",
+                                                          "tibia joints [N m or N]"]
+    assert all(ax.get_ylim()[0] == 0.0 for ax in joints.axes)
+    from gaitopt.machine import generators as machines
+
+    mixed = machines.mixed_hexapod()
+    named = [{**{k: v for k, v in r.items() if not k.startswith("peak_gdf_")}, "peak_gdf_max": 1.0,
+              **{f"peak_gdf_{n}": 0.5 for leg in mixed.legs[:1] + mixed.legs[3:4] for n in leg.joint_names}}
+             for r in rows]
+    hexapod = figures(named, keys, machine=mixed)
+    titles = [ax.get_title() for ax in hexapod["peak_gdf_joints.png"].axes[:3]]
+    assert titles == ["yaw joints [N m]", "pitch joints [N m]", "shank joints [N]"]
+    assert "N m (revolute), N (prismatic)" in hexapod["peak_gdf.png"].axes[1].get_ylabel()
+    # a narrow range is coloured on a relative scale of at least 10 %, the values themselves unchanged
+    assert tuple(ax.images[0].get_clim()) == (0.0, 10.0)
+
+
+def test_sweep_line_plots_start_at_zero_and_limits_mark_the_binding_bounds():
+    import numpy as np
+
+    from gaitopt.sweeps.plots import figures
+
+    keys, points = make_points({"gait.speed": [0.05, 0.1, 0.15]})
+    rows = [{"index": i, **p, "point": f"point_{i:04d}", "status_kind": "solved", "peak_gdf_max": v,
+             "integral_J": 0.1, "usage_friction": 0.6 + 0.1 * i, "usage_friction_at": "RF",
+             "usage_joint_velocity": [0.8, 0.995, 1.004][i], "usage_joint_velocity_at": "LM_femur",
+             "usage_effort": 0.2, "usage_tilt": 1.0, "usage_tilt_at": "body"}
+            for i, (p, v) in enumerate(zip(points, [1.052, 1.058, 1.064]))]
+    figs = figures(rows, keys)
+    ax = figs["peak_gdf.png"].axes[0]
+    assert ax.get_ylim()[0] == 0.0 and ax.get_ylim()[1] == pytest.approx(1.08 * 1.064)
+    assert ax.get_title() == "range 1.052 .. 1.064 (1.1 % of the largest)"
+    lim = figs["limits.png"].axes[0]
+    labels = [ln.get_label() for ln in lim.lines]
+    assert labels == ["friction |F_t| / (mu F_n)", "joint velocity / limit (binding: LM_femur)",
+                      "effort |GDF| / limit", "tilt / bound (binding: body)", "limit"]
+    np.testing.assert_allclose(lim.lines[1].get_ydata(), [0.8, 0.995, 1.004])
+    assert lim.lines[1].get_linewidth() > lim.lines[0].get_linewidth()  # binding: drawn heavier
+    assert lim.lines[-1].get_ydata()[0] == 1.0 and lim.get_ylim() == (0.0, pytest.approx(1.1 * 1.004))
+    two = figures([{**r, "constraints.mu": mu} for r in rows for mu in (0.4, 0.6)], ["gait.speed", "constraints.mu"])
+    assert [a.get_title() for a in two["limits.png"].axes if a.images] == [
+        "friction |F_t| / (mu F_n)", "joint velocity / limit (binding: LM_femur)", "effort |GDF| / limit",
+        "tilt / bound (binding: body)"]
+    assert all(tuple(a.images[0].get_clim()) == (0.0, 1.0) for a in two["limits.png"].axes if a.images)
+
+
+def test_summary_usage_columns_from_the_dense_check(tmp_path):
+    from gaitopt.sweeps.folder import _usages
+
+    doc = json.loads((ROOT / "results" / "hexapod_tripod" / "summary.json").read_text())
+    u = _usages(doc)
+    assert u["usage_friction"] == pytest.approx(0.6345443400072445) and u["usage_friction_at"] == "RH"
+    assert u["usage_joint_velocity"] == pytest.approx(5.999790156311199 / 6.0)
+    assert u["usage_joint_velocity_at"] == "LM_femur"
+    assert u["usage_effort"] == pytest.approx(1.0585645231335183 / 6.0)
+    assert u["usage_tilt"] == pytest.approx(0.15002719157739308 / 0.15)
+    assert u["min_normal_force"] == pytest.approx(12.798742719318536)
+    assert _usages({})["usage_friction"] is None
 
 
 def test_sweep_progress_without_a_terminal_is_one_line_per_finished_point(capsys):
