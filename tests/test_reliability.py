@@ -298,7 +298,8 @@ def test_partial_folder_of_a_killed_first_write_is_cleaned_by_the_next_write(tmp
         live = tmp_path / ".res.0123456789ab.partial"
         live.mkdir()
         (live / files.OWNER_FILE).write_text(json.dumps({"pid": sleeper.pid, "host": os.uname().nodename}))
-        code = cli.main(["analyze", str(PROBLEM), "--no-plots", "--out", str(target)])
+        code = cli.main(["analyze", str(PROBLEM), "--no-plots", "--out", str(target), "--set",
+                         "solver.nodes_per_phase=2"])
         err = capsys.readouterr().err
         assert code == 0 and f"removed {left[0]}, left by an interrupted write" in err, err
         assert sorted(q.name for q in tmp_path.iterdir()) == [".res.0123456789ab.partial", "res", "src"]
