@@ -380,3 +380,19 @@ def derived_folder(result, what: str) -> Path:
     if p.name in ("", ".", ".."):
         p = Path(os.path.abspath(result))
     return p.with_name(f"{p.name}.{what}")
+
+
+def quantity(value, unit, fmt: str = ".4g") -> str:
+    """``"0.365"`` or ``"10.8 N"``: a number with its unit, none for a ratio (no dangling space)."""
+    return f"{value:{fmt}}" + (f" {unit}" if unit else "")
+
+
+def passes_text(item) -> str:
+    """How a failed dense-check item (:class:`gaitopt.results.checks.CheckItem`) passes its bound, for a
+    one-line error; a pulling foot (friction usage infinite) by its normal force."""
+    import math
+
+    if not math.isfinite(item.value):
+        return f"{item.name}: {item.note or 'infinite'} at t={item.time:.4g} s ({item.where})"
+    return (f"{item.name} passes its bound by {quantity(item.excess, item.unit, '.3g')} at t={item.time:.4g} s "
+            f"({item.where})")

@@ -4,7 +4,7 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-from .core import command, console as make_console, interrupted, native_call
+from .core import command, console as make_console, interrupted, native_call, passes_text, quantity
 
 
 # --------------------------------------------------------------------------- solve, analyze, plot
@@ -192,18 +192,13 @@ def _print_solution(console, sol) -> None:
     console.print(g)
 
 
-def _quantity(value, unit, fmt=".4g") -> str:
-    """``"0.365"`` or ``"10.8 N"``: a number with its unit, none for a ratio (no dangling space)."""
-    return f"{value:{fmt}}" + (f" {unit}" if unit else "")
-
-
 def _item_text(item) -> str:
     """A dense-check item in the solve table: worst value, where and when, margin or excess."""
     if not math.isfinite(item.value):  # a stance foot that pulls: no friction cone holds it
         return f"worst: {item.note or 'infinite'} ({item.where}, t={item.time:.3g} s)" + \
             ("" if item.holds else "  VIOLATED")
-    return (f"worst {_quantity(item.value, item.unit)} ({item.where}, t={item.time:.3g} s), "
-            f"{'excess' if item.excess > 0 else 'margin'} {_quantity(abs(item.excess), item.unit, '.3g')}"
+    return (f"worst {quantity(item.value, item.unit)} ({item.where}, t={item.time:.3g} s), "
+            f"{'excess' if item.excess > 0 else 'margin'} {quantity(abs(item.excess), item.unit, '.3g')}"
             + ("" if item.holds else "  VIOLATED"))
 
 
@@ -216,14 +211,6 @@ def _friction_text(res, worst) -> str:
     k = int(np.argmin(np.abs(res.time - worst["time"])))
     fn = float(res.normal_force[k, res.machine.leg_index(worst["leg"])])
     return f"leg {worst['leg']} pulls, F_n = {fn:.3g} N (t={worst['time']:.3g} s): outside every friction cone"
-
-
-def _passes(bad) -> str:
-    """How a failed dense-check item passes its bound, for the one-line error."""
-    if not math.isfinite(bad.value):
-        return f"{bad.name}: {bad.note or 'infinite'} at t={bad.time:.4g} s ({bad.where})"
-    return (f"{bad.name} passes its bound by {_quantity(bad.excess, bad.unit, '.3g')} at t={bad.time:.4g} s "
-            f"({bad.where})")
 
 
 def _run_solve(args) -> int:
@@ -249,11 +236,11 @@ def _run_solve(args) -> int:
     if not sol.success:
         console.print(sol.report(), markup=False, highlight=False, soft_wrap=True)
         first = sol.violations[0] if sol.violations else None
-        where = (f"; worst: {first['what']} violated by {_quantity(first['amount'], first.get('unit'), '.3g')} at "
+        where = (f"; worst: {first['what']} violated by {quantity(first['amount'], first.get('unit'), '.3g')} at "
                  f"t={first['time']:.4g} s" if first else "")
         if not first and sol.dense is not None and not sol.dense.holds:
             bad = sol.dense.violations[0]
-            where = f"; it holds at its points but not between them: {_passes(bad)}"
+            where = f"; it holds at its points but not between them: {passes_text(bad)}"
         raise SolveError(f"{problem.name}: no valid result ({sol.status}){where}; nothing was written")
     out = sol.result.save(out, plots=not args.no_plots, plot_options=_plot_options(args))
     print(f"result written to {out}", flush=True)  # one line, never wrapped (logs, scripts)

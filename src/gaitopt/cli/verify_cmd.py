@@ -3,7 +3,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from .core import command
+from .core import command, passes_text
 
 
 @command("verify")
@@ -29,7 +29,6 @@ def _run_verify(args) -> int:
     from ..errors import GaitoptError, SolveError
     from ..results.checks import dense_check
     from ..results.result import load_result
-    from .solve_cmds import _passes
 
     if args.samples < 1:
         raise GaitoptError(f"--samples must be an integer >= 1, got {args.samples}")
@@ -41,5 +40,5 @@ def _run_verify(args) -> int:
     print(check.report())
     if not check.holds:
         worst = check.violations[0]
-        raise SolveError(f"{args.result}: the plan does not hold between its nodes: {_passes(worst)}")
+        raise SolveError(f"{args.result}: the plan does not hold between its nodes: {passes_text(worst)}")
     return 0
