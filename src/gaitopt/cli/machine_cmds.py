@@ -147,7 +147,7 @@ def _machine_with_overrides(path: Path, overrides: list):
     load_machine(path)  # the file as it is: its own errors first, named as usual
     for item in overrides:
         key = item.split("=", 1)[0].strip()
-        if key.split(".")[0] != "machine":
+        if "=" in item and key.split(".")[0] != "machine":  # (no "=": apply_overrides says KEY=VALUE)
             raise ProblemFileError(f"a machine file takes --set machine.* keys only, got {key!r}; the other keys "
                                    "belong to a problem file", file=path, key=key)
     with open(path, "rb") as f:
