@@ -454,7 +454,7 @@ def test_analyze_of_a_pulling_foot_prints_its_normal_force(tmp_path, capsys):
     assert res.normal_force[0, res.machine.leg_index("LH")] == pytest.approx(fn, abs=0.006)
 
 
-def test_wrong_example_robot_data_path_names_the_path_and_the_robots(capsys):
+def test_wrong_example_robot_data_path_names_the_path_and_the_robots(tmp_path, capsys):
     from gaitopt.machine.urdf import example_robot_data_root
 
     root = example_robot_data_root()
@@ -465,6 +465,13 @@ def test_wrong_example_robot_data_path_names_the_path_and_the_robots(capsys):
     assert code == 2 and out == ""
     assert_one_line_error(err, f"tried {root / 'go7_description/urdf/go7.urdf'}", "the robot folders there: ",
                           "a1_description", "go1_description, go2_description", "solo_description")
+    assert err.startswith("gaitopt: error: example-robot-data:go7_description/urdf/go7.urdf: no such file")
+    problem = tmp_path / "p.toml"  # from a problem file: the file and its key
+    problem.write_text(PROBLEM.read_text().replace('machine = "machines/hexapod.toml"',
+                                                   'machine = "example-robot-data:go7_description/urdf/go7.urdf"'))
+    code, out, err = run(capsys, "check", problem)
+    assert code == 2
+    assert_one_line_error(err, f"{problem}: key 'machine': no such file in example-robot-data: tried {root}")
     code, out, err = run(capsys, "check", "example-robot-data:go1_description/urdf/go2.urdf")
     assert code == 2
     assert_one_line_error(err, f"tried {root / 'go1_description/urdf/go2.urdf'}",

@@ -50,8 +50,9 @@ def machine_path(value: str, file=None) -> Path:
 
         try:
             return Path(example_robot_data_path(value))
-        except URDFError as e:
-            raise ProblemFileError(e.reason, file=file, key="machine") from None
+        except URDFError as e:  # from a problem file: its key; given directly (a command line): the name itself
+            raise ProblemFileError(e.reason, file=file if file is not None else value,
+                                   key="machine" if file is not None else None) from None
     p = Path(value).expanduser()
     if not p.is_absolute() and file is not None:
         p = Path(file).parent / p
