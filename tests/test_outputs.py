@@ -103,6 +103,9 @@ def test_summary_holds_nominal_profile_and_bounds(solved):
     assert nominal["integral_J"] == pytest.approx(analyzed.summary["headline"]["integral_J"], rel=1e-9)
     assert nominal["integral_J_quadrature"] == pytest.approx(analyzed.summary["solver"]["integral_J"], rel=1e-12)
     assert nominal["integral_J"] > res.integral_J() == res.summary["headline"]["integral_J"]
+    # between the nodes too, at the plots' instants: every phase to its end, both sides of every switch
+    t = np.asarray(nominal["dense"]["time"])
+    assert t[-1] == res.time[-1] and np.sum(t == 0.5) == 2  # the tripod's switch at 0.5 s: both sides
     assert res.summary["bounds"]["min_normal_force"] == 2.0
     lo, hi = res.summary["bounds"]["body_height"]
     assert hi - lo == pytest.approx(0.04)
@@ -271,9 +274,12 @@ def test_export_at_controller_rate(solved, tmp_path):
         np.testing.assert_allclose(z[name][1::2], cols[name][1:], rtol=1e-6, atol=1e-7, err_msg=name)
     js = run(["export", folders[0], "--rate", "5", "--format", "json"], tmp_path)
     assert js.returncode == 0, js.stderr
-    doc = json.loads((folders[0] / "plan_5hz.json").read_text())
+    beside = folders[0].with_name(folders[0].name + ".export")  # the default: beside the result, not in it
+    assert js.stdout.strip() == f"plan at 5 Hz written to {beside / 'plan_5hz.json'}"
+    doc = json.loads((beside / "plan_5hz.json").read_text())
     assert doc["n_rows"] == 21 and len(doc["columns"]["LM_tibia_gdf"]) == 21  # the 5 Hz instants are nodes
-    (folders[0] / "plan_5hz.json").unlink()
+    assert not (folders[0] / "plan_5hz.json").exists()
+    shutil.rmtree(beside)
 
 
 @pytest.mark.parametrize("argv, words", [

@@ -48,7 +48,7 @@ import warnings
 from pathlib import Path
 from typing import Callable
 
-from ..errors import GaitoptError, SolveError
+from ..errors import GaitoptError, SolveError, shorten
 
 PROG = "gaitopt"
 
@@ -101,7 +101,7 @@ def exit_code(error: BaseException) -> int | None:
 
 
 def error_message(error: BaseException) -> str:
-    """One line describing a handled error (whitespace and newlines collapsed)."""
+    """One line describing a handled error (whitespace and newlines collapsed, over-long values cut)."""
     if isinstance(error, KeyboardInterrupt):
         text = "interrupted"
     elif isinstance(error, OSError) and not isinstance(error, GaitoptError) and error.strerror:
@@ -109,7 +109,7 @@ def error_message(error: BaseException) -> str:
         text = f"{where}: {error.strerror}" if where is not None else error.strerror
     else:
         text = str(error) or type(error).__name__
-    return " ".join(text.split())
+    return shorten(text)
 
 
 #: Seconds an interrupt may wait for Python to handle it before the process exits with 130 on its own.
@@ -371,3 +371,28 @@ def vec(v, digits: int = 4) -> str:
     v = [float(x) for x in v]
     tiny = 1e-12 * max([abs(x) for x in v] + [1.0])
     return "(" + ", ".join(f"{(0.0 if abs(x) < tiny else x):.{digits}g}" for x in v) + ")"
+
+
+def derived_folder(result, what: str) -> Path:
+    """``<RESULT_DIR>.<what>/``: the default place of what a command derives from a result folder (``export``,
+    ``simulate``), beside it, so that the result folder itself (a committed one too) stays as it was written."""
+    p = Path(os.path.normpath(result))
+    if p.name in ("", ".", ".."):
+        p = Path(os.path.abspath(result))
+    return p.with_name(f"{p.name}.{what}")
+
+
+def quantity(value, unit, fmt: str = ".4g") -> str:
+    """``"0.365"`` or ``"10.8 N"``: a number with its unit, none for a ratio (no dangling space)."""
+    return f"{value:{fmt}}" + (f" {unit}" if unit else "")
+
+
+def passes_text(item) -> str:
+    """How a failed dense-check item (:class:`gaitopt.results.checks.CheckItem`) passes its bound, for a
+    one-line error; a pulling foot (friction usage infinite) by its normal force."""
+    import math
+
+    if not math.isfinite(item.value):
+        return f"{item.name}: {item.note or 'infinite'} at t={item.time:.4g} s ({item.where})"
+    return (f"{item.name} passes its bound by {quantity(item.excess, item.unit, '.3g')} at t={item.time:.4g} s "
+            f"({item.where})")

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from .core import command
+from .core import command, passes_text
 
 
 @command("verify")
@@ -40,6 +40,5 @@ def _run_verify(args) -> int:
     print(check.report())
     if not check.holds:
         worst = check.violations[0]
-        raise SolveError(f"{args.result}: the plan does not hold between its nodes: {worst.name} at "
-                         f"t={worst.time:.4g} s ({worst.where}) passes its bound by {worst.excess:.3g} {worst.unit}")
+        raise SolveError(f"{args.result}: the plan does not hold between its nodes: {passes_text(worst)}")
     return 0

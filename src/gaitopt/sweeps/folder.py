@@ -28,7 +28,7 @@ import numpy as np
 from ..errors import SweepError
 
 __all__ = ["rebuild_summary", "point_state", "point_name", "Tracker", "DirLock", "MANIFEST", "SUMMARY_CSV",
-           "POINT_JSON", "FAILED_JSON", "FIGURE_COLUMNS", "JOINT_COLUMNS"]
+           "POINT_JSON", "FAILED_JSON", "FIGURE_COLUMNS", "JOINT_COLUMNS", "USAGE_COLUMNS"]
 
 MANIFEST, SUMMARY_CSV, POINT_JSON, FAILED_JSON, LOCK = "sweep.json", "summary.csv", "point.json", "failed.json", \
     ".sweep.lock"
@@ -215,7 +215,10 @@ def rebuild_summary(directory) -> list:
     ``positive_work`` [J per cycle], ``mean_positive_power`` [W], ``peak_positive_power`` [W], ``joule``,
     ``distance`` [m], ``cost_of_transport``, ``rms_gdf_max``, ``peak_dq_max`` [rad/s or m/s],
     ``motor_usage_max``, and per joint (by name) ``peak_gdf_<joint>``, ``rms_gdf_<joint>`` [N m or N],
-    ``peak_dq_<joint>`` [rad/s or m/s], ``peak_power_<joint>`` [W]. A point written by an older gaitopt (no
+    ``peak_dq_<joint>`` [rad/s or m/s], ``peak_power_<joint>`` [W]; then from the dense check
+    (:data:`USAGE_COLUMNS`) the usage of each bound, value / limit (``usage_friction`` |F_t| / (mu F_n),
+    ``usage_joint_velocity`` |dq| / limit, ``usage_effort`` |Q| / limit, ``usage_tilt`` tilt / bound), each with
+    the leg or joint where it peaks (``..._at``). A point written by an older gaitopt (no
     ``headline.source``) has its figures computed from its folder. Points not done yet have status
     ``not done`` and empty figures. Each row dict also has ``status_kind`` (``solved``, ``failed``,
     ``not_done``), which is not written.
@@ -261,7 +264,8 @@ def rebuild_summary(directory) -> list:
                                                       ("joule", "joule"), ("distance", "distance"),
                                                       ("cost_of_transport", "cost_of_transport"))},
                        rms_gdf_max=_largest(head.get("rms_gdf")), peak_dq_max=_largest(head.get("peak_dq")),
-                       motor_usage_max=_largest(head.get("motor_usage")))
+                       motor_usage_max=_largest(head.get("motor_usage")),
+                       **{k: v for k, v in _usages(doc).items() if k != "min_normal_force"})
             for fig in JOINT_COLUMNS:
                 row.update({f"{fig}_{j}": v for j, v in (head.get(fig) or {}).items()})
         elif state == "failed":
@@ -272,10 +276,32 @@ def rebuild_summary(directory) -> list:
         row["status_kind"] = state or "not_done"
         rows.append(row)
     cols = ["index", "point", *keys, "status", "success", "iterations", "wall_time", "build_time",
-            *FIGURE_COLUMNS, *[f"{fig}_{j}" for fig in JOINT_COLUMNS for j in joints]]
+            *FIGURE_COLUMNS, *[f"{fig}_{j}" for fig in JOINT_COLUMNS for j in joints],
+            *[c for name in USAGE_COLUMNS for c in (name, f"{name}_at")]]
     lines = [",".join(_cell(c) for c in cols)] + [",".join(_cell(r.get(c)) for c in cols) for r in rows]
     write_atomic(d / SUMMARY_CSV, "\n".join(lines) + "\n")
     return rows
+
+
+#: The usage columns of ``summary.csv`` and the dense-check item each is read from (value / bound).
+USAGE_COLUMNS = {"usage_friction": "friction", "usage_joint_velocity": "joint velocity", "usage_effort": "effort",
+                 "usage_tilt": "body tilt"}
+
+
+def _usages(doc: dict) -> dict:
+    """The usage of every bound in a point's dense check (value / bound, where), and its least normal force."""
+    dense = doc.get("dense_check") if isinstance(doc.get("dense_check"), dict) else {}
+    items = {i.get("name"): i for i in dense.get("items", []) if isinstance(i, dict)}
+    out = {}
+    for column, name in USAGE_COLUMNS.items():
+        item = items.get(name, {})
+        v, b = item.get("value"), item.get("bound")
+        ok = isinstance(v, (int, float)) and isinstance(b, (int, float)) and b > 0 and math.isfinite(v)
+        out[column] = abs(v) / b if ok else None
+        out[f"{column}_at"] = item.get("where") if ok else None
+    fn = items.get("normal force", {}).get("value")
+    out["min_normal_force"] = fn if isinstance(fn, (int, float)) else None
+    return out
 
 
 def _cell(v) -> str:
