@@ -66,7 +66,9 @@ def make_result(problem: Problem, nlp, x, status: dict) -> Result:
     """The Result of iterate ``x``: K + 1 rows; the last node is the periodic image of the first (turned by the
     grid's rotation for a turning program: world vectors rotated, joints and driving forces equal), or, for a
     program that starts or stops (not periodic), the end of the horizon: the left limit of the last interval,
-    its NLP point (its joints, driving forces and reactions; the last interval's stance and accelerations)."""
+    its NLP point (its joints, driving forces and reactions; the last interval's stance and accelerations).
+    Its headline figures come with the dense check (:func:`gaitopt.optimize.solver.check_between_nodes`), from the
+    same evaluation of the plan at every instant."""
     from ..gait.ik import LegIK
 
     parts = nlp.unpack(x)
@@ -107,7 +109,7 @@ def make_result(problem: Problem, nlp, x, status: dict) -> Result:
                "formulation": problem.settings.formulation, "n_nodes": K + 1, "plan": plan_record(problem)}
     res = Result(machine=m, time=grid.times, base_position=X[:, 0:3], base_rpy=X[:, 3:6], base_velocity=X[:, 6:9],
                  base_angular_velocity=X[:, 9:12], mu=problem.settings.mu, up=grid.up, summary=summary, **arrays)
-    return res.with_headline()
+    return res
 
 
 def plan_record(problem: Problem) -> dict:

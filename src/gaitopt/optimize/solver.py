@@ -24,6 +24,7 @@ from .assemble import NLP, assemble, initial_guess
 from .evaluator import Evaluator
 from .keys import HESSIANS
 from .outcome import fixed_outcome, free_record, make_result
+from .keys import KEYS
 from .problem import Problem
 from .report import FEAS_TOL, active_set, violations
 
@@ -151,9 +152,7 @@ class Solution:
                 v = self.violations[0]
                 why = f"{v['what']} violated by {v['amount']:.3g} {v.get('unit', '')}".rstrip()
             elif self.dense is not None and not self.dense.holds:
-                bad = self.dense.violations[0]
-                why = (f"the plan does not hold between its nodes: {bad.name} passes its bound by {bad.excess:.3g} "
-                       f"{bad.unit} at t={bad.time:.4g} s ({bad.where})")
+                why = "the plan does not hold between its nodes: " + self.dense.violations[0].describe()
             elif self.result.summary.get("dense_check", {}).get("error"):
                 why = "the dense check failed: " + self.result.summary["dense_check"]["error"]
             else:
@@ -347,7 +346,7 @@ class Solver:
         result = make_result(planned, nlp_r, x_r, status_rec)
         if nlp.free is not None:
             result = _with_summary(result, free=free_record(problem, nlp, xr, residual))
-        result, dense, success = _with_dense_check(result, planned, success)
+        result, dense, success = check_between_nodes(result, planned, success)
         if dense is not None and nlp.free is not None and dense.refine:  # refinement points on the nominal grid
             dense = _nominal_refine(dense, nlp, xr)
         if finite:
@@ -356,20 +355,26 @@ class Solver:
                         lam_g, lam_x, nlp.layout)
 
 
-def _with_dense_check(result: Result, problem: Problem, success: bool):
+def check_between_nodes(result: Result, problem: Problem, success: bool):
     """``(result, check, success)``: the plan checked between its nodes (:func:`gaitopt.results.checks.dense_check`,
-    in ``summary["dense_check"]``); a plan that does not hold there is not a success."""
+    in ``summary["dense_check"]``) and its headline figures (:func:`gaitopt.results.figures.figures`, in
+    ``summary["headline"]``), both from one evaluation of the plan at every instant; a plan that does not hold
+    between its nodes is not a success."""
     from ..results.checks import dense_check
+    from ..results.figures import figures
 
     opts = problem.solver_options
+    n = int(opts.get("dense_samples", KEYS["solver.dense_samples"].default))
     try:
-        check = dense_check(result, int(opts.get("dense_samples", 10)), float(opts.get("dense_tol", 0.01)))
+        d = result.dense(n)
+        check = dense_check(result, n, float(opts.get("dense_tol", KEYS["solver.dense_tol"].default)), dense_result=d)
+        head = figures(result, n, dense=d).to_dict()
     except GaitoptError as e:
-        summary = {**result.summary, "dense_check": {"holds": False, "error": str(e)}}
+        summary = {**result.with_headline().summary, "dense_check": {"holds": False, "error": str(e)}}
         solver = {**summary["solver"], "success": False}
         return dataclasses.replace(result, summary={**summary, "solver": solver}), None, False
     ok = bool(success and check.holds)
-    summary = {**result.summary, "dense_check": check.to_dict(),
+    summary = {**result.summary, "headline": head, "dense_check": check.to_dict(),
                "solver": {**result.summary["solver"], "success": ok}}
     return dataclasses.replace(result, summary=summary), check, ok
 
@@ -465,6 +470,6 @@ def analyze(problem: Problem) -> Solution:
     result = make_result(problem, nlp, x0, {"status": "nominal program", "success": ok, "iterations": 0,
                                              "wall_time": wall, "build_time": 0.0, "nominal_integral_J": nominal,
                                              "integral_J": nominal})
-    result, dense, ok = _with_dense_check(result, problem, ok)
+    result, dense, ok = check_between_nodes(result, problem, ok)
     status = "nominal program" + ("" if ok else " (violates constraints)")
     return Solution(problem, result, True, status, 0, wall, 0.0, viol, nominal, x0, dense, layout=nlp.layout)
