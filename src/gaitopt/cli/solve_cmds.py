@@ -4,7 +4,7 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-from .core import command, console as make_console, interrupted, native_call, passes_text, quantity
+from .core import command, console as make_console, interrupted, native_call, quantity
 
 
 # --------------------------------------------------------------------------- solve, analyze, plot
@@ -201,7 +201,6 @@ def _item_text(item) -> str:
 def _run_solve(args) -> int:
     from rich.console import Console
 
-    from ..errors import SolveError
     from ..optimize.problem import load_problem
     from ..optimize.solver import solve
 
@@ -218,15 +217,11 @@ def _run_solve(args) -> int:
     sol = _with_nominal_profile(sol)
     console = make_console()  # wide without a terminal: logs get whole lines
     _print_solution(console, sol)
-    if not sol.success:
+    if not sol.success:  # what it found goes to <out>.failed/; the error says why and what to try
         console.print(sol.report(), markup=False, highlight=False, soft_wrap=True)
-        first = sol.violations[0] if sol.violations else None
-        where = (f"; worst: {first['what']} violated by {quantity(first['amount'], first.get('unit'), '.3g')} at "
-                 f"t={first['time']:.4g} s" if first else "")
-        if not first and sol.dense is not None and not sol.dense.holds:
-            bad = sol.dense.violations[0]
-            where = f"; it holds at its points but not between them: {passes_text(bad)}"
-        raise SolveError(f"{problem.name}: no valid result ({sol.status}){where}; nothing was written")
+        for tip in sol.advice():
+            console.print(f"try {tip}", markup=False, highlight=False, soft_wrap=True)
+        sol.save(out, plots=not args.no_plots, plot_options=_plot_options(args))
     out = sol.result.save(out, plots=not args.no_plots, plot_options=_plot_options(args))
     print(f"result written to {out}", flush=True)  # one line, never wrapped (logs, scripts)
     return 0

@@ -74,7 +74,7 @@ def make_result(problem: Problem, nlp, x, status: dict) -> Result:
     parts = nlp.unpack(x)
     ev = nlp.evaluate(x, extra=True)
     grid, m = nlp.grid, problem.machine
-    K, n = grid.n_intervals, m.n_legs
+    K = grid.n_intervals
     X, U, q = parts["X"], parts["U"], parts["q"]
     ik = LegIK(m)
     feet = np.stack([ik.feet(X[k, 0:3], X[k, 3:6], q[k]) for k in range(K)])

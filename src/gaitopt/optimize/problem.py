@@ -194,7 +194,7 @@ class Problem:
         return "\n".join([
             f"problem {self.name}: machine {self.machine.name}, {self.machine.n_legs} legs, "
             f"{self.machine.total_mass:.4g} kg",
-            (f"gait sequence: " + ", ".join(f"{n} {v:.4g} m/s x {c}" for n, v, c in zip(
+            ("gait sequence: " + ", ".join(f"{n} {v:.4g} m/s x {c}" for n, v, c in zip(
                 p.sequence.patterns, p.sequence.speeds, p.sequence.cycles)) + f" cycles of {p.sequence.cycle_time:.4g} s, "
              if p.sequence is not None else
              f"gait {p.table.name if hasattr(p.table, 'name') else 'custom'}: cycle {p.cycle_time:.4g} s x "
@@ -328,6 +328,9 @@ def problem_from_dict(raw: dict, file=None, name=None) -> Problem:
         raise _err(file, "solver.hessian", '"gauss-newton" is not for free footholds or phase durations (the '
                    "feet then move with variables the residual does not see); use \"exact\"")
     prob = Problem(name, Path(file) if file else None, raw, machine, program, nominal_q, settings, int(npp), opts)
+    from .advice import check_feasibility
+
+    check_feasibility(prob)  # bounds no plan can meet, from statics: before any work on the program's grid
     _ = prob.grid  # inverse kinematics of the whole program: reach errors surface here
     return prob
 

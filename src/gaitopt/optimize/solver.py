@@ -145,21 +145,52 @@ class Solution:
             lines.append(self.dense.report())
         return "\n".join(lines)
 
+    def advice(self) -> list:
+        """What to try when the solve failed (:func:`gaitopt.optimize.advice.advice`)."""
+        from .advice import advice
+
+        return advice(self)
+
+    def failure(self) -> str:
+        """One line: why the solve failed (empty for a success)."""
+        if self.success:
+            return ""
+        if self.violations:
+            v = self.violations[0]
+            return f"{v['what']} violated by {v['amount']:.3g} {v.get('unit', '')}".rstrip() + \
+                f" at t={v['time']:.4g} s ({self.status})"
+        if self.dense is not None and not self.dense.holds:
+            return "the plan holds at its points but not between them: " + self.dense.violations[0].describe()
+        if self.result.summary.get("dense_check", {}).get("error"):
+            return "the dense check failed: " + self.result.summary["dense_check"]["error"]
+        return f"no feasible point ({self.status})"
+
     def save(self, directory, plots: bool = True, plot_options=None):
-        """Write the result folder (atomically). Refuses an unsuccessful solve: nothing invalid is written."""
-        if not self.success:
-            if self.violations:
-                v = self.violations[0]
-                why = f"{v['what']} violated by {v['amount']:.3g} {v.get('unit', '')}".rstrip()
-            elif self.dense is not None and not self.dense.holds:
-                why = "the plan does not hold between its nodes: " + self.dense.violations[0].describe()
-            elif self.result.summary.get("dense_check", {}).get("error"):
-                why = "the dense check failed: " + self.result.summary["dense_check"]["error"]
-            else:
-                why = "no feasible point"
-            raise SolveError(f"{self.problem.name}: not saved, the solve did not succeed ({self.status}); {why}",
-                             report=self.report())
-        return self.result.save(directory, plots=plots, plot_options=plot_options)
+        """Write the result folder (atomically).
+
+        An unsuccessful solve is not written as a result: what it found (the plan at its last iterate, the report,
+        the plots and the dense check) goes to ``<directory>.failed/`` with ``failure.txt`` (why, and what to
+        try), and :class:`SolveError` is raised naming that folder. A ``.failed`` folder is never a result of
+        this problem: its ``summary.json`` says ``"success": false`` and its name says so.
+        """
+        from pathlib import Path
+
+        if self.success:
+            return self.result.save(directory, plots=plots, plot_options=plot_options)
+        failed = Path(str(Path(directory)) + ".failed")
+        tips = self.advice()
+        text = "\n".join([self.report(), "", "what to try:"] + [f"  {t}" for t in tips] if tips else [self.report()])
+        summary = {**self.result.summary, "failure": {"why": self.failure(), "advice": [str(t) for t in tips]}}
+        where = ""
+        try:
+            written = dataclasses.replace(self.result, summary=summary).save(
+                failed, plots=plots, plot_options=plot_options, extra={"failure.txt": text + "\n"})
+            where = f"; what it found is in {written}"
+        except GaitoptError as e:  # a plan that cannot be written (not finite): the report alone
+            where = f"; nothing written ({e})"
+        hint = f"; try {tips[0]}" if tips else ""
+        raise SolveError(f"{self.problem.name}: the solve did not succeed: {self.failure()}{where}{hint}",
+                         report=text)
 
 
 def _ipopt_options(opts: dict) -> dict:

@@ -366,7 +366,7 @@ class Result:
                          "machine": jsonable(machine_to_table(self.machine), "machine")}
         return doc
 
-    def save(self, directory, *, plots: bool = True, overwrite: bool = True, plot_options=None) -> Path:
+    def save(self, directory, *, plots: bool = True, overwrite: bool = True, plot_options=None, extra=None) -> Path:
         """Write the result directory atomically (see the module docstring for its files).
 
         Everything is built in a hidden sibling ``.<name>.<random>.partial``
@@ -388,6 +388,8 @@ class Result:
             Replace an existing result at ``directory``; if False, that is an error.
         plot_options : dict, optional
             Keyword arguments of :func:`gaitopt.results.report.write_outputs` (format, dpi, fps, width, view).
+        extra : dict, optional
+            ``{file name: text}`` of further files written in the folder, with the rest (atomically).
 
         Returns
         -------
@@ -416,9 +418,9 @@ class Result:
         target.parent.mkdir(parents=True, exist_ok=True)
         tmp = target.parent / f".{target.name}.{uuid.uuid4().hex[:12]}.partial"
         with writing():
-            return self._write(tmp, target, columns, document, plots, plot_options)
+            return self._write(tmp, target, columns, document, plots, plot_options, extra)
 
-    def _write(self, tmp, target, columns, document, plots, plot_options=None) -> Path:
+    def _write(self, tmp, target, columns, document, plots, plot_options=None, extra=None) -> Path:
         from .files import make_partial  # honours the umask; records its writer, so that an abandoned one is
         make_partial(tmp)                # cleaned by a later write (files.clean_partials)
         try:
@@ -427,6 +429,8 @@ class Result:
                 from .report import write_outputs
 
                 write_outputs(self, tmp, **(plot_options or {}))
+            for name, text in (extra or {}).items():
+                write_text(tmp / name, text)
             timing = self.timing_document()
             if timing:
                 write_text(tmp / TIMING_FILE, json.dumps(timing, indent=2, allow_nan=False) + "\n")
