@@ -51,11 +51,14 @@ def _point(nlp, x, rng):
     return np.clip(y, nlp.lbx + 1e-6, nlp.ubx - 1e-6)
 
 
-@pytest.mark.parametrize("file", ["hexapod_tripod.toml", "quadruped_trot.toml", "hexapod_ripple.toml"])
-def test_assembled_derivatives_agree_with_finite_differences(file):
+@pytest.mark.parametrize("file, extra", [("hexapod_tripod.toml", []), ("quadruped_trot.toml", []),
+                                         ("hexapod_ripple.toml", []),
+                                         ("hexapod_tripod.toml", ["cost.force_rate=0.1", "solver.nodes_per_phase=2"]),
+                                         ("hexapod_free.toml", [])])
+def test_assembled_derivatives_agree_with_finite_differences(file, extra):
     """The gradient, the constraint Jacobian and the exact Hessian of the Lagrangian that IPOPT is handed,
     assembled from the units' own, against central differences of the assembled values and gradients."""
-    nlp = _nlp(PROBLEMS / file)
+    nlp = _nlp(PROBLEMS / file, extra)
     ev = Evaluator(nlp, "exact")
     rng = np.random.default_rng(3)
     x = _point(nlp, nlp.nominal(), rng)
@@ -146,3 +149,29 @@ def test_limited_memory_and_wrong_values():
     solver = Solver(p)
     solver.solve()
     assert solver.nlpsol.stats().get("n_call_nlp_hess_l", 0) == 0  # IPOPT's own approximation, no Hessian evaluated
+
+
+def test_force_rate_term_is_the_mean_square_of_the_reaction_rates():
+    """cost.force_rate adds ``w / (M^2 g^2 T) sum |F_k+1 - F_k|^2 / h_k`` over consecutive nodes of one stance
+    set (the reactions the nodes' distributions give), and nothing else."""
+    over = ["solver.nodes_per_phase=3"]
+    base, rate = _nlp(TRIPOD, over), _nlp(TRIPOD, over + ["cost.force_rate=0.5"])
+    rng = np.random.default_rng(11)
+    x0 = _point(base, base.nominal(), rng)
+    n_extra = rate.n_x - base.n_x
+    assert n_extra == 0 and rate.n_g == base.n_g  # a cost term: no variables, no rows
+    p0, p1 = base.parameters(1.0), rate.parameters(1.0)
+    f0, _ = Evaluator(base, "exact")._values(x0, p0)
+    f1, _ = Evaluator(rate, "exact")._values(x0, p1)
+    ev = base.evaluate(x0)
+    F, st, K = ev["reactions"], base.grid.stance, base.grid.n_intervals
+    h, T = np.diff(base.grid.times), float(base.grid.times[-1])
+    Mg = base.machine.total_mass * 9.81
+    want = 0.0
+    for k in range(K):
+        j = (k + 1) % K
+        if np.array_equal(st[k], st[j]):
+            d = (F[j] - F[k])[st[k]]
+            want += 0.5 * np.sum(d * d) / (Mg * Mg * h[k] * T)
+    assert want > 0
+    assert f1 - f0 == pytest.approx(want, rel=1e-9)

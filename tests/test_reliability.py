@@ -159,6 +159,7 @@ STRUCTURAL_CASES = {
     "gait.foothold_box": ({}, {"gait.foothold_box": [0.01, 0.01]}, ()),
     "gait.phase_durations": ({}, {"gait.phase_durations": [0.9, 1.1]}, ()),
     "constraints.effort_limits": ({}, {"constraints.effort_limits": False}, ()),
+    "cost.force_rate": ({"solver.nodes_per_phase": 2}, {"cost.force_rate": 0.1}, ()),  # pairs of nodes in a phase
     "constraints.velocity_limits": ({}, {"constraints.velocity_limits": False}, ()),
     "solver.formulation": ({}, {"solver.formulation": "full"}, ()),
     "solver.nodes_per_phase": ({}, {"solver.nodes_per_phase": 2}, ()),

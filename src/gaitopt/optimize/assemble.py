@@ -30,8 +30,8 @@ from ..conventions import rpy_to_matrix
 from ..errors import GaitoptError
 from ..machine.model import Machine
 from ..mechanics.distribution import BASIS_CHOICES, basis_quality_function
-from .blocks.base import Block
-from .blocks.costs import BodyMotionSpec, ControlChangeSpec
+from .blocks.base import Block, Context, phase_onehot
+from .blocks.costs import COST_TERMS
 from .blocks.point import PointSpec, limit_rows
 from .blocks.shooting import ContinuitySpec, CycleTimeSpec, JoinSpec, PeriodicitySpec, RestSpec, identity9
 from .grid import Grid
@@ -384,7 +384,9 @@ def assemble(machine: Machine, settings: Settings, grid: Grid, like: NLP | None 
     if fd is not None and nl:  # the free phase durations keep the cycle time
         blocks.append(Block.of("cycle time", CycleTimeSpec(nl), free_idx[None, :nl], fd.durations[None], 0.0, 0.0,
                                [K], [grid.times[K]]))
-    blocks += _cost_blocks(machine, settings, grid, X, U, free_idx, nl, fd)
+    ctx = Context(machine, settings, grid, lay, [b for b in blocks if isinstance(b.spec, PointSpec)], fd)
+    for term in COST_TERMS:  # the objective's terms besides the points' J*: one block builder each
+        blocks += term(ctx)
     rows = RowTable([b.rows for b in blocks])
     lbg = np.concatenate([b.lower.reshape(-1) for b in blocks])
     ubg = np.concatenate([b.upper.reshape(-1) for b in blocks])
@@ -399,7 +401,7 @@ def _shooting_blocks(grid, X, U, lay, nl, nd, linear, fd) -> list:
     blocks = []
     free = lay.add("free", nl + nd) if fd is not None else None  # footholds and phase durations
     lam = free[:nl] if free is not None else np.zeros(0, int)
-    phase = _phase_onehot(fd, K) if nl else np.zeros((K, 0))
+    phase = phase_onehot(fd, K) if nl else np.zeros((K, 0))
     h = np.diff(times)
     spec = ContinuitySpec(linear, nl)
     V = spec.var_fields().index(K, X=X[:K], U=U, Xn=X[1:], lam=np.tile(lam, (K, 1)))
@@ -428,12 +430,6 @@ def _shooting_blocks(grid, X, U, lay, nl, nd, linear, fd) -> list:
             Rs = np.stack([np.asarray(R, float).reshape(-1, order="F") if k == 0 else identity9() for k in joins])
             blocks.append(Block.of("acceleration joins", spec, V, Rs, 0.0, 0.0, joins, times[joins]))
     return blocks
-
-
-def _phase_onehot(fd, K) -> np.ndarray:
-    S = np.zeros((K, fd.n_lambda))
-    S[np.arange(K), fd.interval_phase] = 1.0
-    return S
 
 
 def _triples(machine, settings, grid, pts) -> dict:
@@ -491,7 +487,7 @@ def _point_blocks(machine, settings, grid, pts, X, U, q, lay, nl, fd, like=None)
                                     lam=np.tile(lam, (m, 1)), delta=np.tile(delta, (m, 1)))
         parts = dict(k=k_w, mu=settings.mu, fmin=settings.min_normal_force, normal=pts.normal[idx].reshape(m, -1),
                      lift=pts.lift[idx], weight=pts.weight[idx], limit=limit_values,
-                     phase=_phase_onehot(fd, K)[k] if nl else np.zeros((m, 0)))
+                     phase=phase_onehot(fd, K)[k] if nl else np.zeros((m, 0)))
         if interior:
             parts.update(h=h[k], s=pts.offset[idx])
         if spec.free:
@@ -545,48 +541,6 @@ def _point_bounds(spec: PointSpec, settings: Settings, pts: Points, idx) -> tupl
         lo[:, cond] = np.where(exact[:, None], 0.0, -band)
         hi[:, cond] = np.where(exact[:, None], 0.0, band)
     return lo, hi
-
-
-def _cost_blocks(machine, settings, grid, X, U, free_idx, nl, fd) -> list:
-    """The regulariser on the change of the accelerations, and the body-motion terms."""
-    K = grid.n_intervals
-    linear = settings.body_acceleration == "linear"
-    g = float(np.linalg.norm(machine.gravity))
-    R = identity9() if grid.period_yaw == 0.0 else np.asarray(grid.rotation, float).reshape(-1, order="F")
-    pairs, turned = [], []  # (prev, next) index pairs of 6 accelerations; whether next is turned
-    if linear:  # the change within the intervals and the jumps at the phase switches
-        pairs += [(U[k, 0:6], U[k, 6:12]) for k in range(K)]
-        pairs += [(U[k, 6:12], U[k + 1, 0:6]) for k in range(K - 1)]
-        turned += [False] * (2 * K - 1)
-        if grid.periodic:
-            pairs.append((U[K - 1, 6:12], U[0, 0:6]))
-            turned.append(True)
-    else:
-        pairs += [(U[k], U[k + 1]) for k in range(K - 1)]
-        turned += [False] * (K - 1)
-        if grid.periodic:
-            pairs.append((U[K - 1], U[0]))
-            turned.append(True)
-    blocks = []
-    if pairs:
-        spec = ControlChangeSpec()
-        m = len(pairs)
-        V = np.stack([np.concatenate(pq) for pq in pairs])
-        P = spec.param_fields().pack(m, weight=settings.regularization / K,
-                                     R=np.stack([R if t else identity9() for t in turned]),
-                                     scale=np.array([1 / g] * 3 + [0.1 / g] * 3))
-        blocks.append(Block.of("regulariser", spec, V, P, np.zeros((m, 0)), np.zeros((m, 0)), np.zeros(m), np.zeros(m)))
-    spec = BodyMotionSpec(nl)
-    lam = free_idx[:nl] if nl else np.zeros(0, int)
-    V = spec.var_fields().index(K, omega=X[:K, 9:12], acc=U[:, 0:3], eps=U[:, 3:6], yaw=X[:K, 5],
-                                lam=np.tile(lam, (K, 1)))
-    yaw_nom = grid.body_rpy[:-1, 2] if grid.period_yaw != 0.0 else np.zeros(K)
-    P = spec.param_fields().pack(K, weights=np.asarray(settings.body_weights, float), h=np.diff(grid.times),
-                                 T=float(grid.times[-1] - grid.times[0]), yaw_nom=yaw_nom,
-                                 phase=_phase_onehot(fd, K) if nl else np.zeros((K, 0)))
-    blocks.append(Block.of("body motion", spec, V, P, np.zeros((K, 0)), np.zeros((K, 0)), np.arange(K),
-                           grid.times[:-1]))
-    return blocks
 
 
 def _variable_bounds(machine, grid, lay, fd) -> tuple:

@@ -363,6 +363,12 @@ KEYS: dict[str, Key] = {k.name: k for k in (
        meaning="Weight of the mean square of the body's angular acceleration."),
     _k("cost.heading", "float", "1/rad^2", (0.0, 1e6), 0.0, "weight of the mean square of the body's yaw",
        meaning="Weight of the mean square of the yaw's departure from the program's heading."),
+    _k("cost.force_rate", "float", "s^2", (0.0, 1e6), 0.0, "weight of the mean square of the rate of change of "
+       "the stance feet's reactions over M |g| (a smoother loading of the feet)", structural=True,
+       meaning="Weight of the mean square, over the horizon, of the rate of change of every stance foot's reaction "
+       "divided by the machine's weight (by differences between consecutive nodes of one stance set): a "
+       "smoother loading and unloading of the feet. 0 leaves the term out; any other value adds it to the NLP "
+       "(it evaluates every node's distribution a second time)."),
     _k("cost.regularization", "float", "", (0.0, 1e6), 1e-3, "weight of the smoothness term",
        meaning="Weight of a small penalty on the change of the body's accelerations from one interval to the "
        "next (keeps the motion smooth), relative to the criterion scaled by its nominal value."),

@@ -251,7 +251,7 @@ def _table(raw, name, file):
 
 def problem_from_dict(raw: dict, file=None, name=None) -> Problem:
     """Validate the tables of a problem (see the module docstring)."""
-    from .settings import BODY_WEIGHT_KEYS, Settings
+    from .settings import BODY_WEIGHT_KEYS, FIELD_KEYS, Settings
 
     if not isinstance(raw, dict):
         raise _err(file, None, f"a problem must be a table, got {type(raw).__name__}")
@@ -295,7 +295,9 @@ def problem_from_dict(raw: dict, file=None, name=None) -> Problem:
         check_value(f"constraints.{k}", cons[k], file)
     # cost
     weights = _weights(machine, cost["weights"], file)
-    reg = _number(cost["regularization"], file, "cost.regularization")
+    # the cost table's weights that are Settings fields (cost.regularization, cost.force_rate, ...)
+    cost_fields = {f: _number(cost[k.split(".", 1)[1]], file, k) for f, k in FIELD_KEYS.items()
+                   if k.startswith("cost.") and KEYS[k].kind == "float"}
     body_w = tuple(_number(cost[k.split(".", 1)[1]], file, k) for k in BODY_WEIGHT_KEYS)
     # solver
     form = check_value("solver.formulation", solver["formulation"], file)  # one of FORMULATIONS
@@ -318,15 +320,12 @@ def problem_from_dict(raw: dict, file=None, name=None) -> Problem:
                    "(there the criterion is quadratic in the GDF variables and the curvature IPOPT needs is the "
                    "constraints'; use \"exact\")")
     settings = Settings(weights=tuple(map(tuple, weights)), formulation=form, mu=mu, min_normal_force=fmin,
-                        height_bounds=(lo, hi), attitude_bound=att, regularization=reg,
+                        height_bounds=(lo, hi), attitude_bound=att, **cost_fields,
                         effort_limits=cons["effort_limits"], velocity_limits=cons["velocity_limits"],
                         sub_instants=sub, body_weights=body_w,
                         condition_band=0.5 * float(opts["dense_tol"]),  # half the dense check's allowance
                         body_acceleration=check_value("solver.body_acceleration", solver["body_acceleration"], file),
                         freedom=_freedom(gait, file))
-    if settings.freedom.active and opts["hessian"] == "gauss-newton":
-        raise _err(file, "solver.hessian", '"gauss-newton" is not for free footholds or phase durations (the '
-                   "feet then move with variables the residual does not see); use \"exact\"")
     prob = Problem(name, Path(file) if file else None, raw, machine, program, nominal_q, settings, int(npp), opts)
     from .advice import check_feasibility
 

@@ -18,7 +18,8 @@ __all__ = ["Settings", "FIELD_KEYS", "BODY_WEIGHT_KEYS"]
 #: The key of a problem file that sets each field of :class:`Settings` (its default is the key's).
 FIELD_KEYS = {"formulation": "solver.formulation", "mu": "constraints.mu",
               "min_normal_force": "constraints.min_normal_force", "attitude_bound": "constraints.attitude",
-              "regularization": "cost.regularization", "effort_limits": "constraints.effort_limits",
+              "regularization": "cost.regularization", "force_rate": "cost.force_rate",
+              "effort_limits": "constraints.effort_limits",
               "velocity_limits": "constraints.velocity_limits", "sub_instants": "solver.sub_instants",
               "body_acceleration": "solver.body_acceleration"}
 #: The keys of :attr:`Settings.body_weights`, in order.
@@ -47,6 +48,8 @@ class Settings:
     #: Bound on the tilt [rad]: the angle between the body's up axis and the world's up.
     attitude_bound: float = _default("attitude_bound")
     regularization: float = _default("regularization")
+    #: Weight [s^2] of the mean square of the stance feet's reaction rates over M |g| (0: no such term).
+    force_rate: float = _default("force_rate")
     effort_limits: bool = _default("effort_limits")
     velocity_limits: bool = _default("velocity_limits")
     sub_instants: int = _default("sub_instants")

@@ -18,7 +18,7 @@ import numpy as np
 from ..rows import instance_rows
 from ..units import UnitSpec
 
-__all__ = ["Fields", "Block"]
+__all__ = ["Fields", "Block", "Context", "phase_onehot"]
 
 
 @dataclass(frozen=True)
@@ -131,3 +131,36 @@ class Block:
                    np.broadcast_to(np.asarray(lower, float), (m, ng)).copy() if ng else np.zeros((m, 0)),
                    np.broadcast_to(np.asarray(upper, float), (m, ng)).copy() if ng else np.zeros((m, 0)),
                    rows, point)
+
+
+@dataclass
+class Context:
+    """What a block builder reads: the machine, the settings, the grid, the layout of x, the point blocks
+    (built first: other terms may read their variables and parameters) and the free program's data."""
+
+    machine: object
+    settings: object
+    grid: object
+    layout: object
+    points: list
+    free: object = None
+
+    @property
+    def n_lambda(self) -> int:
+        return self.free.n_lambda if self.free is not None else 0
+
+    def lam(self) -> np.ndarray:
+        """The indices of the free phase durations in x (empty for fixed durations)."""
+        return self.layout.groups["free"][:self.n_lambda] if self.n_lambda else np.zeros(0, int)
+
+    def phases(self) -> np.ndarray:
+        """(K, n_lambda) the one-hot phase of every interval (for free phase durations)."""
+        K = self.grid.n_intervals
+        return phase_onehot(self.free, K) if self.n_lambda else np.zeros((K, 0))
+
+
+def phase_onehot(fd, K) -> np.ndarray:
+    """(K, P) one-hot rows: the phase of each of the K intervals of the free program's data ``fd``."""
+    S = np.zeros((K, fd.n_lambda))
+    S[np.arange(K), fd.interval_phase] = 1.0
+    return S

@@ -212,9 +212,11 @@ class PointSpec(UnitSpec):
         return {"g": ca.vertcat(*g), "cost": out["cost"], "gdf": out["gdf"], "F": out["reactions"], "dq": dq,
                 "ddq": ddq, "r": weighted}
 
-    def build(self) -> Symbolic:
-        w, V = self.var_fields().symbols("w")
-        p, P = self.param_fields().symbols("p")
+    def expressions(self, w, p) -> dict:
+        """The point's expressions at variables ``w`` and parameters ``p`` (symbolic): ``g`` (its rows), ``cost``
+        (J*), ``gdf``, ``F``, ``dq``, ``ddq`` (3, N), ``r`` (3, N) the weighted stance GDF, ``weight`` (its
+        quadrature weight, scaled with free phase durations)."""
+        V, P = self.var_fields().split(w), self.param_fields().split(p)
         lam = V["lam"] if self.n_lambda else None
         scale = ca.dot(P["phase"], lam) if self.n_lambda else 1.0
         X, U = V["X"], V["U"]
@@ -225,17 +227,31 @@ class PointSpec(UnitSpec):
             else:
                 X = integrator_function()(X, U, s)
         fp, fv, fa = self._feet(P, lam, V["delta"] if self.n_delta else None)
-        ins = [ca.SX.sym("X", 12), ca.SX.sym("U", 6), ca.SX.sym("q", V["q"].shape[0]), ca.SX.sym("Z", self.n_z),
-               ca.SX.sym("fp", 3, self.machine.n_legs), ca.SX.sym("fv", 3, self.machine.n_legs),
-               ca.SX.sym("fa", 3, self.machine.n_legs), ca.SX.sym("p", p.shape[0])]
+        out = dict(zip(_CORE, self._core_function()(X, U, V["q"], V["Z"], fp, fv, fa, p)))
+        out["weight"] = P["weight"] * scale
+        return out
+
+    def _core_function(self) -> ca.Function:
+        """``(X, U, q, Z, fp, fv, fa, p) ->`` the point's core expressions (:data:`_CORE`), one function so that
+        the repeated kinematic passes share their subexpressions."""
+        n = self.machine.n_legs
+        ins = [ca.SX.sym("X", 12), ca.SX.sym("U", 6), ca.SX.sym("q", 3 * n), ca.SX.sym("Z", self.n_z),
+               ca.SX.sym("fp", 3, n), ca.SX.sym("fv", 3, n), ca.SX.sym("fa", 3, n),
+               ca.SX.sym("p", self.param_fields().size)]
         c = self._core(*ins[:7], self.param_fields().split(ins[7]))
-        names = ["g", "cost", "gdf", "F", "dq", "ddq", "r"]
-        # the repeated kinematic passes share their subexpressions
-        fn = ca.Function("point_core", ins, [c[k] for k in names], {"cse": True})
-        out = dict(zip(names, fn(X, U, V["q"], V["Z"], fp, fv, fa, p)))
-        weight = P["weight"] * scale
+        return ca.Function("point_core", ins, [c[k] for k in _CORE], {"cse": True})
+
+    def build(self) -> Symbolic:
+        w, _ = self.var_fields().symbols("w")
+        p, _ = self.param_fields().symbols("p")
+        out = self.expressions(w, p)
+        weight = out["weight"]
         kinds = self.rows()["kind"]
         curvature = np.array([KINDS[k].curvature for k in kinds], dtype=bool)
         return Symbolic(w=w, p=p, g=out["g"], f_res=weight * out["cost"], r=ca.sqrt(weight) * ca.vec(out["r"]),
                         curvature=curvature,
                         outputs={"J": out["cost"], "gdf": out["gdf"], "F": out["F"], "dq": out["dq"], "ddq": out["ddq"]})
+
+
+#: The point's core expressions, in the order of its core function's outputs.
+_CORE = ("g", "cost", "gdf", "F", "dq", "ddq", "r")
