@@ -175,3 +175,20 @@ def test_force_rate_term_is_the_mean_square_of_the_reaction_rates():
             want += 0.5 * np.sum(d * d) / (Mg * Mg * h[k] * T)
     assert want > 0
     assert f1 - f0 == pytest.approx(want, rel=1e-9)
+
+
+@pytest.mark.slow
+def test_criterion_over_all_legs():
+    """cost.legs = "all": the objective counts the swing legs' k H^2 too; the plan's J* at every instant is then
+    the Joule figure over all legs, and the plan's Joule figure is no worse than the stance criterion's plan's."""
+    from gaitopt.optimize.solver import solve
+
+    over = ["solver.hessian=gauss-newton", "solver.nodes_per_phase=3"]
+    stance = solve(load_problem(TRIPOD, over))
+    every = solve(load_problem(TRIPOD, over + ["cost.legs=all"]))
+    assert stance.success and every.success
+    hs, ha = stance.result.summary["headline"], every.result.summary["headline"]
+    assert ha["integral_J"] == pytest.approx(ha["joule"], rel=1e-9)
+    assert hs["integral_J"] < hs["joule"]  # the swing legs' share, outside the stance criterion
+    assert ha["joule"] <= hs["joule"] * (1 + 1e-6)
+    assert every.integral > stance.integral

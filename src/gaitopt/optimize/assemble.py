@@ -480,7 +480,8 @@ def _point_blocks(machine, settings, grid, pts, X, U, q, lay, nl, fd, like=None)
         idx = np.array(members[(stance, interior)])
         m = len(idx)
         triple, basis = triples[stance]
-        spec = PointSpec(machine, stance, interior, settings.formulation, triple, basis, linear, limits, nl, nd)
+        spec = PointSpec(machine, stance, interior, settings.formulation, triple, basis, linear, limits, nl, nd,
+                         settings.cost_legs)
         Z = lay.add(f"Z{len(blocks)}", m, spec.n_z)
         k = pts.interval[idx]
         V = spec.var_fields().index(m, X=X[k], U=U[k] if interior else U[k, 0:6], q=q[idx], Z=Z,

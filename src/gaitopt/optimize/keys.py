@@ -352,6 +352,13 @@ KEYS: dict[str, Key] = {k.name: k for k in (
        allowed_text='`"effort"` (1/effort^2, 1 without a limit), `"uniform"` (all 1), a number > 0 (all equal), '
        '`{JOINT = k, ...}` (named joints, the others by effort)',
        meaning="The weights k of the criterion J = sum k Q^2 over the stance joints."),
+    _k("cost.legs", "str", "", None, "stance", "the legs of the criterion J: stance (the paper's) or all",
+       choices=("stance", "all"), structural=True,
+       meaning="The legs whose driving forces the criterion J = sum k Q^2 sums: `\"stance\"`, the support legs (the "
+       "paper's J*: the optimum of the distribution), or `\"all\"`, the swing legs too, whose GDF are their H (4): "
+       "they depend on the body's motion, not on the distribution, so the distribution stays the stance optimum "
+       "while the body motion also lightens the swinging legs. With `\"all\"` the results' J* and its integrals "
+       "include the swing legs' terms."),
     _k("cost.angular_velocity", "float", "s^2/rad^2", (0.0, 1e6), 0.0, "weight of the mean square of the "
        "body's angular velocity in the objective (a calmer body)",
        meaning="Weight of the mean square of the body's angular velocity, added to the objective (0: off)."),

@@ -18,7 +18,7 @@ __all__ = ["Settings", "FIELD_KEYS", "BODY_WEIGHT_KEYS"]
 #: The key of a problem file that sets each field of :class:`Settings` (its default is the key's).
 FIELD_KEYS = {"formulation": "solver.formulation", "mu": "constraints.mu",
               "min_normal_force": "constraints.min_normal_force", "attitude_bound": "constraints.attitude",
-              "regularization": "cost.regularization", "force_rate": "cost.force_rate",
+              "regularization": "cost.regularization", "force_rate": "cost.force_rate", "cost_legs": "cost.legs",
               "effort_limits": "constraints.effort_limits",
               "velocity_limits": "constraints.velocity_limits", "sub_instants": "solver.sub_instants",
               "body_acceleration": "solver.body_acceleration"}
@@ -50,6 +50,8 @@ class Settings:
     regularization: float = _default("regularization")
     #: Weight [s^2] of the mean square of the stance feet's reaction rates over M |g| (0: no such term).
     force_rate: float = _default("force_rate")
+    #: The legs of the criterion J: "stance" (the paper's J* over the support legs) or "all" (the swing legs too).
+    cost_legs: str = _default("cost_legs")
     effort_limits: bool = _default("effort_limits")
     velocity_limits: bool = _default("velocity_limits")
     sub_instants: int = _default("sub_instants")

@@ -155,7 +155,18 @@ def _evaluate(result, ks, ss, times, stance, restart=None) -> "object":
     return dataclasses.replace(
         result, time=np.asarray(times, float), phase=plan.program.schedule.phase_index(np.asarray(times)) * 1,
         stance=stance, q=q, dq=dq, ddq=ddq, gdf=dist.gdf, reactions=dist.reactions, foot_position=foot,
-        cost_density=dist.cost, motion_conditions=dist.conditions, summary={**result.summary, "sampled": True}, **out)
+        cost_density=_criterion(plan, dist, stance), motion_conditions=dist.conditions,
+        summary={**result.summary, "sampled": True}, **out)
+
+
+def _criterion(plan, dist, stance) -> np.ndarray:
+    """J at the sampled instants: the distribution's J* over the stance legs, plus the swing legs' sum k Q^2
+    when the plan's criterion counts every leg (``cost_legs`` "all")."""
+    J = np.asarray(dist.cost, dtype=float)
+    if plan.record.get("cost_legs", "stance") == "all":
+        swing = ~np.asarray(stance, dtype=bool)
+        J = J + np.einsum("kj,kji->k", swing.astype(float), plan.weights[None] * np.asarray(dist.gdf) ** 2)
+    return J
 
 
 def _locate(result, times):

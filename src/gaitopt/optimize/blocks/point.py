@@ -88,6 +88,8 @@ class PointSpec(UnitSpec):
     limits: tuple
     n_lambda: int = 0
     n_delta: int = 0
+    #: The legs of the criterion J: "stance" (the paper's) or "all" (the swing legs' GDF, their H (4), too).
+    cost_legs: str = "stance"
 
     family = "point"
 
@@ -123,7 +125,7 @@ class PointSpec(UnitSpec):
 
     def identity(self) -> str:
         return repr(("point", self.machine, self.stance, self.interior, self.formulation, self.triple, self.basis,
-                     self.linear, self.limits, self.n_lambda, self.n_delta))
+                     self.linear, self.limits, self.n_lambda, self.n_delta, self.cost_legs))
 
     def __hash__(self):
         return hash(self.identity())
@@ -208,8 +210,14 @@ class PointSpec(UnitSpec):
         g.append(ca.dot(X[0:3], up) - P["lift"])
         # tilt of the body from its nominal (level) attitude, whatever the vertical: cos(tilt) = up . R up
         g.append(ca.dot(up, ca.mtimes(ca_rpy_to_matrix(X[3:6]), up)))
-        weighted = ca.DM(np.tile(stance.astype(float), (3, 1))) * ca.sqrt(k) * out["gdf"]
-        return {"g": ca.vertcat(*g), "cost": out["cost"], "gdf": out["gdf"], "F": out["reactions"], "dq": dq,
+        cost = out["cost"]
+        counted = stance.astype(float)
+        if self.cost_legs == "all":  # the swing legs' GDF are their H (4), whatever the distribution
+            swing = [j for j in range(n) if not stance[j]]
+            cost = cost + sum((ca.dot(k[:, j], out["gdf"][:, j] * out["gdf"][:, j]) for j in swing), ca.SX(0))
+            counted = np.ones(n)
+        weighted = ca.DM(np.tile(counted, (3, 1))) * ca.sqrt(k) * out["gdf"]
+        return {"g": ca.vertcat(*g), "cost": cost, "gdf": out["gdf"], "F": out["reactions"], "dq": dq,
                 "ddq": ddq, "r": weighted}
 
     def expressions(self, w, p) -> dict:
