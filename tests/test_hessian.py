@@ -190,5 +190,10 @@ def test_criterion_over_all_legs():
     hs, ha = stance.result.summary["headline"], every.result.summary["headline"]
     assert ha["integral_J"] == pytest.approx(ha["joule"], rel=1e-9)
     assert hs["integral_J"] < hs["joule"]  # the swing legs' share, outside the stance criterion
-    assert ha["joule"] <= hs["joule"] * (1 + 1e-6)
     assert every.integral > stance.integral
+    # what the all-legs plan minimises, the optimiser's quadrature of every leg's k Q^2, is no larger than the
+    # stance plan's (the same NLP layout: only the criterion differs)
+    p = load_problem(TRIPOD, over + ["cost.legs=all"])
+    nlp = assemble(p.machine, p.settings, p.grid)
+    assert nlp.integral(every.x) == pytest.approx(every.integral, rel=1e-12)
+    assert every.integral <= nlp.integral(stance.x) * (1 + 1e-7)
