@@ -207,7 +207,7 @@ def _run_solve(args) -> int:
     problem = load_problem(args.problem, args.overrides)
     out = _checked_output(_result_dir(args, problem))  # before the solve: a bad place fails at once
     err = Console(stderr=True)
-    progress = None if args.quiet else _progress_printer(problem.name, err)
+    progress = None if args.quiet else _progress_printer(problem.name, err, problem.solver_options.get("max_iter"))
     if progress is not None:
         progress.say(f"building the NLP of {problem.name} ...")
     with native_call():
@@ -222,6 +222,8 @@ def _run_solve(args) -> int:
         for tip in sol.advice():
             console.print(f"try {tip}", markup=False, highlight=False, soft_wrap=True)
         sol.save(out, plots=not args.no_plots, plot_options=_plot_options(args))
+    if progress is not None and not args.no_plots:
+        progress.say("writing the trajectory, plots, animation and report ...")
     out = sol.result.save(out, plots=not args.no_plots, plot_options=_plot_options(args))
     print(f"result written to {out}", flush=True)  # one line, never wrapped (logs, scripts)
     return 0
@@ -233,24 +235,34 @@ class _progress_printer:
 
     EVERY = 5
 
-    def __init__(self, name, console):
+    def __init__(self, name, console, max_iter=None):
         import sys
+        import time
 
         self.name, self.console, self.tty = name, console, console.is_terminal
         self.stream = sys.stderr
+        self.max_iter = max_iter
+        self.t0 = time.perf_counter()
+
+    def elapsed(self) -> str:
+        import time
+
+        return f"{time.perf_counter() - self.t0:.0f} s"
 
     def say(self, text):
         if self.tty:
-            self.console.print(text, highlight=False)
+            self.console.print(f"{text} [{self.elapsed()}]", highlight=False, markup=False)
         else:
-            print(f"gaitopt: {text}", file=self.stream, flush=True)
+            print(f"gaitopt: {self.name}: {text} [{self.elapsed()}]", file=self.stream, flush=True)
 
     def __call__(self, it, f, inf):
+        of = f" of at most {self.max_iter}" if self.max_iter else ""
         if self.tty:
-            self.console.print(f"  iter {it:4d}  objective {f:.6e}  infeasibility {inf:.2e}", highlight=False)
+            self.console.print(f"  iter {it:4d}{of}  objective {f:.6e}  infeasibility {inf:.2e}  [{self.elapsed()}]",
+                               highlight=False, markup=False)
         elif it % self.EVERY == 0:
-            print(f"gaitopt: {self.name}: iteration {it}, objective {f:.6e}, infeasibility {inf:.2e}",
-                  file=self.stream, flush=True)
+            print(f"gaitopt: {self.name}: iteration {it}{of}, objective {f:.6e}, infeasibility {inf:.2e} "
+                  f"[{self.elapsed()}]", file=self.stream, flush=True)
 
 
 def _with_nominal_profile(sol):
@@ -324,6 +336,8 @@ def _run_analyze(args) -> int:
     if sol.violations:
         console.print("the nominal program violates constraints:", markup=False)
         console.print(sol.report(), markup=False, highlight=False, soft_wrap=True)
+    if progress is not None and not args.no_plots:
+        progress.say("writing the trajectory, plots, animation and report ...")
     out = sol.result.save(out, plots=not args.no_plots, plot_options=_plot_options(args))
     print(f"result written to {out}", flush=True)  # one line, never wrapped (logs, scripts)
     return 0

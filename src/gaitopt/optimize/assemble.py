@@ -368,6 +368,7 @@ def assemble(machine: Machine, settings: Settings, grid: Grid, like: NLP | None 
         raise GaitoptError(f"body_acceleration must be one of {', '.join(BODY_ACCELERATIONS)}, got "
                            f"{settings.body_acceleration!r}", key="solver.body_acceleration")
     n, K = machine.n_legs, grid.n_intervals
+    settings = settings.at_points()  # the bounds at the points, tightened where a dense check asked for it
     pts = Points.of(grid, settings.sub_instants)
     NP = pts.n
     linear = settings.body_acceleration == "linear"
@@ -390,7 +391,7 @@ def assemble(machine: Machine, settings: Settings, grid: Grid, like: NLP | None 
     rows = RowTable([b.rows for b in blocks])
     lbg = np.concatenate([b.lower.reshape(-1) for b in blocks])
     ubg = np.concatenate([b.upper.reshape(-1) for b in blocks])
-    lbx, ubx = _variable_bounds(machine, grid, lay, fd)
+    lbx, ubx = _variable_bounds(machine, settings, lay, fd)
     return NLP(machine, settings, grid, pts, lay, blocks, rows, lbg, ubg, lbx, ubx, fd)
 
 
@@ -527,8 +528,9 @@ def _point_bounds(spec: PointSpec, settings: Settings, pts: Points, idx) -> tupl
     lo, hi = np.zeros((m, ng)), np.zeros((m, ng))
     lo[:, kinds == "normal force"], hi[:, kinds == "normal force"] = 0.0, np.inf
     lo[:, kinds == "friction"], hi[:, kinds == "friction"] = 0.0, np.inf
-    for kind in ("effort", "velocity"):
-        lo[:, kinds == kind], hi[:, kinds == kind] = -1.0, 1.0
+    for kind in ("effort", "velocity"):  # each row is Q / limit or dq / limit
+        rate = settings.margins()[1]
+        lo[:, kinds == kind], hi[:, kinds == kind] = -(1.0 - rate), 1.0 - rate
     h_lo, h_hi = settings.height_bounds
     lo[:, kinds == "height"], hi[:, kinds == "height"] = h_lo, h_hi
     lo[:, kinds == "tilt"], hi[:, kinds == "tilt"] = float(np.cos(min(settings.attitude_bound, np.pi))), 1.0
@@ -544,10 +546,15 @@ def _point_bounds(spec: PointSpec, settings: Settings, pts: Points, idx) -> tupl
     return lo, hi
 
 
-def _variable_bounds(machine, grid, lay, fd) -> tuple:
+def _variable_bounds(machine, settings, lay, fd) -> tuple:
+    """Bounds of x: the joints within their position limits less ``settings.joint_margin`` of their range, the
+    body's pitch away from the roll-pitch-yaw singularity, the free variables within their boxes."""
     nx = lay.n
     lbx, ubx = -np.inf * np.ones(nx), np.inf * np.ones(nx)
     lo, hi = machine.limits("lower").reshape(-1), machine.limits("upper").reshape(-1)
+    span = np.where(np.isfinite(hi - lo), hi - lo, 0.0)
+    margin = settings.margins()[0]
+    lo, hi = lo + margin * span, hi - margin * span
     q = lay.groups["q"]
     lbx[q] = np.where(np.isfinite(lo), lo, -np.inf)[None]
     ubx[q] = np.where(np.isfinite(hi), hi, np.inf)[None]

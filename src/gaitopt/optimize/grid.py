@@ -6,8 +6,9 @@ therefore evaluates the plan at
 
 - ``sub_instants`` equally spaced interior instants of every interval (``s = j h / (S + 1)``,
   ``j = 1..S``), where the body state follows from the interval's own integration;
-- the end of the last interval of every phase (``s = h``) with that phase's stance set: the instant a
-  leg lifts off (its last instant of stance) and the end of the horizon, which no node sees;
+- the end of every interval (``s = h``) with its stance set: the left limit of the next node, where a
+  piecewise-constant acceleration jumps, the instant a leg lifts off (its last instant of stance) and the end
+  of the horizon, which no node sees;
 - ``settings.refine_points``: instants where a dense check of a previous solve found a bound passed
   (:func:`gaitopt.optimize.solver.solve` adds them and solves again from the previous solution).
 
@@ -209,10 +210,14 @@ def build_grid(problem):
         h = t[k + 1] - t[k]
         for j in range(1, S + 1):
             ks.append(k), ss.append(j * h / (S + 1)), st.append(stance[k]), wt.append(1.0 / (S + 1))
-        if k == K - 1 or np.any(stance[k + 1] != stance[k]):
-            ks.append(k), ss.append(h), st.append(stance[k]), wt.append(0.0)
+        # the end of every interval: the left limit of the next node (the last instant of a stance before a
+        # lift-off, and where a piecewise acceleration jumps), which the node itself does not see
+        ks.append(k), ss.append(h), st.append(stance[k]), wt.append(0.0)
+    have = set(zip(ks, ss))
     for k, s in getattr(problem.settings, "refine_points", ()):  # points a dense check asked for
         k, s = int(k), float(s)
+        if (k, s) in have or (0 <= k < K and abs(s - (t[k + 1] - t[k])) <= 1e-12 * max(1.0, s)):
+            continue  # an interval's end is a point already
         if not (0 <= k < K and 0.0 < s <= t[k + 1] - t[k]):
             raise ProblemFileError(f"refinement point ({k}, {s}) lies outside the grid", file=problem.file)
         ks.append(k), ss.append(s), st.append(stance[k]), wt.append(0.0)

@@ -346,6 +346,11 @@ KEYS: dict[str, Key] = {k.name: k for k in (
        meaning="Impose the joints' effort limits on the GDF."),
     _k("constraints.velocity_limits", "bool", "", None, True, "enforce the joints' velocity limits",
        structural=True, meaning="Impose the joints' velocity limits."),
+    _k("constraints.joint_margin", "float", "", (0.0, 0.2), 0.01, "share of every joint limit the NLP keeps "
+       "free", meaning="The NLP keeps every joint this share of its range inside its position limits, and this "
+       "share of its velocity and effort limits below them, at every point it evaluates: the plan between the "
+       "points then stays within the machine's own limits (the check between the nodes judges against those, "
+       "with no allowance)."),
     # cost
     _k("cost.weights", "str|float|table", "1/(N m)^2 or 1/N^2", (1e-12, 1e12), "effort", "weights k of J: "
        "'effort' (1/effort^2), 'uniform', a number, or {joint = k}", choices=("effort", "uniform"),

@@ -122,7 +122,8 @@ def plan_record(problem: Problem) -> dict:
     return {"program": program_to_dict(problem.program), "weights": [list(map(float, r)) for r in s.weights],
             "mu": float(s.mu), "min_normal_force": float(s.min_normal_force), "height_bounds": [float(lo), float(hi)],
             "attitude_bound": float(s.attitude_bound), "effort_limits": bool(s.effort_limits),
-            "velocity_limits": bool(s.velocity_limits), "formulation": s.formulation, "cost_legs": s.cost_legs}
+            "velocity_limits": bool(s.velocity_limits), "formulation": s.formulation, "cost_legs": s.cost_legs,
+            "joint_margin": float(s.joint_margin)}
 
 
 def _jsonable_problem(problem: Problem) -> dict:

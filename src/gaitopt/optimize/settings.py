@@ -19,7 +19,7 @@ __all__ = ["Settings", "FIELD_KEYS", "BODY_WEIGHT_KEYS"]
 FIELD_KEYS = {"formulation": "solver.formulation", "mu": "constraints.mu",
               "min_normal_force": "constraints.min_normal_force", "attitude_bound": "constraints.attitude",
               "regularization": "cost.regularization", "force_rate": "cost.force_rate", "cost_legs": "cost.legs",
-              "effort_limits": "constraints.effort_limits",
+              "effort_limits": "constraints.effort_limits", "joint_margin": "constraints.joint_margin",
               "velocity_limits": "constraints.velocity_limits", "sub_instants": "solver.sub_instants",
               "body_acceleration": "solver.body_acceleration"}
 #: The keys of :attr:`Settings.body_weights`, in order.
@@ -48,6 +48,8 @@ class Settings:
     #: Bound on the tilt [rad]: the angle between the body's up axis and the world's up.
     attitude_bound: float = _default("attitude_bound")
     regularization: float = _default("regularization")
+    #: Share of every joint's position range, and of its velocity and effort limits, kept free at the NLP's points.
+    joint_margin: float = _default("joint_margin")
     #: Weight [s^2] of the mean square of the stance feet's reaction rates over M |g| (0: no such term).
     force_rate: float = _default("force_rate")
     #: The legs of the criterion J: "stance" (the paper's J* over the support legs) or "all" (the swing legs too).
@@ -72,6 +74,40 @@ class Settings:
     body_acceleration: str = _default("body_acceleration")
     #: Footholds and phase durations as decision variables (:mod:`gaitopt.optimize.freedom`).
     freedom: Freedom = Freedom()
+    #: Back-off of the bounds at the NLP's points, ``((check, amount), ...)``, where a dense check found them
+    #: passed between the points (:func:`gaitopt.optimize.solver.refine`): what :meth:`at_points` tightens.
+    backoff: tuple = ()
+
+    def at_points(self) -> "Settings":
+        """The bounds the NLP imposes at its points: these settings with their back-off applied.
+
+        Checks and amounts: ``friction`` (the usage past 1: mu / (1 + amount)), ``normal force`` [N] (added to
+        the least normal force), ``joint position`` (a share of the range), ``joint rate`` (a share of the velocity
+        and effort limits), ``body height low`` and ``body height high`` [m] (the band narrowed), ``body tilt``
+        [rad], ``motion condition`` (a factor of the two-support band).
+        """
+        b = dict(self.backoff)
+        if not b:
+            return self
+        from dataclasses import replace
+
+        lo, hi = self.height_bounds
+        mid = 0.5 * (lo + hi) if np.isfinite(lo + hi) else None
+        lo, hi = lo + b.get("body height low", 0.0), hi - b.get("body height high", 0.0)
+        if mid is not None and lo > hi:
+            lo = hi = mid
+        return replace(self, mu=self.mu / (1.0 + b.get("friction", 0.0)),
+                       min_normal_force=self.min_normal_force + b.get("normal force", 0.0), height_bounds=(lo, hi),
+                       attitude_bound=max(self.attitude_bound - b.get("body tilt", 0.0), 0.1 * self.attitude_bound),
+                       condition_band=self.condition_band * b.get("motion condition", 1.0),
+                       backoff=(("joint position", b.get("joint position", 0.0)), ("joint rate", b.get("joint rate", 0.0))))
+
+    def margins(self) -> tuple:
+        """``(position, rate)``: the shares of the joints' position ranges and of their velocity and effort limits the
+        NLP keeps free (the joint margin plus any back-off)."""
+        b = dict(self.backoff)
+        return (min(self.joint_margin + b.get("joint position", 0.0), 0.45),
+                min(self.joint_margin + b.get("joint rate", 0.0), 0.9))
 
     @property
     def n_controls(self) -> int:

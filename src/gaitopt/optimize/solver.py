@@ -119,8 +119,10 @@ class Solution:
     planned: Problem | None = None
     lam_g: np.ndarray = field(repr=False, default=None)
     lam_x: np.ndarray = field(repr=False, default=None)
-    #: The layout of x of the NLP this solution solved (:class:`gaitopt.optimize.assemble.Layout`).
+    #: The layout of x of the NLP this solution solved (:class:`gaitopt.optimize.assemble.Layout`) and its rows
+    #: (:class:`gaitopt.optimize.rows.RowTable`).
     layout: object = field(repr=False, default=None)
+    rows: object = field(repr=False, default=None)
 
     def __post_init__(self):
         if self.planned is None:
@@ -212,9 +214,11 @@ class Solver:
         ``progress(iteration, objective, infeasibility)`` after every IPOPT iteration.
     reuse : bool
         Accepted for compatibility (the NLP is always reusable).
+    warm : bool
+        Start IPOPT from the given multipliers too (its warm start: a refinement round near the previous optimum).
     """
 
-    def __init__(self, problem: Problem, progress=None, reuse: bool = False):
+    def __init__(self, problem: Problem, progress=None, reuse: bool = False, warm: bool = False):
         t0 = time.perf_counter()
         self.problem = problem
         self.key = problem.structure_key()
@@ -232,6 +236,9 @@ class Solver:
         self.evaluator = Evaluator(self.nlp, self.hessian, notify)
         cb = self.evaluator.callbacks()
         ipopt = _ipopt_options(opts)
+        if warm:  # near the previous optimum: keep its point and multipliers, start with a small barrier
+            ipopt.update(warm_start_init_point="yes", warm_start_bound_push=1e-8, warm_start_slack_bound_push=1e-8,
+                         warm_start_mult_bound_push=1e-8, mu_init=1e-4)
         #: The IPOPT options this solver was built with (before the Hessian approximation is added).
         self.ipopt_options = dict(ipopt)
         nlp_opts = {"ipopt": ipopt, "print_time": False, "no_nlp_grad": True, "calc_lam_p": False,
@@ -383,7 +390,7 @@ class Solver:
         if finite:
             result = _with_summary(result, active_set=active_set(nlp, x, nlp.lbg, nlp.ubg))
         return Solution(problem, result, success, status, iters, wall, self.build_time, viol, nominal, x, dense, planned,
-                        lam_g, lam_x, nlp.layout)
+                        lam_g, lam_x, nlp.layout, nlp.rows)
 
 
 def check_between_nodes(result: Result, problem: Problem, success: bool):
@@ -431,34 +438,119 @@ def solve(problem: Problem, progress=None, x0=None, refinements: int | None = No
     return refine(Solver(problem, progress=progress).solve(x0=x0), progress, refinements)
 
 
+#: How far past its measured excess a bound is backed off at the points, when a dense check finds it passed.
+BACKOFF_SAFETY = 1.5
+
+
+def backoff(problem: Problem, dense) -> tuple:
+    """The settings' back-off (:meth:`Settings.at_points`) grown by the excess of every bound ``dense`` (a
+    :class:`~gaitopt.results.checks.DenseCheck`) finds passed between the points: each bound tightened at the
+    points by ``BACKOFF_SAFETY`` times what the plan misses it by between them (in the bound's own terms)."""
+    b = dict(problem.settings.backoff)
+    m = problem.machine
+    lo_h, hi_h = problem.settings.height_bounds
+    for item in dense.violations:
+        e = BACKOFF_SAFETY * max(float(item.excess), 0.0)
+        if not np.isfinite(e):
+            continue
+        if item.name == "friction":
+            b["friction"] = b.get("friction", 0.0) + e
+        elif item.name == "normal force":
+            b["normal force"] = b.get("normal force", 0.0) + e
+        elif item.name == "joint position":
+            j, i = next((a, c) for a, leg in enumerate(m.legs) for c, jt in enumerate(leg.joints) if jt.name == item.where)
+            span = m.legs[j].joints[i].upper - m.legs[j].joints[i].lower
+            b["joint position"] = b.get("joint position", 0.0) + e / span
+        elif item.name in ("joint velocity", "effort"):
+            b["joint rate"] = b.get("joint rate", 0.0) + e / float(item.bound)
+        elif item.name == "body height":
+            side = "body height high" if abs(item.bound - hi_h) <= abs(item.bound - lo_h) else "body height low"
+            b[side] = b.get(side, 0.0) + e
+        elif item.name == "body tilt":
+            b["body tilt"] = b.get("body tilt", 0.0) + e
+        elif item.name == "motion condition":
+            b["motion condition"] = 0.5 * b.get("motion condition", 1.0)
+    return tuple(sorted(b.items()))
+
+
+def _stage(progress, text):
+    say = getattr(progress, "say", None)
+    if say is not None:
+        say(text)
+
+
 def refine(sol: Solution, progress=None, refinements: int | None = None) -> Solution:
     """Solve again where a converged plan passes a bound between the points the NLP evaluated.
 
-    When IPOPT converged but the dense check finds a bound passed, the instants of the worst excess (one per
-    failed check and interval) become further evaluation points (``settings.refine_points``) and the problem
-    is solved again from the previous solution, up to ``refinements`` times (default ``solver.refinements``
-    of the problem, 3). Each round assembles a new NLP (its structure changed) from the same units.
+    When IPOPT converged but the dense check finds a bound passed, every round (up to ``refinements``, default
+    ``solver.refinements`` of the problem)
+
+    - adds the instants of the worst excess (one per failed check and interval) as evaluation points
+      (``settings.refine_points``),
+    - backs off every failed bound at the points by 1.5 times what the plan misses it by between them
+      (:func:`backoff`), and
+    - solves again from the previous solution, its multipliers too (IPOPT's warm start, the rows matched by
+      their records).
+
+    If the plan still fails after the last round, one more round also raises ``solver.sub_instants`` by one
+    (the bounds imposed at more instants of every interval) before giving up. Each round assembles a new NLP
+    from the same units (nothing is compiled again).
 
     Returns
     -------
     Solution
-        The last solve's; ``result.summary["solver"]`` records the refinement rounds, the added points and
-        the total build and solve times.
+        The last solve's; ``result.summary["solver"]`` records the refinement rounds, the added points, the
+        back-off, the sub-instants and the total build and solve times.
     """
     problem = sol.problem
     n_ref = int(problem.solver_options.get("refinements", 3) if refinements is None else refinements)
     build, wall, iters, rounds = sol.build_time, sol.wall_time, sol.iterations, 0
-    while (rounds < n_ref and not sol.success and sol.dense is not None and not sol.dense.holds and sol.dense.refine
-           and not sol.violations and sol.status in SUCCESS):
+
+    def failing(s):
+        return (not s.success and s.dense is not None and not s.dense.holds and not s.violations
+                and s.status in SUCCESS)
+
+    while rounds < n_ref + (1 if n_ref else 0) and failing(sol):
+        escalate = rounds == n_ref  # the last chance: more instants in every interval
         pts = tuple(sorted(set(problem.settings.refine_points) | set(sol.dense.refine)))
-        problem = dataclasses.replace(problem, settings=dataclasses.replace(problem.settings, refine_points=pts))
-        solver = Solver(problem, progress=progress)
-        sol = solver.solve(x0=warm_start(solver.nlp, sol))
+        settings = dataclasses.replace(problem.settings, refine_points=pts, backoff=backoff(problem, sol.dense))
+        if escalate:
+            settings = dataclasses.replace(settings, sub_instants=int(settings.sub_instants) + 1)
+        problem = dataclasses.replace(problem, settings=settings)
+        bad = sol.dense.violations[0]
+        _stage(progress, f"round {rounds + 2} of at most {n_ref + 2}: the plan passes {len(sol.dense.violations)} "
+               f"bound(s) between its points ({bad.name} by {bad.excess:.3g} {bad.unit} at t={bad.time:.4g} s); "
+               f"{len(pts)} points added, bounds backed off" + (", sub-instants raised" if escalate else ""))
+        solver = Solver(problem, progress=progress, warm=True)
+        sol = solver.solve(x0=warm_start(solver.nlp, sol), lam=_multipliers(solver.nlp, sol))
         build, wall, iters, rounds = build + sol.build_time, wall + sol.wall_time, iters + sol.iterations, rounds + 1
     info = {"refinements": rounds, "refine_points": [list(p) for p in problem.settings.refine_points],
+            "backoff": {k: float(v) for k, v in problem.settings.backoff},
+            "sub_instants": int(problem.settings.sub_instants),
             "total_build_time": build, "total_wall_time": wall, "total_iterations": iters}
     summary = {**sol.result.summary, "solver": {**sol.result.summary["solver"], **info}}
     return dataclasses.replace(sol, result=dataclasses.replace(sol.result, summary=summary))
+
+
+def _row_key(rows, i) -> tuple:
+    return (rows.kind[i], rows.leg[i], rows.joint[i], rows.axis[i], int(rows.node[i]), round(float(rows.time[i]), 9),
+            bool(rows.between[i]))
+
+
+def _multipliers(nlp: NLP, previous: Solution):
+    """``(lam_g, lam_x)`` for ``nlp`` from a previous solution's multipliers: each row's of the row with the same
+    record (kind, leg, joint, axis, node, instant), the variables' by their layout (X, U, the nodes' joints); zero
+    for what the previous NLP did not have. None without previous multipliers."""
+    if previous.lam_g is None or previous.rows is None or previous.layout is None:
+        return None
+    old = {_row_key(previous.rows, i): float(previous.lam_g[i]) for i in range(len(previous.rows))}
+    lam_g = np.array([old.get(_row_key(nlp.rows, i), 0.0) for i in range(nlp.n_g)])
+    lam_x = np.zeros(nlp.n_x)
+    K = nlp.grid.n_intervals
+    for key in ("X", "U"):
+        lam_x[nlp.layout.groups[key]] = previous.lam_x[previous.layout.groups[key]]
+    lam_x[nlp.layout.groups["q"][:K]] = previous.lam_x[previous.layout.groups["q"][:K]]
+    return lam_g, lam_x
 
 
 def warm_start(nlp: NLP, previous: Solution) -> np.ndarray:
@@ -503,4 +595,5 @@ def analyze(problem: Problem) -> Solution:
                                              "integral_J": nominal})
     result, dense, ok = check_between_nodes(result, problem, ok)
     status = "nominal program" + ("" if ok else " (violates constraints)")
-    return Solution(problem, result, True, status, 0, wall, 0.0, viol, nominal, x0, dense, layout=nlp.layout)
+    return Solution(problem, result, True, status, 0, wall, 0.0, viol, nominal, x0, dense, layout=nlp.layout,
+                    rows=nlp.rows)

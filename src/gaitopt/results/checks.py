@@ -12,9 +12,10 @@ check                worst value                            passes its bound whe
 ===================  =====================================  ===========================
 friction             max |F_t| / (mu F_n) over stance feet  usage > 1 + tol
 normal force         min F_n over stance feet [N]           F_n < f_min - tol max(f_min, 0.01 M g)
-joint position       joint nearest (or past) a stop         past a stop by > tol x range
-joint velocity       max |dq| / velocity limit              usage > 1 + tol
-effort               max |Q| / effort limit                 usage > 1 + tol
+joint position       joint nearest (or past) a stop         past a stop (a plan with a joint margin;
+                                                            older ones: by > tol x range)
+joint velocity       max |dq| / velocity limit              usage > 1 (older plans: 1 + tol)
+effort               max |Q| / effort limit                 usage > 1 (older plans: 1 + tol)
 body height          height along up over the terrain's     outside bounds by > tol x (hi - lo)
                      lift of the nominal body [m]
 body tilt            angle between body up and up [rad]     > bound (1 + tol)
@@ -177,6 +178,9 @@ def dense_check(result, samples: int = 10, tol: float = 0.01, dense_result=None)
     allow = tol * max(fmin, 0.01 * Mg)
     add("normal force", fn[k, j], fmin, fmin - fn[k, j], allow, "N", legs[j], k, fmin - fn.min(axis=1) - allow)
     # joints
+    # the joints against the machine's own limits, with no allowance for a plan that kept a margin to them at
+    # its points (constraints.joint_margin); an older plan with the relative tolerance
+    jtol = 0.0 if "joint_margin" in rec else tol
     lo, hi = m.limits("lower"), m.limits("upper")
     if np.any(np.isfinite(lo) | np.isfinite(hi)):
         rng = np.where(np.isfinite(hi - lo), hi - lo, 1.0)
@@ -185,8 +189,8 @@ def dense_check(result, samples: int = 10, tol: float = 0.01, dense_result=None)
         k, j, i = _argmax(rel)
         unit = "rad" if m.legs[j].joints[i].revolute else "m"
         stop = hi[j, i] if d.q[k, j, i] - hi[j, i] >= lo[j, i] - d.q[k, j, i] else lo[j, i]
-        add("joint position", d.q[k, j, i], stop, past[k, j, i], tol * rng[j, i], unit, joints[3 * j + i], k,
-            (rel - tol).reshape(T, -1).max(axis=1))
+        add("joint position", d.q[k, j, i], stop, past[k, j, i], jtol * rng[j, i], unit, joints[3 * j + i], k,
+            (rel - jtol).reshape(T, -1).max(axis=1))
     for name, arr, lim_name in (("joint velocity", d.dq, "velocity"), ("effort", d.gdf, "effort")):
         lim = m.limits(lim_name)
         if not rec.get(f"{lim_name}_limits", True) or not np.any(np.isfinite(lim)):
@@ -195,8 +199,8 @@ def dense_check(result, samples: int = 10, tol: float = 0.01, dense_result=None)
         k, j, i = _argmax(u)
         rev = m.legs[j].joints[i].revolute
         unit = ("rad/s" if rev else "m/s") if lim_name == "velocity" else ("N m" if rev else "N")
-        add(name, abs(arr[k, j, i]), lim[j, i], abs(arr[k, j, i]) - lim[j, i], tol * lim[j, i], unit,
-            joints[3 * j + i], k, (u - 1.0 - tol).reshape(T, -1).max(axis=1))
+        add(name, abs(arr[k, j, i]), lim[j, i], abs(arr[k, j, i]) - lim[j, i], jtol * lim[j, i], unit,
+            joints[3 * j + i], k, (u - 1.0 - jtol).reshape(T, -1).max(axis=1))
     # body
     lo_h, hi_h = rec["height_bounds"]
     from .sampling import plan_of  # the body's height over the terrain's lift of the nominal body
