@@ -33,7 +33,8 @@ from ..mechanics.distribution import BASIS_CHOICES, basis_quality_function
 from .blocks.base import Block, Context, phase_onehot
 from .blocks.costs import COST_TERMS
 from .blocks.point import PointSpec, limit_rows
-from .blocks.shooting import ContinuitySpec, CycleTimeSpec, JoinSpec, PeriodicitySpec, RestSpec, identity9
+from .blocks.shooting import (ContinuitySpec, CycleTimeSpec, JoinSpec, PeriodicitySpec, ProjectedContinuitySpec,
+                              RestSpec, identity9)
 from .grid import Grid
 from .integrator import integrator_function, linear_integrator_function
 from .keys import BODY_ACCELERATIONS, FORMULATIONS
@@ -284,13 +285,16 @@ class NLP:
         return X, U, q
 
     def evaluate(self, x, extra: bool = False, J_ref: float = 1.0) -> dict:
-        """Per point J* (NP,), GDF, reactions, dq, ddq (NP, N, 3) at ``x`` (the K nodes, or with ``extra`` every
-        point), and ``integral``: the optimiser's quadrature of J* (at ``J_ref`` = 1)."""
+        """Per point J* (NP,), GDF, reactions, dq, ddq (NP, N, 3), the body's accelerations ``a`` (NP, 6: the
+        control's, or their projection for a support of fewer than three feet moving under projected accelerations)
+        at ``x`` (the K nodes, or with ``extra`` every point), and ``integral``: the optimiser's quadrature of J* (at
+        ``J_ref`` = 1)."""
         from .units import Mapped, unit_for
 
         x = np.asarray(x, dtype=float).reshape(-1)
         NP, n = self.points.n, self.machine.n_legs
-        res = {"J": np.empty(NP), **{k: np.empty((NP, n, 3)) for k in ("gdf", "reactions", "dq", "ddq")}}
+        res = {"J": np.empty(NP), "a": np.empty((NP, 6)),
+               **{k: np.empty((NP, n, 3)) for k in ("gdf", "reactions", "dq", "ddq")}}
         p = self.parameters(J_ref)
         integral = 0.0
         for b, ps in zip(self.blocks, self.p_slices()):
@@ -300,8 +304,9 @@ class NLP:
             W, P = x[b.vars], p[ps].reshape(b.m, -1)
             out = Mapped(unit.function("out"), b.m)
             out.ins[0][:], out.ins[1][:] = W, P
-            J, gdf, F, dq, ddq = out()
+            J, gdf, F, dq, ddq, a = out()
             res["J"][b.points] = J[:, 0]
+            res["a"][b.points] = a
             for name, arr in (("gdf", gdf), ("reactions", F), ("dq", dq), ("ddq", ddq)):
                 res[name][b.points] = arr.reshape(b.m, n, 3)
             val = Mapped(unit.function("val"), b.m)
@@ -379,8 +384,9 @@ def assemble(machine: Machine, settings: Settings, grid: Grid, like: NLP | None 
     X = lay.add("X", K + 1, 12)
     U = lay.add("U", K, settings.n_controls)
     q = lay.add("q", NP, 3 * n)
-    blocks = _shooting_blocks(grid, X, U, lay, nl, nd, linear, fd)
-    blocks += _point_blocks(machine, settings, grid, pts, X, U, q, lay, nl, fd, like)
+    projected = _projected(machine, settings, grid, pts, fd)
+    blocks = _shooting_blocks(machine, grid, X, U, lay, nl, nd, linear, fd, q, projected)
+    blocks += _point_blocks(machine, settings, grid, pts, X, U, q, lay, nl, fd, like, projected)
     free_idx = lay.groups.get("free")
     if fd is not None and nl:  # the free phase durations keep the cycle time
         blocks.append(Block.of("cycle time", CycleTimeSpec(nl), free_idx[None, :nl], fd.durations[None], 0.0, 0.0,
@@ -395,8 +401,36 @@ def assemble(machine: Machine, settings: Settings, grid: Grid, like: NLP | None 
     return NLP(machine, settings, grid, pts, lay, blocks, rows, lbg, ubg, lbx, ubx, fd)
 
 
-def _shooting_blocks(grid, X, U, lay, nl, nd, linear, fd) -> list:
-    """Continuity, periodicity or the ends at rest, and the joins of linear accelerations."""
+class _Projected:
+    """Which stance sets move under projected accelerations, and where each interval's end point is."""
+
+    def __init__(self, stances, ends):
+        self.stances, self.ends = set(stances), ends
+
+    def __contains__(self, stance) -> bool:
+        return tuple(bool(b) for b in stance) in self.stances
+
+
+def _projected(machine, settings, grid, pts, fd) -> _Projected:
+    """The stance sets of fewer than three feet whose accelerations are projected onto what they allow
+    (``solver.underactuated = "projected"``; not with the formulation "full", whose body equations are rows, nor
+    with free footholds or durations), and the point at the end of every interval."""
+    K = grid.n_intervals
+    h = np.diff(grid.times)
+    ends = -np.ones(K, int)
+    for i in range(pts.n - 1, K - 1, -1):  # the first point at s = h of each interval
+        k = int(pts.interval[i])
+        if abs(pts.offset[i] - h[k]) <= 1e-12 * max(1.0, h[k]):
+            ends[k] = i
+    if settings.underactuated != "projected" or settings.formulation == "full" or fd is not None:
+        return _Projected((), ends)
+    few = {tuple(bool(b) for b in st) for st in pts.stance if int(np.sum(st)) < 3}
+    return _Projected(few, ends)
+
+
+def _shooting_blocks(machine, grid, X, U, lay, nl, nd, linear, fd, q, projected) -> list:
+    """Continuity (projected on the intervals of a support of fewer than three feet), periodicity or the ends at
+    rest, and the joins of linear accelerations."""
     K = grid.n_intervals
     times = grid.times
     blocks = []
@@ -404,10 +438,21 @@ def _shooting_blocks(grid, X, U, lay, nl, nd, linear, fd) -> list:
     lam = free[:nl] if free is not None else np.zeros(0, int)
     phase = phase_onehot(fd, K) if nl else np.zeros((K, 0))
     h = np.diff(times)
-    spec = ContinuitySpec(linear, nl)
-    V = spec.var_fields().index(K, X=X[:K], U=U, Xn=X[1:], lam=np.tile(lam, (K, 1)))
-    blocks.append(Block.of("continuity", spec, V, spec.param_fields().pack(K, h=h, phase=phase), 0.0, 0.0,
-                           np.arange(1, K + 1), times[1:]))
+    plain = np.array([k for k in range(K) if grid.stance[k] not in projected], int)
+    if len(plain):
+        spec = ContinuitySpec(linear, nl)
+        V = spec.var_fields().index(len(plain), X=X[plain], U=U[plain], Xn=X[plain + 1],
+                                    lam=np.tile(lam, (len(plain), 1)))
+        P = spec.param_fields().pack(len(plain), h=h[plain], phase=phase[plain])
+        blocks.append(Block.of("continuity", spec, V, P, 0.0, 0.0, plain + 1, times[plain + 1]))
+    for stance in sorted(projected.stances):
+        ks = np.array([k for k in range(K) if tuple(bool(b) for b in grid.stance[k]) == stance], int)
+        if not len(ks):
+            continue
+        spec = ProjectedContinuitySpec(machine, stance, linear)
+        V = spec.var_fields().index(len(ks), X=X[ks], U=U[ks], q0=q[ks], q1=q[projected.ends[ks]], Xn=X[ks + 1])
+        P = spec.param_fields().pack(len(ks), h=h[ks], feet=grid.stage_feet[ks].reshape(len(ks), -1))
+        blocks.append(Block.of("projected continuity", spec, V, P, 0.0, 0.0, ks + 1, times[ks + 1]))
     R = grid.rotation if grid.period_yaw != 0.0 else np.eye(3)
     if grid.periodic:
         spec = PeriodicitySpec()
@@ -453,7 +498,7 @@ def _triples(machine, settings, grid, pts) -> dict:
     return out
 
 
-def _point_blocks(machine, settings, grid, pts, X, U, q, lay, nl, fd, like=None) -> list:
+def _point_blocks(machine, settings, grid, pts, X, U, q, lay, nl, fd, like=None, projected=None) -> list:
     """One block per stance set and kind of point (node or between the nodes), in order of first appearance."""
     K = grid.n_intervals
     linear = settings.body_acceleration == "linear"
@@ -481,17 +526,21 @@ def _point_blocks(machine, settings, grid, pts, X, U, q, lay, nl, fd, like=None)
         idx = np.array(members[(stance, interior)])
         m = len(idx)
         triple, basis = triples[stance]
+        proj = projected is not None and stance in projected
         spec = PointSpec(machine, stance, interior, settings.formulation, triple, basis, linear, limits, nl, nd,
-                         settings.cost_legs)
+                         settings.cost_legs, proj)
         Z = lay.add(f"Z{len(blocks)}", m, spec.n_z)
         k = pts.interval[idx]
+        ends = dict(q0=q[k], q1=q[projected.ends[k]]) if (proj and interior) else \
+            dict(q0=np.zeros((m, 0), int), q1=np.zeros((m, 0), int))
         V = spec.var_fields().index(m, X=X[k], U=U[k] if interior else U[k, 0:6], q=q[idx], Z=Z,
-                                    lam=np.tile(lam, (m, 1)), delta=np.tile(delta, (m, 1)))
+                                    lam=np.tile(lam, (m, 1)), delta=np.tile(delta, (m, 1)), **ends)
         parts = dict(k=k_w, mu=settings.mu, fmin=settings.min_normal_force, normal=pts.normal[idx].reshape(m, -1),
                      lift=pts.lift[idx], weight=pts.weight[idx], limit=limit_values,
                      phase=phase_onehot(fd, K)[k] if nl else np.zeros((m, 0)))
         if interior:
             parts.update(h=h[k], s=pts.offset[idx])
+            parts["stage_feet"] = grid.extra_stage_feet[idx - K].reshape(m, -1) if proj else np.zeros((m, 0))
         if spec.free:
             parts.update(_free_parts(fd, idx, nl, nd))
         else:

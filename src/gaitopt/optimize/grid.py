@@ -104,6 +104,12 @@ class Grid:
     #: The coefficients of the feet's expression in free footholds and phase durations
     #: (:class:`gaitopt.optimize.freedom.FreeData`); None: the program's feet are fixed numbers.
     free: object = None
+    #: (K, 3, 3, N, 3) and (M, 3, 3, N, 3): the feet's position, velocity and acceleration at the stages of the
+    #: integration of each interval (``t_k + [0, h/2, h]``) and of each extra point's part of its interval
+    #: (``t_k + [0, s/2, s]``), for the motion of a support of fewer than three feet
+    #: (:func:`gaitopt.optimize.integrator.projected_integrator_function`); stage, kind, leg, axis.
+    stage_feet: np.ndarray = None
+    extra_stage_feet: np.ndarray = None
 
     def __post_init__(self):
         n = self.stance.shape[1]
@@ -242,10 +248,26 @@ def build_grid(problem):
             ground["free"] = free_data(prog, freedom, np.concatenate([t[:-1], te]), ng.phase_index)
         except GaitError as e:
             raise ProblemFileError(e.reason, file=problem.file, key=e.key) from None
+    ground.update(stage_feet=_stage_feet(prog, t[:-1], np.diff(t)), extra_stage_feet=_stage_feet(prog, t[ks], ss))
     return Grid(t, stance, np.asarray(ng.phase_index), pos, vel, acc, bp, bv, q, prog.cycle_motion(prog.n_cycles)[1],
                 prog.up, ks, ss, np.array(st, bool).reshape(-1, m.n_legs), epos, evel, eacc, eq, np.array(wt, float),
                 body_acc=prog.body_motion(0.5 * (t[:-1] + t[1:]))[2], body_acc_nodes=prog.body_motion(t)[2],
                 boundary=prog.boundary, **turn, **ground)
+
+
+#: The stages of an interval's integration under the motion a support of fewer than three feet allows, as
+#: fractions of the integrated span (one RK4 step: its start, middle and end).
+STAGES = (0.0, 0.5, 1.0)
+
+
+def _stage_feet(prog, start, span) -> np.ndarray:
+    """(len(start), 3, 3, N, 3): the feet's position, velocity and acceleration at ``start + STAGES x span``. The
+    swing profiles start and end at rest without acceleration, so at a stance switch both sides agree."""
+    start, span = np.asarray(start, float), np.asarray(span, float)
+    t = (start[:, None] + np.asarray(STAGES)[None] * span[:, None]).reshape(-1)
+    pos, vel, acc, _ = prog.foot_motion(t)
+    out = np.stack([pos, vel, acc], axis=1)  # (T, 3, N, 3)
+    return out.reshape(len(start), len(STAGES), 3, *pos.shape[1:])
 
 
 def _nominal_rpy(problem, t) -> np.ndarray:

@@ -79,3 +79,55 @@ def state_vector(X, U, q, dq, ddq):
     V, omega), control U (6: W, eps) and joints q, dq, ddq (3, N)."""
     R = ca_rpy_to_matrix(X[3:6])
     return ca.vertcat(X[0:3], ca.vec(R), X[6:9], X[9:12], U[0:3], U[3:6], ca.vec(q), ca.vec(dq), ca.vec(ddq))
+
+
+def projected_integrator_function(machine, stance, linear: bool, substeps: int = 1, newton: int = 2) -> ca.Function:
+    """``phi(X, U, q0, q1, h, s, FP, FV, FA) -> X(s)``: the body's motion on an interval of a support of fewer
+    than three feet, under the accelerations that support allows at every instant.
+
+    The wanted accelerations ``u(t)`` are the interval's control (constant, or linear from ``U[0:6]`` to
+    ``U[6:12]`` over ``h``); at every Runge-Kutta stage they are projected onto the motion conditions of the
+    stage's state (:func:`gaitopt.mechanics.projection.projected_accelerations`), so the body's motion obeys the
+    machine's dynamics wherever the integration evaluates it. ``substeps`` RK4 steps over ``[0, s]`` (``s = h``:
+    the next node) integrate the body state X (12: p, rpy, V, omega; the attitude by ``d(rpy)/dt = T^-1 omega``).
+    The legs at a stage follow the feet: their joints from ``newton`` Newton steps of the legs' inverse
+    kinematics (through the leg bases) from ``q0 + (q1 - q0) t / h`` (``q0``, ``q1``: the joints at the interval's
+    start and end, (3N,)), their rates from the feet's velocities and accelerations. ``FP``, ``FV``, ``FA``
+    (3N, 2 substeps + 1): the feet's positions, velocities and accelerations at ``t = i s / (2 substeps)``.
+    """
+    from ..mechanics.dynamics import dynamics_expressions
+    from ..mechanics.projection import projected_accelerations
+
+    n = machine.n_legs
+    nu = 12 if linear else 6
+    X, U = ca.SX.sym("X", 12), ca.SX.sym("U", nu)
+    q0, q1 = ca.SX.sym("q0", 3 * n), ca.SX.sym("q1", 3 * n)
+    h, s = ca.SX.sym("h"), ca.SX.sym("s")
+    ns = 2 * substeps + 1
+    FP, FV, FA = ca.SX.sym("FP", 3 * n, ns), ca.SX.sym("FV", 3 * n, ns), ca.SX.sym("FA", 3 * n, ns)
+    nil, zero = ca.SX.zeros(3), ca.SX.zeros(3, n)
+
+    def derivative(Xs, t, i):
+        p, rpy, v, w = Xs[0:3], Xs[3:6], Xs[6:9], Xs[9:12]
+        q = ca.reshape(q0 + (q1 - q0) * (t / h), 3, n)
+        target = ca.reshape(FP[:, i], 3, n)
+        for _ in range(newton):  # the legs' inverse kinematics, through the leg bases
+            ex = dynamics_expressions(machine, state_vector(Xs, ca.SX.zeros(6), q, zero, zero), nil, nil)
+            q = q + ca.horzcat(*[ca.mtimes(ex["e_recip"][:, 3 * j:3 * j + 3].T, target[:, j] - ex["foot"][:, j])
+                                 for j in range(n)])
+        u = linear_control_at(U, h, t) if linear else U
+        x = state_vector(Xs, ca.SX.zeros(6), q, zero, zero)
+        a = projected_accelerations(machine, x, ca.reshape(FV[:, i], 3, n), ca.reshape(FA[:, i], 3, n), stance, u)
+        return ca.vertcat(v, ca.mtimes(rpy_rate_inverse(rpy), w), a)
+
+    dt = s / substeps
+    Xs = X
+    for j in range(substeps):
+        t0 = j * dt
+        k1 = derivative(Xs, t0, 2 * j)
+        k2 = derivative(Xs + dt / 2 * k1, t0 + dt / 2, 2 * j + 1)
+        k3 = derivative(Xs + dt / 2 * k2, t0 + dt / 2, 2 * j + 1)
+        k4 = derivative(Xs + dt * k3, t0 + dt, 2 * j + 2)
+        Xs = Xs + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    return ca.Function("phi_projected", [X, U, q0, q1, h, s, FP, FV, FA], [Xs],
+                       ["X", "U", "q0", "q1", "h", "s", "FP", "FV", "FA"], ["X_s"], {"cse": True})

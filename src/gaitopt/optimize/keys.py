@@ -421,6 +421,15 @@ KEYS: dict[str, Key] = {k.name: k for k in (
        meaning="The Hessian IPOPT uses. The optimum (the KKT conditions) does not depend on it, the cost of an "
        "iteration and the number of iterations do; where a problem has several local optima, two choices may end "
        "in different ones (see gaitopt.optimize.evaluator and the README's speed section)."),
+    _k("solver.underactuated", "str", "", None, "projected", "how a support of fewer than three feet moves: "
+       "projected or band", choices=("projected", "band"), structural=True,
+       meaning="How the body moves on the intervals of a support of fewer than three feet (trot, pace, bound, "
+       "pronk, gallops, flights). `\"projected\"`: the wanted accelerations (the controls) are projected, at every "
+       "stage of the interval's integration and at every point, onto the accelerations that support allows (its "
+       "motion conditions), with the legs following the feet: the body's motion obeys the machine's dynamics at "
+       "every instant, between the nodes too. `\"band\"`: the controls are the accelerations, the motion "
+       "conditions are imposed at the points (within `dense_tol / 2` between the nodes) and hold approximately in "
+       "between."),
     _k("solver.body_acceleration", "str", "", None, "constant", "how the body's linear and angular "
        "accelerations vary on a shooting interval: constant, or linear (continuous inside a phase; for gaits "
        "with flight or one-support phases)", choices=("constant", "linear"), structural=True,

@@ -79,15 +79,21 @@ def make_result(problem: Problem, nlp, x, status: dict) -> Result:
     ik = LegIK(m)
     feet = np.stack([ik.feet(X[k, 0:3], X[k, 3:6], q[k]) for k in range(K)])
     dU = (U[:, 6:12] - U[:, 0:6]) / np.diff(grid.times)[:, None] if U.shape[1] == 12 else None  # jerks
+    # the body's accelerations: the controls, or their projection at the node for a support of fewer than three
+    # feet moving under projected accelerations (the controls are written too: what the plan projects)
+    acc = ev["a"][:K]
     rows = {"phase": grid.phase, "stance": grid.stance, "q": q, "dq": ev["dq"][:K], "ddq": ev["ddq"][:K],
             "gdf": ev["gdf"][:K], "reactions": ev["reactions"][:K], "foot_position": feet, "cost_density": ev["J"][:K],
-            "base_acceleration": U[:, 0:3], "base_angular_acceleration": U[:, 3:6], "ground_normal": grid.normals}
+            "base_acceleration": acc[:, 0:3], "base_angular_acceleration": acc[:, 3:6], "ground_normal": grid.normals}
     if dU is not None:
         rows.update(base_jerk=dU[:, 0:3], base_angular_jerk=dU[:, 3:6])
+    projected = any(getattr(b.spec, "projected", False) for b in nlp.blocks)
+    if projected:
+        rows.update(base_control=U[:, 0:3], base_angular_control=U[:, 3:6])
     if grid.periodic:  # row K: row 0 of the next horizon, its world vectors turned with the program
         R = grid.rotation if grid.period_yaw != 0.0 else np.eye(3)
         world = {"reactions", "foot_position", "base_acceleration", "base_angular_acceleration", "ground_normal",
-                 "base_jerk", "base_angular_jerk"}
+                 "base_jerk", "base_angular_jerk", "base_control", "base_angular_control"}
         ends = {k: (v[0] @ R.T if k in world else v[0]) for k, v in rows.items()}
         ends["foot_position"] = ends["foot_position"] + grid.shift
     else:  # row K: the end of the horizon, the NLP's point there
@@ -100,8 +106,10 @@ def make_result(problem: Problem, nlp, x, status: dict) -> Result:
         ends = {k: v[-1] for k, v in rows.items()}  # the last interval's phase and jerks
         ends.update({k: ev[k][i] for k in ("dq", "ddq", "gdf", "reactions")}, cost_density=ev["J"][i],
                     q=q_end, stance=grid.extra_stance[i - K], foot_position=ik.feet(X[K, 0:3], X[K, 3:6], q_end),
-                    base_acceleration=u_end[0:3], base_angular_acceleration=u_end[3:6],
+                    base_acceleration=ev["a"][i, 0:3], base_angular_acceleration=ev["a"][i, 3:6],
                     ground_normal=grid.extra_normals[i - K])
+        if projected:
+            ends.update(base_control=u_end[0:3], base_angular_control=u_end[3:6])
     arrays = {k: np.concatenate([v, ends[k][None]], axis=0) for k, v in rows.items()}
     if problem.program.terrain.kind == "flat":  # the ground's normals are written for a plan on terrain
         del arrays["ground_normal"]
@@ -123,7 +131,7 @@ def plan_record(problem: Problem) -> dict:
             "mu": float(s.mu), "min_normal_force": float(s.min_normal_force), "height_bounds": [float(lo), float(hi)],
             "attitude_bound": float(s.attitude_bound), "effort_limits": bool(s.effort_limits),
             "velocity_limits": bool(s.velocity_limits), "formulation": s.formulation, "cost_legs": s.cost_legs,
-            "joint_margin": float(s.joint_margin)}
+            "joint_margin": float(s.joint_margin), "underactuated": s.underactuated}
 
 
 def _jsonable_problem(problem: Problem) -> dict:

@@ -327,6 +327,7 @@ def problem_from_dict(raw: dict, file=None, name=None) -> Problem:
                         sub_instants=sub, body_weights=body_w,
                         condition_band=0.5 * float(opts["dense_tol"]),  # half the dense check's allowance
                         body_acceleration=check_value("solver.body_acceleration", solver["body_acceleration"], file),
+                        underactuated=check_value("solver.underactuated", solver["underactuated"], file),
                         freedom=_freedom(gait, file))
     prob = Problem(name, Path(file) if file else None, raw, machine, program, nominal_q, settings, int(npp), opts)
     from .advice import check_feasibility

@@ -20,6 +20,7 @@ FIELD_KEYS = {"formulation": "solver.formulation", "mu": "constraints.mu",
               "min_normal_force": "constraints.min_normal_force", "attitude_bound": "constraints.attitude",
               "regularization": "cost.regularization", "force_rate": "cost.force_rate", "cost_legs": "cost.legs",
               "effort_limits": "constraints.effort_limits", "joint_margin": "constraints.joint_margin",
+              "underactuated": "solver.underactuated",
               "velocity_limits": "constraints.velocity_limits", "sub_instants": "solver.sub_instants",
               "body_acceleration": "solver.body_acceleration"}
 #: The keys of :attr:`Settings.body_weights`, in order.
@@ -72,6 +73,10 @@ class Settings:
     #: it (continuous inside a phase). With "linear" the motion conditions hold exactly at the phase ends
     #: (the left limit of the last interval of a phase) as well as at the nodes.
     body_acceleration: str = _default("body_acceleration")
+    #: How a support of fewer than three feet moves: "projected" (the accelerations projected onto what it allows
+    #: at every stage of the integration: the dynamics exact at every instant) or "band" (the motion conditions
+    #: imposed at the points, within a band between them).
+    underactuated: str = _default("underactuated")
     #: Footholds and phase durations as decision variables (:mod:`gaitopt.optimize.freedom`).
     freedom: Freedom = Freedom()
     #: Back-off of the bounds at the NLP's points, ``((check, amount), ...)``, where a dense check found them

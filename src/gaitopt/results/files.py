@@ -31,6 +31,8 @@ BASE_COLUMNS = (("base_position", "base_{}", ("x", "y", "z")), ("base_rpy", "bas
          ("base_acceleration", "base_a{}", "xyz"), ("base_angular_acceleration", "base_alpha{}", "xyz"))
 #: Written only for a plan whose body accelerations vary linearly on its intervals.
 JERK_COLUMNS = (("base_jerk", "base_j{}", "xyz"), ("base_angular_jerk", "base_jalpha{}", "xyz"))
+#: Written only for a plan with projected accelerations: its controls (the wanted accelerations) at the nodes.
+CONTROL_COLUMNS = (("base_control", "base_u{}", "xyz"), ("base_angular_control", "base_ualpha{}", "xyz"))
 #: Written only for a plan on terrain: the ground normal under each foot.
 NORMAL_COLUMNS = (("ground_normal", "_n{}", "xyz"),)
 JOINT_SUFFIXES = (("q", "_q"), ("dq", "_dq"), ("ddq", "_ddq"), ("gdf", "_gdf"))
@@ -38,14 +40,14 @@ FOOT_COLUMNS = (("reactions", "_F{}", "xyz"), ("foot_position", "_foot_{}", "xyz
 PER_LEG_ARRAYS = ("q", "dq", "ddq", "gdf", "reactions", "foot_position")
 
 
-def column_layout(machine: Machine, jerk: bool = False, normals: bool = False) -> list:
+def column_layout(machine: Machine, jerk: bool = False, normals: bool = False, control: bool = False) -> list:
     """``[(column, attribute, index)]`` of ``trajectory.csv``: column = ``getattr(result, attribute)[:, *index]``
-    (with ``jerk`` the body's jerk columns follow its accelerations, with ``normals`` each leg's ground normal
-    follows its foot position)."""
+    (with ``jerk`` the body's jerk columns follow its accelerations, with ``control`` its controls after those,
+    with ``normals`` each leg's ground normal follows its foot position)."""
     legs = machine.legs
     out = [("time", "time", ()), ("phase", "phase", ())]
     out += [(f"stance_{leg.name}", "stance", (j,)) for j, leg in enumerate(legs)]
-    base = BASE_COLUMNS + (JERK_COLUMNS if jerk else ())
+    base = BASE_COLUMNS + (JERK_COLUMNS if jerk else ()) + (CONTROL_COLUMNS if control else ())
     out += [(pat.format(c), attr, (i,)) for attr, pat, comps in base for i, c in enumerate(comps)]
     out += [(name + suffix, attr, (j, i)) for j, leg in enumerate(legs) for i, name in enumerate(leg.joint_names)
             for attr, suffix in JOINT_SUFFIXES]
@@ -417,14 +419,16 @@ def read_summary(path: Path) -> dict:
 
 def optional_columns(path: Path, machine: Machine) -> dict:
     """The optional column groups the header of ``trajectory.csv`` at ``path`` holds, as
-    :func:`column_layout`'s keywords: ``jerk`` (the body's jerks), ``normals`` (the ground normals); all False
+    :func:`column_layout`'s keywords: ``jerk`` (the body's jerks), ``normals`` (the ground normals), ``control``
+    (the controls of a plan with projected accelerations); all False
     if the file is unreadable (:func:`read_csv` reports that)."""
     try:
         with open(path, encoding="utf-8", newline="") as f:
             header = next(csv.reader(f), [])
     except (OSError, UnicodeDecodeError, csv.Error):
-        return {"jerk": False, "normals": False}
-    return {"jerk": "base_jx" in header, "normals": f"{machine.legs[0].name}_nx" in header}
+        return {"jerk": False, "normals": False, "control": False}
+    return {"jerk": "base_jx" in header, "normals": f"{machine.legs[0].name}_nx" in header,
+            "control": "base_ux" in header}
 
 
 def read_csv(path: Path, needed: list, n_nodes: int) -> dict:

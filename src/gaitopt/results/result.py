@@ -100,6 +100,12 @@ class Result:
     base_jerk, base_angular_jerk : (K, 3) m/s^3, rad/s^3, or None
         Rates of change of those accelerations on the interval each node starts, for a plan whose
         accelerations vary linearly on an interval (``solver.body_acceleration = "linear"``); None: constant.
+        For a plan with projected accelerations, the rates of its controls.
+    base_control, base_angular_control : (K, 3) m/s^2, rad/s^2, or None
+        For a plan whose supports of fewer than three feet move under projected accelerations
+        (``solver.underactuated = "projected"``): the wanted accelerations (the controls) at each node, which the
+        plan projects onto what the support allows at every instant (``base_acceleration`` is the projection at
+        the node); None otherwise.
     q, dq, ddq : (K, N, 3) rad or m (and per s, per s^2)
         Joints of each leg from the body outwards.
     gdf : (K, N, 3) N m or N
@@ -150,6 +156,8 @@ class Result:
     #: (K, N, 3) the unit ground normal under each foot (of its foothold in stance) for a plan on terrain;
     #: None: ``up`` everywhere (flat ground).
     ground_normal: np.ndarray | None = None
+    base_control: np.ndarray | None = None
+    base_angular_control: np.ndarray | None = None
 
     def __post_init__(self):
         if not isinstance(self.machine, Machine):
@@ -165,7 +173,9 @@ class Result:
             raise GaitoptError("Result.time must be finite and non-decreasing")
         if (self.base_jerk is None) != (self.base_angular_jerk is None):
             raise GaitoptError("Result.base_jerk and Result.base_angular_jerk must be given together")
-        for name in ("base_jerk", "base_angular_jerk"):
+        if (self.base_control is None) != (self.base_angular_control is None):
+            raise GaitoptError("Result.base_control and Result.base_angular_control must be given together")
+        for name in ("base_jerk", "base_angular_jerk", "base_control", "base_angular_control"):
             if getattr(self, name) is not None:
                 put(name, _float_array(getattr(self, name), (K, 3), name))
         if self.ground_normal is not None:
@@ -313,7 +323,8 @@ class Result:
     # -- tables --------------------------------------------------------------------
     def columns(self) -> dict:
         """``{column_name: (K,) array}`` of ``trajectory.csv``, in file order (see the module docstring)."""
-        layout = column_layout(self.machine, jerk=self.base_jerk is not None, normals=self.ground_normal is not None)
+        layout = column_layout(self.machine, jerk=self.base_jerk is not None, normals=self.ground_normal is not None,
+                               control=self.base_control is not None)
         cols = {name: getattr(self, attr)[(slice(None),) + idx] for name, attr, idx in layout}
         if len(cols) != len(layout):
             raise GaitoptError("trajectory column names collide; rename the legs or joints "
@@ -484,7 +495,7 @@ def load_result(directory) -> Result:
     K, N = n_nodes, machine.n_legs
     kw = {"time": np.empty(K), "phase": np.empty(K), "stance": np.empty((K, N)), "cost_density": np.empty(K)}
     kw.update({attr: np.empty((K, 3)) for attr, _, _ in BASE_COLUMNS})
-    kw.update({attr: np.empty((K, 3)) for attr in {a for _, a, _ in layout} if "jerk" in attr})
+    kw.update({attr: np.empty((K, 3)) for attr in {a for _, a, _ in layout} if "jerk" in attr or "control" in attr})
     if any(a == "ground_normal" for _, a, _ in layout):
         kw["ground_normal"] = np.empty((K, N, 3))
     kw.update({attr: np.empty((K, N, 3)) for attr in PER_LEG_ARRAYS})

@@ -61,11 +61,37 @@ class _Plan:
             raise GaitoptError("this result carries no plan record (summary.json 'plan'): it was written by an "
                                "older gaitopt; solve the problem again to evaluate it between the nodes",
                                key="plan")
+        self.machine = result.machine
         self.program = program_from_dict(rec["program"])
         self.weights = np.asarray(rec["weights"], dtype=float)
         self.record = rec
         self.ik = LegIK(result.machine)
         self.rates = joint_rates_function(result.machine)
+        self.projected = rec.get("underactuated") == "projected" and result.base_control is not None
+        self._phi, self._proj = {}, {}
+
+    def integrator(self, stance, linear):
+        """The NLP's integration of a support of fewer than three feet (projected accelerations), numerically."""
+        key = (tuple(bool(b) for b in stance), linear)
+        if key not in self._phi:
+            from ..optimize.integrator import projected_integrator_function
+
+            self._phi[key] = projected_integrator_function(self.machine, key[0], linear)
+        return self._phi[key]
+
+    def projection(self, stance):
+        """``(x, foot_vel, foot_acc, u) -> a``: the accelerations the support ``stance`` allows nearest ``u``."""
+        key = tuple(bool(b) for b in stance)
+        if key not in self._proj:
+            import casadi as ca
+
+            from ..mechanics.projection import projected_accelerations
+
+            n = self.machine.n_legs
+            x, fv, fa, u = ca.SX.sym("x", 24 + 9 * n), ca.SX.sym("fv", 3, n), ca.SX.sym("fa", 3, n), ca.SX.sym("u", 6)
+            self._proj[key] = ca.Function("projection", [x, fv, fa, u],
+                                          [projected_accelerations(self.machine, x, fv, fa, key, u)])
+        return self._proj[key]
 
 
 def plan_of(result) -> _Plan:
@@ -102,6 +128,37 @@ def _body(result, k, s):
             e + je * s)
 
 
+def _control(result, k, s) -> np.ndarray:
+    """The control (the wanted accelerations, 6) of interval ``k`` at offset ``s`` of a plan with projected
+    accelerations: constant on the interval, or linear with the stored rates."""
+    u = np.concatenate([result.base_control[k], result.base_angular_control[k]])
+    if result.base_jerk is not None:
+        u = u + s * np.concatenate([result.base_jerk[k], result.base_angular_jerk[k]])
+    return u
+
+
+def _projected_body(result, plan, k, s):
+    """Body state at offset ``s`` of interval ``k`` of a support of fewer than three feet moving under projected
+    accelerations: the NLP's own integration (:func:`gaitopt.optimize.integrator.projected_integrator_function`)
+    from node ``k``, the legs following the feet from the joints of its nodes. Returns (p, rpy, v, omega) and
+    placeholders for the accelerations (the projection at the row's own state gives them)."""
+    from ..optimize.grid import STAGES
+
+    linear = result.base_jerk is not None
+    h = result.time[k + 1] - result.time[k]
+    X = np.concatenate([result.base_position[k], result.base_rpy[k], result.base_velocity[k],
+                        result.base_angular_velocity[k]])
+    u0 = np.concatenate([result.base_control[k], result.base_angular_control[k]])
+    U = np.concatenate([u0, _control(result, k, h)]) if linear else u0
+    t = result.time[k] + np.asarray(STAGES) * s
+    pos, vel, acc, _ = plan.program.foot_motion(t)
+    cols = lambda arr: np.stack([arr[i].reshape(-1) for i in range(len(t))], axis=1)
+    Xs = np.asarray(plan.integrator(result.stance[k], linear)(X, U, result.q[k].reshape(-1), result.q[k + 1].reshape(-1),
+                                                             h, s, cols(pos), cols(vel), cols(acc))).ravel()
+    z = np.zeros(3)
+    return Xs[0:3], Xs[3:6], Xs[6:9], Xs[9:12], z, z
+
+
 def _evaluate(result, ks, ss, times, stance, restart=None) -> "object":
     """A Result whose rows are the plan at offsets ``ss`` into intervals ``ks`` with stance masks ``stance``.
 
@@ -121,7 +178,8 @@ def _evaluate(result, ks, ss, times, stance, restart=None) -> "object":
     X = np.empty((T, 24 + 9 * n))
     last = result.n_nodes - 1
     for r, (k, s) in enumerate(zip(ks, ss)):
-        p, rpy, v, w, a, e = _body(result, k, s)
+        projected = plan.projected and int(np.sum(result.stance[k])) < 3
+        p, rpy, v, w, a, e = _projected_body(result, plan, k, s) if projected else _body(result, k, s)
         if restart[r]:  # the acceleration jumps at the period like at any node
             a, e = result.base_acceleration[0], result.base_angular_acceleration[0]
             if plan.program.turning:  # the next cycle's start, turned with the program
@@ -138,6 +196,12 @@ def _evaluate(result, ks, ss, times, stance, restart=None) -> "object":
             raise GaitoptError(f"inverse kinematics of leg {m.leg_names[j]} misses its foot by {err[j]:.3g} m",
                                instant=float(times[r]))
         q[r] = qq
+        if projected and not restart[r]:  # the control projected onto what the support allows at this state
+            xs = np.concatenate([p, rpy_to_matrix(rpy).reshape(-1, order="F"), v, w, np.zeros(6), qq.reshape(-1),
+                                 np.zeros(6 * n)])
+            a6 = np.asarray(plan.projection(result.stance[k])(xs, vel[r].T, acc[r].T, _control(result, k, s))).ravel()
+            a, e = a6[0:3], a6[3:6]
+            out["base_acceleration"][r], out["base_angular_acceleration"][r] = a, e
         R = rpy_to_matrix(rpy)
         xs = np.concatenate([p, R.reshape(-1, order="F"), v, w, a, e, qq.reshape(-1), np.zeros(6 * n)])
         d1, d2 = plan.rates(xs, vel[r].T, acc[r].T)
@@ -149,6 +213,12 @@ def _evaluate(result, ks, ss, times, stance, restart=None) -> "object":
     foot = pos  # the stance and swing feet as planned (equal to the legs' kinematics through the IK above)
     if result.ground_normal is not None or plan.program.terrain.kind != "flat":  # the ground under the feet
         out["ground_normal"] = plan.program.foot_normals(np.asarray(times, float))
+    if result.base_control is not None:  # each row's control: what the plan projects (its acceleration elsewhere)
+        u = np.array([_control(result, 0 if rs else k, 0.0 if rs else s) for k, s, rs in zip(ks, ss, restart)])
+        if plan.program.turning and np.any(restart):
+            Rp = plan.program.cycle_motion(plan.program.n_cycles)[0]
+            u[restart] = np.concatenate([u[restart, 0:3] @ Rp.T, u[restart, 3:6] @ Rp.T], axis=1)
+        out["base_control"], out["base_angular_control"] = u[:, 0:3], u[:, 3:6]
     if result.base_jerk is not None:  # each row keeps its interval's jerks (the next cycle's first at a restart)
         kk = np.where(restart, 0, np.asarray(ks, int))
         out["base_jerk"], out["base_angular_jerk"] = result.base_jerk[kk], result.base_angular_jerk[kk]
@@ -238,7 +308,8 @@ def _digest(result, per_interval) -> tuple:
     """What a dense evaluation of ``result`` depends on: its rows, the plan record, the machine (by identity)."""
     h = hashlib.sha1()
     for name in ("time", "base_position", "base_rpy", "base_velocity", "base_angular_velocity", "base_acceleration",
-                 "base_angular_acceleration", "base_jerk", "base_angular_jerk", "q", "ground_normal", "up"):
+                 "base_angular_acceleration", "base_jerk", "base_angular_jerk", "base_control", "base_angular_control",
+                 "q", "ground_normal", "up"):
         a = getattr(result, name)
         h.update(b"-" if a is None else np.ascontiguousarray(a, dtype=float).tobytes())
     h.update(repr(result.mu).encode())

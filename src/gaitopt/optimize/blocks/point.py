@@ -90,6 +90,12 @@ class PointSpec(UnitSpec):
     n_delta: int = 0
     #: The legs of the criterion J: "stance" (the paper's) or "all" (the swing legs' GDF, their H (4), too).
     cost_legs: str = "stance"
+    #: A support of fewer than three feet whose accelerations are projected onto what it allows
+    #: (``solver.underactuated = "projected"``): the point's accelerations are the control's projection at its
+    #: state (a point between the nodes: its state integrated under the projected accelerations from the
+    #: interval's node, the legs following the feet from the joints at the interval's ends), and the motion
+    #: conditions hold by construction (no rows).
+    projected: bool = False
 
     family = "point"
 
@@ -109,8 +115,9 @@ class PointSpec(UnitSpec):
     def var_fields(self) -> Fields:
         n = self.machine.n_legs
         nu = (12 if self.linear else 6) if self.interior else 6
+        ends = 3 * n if (self.projected and self.interior) else 0  # the joints at the interval's start and end
         return Fields((("X", 12), ("U", nu), ("q", 3 * n), ("Z", self.n_z), ("lam", self.n_lambda),
-                       ("delta", self.n_delta)))
+                       ("delta", self.n_delta), ("q0", ends), ("q1", ends)))
 
     def param_fields(self) -> Fields:
         n, nl, nd = self.machine.n_legs, self.n_lambda, self.n_delta
@@ -118,14 +125,14 @@ class PointSpec(UnitSpec):
                  ("Ce", n * nl), ("CD", n * nl), ("height", 1), ("up", 3)) if self.free else (("feet", 9 * n),))
         return Fields(feet + (("k", 3 * n), ("mu", 1), ("fmin", 1), ("normal", 3 * n), ("lift", 1), ("weight", 1),
                               ("limit", len(self.limits))) + ((("h", 1), ("s", 1)) if self.interior else ())
-                      + (("phase", nl),))
+                      + (("phase", nl), ("stage_feet", 27 * n if (self.projected and self.interior) else 0)))
 
     def sizes(self) -> tuple:
         return self.var_fields().size, self.param_fields().size, len(self.rows()["kind"])
 
     def identity(self) -> str:
         return repr(("point", self.machine, self.stance, self.interior, self.formulation, self.triple, self.basis,
-                     self.linear, self.limits, self.n_lambda, self.n_delta, self.cost_legs))
+                     self.linear, self.limits, self.n_lambda, self.n_delta, self.cost_legs, self.projected))
 
     def __hash__(self):
         return hash(self.identity())
@@ -141,7 +148,7 @@ class PointSpec(UnitSpec):
         parts = [templates("foot position", 3 * m.n_legs, leg=[names[j] for j in range(m.n_legs) for _ in "xyz"],
                            axis=[c for _ in range(m.n_legs) for c in "xyz"])]
         cls = stance_class(len(self.legs))
-        if cls != "multi" and self.formulation != "full":
+        if cls != "multi" and self.formulation != "full" and not self.projected:
             who = ", ".join(names[j] for j in self.legs)
             what = {"pair": f"two-support on {who}", "single": f"one-support on {who}", "flight": "flight"}[cls]
             labels = CONDITION_LABELS[cls]
@@ -191,7 +198,8 @@ class PointSpec(UnitSpec):
         mask = ca.DM(stance.astype(float))
         if cls != "multi" and self.formulation != "full":
             out = general_expressions(m, ex, mask, k, cls)
-            g.append(out["conditions"] / ca.DM(condition_scale(m, cls, motion_condition_length(m))))
+            if not self.projected:  # projected accelerations meet the conditions by construction
+                g.append(out["conditions"] / ca.DM(condition_scale(m, cls, motion_condition_length(m))))
         elif self.formulation == "analytic":
             out = (paper_expressions(m, ex, self.triple, self.basis, k) if len(legs) == 3
                    else kkt_expressions(m, ex, mask, k))
@@ -218,7 +226,7 @@ class PointSpec(UnitSpec):
             counted = np.ones(n)
         weighted = ca.DM(np.tile(counted, (3, 1))) * ca.sqrt(k) * out["gdf"]
         return {"g": ca.vertcat(*g), "cost": cost, "gdf": out["gdf"], "F": out["reactions"], "dq": dq,
-                "ddq": ddq, "r": weighted}
+                "ddq": ddq, "r": weighted, "a": U}
 
     def expressions(self, w, p) -> dict:
         """The point's expressions at variables ``w`` and parameters ``p`` (symbolic): ``g`` (its rows), ``cost``
@@ -228,13 +236,28 @@ class PointSpec(UnitSpec):
         lam = V["lam"] if self.n_lambda else None
         scale = ca.dot(P["phase"], lam) if self.n_lambda else 1.0
         X, U = V["X"], V["U"]
-        if self.interior:  # the interval's own integration from its node to the point
+        if self.interior and self.projected:  # under the accelerations the support allows, from the node
+            from ..integrator import projected_integrator_function
+            from .shooting import stage_feet
+
+            h, s = P["h"] * scale, P["s"] * scale
+            FP, FV, FA = stage_feet(P["stage_feet"], self.machine.n_legs)
+            X = projected_integrator_function(self.machine, self.stance, self.linear)(X, U, V["q0"], V["q1"], h, s,
+                                                                                      FP, FV, FA)
+            U = linear_control_at(U, h, s) if self.linear else U
+        elif self.interior:  # the interval's own integration from its node to the point
             h, s = P["h"] * scale, P["s"] * scale
             if self.linear:
                 X, U = linear_integrator_function()(X, U, h, s), linear_control_at(U, h, s)
             else:
                 X = integrator_function()(X, U, s)
         fp, fv, fa = self._feet(P, lam, V["delta"] if self.n_delta else None)
+        if self.projected:  # the point's accelerations: the control's projection at its state
+            from ...mechanics.projection import projected_accelerations
+
+            zero = ca.SX.zeros(3, self.machine.n_legs)
+            x = state_vector(X, ca.SX.zeros(6), ca.reshape(V["q"], 3, self.machine.n_legs), zero, zero)
+            U = projected_accelerations(self.machine, x, fv, fa, self.stance, U)
         out = dict(zip(_CORE, self._core_function()(X, U, V["q"], V["Z"], fp, fv, fa, p)))
         out["weight"] = P["weight"] * scale
         return out
@@ -258,8 +281,9 @@ class PointSpec(UnitSpec):
         curvature = np.array([KINDS[k].curvature for k in kinds], dtype=bool)
         return Symbolic(w=w, p=p, g=out["g"], f_res=weight * out["cost"], r=ca.sqrt(weight) * ca.vec(out["r"]),
                         curvature=curvature,
-                        outputs={"J": out["cost"], "gdf": out["gdf"], "F": out["F"], "dq": out["dq"], "ddq": out["ddq"]})
+                        outputs={"J": out["cost"], "gdf": out["gdf"], "F": out["F"], "dq": out["dq"], "ddq": out["ddq"],
+                                 "a": out["a"]})
 
 
 #: The point's core expressions, in the order of its core function's outputs.
-_CORE = ("g", "cost", "gdf", "F", "dq", "ddq", "r")
+_CORE = ("g", "cost", "gdf", "F", "dq", "ddq", "r", "a")

@@ -24,7 +24,7 @@ from ..rows import STATE_COMPONENTS, templates
 from ..units import Symbolic, UnitSpec
 from .base import Fields
 
-__all__ = ["ContinuitySpec", "PeriodicitySpec", "JoinSpec", "RestSpec", "CycleTimeSpec", "ACCELERATION_COMPONENTS"]
+__all__ = ["ContinuitySpec", "ProjectedContinuitySpec", "stage_feet", "PeriodicitySpec", "JoinSpec", "RestSpec", "CycleTimeSpec", "ACCELERATION_COMPONENTS"]
 
 #: The components of the body's accelerations [W, eps].
 ACCELERATION_COMPONENTS = ("ax", "ay", "az", "alphax", "alphay", "alphaz")
@@ -61,6 +61,55 @@ class ContinuitySpec(_Spec):
         h = P["h"] * (ca.dot(P["phase"], V["lam"]) if self.n_lambda else 1.0)
         end = linear_integrator_function()(V["X"], V["U"], h, h) if self.linear else integrator_function()(V["X"], V["U"], h)
         return Symbolic(w=w, p=p, g=end - V["Xn"])
+
+
+@dataclass(frozen=True)
+class ProjectedContinuitySpec(_Spec):
+    """``phi(X_k, U_k, q_k, q_e, h) - X_k+1`` (12 rows) on an interval of a support of fewer than three feet: the
+    body's motion under the accelerations that support allows at every stage of the integration
+    (:func:`gaitopt.optimize.integrator.projected_integrator_function`), the legs following the feet from the
+    joints at the interval's start (``q0``: its node's) and end (``q1``: its end point's)."""
+
+    machine: object
+    stance: tuple
+    linear: bool
+    family = "projected continuity"
+
+    def var_fields(self) -> Fields:
+        n = self.machine.n_legs
+        return Fields((("X", 12), ("U", 12 if self.linear else 6), ("q0", 3 * n), ("q1", 3 * n), ("Xn", 12)))
+
+    def param_fields(self) -> Fields:
+        n = self.machine.n_legs
+        return Fields((("h", 1), ("feet", 27 * n)))
+
+    def rows(self) -> dict:
+        return templates("continuity", 12, axis=list(STATE_COMPONENTS))
+
+    def identity(self) -> str:
+        return repr(("projected continuity", self.machine, self.stance, self.linear))
+
+    def __hash__(self):
+        return hash(self.identity())
+
+    def build(self) -> Symbolic:
+        from ..integrator import projected_integrator_function
+
+        w, V = self.var_fields().symbols("w")
+        p, P = self.param_fields().symbols("p")
+        FP, FV, FA = stage_feet(P["feet"], self.machine.n_legs)
+        phi = projected_integrator_function(self.machine, self.stance, self.linear)
+        end = phi(V["X"], V["U"], V["q0"], V["q1"], P["h"], P["h"], FP, FV, FA)
+        return Symbolic(w=w, p=p, g=end - V["Xn"])
+
+
+def stage_feet(v, n_legs: int) -> tuple:
+    """``(FP, FV, FA)`` (3N, 3) each from the 27N numbers of a stage-feet parameter: per stage (start, middle, end)
+    the feet's positions, velocities, accelerations, leg after leg (:attr:`gaitopt.optimize.grid.Grid.stage_feet`
+    flattened)."""
+    n3 = 3 * n_legs
+    cols = [[v[(st * 3 + kind) * n3:(st * 3 + kind + 1) * n3] for st in range(3)] for kind in range(3)]
+    return tuple(ca.horzcat(*c) for c in cols)
 
 
 @dataclass(frozen=True)
