@@ -42,9 +42,15 @@ the ground floor):
 - :mod:`~gaitopt.gait.program`: :class:`GaitParameters`, :class:`Foothold`,
   :class:`GaitProgram`, :func:`make_program`;
 - :mod:`~gaitopt.gait.swing`: the swing-foot profiles;
+- :mod:`~gaitopt.gait.motion`: the body's horizontal motion, one object per kind
+  (:class:`~gaitopt.gait.motion.Straight`, :class:`~gaitopt.gait.turning.ArcMotion`,
+  :class:`~gaitopt.gait.motion.Ramped`), which the program asks what its body does;
 - :mod:`~gaitopt.gait.turning`: the arc of a turning program (:class:`~gaitopt.gait.turning.ArcMotion`);
 - :mod:`~gaitopt.gait.vertical`: the vertical (ballistic) profile of the nominal body;
 - :mod:`~gaitopt.gait.startstop`: the speed ramps of a program that starts or stops at rest;
+- :mod:`~gaitopt.gait.terrain`: the ground, one class per kind (:class:`~gaitopt.gait.terrain.Flat`,
+  :class:`~gaitopt.gait.terrain.Step`, :class:`~gaitopt.gait.terrain.Slope`,
+  :class:`~gaitopt.gait.terrain.HeightMap`); :mod:`~gaitopt.gait.ground`: what it adds to a program;
 - :mod:`~gaitopt.gait.sequence`: gait sequences (:class:`~gaitopt.gait.sequence.Segment`,
   :func:`~gaitopt.gait.sequence.make_sequence`): one program changing pattern and speed over its cycles;
 - :mod:`~gaitopt.gait.ik`: the legs' inverse kinematics;

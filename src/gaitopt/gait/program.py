@@ -15,11 +15,12 @@ from ..errors import GaitError
 from .parameters import GaitParameters  # noqa: F401 (gaitopt.gait.program.GaitParameters)
 from .phases import PhaseTable, pattern
 from .schedule import ContactSchedule, NodeGrid
-from .swing import LegPlan, leg_excursion, leg_motion, leg_runs_at, plan_leg, swing_motion
+from .swing import LegPlan, leg_excursion, leg_runs_at, plan_leg
 from .turning import ArcMotion, about_up
 from .vertical import vertical_motion, vertical_profile
-from .ground import body_lift, check_swing_clearance, cycle_rise, foot_lift
-from .terrain import Terrain
+from .ground import body_lift, check_swing_clearance, foot_lift
+from .motion import BodyMotion, Ramped, Straight
+from .terrain import Flat, Terrain
 from .startstop import SpeedProfile
 
 
@@ -75,6 +76,10 @@ class GaitProgram:
       clearance exactly ``step_height`` at mid-swing).
     - Periodic for all t: ``pos(t + T) = pos(t) + L forward``; turning,
       ``pos(t + T) = R(T) pos(t) + P(T)`` (:meth:`cycle_motion`).
+    - The body's horizontal motion is one object of :mod:`gaitopt.gait.motion` (:attr:`motion`):
+      :class:`~gaitopt.gait.motion.Straight`, :class:`~gaitopt.gait.turning.ArcMotion` or, for a start, a
+      stop or a sequence, :class:`~gaitopt.gait.motion.Ramped`; every method below asks it rather than
+      the parameters what the body does.
     """
 
     schedule: ContactSchedule
@@ -92,9 +97,8 @@ class GaitProgram:
     sequence: object = None
     _plans: tuple = field(init=False, repr=False)
     _vertical: tuple = field(init=False, repr=False)
-    _arc: ArcMotion | None = field(init=False, repr=False)
+    _motion: BodyMotion = field(init=False, repr=False, default=None)
     _rise: float = field(init=False, repr=False, default=0.0)
-    _speed: SpeedProfile | None = field(init=False, repr=False, default=None)
 
     def __post_init__(self):
         if not isinstance(self.schedule, ContactSchedule):
@@ -111,49 +115,62 @@ class GaitProgram:
             bad = [f"{n} {d:.6g}" for n, d in zip(self.schedule.leg_names, duty) if abs(d - p.duty_factor) > 1e-9]
             raise GaitError(f"duty factor {p.duty_factor:.6g} does not match the schedule's ({', '.join(bad)})",
                             key="gait.duty_factor")
-        arc = None if p.yaw_rate == 0.0 else ArcMotion(p.speed, p.yaw_rate, self.forward, self.up, T)
-        object.__setattr__(self, "_arc", arc)
+        object.__setattr__(self, "_motion", self._make_motion(p))
         object.__setattr__(self, "foothold_offsets", check_offsets(self.foothold_offsets, self.schedule, p.start))
         object.__setattr__(self, "_plans", tuple(self._plan(j) for j in range(N)))
         object.__setattr__(self, "_vertical", vertical_profile(self.schedule, p.gravity))
-        speed = None
-        if p.start != "periodic" or self.sequence is not None:
+        if not self._motion.periodic:
             if self.flight_phases:
                 raise GaitError("a gait with flight phases cannot start or stop at rest yet", key="gait.start")
             if self.sequence is not None:  # a gait sequence: its own speed profile (gaitopt.gait.sequence)
                 if p.start == "periodic" or p.yaw_rate != 0.0:
                     raise GaitError("a gait sequence starts and stops (\"rest\" or \"free\") and walks straight",
                                     key="gait.start")
-                speed = self.sequence
             elif p.start == "rest" and p.stop == "rest" and p.n_cycles < 2:
                 raise GaitError(f"starting and stopping at rest needs at least 2 cycles (one to speed up, one to "
                                 f"slow down), got {p.n_cycles}", key="gait.n_cycles")
-            else:
-                speed = SpeedProfile(p.speed, T, p.n_cycles, p.start, p.stop)
-        object.__setattr__(self, "_speed", speed)
         if self.terrain is None:
-            object.__setattr__(self, "terrain", Terrain(up=tuple(self.up)))
+            object.__setattr__(self, "terrain", Flat(up=tuple(self.up)))
         elif not isinstance(self.terrain, Terrain):
             raise GaitError(f"terrain must be a Terrain, got {type(self.terrain).__name__}", key="terrain")
         elif np.abs(np.asarray(self.terrain.up) - self.up).max() > 1e-9:
             raise GaitError(f"the terrain's up {list(self.terrain.up)} is not the gait's {self.up.tolist()}",
                             key="terrain.up")
-        if self.terrain.kind != "flat":
+        if not self.terrain.plain:  # nothing to check on the plain ground
             self._check_terrain()
 
+    def _make_motion(self, p) -> BodyMotion:
+        """The body's horizontal motion of the resolved parameters ``p`` (and the sequence)."""
+        forward, up = np.array(p.forward), np.array(p.up)
+        layout = Straight(p.speed, p.stride, forward)  # the footholds' layout of a start, a stop or a sequence
+        if self.sequence is not None:
+            return Ramped(self.sequence, layout)
+        if p.start != "periodic":
+            return Ramped(SpeedProfile(p.speed, p.cycle_time, p.n_cycles, p.start, p.stop), layout)
+        if p.yaw_rate != 0.0:
+            return ArcMotion(p.speed, p.yaw_rate, forward, up, p.cycle_time)
+        return layout
+
+    @property
+    def motion(self) -> BodyMotion:
+        """The body's horizontal motion (:mod:`gaitopt.gait.motion`): :class:`~gaitopt.gait.motion.Ramped` for a
+        sequence (its :class:`~gaitopt.gait.sequence.Sequence`) or a start or a stop
+        (:class:`~gaitopt.gait.startstop.SpeedProfile`), :class:`~gaitopt.gait.turning.ArcMotion` when it turns,
+        else :class:`~gaitopt.gait.motion.Straight`."""
+        return self._motion
+
     def _check_terrain(self) -> None:
-        """The rise of the terrain over a cycle (:func:`gaitopt.gait.ground.cycle_rise`), footholds off a
-        step's edge, swings above the ground."""
+        """The rise of the terrain over a cycle (:meth:`gaitopt.gait.terrain.Terrain.cycle_rise`), footholds off
+        a step's edge, swings above the ground."""
         flat, moved = [], []
         for j, plan in enumerate(self._plans):
             for r, (a, e, s) in enumerate(plan.runs):
                 if s and plan.mode == "cyclic":
                     F = plan.run_feet[r, 0]
                     flat.append((j, F))
-                    moved.append((j, F + self.stride * self.forward if self._arc is None else
-                                   self._arc.transform(1, F)))
+                    moved.append((j, self._motion.transform(1, F)))
         if self.periodic:  # a start or a stop need not meet the ground it left
-            object.__setattr__(self, "_rise", cycle_rise(self.terrain, self.leg_names, flat, moved))
+            object.__setattr__(self, "_rise", self.terrain.cycle_rise(self.leg_names, flat, moved))
         for f in self.footholds:
             self.terrain.check_foothold(f.position, f.leg, f.t_start)
         check_swing_clearance(self.terrain, self)
@@ -173,7 +190,7 @@ class GaitProgram:
                             key="gait.phases")
         home = self.nominal_feet_body[j] + p.body_height * self.up
         moves = {r: np.array(v) for leg, r, v in self.foothold_offsets if leg == sch.leg_names[j]}
-        return plan_leg(runs, sch.boundaries, home, p.speed, p.stride, self.forward, self._arc, moves)
+        return plan_leg(runs, sch.boundaries, home, self._motion, moves)
 
     # -- numbers ---------------------------------------------------------------------------------
     @property
@@ -209,9 +226,7 @@ class GaitProgram:
     def stride_vector(self) -> np.ndarray:
         """``L forward`` (3,) [m]: the shift of every position after one cycle; turning, the body origin's
         displacement ``P(T)`` over a cycle (positions move by :meth:`cycle_motion`)."""
-        if self._arc is not None:
-            return self._arc.cycle(1)[1] + self._rise * self.up
-        return self.stride * self.forward + self._rise * self.up
+        return self._motion.cycle(1)[1] + self._rise * self.up
 
     @property
     def yaw_rate(self) -> float:
@@ -221,7 +236,7 @@ class GaitProgram:
     @property
     def turning(self) -> bool:
         """Whether the program turns (``yaw_rate != 0``)."""
-        return self._arc is not None
+        return self._motion.turning
 
     @property
     def angular_velocity(self) -> np.ndarray:
@@ -239,9 +254,7 @@ class GaitProgram:
             [m]: a position ``x`` becomes ``R x + shift`` (``cycles L forward`` when straight).
         """
         rise = cycles * self._rise * self.up  # a terrain climbed with the cycle
-        if self._arc is None:
-            return np.eye(3), cycles * self.stride * self.forward + rise
-        R, shift = self._arc.cycle(cycles)
+        R, shift = self._motion.cycle(cycles)
         return R, shift + rise
 
     @property
@@ -276,48 +289,21 @@ class GaitProgram:
     def body_motion(self, t):
         """Nominal body position, velocity and acceleration, each ``t.shape + (3,)`` [m, m/s, m/s^2].
 
-        Ballistic in flight phases, on the arc of :mod:`gaitopt.gait.turning` when turning (see the class notes)."""
+        The horizontal part is the body motion's (:meth:`gaitopt.gait.motion.BodyMotion.offset`: straight, on the
+        arc of :mod:`gaitopt.gait.turning`, or ramped); ballistic in flight phases; lifted by the terrain
+        (see the class notes)."""
         t = np.asarray(t, dtype=float)
         z, dz, ddz = vertical_motion(self._vertical, t, self.cycle_time)
         u = self.up
         o, do, ddo = self._body_lift(t)
         z, dz, ddz = z + o, dz + do, ddz + ddo
-        if self._speed is not None:  # a start or a stop: the ramped speed
-            X, V, A = self._speed.motion(t)
-            f = self.forward
-            return (self.body_height * u + X[..., None] * f + z[..., None] * u, V[..., None] * f + dz[..., None] * u,
-                    A[..., None] * f + ddz[..., None] * u)
-        if self._arc is not None:
-            P, V, A = self._arc.offset(t)
-            return self.body_height * u + P + z[..., None] * u, V + dz[..., None] * u, A + ddz[..., None] * u
-        vel = self.speed * self.forward
-        pos = self.body_height * u + t[..., None] * vel + z[..., None] * u
-        return pos, vel + dz[..., None] * u, ddz[..., None] * u
+        P, V, A = self._motion.offset(t)
+        return self.body_height * u + P + z[..., None] * u, V + dz[..., None] * u, A + ddz[..., None] * u
 
     def _body_lift(self, t):
         """The terrain's lift of the nominal body and its rates (:func:`gaitopt.gait.ground.body_lift`)."""
-        t = np.asarray(t, dtype=float)
-        if self.terrain is None or self.terrain.kind == "flat":
-            z = np.zeros(t.shape)
-            return z, z, z.copy()
         n = self.nominal_feet_body + self.body_height * self.up  # the nominal foot points, on the flat ground
-        if self._speed is not None:
-            X, V, A = self._speed.motion(t)
-            f = self.forward
-            pts = n + X[..., None, None] * f
-            vel, acc = np.broadcast_to(V[..., None, None] * f, pts.shape), np.broadcast_to(A[..., None, None] * f, pts.shape)
-        elif self._arc is None:
-            pts = n + (t[..., None] * self.speed)[..., None, :] * self.forward
-            vel = np.broadcast_to(self.speed * self.forward, pts.shape)
-            acc = np.zeros(pts.shape)
-        else:
-            P, V, A = self._arc.offset(t)
-            R = self.body_attitude(t)
-            r = np.einsum("...ij,nj->...ni", R, n)
-            w = np.broadcast_to(self.angular_velocity, r.shape)
-            pts, vel = P[..., None, :] + r, V[..., None, :] + np.cross(w, r)
-            acc = A[..., None, :] + np.cross(w, np.cross(w, r))
-        return body_lift(self.terrain, pts, vel, acc)
+        return body_lift(self.terrain, self._motion, n, np.asarray(t, dtype=float))
 
     def body_height_offset(self, t) -> np.ndarray:
         """The terrain's lift [m] of the nominal body at ``t`` (its height bounds move with it); 0 on flat
@@ -328,10 +314,8 @@ class GaitProgram:
         """The unit ground normal under each foot, ``t.shape + (N, 3)`` (at the foothold in stance, at the
         one it reaches while swinging); ``up`` on flat ground."""
         t = np.asarray(t, dtype=float)
-        if self.terrain.kind == "flat":
-            return np.broadcast_to(self.up, t.shape + (self.n_legs, 3)).copy()
         cyc, local, phase = self.schedule.locate(t.reshape(-1))
-        return foot_lift(self.terrain, self._plans, cyc, local, phase, self._remap)[3].reshape(
+        return foot_lift(self.terrain, self._plans, cyc, local, phase)[3].reshape(
             t.shape + (self.n_legs, 3))
 
     def body_heading(self, t) -> np.ndarray:
@@ -372,16 +356,12 @@ class GaitProgram:
         K, N = tf.size, self.n_legs
         pos, vel, acc = np.zeros((K, N, 3)), np.zeros((K, N, 3)), np.zeros((K, N, 3))
         stance = self.schedule.mask_array[phase]
-        remap = self._remap
-        for j, plan in enumerate(self._plans):
-            if remap is None:
-                pos[:, j], vel[:, j], acc[:, j] = leg_motion(plan, tf, cyc, local, phase, self.step_height, self.up)
-            else:  # a start or a stop: the footholds of the ramped body (gaitopt.gait.startstop)
-                pos[:, j], vel[:, j], acc[:, j] = self._ramped_leg(j, tf, cyc, local, phase)
-        if self.terrain is not None and self.terrain.kind != "flat":
-            lift, dlift, ddlift, _ = foot_lift(self.terrain, self._plans, cyc, local, phase, remap)
-            pos, vel, acc = pos + lift[..., None] * self.up, vel + dlift[..., None] * self.up, \
-                acc + ddlift[..., None] * self.up
+        for j, plan in enumerate(self._plans):  # on the flat ground, as the body motion moves the feet
+            pos[:, j], vel[:, j], acc[:, j] = self._motion.leg_motion(plan, tf, cyc, local, phase, self.step_height,
+                                                                       self.up)
+        lift, dlift, ddlift, _ = foot_lift(self.terrain, self._plans, cyc, local, phase)  # zero on flat ground
+        pos, vel, acc = pos + lift[..., None] * self.up, vel + dlift[..., None] * self.up, \
+            acc + ddlift[..., None] * self.up
         shape = t.shape
         return (pos.reshape(shape + (N, 3)), vel.reshape(shape + (N, 3)), acc.reshape(shape + (N, 3)),
                 stance.reshape(shape + (N,)))
@@ -390,32 +370,12 @@ class GaitProgram:
     def periodic(self) -> bool:
         """Whether the program repeats (``start = stop = "periodic"``) rather than starting or ending at rest
         or free."""
-        return self._speed is None and self.params.start == "periodic"
+        return self._motion.periodic
 
     @property
     def boundary(self) -> tuple:
         """``(start, stop)``: what the program does at its ends (:mod:`gaitopt.gait.startstop`)."""
         return self.params.start, self.params.stop
-
-    @property
-    def _remap(self):
-        """The footholds' remap of a start or stop (None when periodic)."""
-        if self._speed is None:
-            return None
-        homes = np.array([pl.home for pl in self._plans])
-        return lambda j, pts: self._speed.remap(pts, homes[j], self.forward)
-
-    def _ramped_leg(self, j, t, cyc, local, phase):
-        plan = self._plans[j]
-        if plan.mode == "air":  # rides above its home point with the body
-            X, V, A = self._speed.motion(t)
-            f = self.forward
-            return (plan.home + self.step_height * self.up + X[:, None] * f, V[:, None] * f, A[:, None] * f)
-        sw, tau, dur, a, b = leg_runs_at(plan, cyc, local, phase, lambda pts: self._remap(j, pts))
-        pos, vel, acc = a.copy(), np.zeros(a.shape), np.zeros(a.shape)
-        if np.any(sw):
-            pos[sw], vel[sw], acc[sw] = swing_motion(tau[sw], dur[sw], a[sw], b[sw], self.step_height, self.up)
-        return pos, vel, acc
 
     def run_foothold(self, leg: str, run: int) -> np.ndarray:
         """The foothold (3,) [m] of stance run ``run`` of ``leg`` (:meth:`ContactSchedule.leg_runs`), cycle 0,
@@ -428,8 +388,7 @@ class GaitProgram:
         (K, N, 3) [m] on the program's flat ground (equal in stance; NaN for a leg that never stands)."""
         t = np.asarray(t, dtype=float).reshape(-1)
         cyc, local, phase = self.schedule.locate(t)
-        out = [leg_runs_at(plan, cyc, local, phase, None if self._remap is None else
-                           (lambda pts, j=j: self._remap(j, pts))) for j, plan in enumerate(self._plans)]
+        out = [leg_runs_at(plan, cyc, local, phase) for plan in self._plans]
         return tuple(np.stack([o[i] for o in out], axis=1) for i in range(5))
 
     def feet_in_body(self, t):
@@ -444,13 +403,7 @@ class GaitProgram:
         pos, vel, acc, stance = self.foot_motion(t)
         bp, bv, ba = self.body_motion(t)
         r, dr, ddr = pos - bp[..., None, :], vel - bv[..., None, :], acc - ba[..., None, :]
-        if self._arc is None:
-            return r, dr, ddr, stance
-        om = np.broadcast_to(self.angular_velocity, r.shape)
-        wr, wdr = np.cross(om, r), np.cross(om, dr)
-        Rt = np.swapaxes(self.body_attitude(t), -1, -2)[..., None, :, :]
-        body = lambda v: np.einsum("...ij,...j->...i", Rt, v)
-        return body(r), body(dr - wr), body(ddr - 2 * wdr + np.cross(om, wr)), stance
+        return (*self._motion.to_body(np.asarray(t, dtype=float), r, dr, ddr), stance)
 
     @property
     def footholds(self) -> tuple:
@@ -473,10 +426,7 @@ class GaitProgram:
                 for c in range(-1, self.n_cycles + 1):
                     t0, t1 = a + c * T, e + c * T
                     if t1 > 1e-12 * T and t0 < D - 1e-12 * T:
-                        F = (plan.run_feet[r, 0] + c * self.stride * self.forward if self._arc is None else
-                             self._arc.transform(c, plan.run_feet[r, 0]))
-                        if self._speed is not None:
-                            F = self._remap(self.leg_names.index(name), F)
+                        F = self._motion.remap(self._motion.transform(c, plan.run_feet[r, 0]), plan.home)
                         out.append(Foothold(name, t0, t1, F + self.terrain.height(F) * self.up))
         return tuple(sorted(out, key=lambda f: (f.t_start, self.leg_names.index(f.leg))))
 

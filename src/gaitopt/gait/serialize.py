@@ -37,7 +37,7 @@ def program_to_dict(program: GaitProgram) -> dict:
         params["start"], params["stop"] = p.start, p.stop
     out = {"schema": PROGRAM_SCHEMA, "leg_names": list(sch.leg_names), "boundaries": list(sch.boundaries),
            "masks": [list(m) for m in sch.masks], "params": params}
-    if program.terrain.kind != "flat":  # a program on terrain (a flat one's record stays as it was)
+    if not program.terrain.plain:  # a program on terrain (a flat one's record stays as it was)
         out["terrain"] = program.terrain.to_dict()
     if program.sequence is not None:  # a gait sequence's speed profile
         out["sequence"] = program.sequence.to_dict()

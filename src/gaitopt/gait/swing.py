@@ -152,7 +152,8 @@ def max_swing_distance(c0, c1, d, height, up) -> float:
 class LegPlan:
     """One leg's periodic foot motion, tabulated per phase of the contact schedule.
 
-    Positions are those of cycle 0 (shift by ``cycle * stride`` for cycle k).
+    Positions are those of cycle 0, laid out by the program's body motion (``motion``), which carries them to
+    any other cycle (:meth:`gaitopt.gait.motion.BodyMotion.transform`).
 
     Attributes
     ----------
@@ -168,15 +169,11 @@ class LegPlan:
     swing : ndarray of bool, shape (P,)
     feet : ndarray, shape (P, 2, 3)
         ``run_feet`` of the run holding each phase, in that phase's cycle [m].
-    velocity : ndarray, shape (3,)
-        Body velocity ``v forward`` [m/s].
-    stride : ndarray, shape (3,)
-        ``L forward`` [m].
     home : ndarray, shape (3,)
         The nominal foot point on the ground at t = 0 [m].
-    motion : ArcMotion, optional
-        The body's horizontal motion of a turning program (:mod:`gaitopt.gait.turning`); None: straight, every
-        position of cycle k shifted by ``k stride``, else moved by ``motion.transform(k, .)``.
+    motion : BodyMotion
+        The body's horizontal motion (:mod:`gaitopt.gait.motion`): the layout of the footholds and where they
+        lie in every cycle.
     """
 
     mode: str
@@ -186,19 +183,17 @@ class LegPlan:
     t_end: np.ndarray
     swing: np.ndarray
     feet: np.ndarray
-    velocity: np.ndarray
-    stride: np.ndarray
     home: np.ndarray
-    motion: object = None
+    motion: object
 
 
-def plan_leg(runs, boundaries, home, speed, stride, forward, motion=None, offsets=None) -> LegPlan:
+def plan_leg(runs, boundaries, home, motion, offsets=None) -> LegPlan:
     """Footholds and swing ends of one leg.
 
-    Each stance run ``[t_td, t_lo)`` holds the foot at ``home + v t_mid forward``
-    with ``t_mid`` its middle; a swing goes from the previous stance's foothold to
-    the next one's (the first swing of the cycle leaves the last foothold of the
-    previous cycle, one stride behind).
+    Each stance run ``[t_td, t_lo)`` holds the foot at ``motion.place(t_mid, home)`` with ``t_mid`` its middle
+    (``home + v t_mid forward`` when straight; turning, the nominal body pose at mid-stance applied to the
+    home point); a swing goes from the previous stance's foothold to the next one's (the first swing of the
+    cycle leaves the last foothold of the previous cycle, ``motion.transform(-1, .)`` of this one's).
 
     Parameters
     ----------
@@ -208,35 +203,21 @@ def plan_leg(runs, boundaries, home, speed, stride, forward, motion=None, offset
         Phase boundaries of the schedule [s].
     home : array_like, shape (3,)
         Nominal foot point on the ground plane at t = 0 [m].
-    speed : float
-        v [m/s].
-    stride : float
-        L = v T [m].
-    forward : array_like, shape (3,)
-        Unit direction of travel.
-    motion : ArcMotion, optional
-        A turning program's horizontal body motion: each stance run then holds the foot at
-        ``motion.place(t_mid, home)``, the nominal body pose at mid-stance applied to the home point, and the
-        previous cycle's foothold is ``motion.transform(-1, .)`` of this one's.
+    motion : BodyMotion
+        The program's horizontal body motion (:mod:`gaitopt.gait.motion`).
     offsets : dict, optional
         ``{run: (3,)}``: stance runs whose foothold moves by that much [m] (in cycle 0; the other cycles' move
         with the cycle's shift or turn).
     """
     b = np.asarray(boundaries, dtype=float)
     P, T = len(b) - 1, b[-1]
-    home, fwd = np.asarray(home, dtype=float), np.asarray(forward, dtype=float)
-    common = dict(velocity=speed * fwd, stride=stride * fwd, home=home, motion=motion)
+    home = np.asarray(home, dtype=float)
     if len(runs) == 1:
         stands = bool(runs[0][2])
         feet = np.broadcast_to(home, (P, 2, 3)).copy()
         return LegPlan("stance" if stands else "air", tuple(runs), feet[:1], np.zeros(P), np.full(P, T),
-                       np.full(P, not stands), feet, **common)
-    if motion is None:
-        hold = {r: home + speed * 0.5 * (a + e) * fwd for r, (a, e, s) in enumerate(runs) if s}
-        back = lambda x: x - stride * fwd
-    else:
-        hold = {r: motion.place(0.5 * (a + e), home) for r, (a, e, s) in enumerate(runs) if s}
-        back = lambda x: motion.transform(-1, x)
+                       np.full(P, not stands), feet, home, motion)
+    hold = {r: motion.place(0.5 * (a + e), home) for r, (a, e, s) in enumerate(runs) if s}
     for r, d in (offsets or {}).items():
         hold[r] = hold[r] + np.asarray(d, dtype=float)
     last = len(runs) - 1  # runs start with a swing and end with a stance
@@ -245,7 +226,7 @@ def plan_leg(runs, boundaries, home, speed, stride, forward, motion=None, offset
         if s:
             run_feet[r] = hold[r]
         else:
-            run_feet[r, 0] = hold[r - 1] if r > 0 else back(hold[last])
+            run_feet[r, 0] = hold[r - 1] if r > 0 else motion.transform(-1, hold[last])
             run_feet[r, 1] = hold[r + 1]
     t_start, t_end = np.empty(P), np.empty(P)
     swing, feet = np.empty(P, bool), np.empty((P, 2, 3))
@@ -257,15 +238,13 @@ def plan_leg(runs, boundaries, home, speed, stride, forward, motion=None, offset
                 break
         a, e, s = runs[r]
         t_start[k], t_end[k], swing[k] = a + shift, e + shift, not s
-        if motion is None:
-            feet[k] = run_feet[r] + (shift / T) * stride * fwd
-        else:
-            feet[k] = run_feet[r] if shift == 0.0 else motion.transform(-1, run_feet[r])
-    return LegPlan("cyclic", tuple(runs), run_feet, t_start, t_end, swing, feet, **common)
+        feet[k] = run_feet[r] if shift == 0.0 else motion.transform(-1, run_feet[r])
+    return LegPlan("cyclic", tuple(runs), run_feet, t_start, t_end, swing, feet, home, motion)
 
 
 def leg_motion(plan: LegPlan, t, cycle, local, phase, height, up):
-    """Foot position, velocity and acceleration of one leg at located times.
+    """Foot position, velocity and acceleration of one leg of a periodic program at located times: cycle 0's
+    motion, carried rigidly to each instant's cycle by ``plan.motion``.
 
     Parameters
     ----------
@@ -285,72 +264,33 @@ def leg_motion(plan: LegPlan, t, cycle, local, phase, height, up):
     K = len(t)
     mo = plan.motion
     if plan.mode == "air":
-        if mo is not None:
-            return mo.body_point_motion(np.asarray(t, dtype=float), plan.home + height * up)
-        pos = plan.home + height * up + np.asarray(t)[:, None] * plan.velocity
-        return pos, np.broadcast_to(plan.velocity, (K, 3)).copy(), np.zeros((K, 3))
-    # turning: cycle 0's motion, moved rigidly to each instant's cycle at the end
-    shift = np.asarray(cycle)[:, None] * plan.stride if mo is None else np.zeros((K, 3))
+        return mo.points(np.asarray(t, dtype=float), plan.home + height * up)
     feet = plan.feet[phase]
-    pos, vel, acc = feet[:, 0] + shift, np.zeros((K, 3)), np.zeros((K, 3))
+    pos, vel, acc = feet[:, 0].copy(), np.zeros((K, 3)), np.zeros((K, 3))
     sw = plan.swing[phase]
     if np.any(sw):
         ts, te = plan.t_start[phase[sw]], plan.t_end[phase[sw]]
         tau = np.clip((local[sw] - ts) / (te - ts), 0.0, 1.0)
-        p, v, a = swing_motion(tau, te - ts, feet[sw, 0], feet[sw, 1], height, up)
-        pos[sw], vel[sw], acc[sw] = p + shift[sw], v, a
-    if mo is not None:
-        c = np.asarray(cycle)
-        return mo.transform(c, pos), mo.rotate(c, vel), mo.rotate(c, acc)
-    return pos, vel, acc
+        pos[sw], vel[sw], acc[sw] = swing_motion(tau, te - ts, feet[sw, 0], feet[sw, 1], height, up)
+    c = np.asarray(cycle)
+    return mo.transform(c, pos), mo.rotate(c, vel), mo.rotate(c, acc)
 
 
 def leg_excursion(plan: LegPlan, home, height, up) -> float:
     """Largest distance [m] of the foot from its nominal point relative to the nominal body.
 
-    Relative to the body the nominal point is fixed; the ground point under it
-    is ``home + v t forward``. Stance: the distance is linear in t, largest at an
-    end. Swing: exact maximum by :func:`max_swing_distance`.
+    A leg in the air rides ``height`` above it, one that always stands does not move; a stepping leg's is
+    its body motion's (:meth:`gaitopt.gait.motion.BodyMotion.leg_excursion`: exact when straight, sampled
+    when turning).
     """
     if plan.mode == "air":
         return float(height)
     if plan.mode == "stance":
         return 0.0
-    home = np.asarray(home, dtype=float)
-    if plan.motion is not None:
-        return _turning_excursion(plan, home, height, up)
-    vel = plan.velocity
-    worst = 0.0
-    for (a, e, s), (A, B) in zip(plan.runs, plan.run_feet):
-        if s:
-            worst = max(worst, *(float(np.linalg.norm(A - home - t * vel)) for t in (a, e)))
-        else:
-            worst = max(worst, max_swing_distance(A - home - a * vel, -(e - a) * vel, B - A, height, up))
-    return worst
+    return plan.motion.leg_excursion(plan, np.asarray(home, dtype=float), height, up)
 
 
-#: Instants per run at which :func:`leg_excursion` samples a turning program's foot relative to the body.
-EXCURSION_SAMPLES = 801
-
-
-def _turning_excursion(plan: LegPlan, home, height, up) -> float:
-    """:func:`leg_excursion` of a turning program: the foot in the nominal body's frame,
-    ``R(t)^T (p(t) - P(t)) - home``, sampled at :data:`EXCURSION_SAMPLES` instants of every run (no
-    polynomial closed form: the body turns)."""
-    mo = plan.motion
-    worst = 0.0
-    for (a, e, s), (A, B) in zip(plan.runs, plan.run_feet):
-        t = np.linspace(a, e, EXCURSION_SAMPLES)
-        if s:
-            p = np.broadcast_to(A, (len(t), 3))
-        else:
-            p, _, _ = swing_motion((t - a) / (e - a), e - a, A, B, height, up)
-        rel = np.einsum("kji,kj->ki", mo.rotation(t), p - mo.offset(t)[0]) - home
-        worst = max(worst, float(np.max(np.linalg.norm(rel, axis=1))))
-    return worst
-
-
-def leg_runs_at(plan: LegPlan, cycle, local, phase, remap=None):
+def leg_runs_at(plan: LegPlan, cycle, local, phase):
     """Where one leg is in its run at located times (as :func:`leg_motion` locates them).
 
     Returns
@@ -360,26 +300,20 @@ def leg_runs_at(plan: LegPlan, cycle, local, phase, remap=None):
         Normalised swing time and swing duration [s] (0 and 1 in stance).
     start, end : ndarray (K, 3)
         The footholds the run leaves and reaches [m], world frame, on the flat ground of the program (equal
-        in stance). A leg that never stands ("air") reports no run: ``swing`` all False, ``start`` NaN.
-        ``remap`` (a function of (K, 3) points) moves both footholds (a start or a stop,
-        :meth:`gaitopt.gait.startstop.SpeedProfile.remap`).
+        in stance), where the body motion holds them (:meth:`gaitopt.gait.motion.BodyMotion.remap`: moved
+        for a start, a stop or a sequence). A leg that never stands ("air") reports no run: ``swing`` all
+        False, ``start`` NaN.
     """
     K = len(local)
     if plan.mode == "air":
         nan = np.full((K, 3), np.nan)
         return np.zeros(K, bool), np.zeros(K), np.ones(K), nan, nan.copy()
-    feet = plan.feet[phase].copy()
+    feet = plan.feet[phase]
     sw = plan.swing[phase].copy()
     tau, dur = np.zeros(K), np.ones(K)
     if np.any(sw):
         ts, te = plan.t_start[phase[sw]], plan.t_end[phase[sw]]
         tau[sw], dur[sw] = np.clip((local[sw] - ts) / (te - ts), 0.0, 1.0), te - ts
-    c = np.asarray(cycle)
-    if plan.motion is None:
-        feet += (c[:, None] * plan.stride)[:, None, :]
-        a, b = feet[:, 0], feet[:, 1]
-    else:
-        a, b = plan.motion.transform(c, feet[:, 0]), plan.motion.transform(c, feet[:, 1])
-    if remap is not None:
-        a, b = remap(a), remap(b)
-    return sw, tau, dur, a, b
+    c, mo = np.asarray(cycle), plan.motion
+    a, b = mo.transform(c, feet[:, 0]), mo.transform(c, feet[:, 1])
+    return sw, tau, dur, mo.remap(a, plan.home), mo.remap(b, plan.home)

@@ -12,6 +12,8 @@ evaluated through ``sinc`` so that ``w -> 0`` is the straight line ``v t forward
 ``v = 0`` is a turn on the spot. The motion of the body from ``t`` to ``t + c T`` is the rigid motion
 ``x -> R(c T) x + P(c T)`` of the world (:meth:`ArcMotion.transform`): every position of the program in
 cycle ``c`` is that of cycle 0 so transformed, every velocity and acceleration rotated by ``R(c T)``.
+
+:class:`ArcMotion` is the turning kind of :class:`gaitopt.gait.motion.BodyMotion`.
 """
 from __future__ import annotations
 
@@ -21,8 +23,13 @@ import numpy as np
 
 from ..errors import GaitError
 from .checks import check_real
+from .motion import BodyMotion
+from .swing import swing_motion
 
-__all__ = ["ArcMotion", "about_up", "resolve_turn"]
+__all__ = ["EXCURSION_SAMPLES", "ArcMotion", "about_up", "resolve_turn"]
+
+#: Instants per run at which :meth:`ArcMotion.leg_excursion` samples a foot relative to the turning body.
+EXCURSION_SAMPLES = 801
 
 
 def about_up(up, angle) -> np.ndarray:
@@ -46,7 +53,7 @@ def about_up(up, angle) -> np.ndarray:
 
 
 @dataclass(frozen=True, eq=False)
-class ArcMotion:
+class ArcMotion(BodyMotion):
     """The horizontal pose of a body moving at constant speed and yaw rate (see the module notes).
 
     Parameters
@@ -129,21 +136,45 @@ class ArcMotion:
         tc = np.asarray(c, dtype=float) * self.period
         return self.rotation(tc), self.offset(tc)[0]
 
-    def body_point_motion(self, t, point):
-        """Position, velocity and acceleration of the body-fixed ``point`` (world position at t = 0), moving
-        with the horizontal pose (``omega = w up`` constant).
+    @property
+    def turning(self) -> bool:
+        return True
 
-        Returns
-        -------
-        pos, vel, acc : ndarray, shape ``t.shape + (3,)``
-        """
+    def points(self, t, points):
+        """Position, velocity and acceleration of the body-fixed ``points`` (..., 3) (world positions at t = 0),
+        moving with the horizontal pose (``omega = w up`` constant), each ``t.shape + points.shape``."""
         t = np.asarray(t, dtype=float)
+        p = np.asarray(points, dtype=float)
         R = self.rotation(t)
-        r = np.einsum("...ij,...j->...i", R, np.asarray(point, dtype=float))
+        r = np.einsum("...ij,nj->...ni", R, p.reshape(-1, 3)).reshape(t.shape + p.shape)
         P, V, A = self.offset(t)
-        om = self.yaw_rate * self.up
+        lead = (...,) + (None,) * (p.ndim - 1) + (slice(None),)
+        om = np.broadcast_to(self.yaw_rate * self.up, r.shape)
         wr = np.cross(om, r)
-        return r + P, V + wr, A + np.cross(om, wr)
+        return P[lead] + r, V[lead] + wr, A[lead] + np.cross(om, wr)
+
+    def to_body(self, t, r, dr, ddr):
+        """``R(t)^T r`` and its derivatives ``R^T (dr - w x r)``, ``R^T (ddr - 2 w x dr + w x (w x r))`` for
+        ``r`` of shape ``t.shape + (N, 3)``."""
+        om = np.broadcast_to(self.yaw_rate * self.up, r.shape)
+        wr, wdr = np.cross(om, r), np.cross(om, dr)
+        Rt = np.swapaxes(self.rotation(t), -1, -2)[..., None, :, :]
+        body = lambda v: np.einsum("...ij,...j->...i", Rt, v)
+        return body(r), body(dr - wr), body(ddr - 2 * wdr + np.cross(om, wr))
+
+    def leg_excursion(self, plan, home, height, up) -> float:
+        """The foot in the nominal body's frame, ``R(t)^T (p(t) - P(t)) - home``, sampled at
+        :data:`EXCURSION_SAMPLES` instants of every run (no polynomial closed form: the body turns)."""
+        worst = 0.0
+        for (a, e, s), (A, B) in zip(plan.runs, plan.run_feet):
+            t = np.linspace(a, e, EXCURSION_SAMPLES)
+            if s:
+                p = np.broadcast_to(A, (len(t), 3))
+            else:
+                p, _, _ = swing_motion((t - a) / (e - a), e - a, A, B, height, up)
+            rel = np.einsum("kji,kj->ki", self.rotation(t), p - self.offset(t)[0]) - home
+            worst = max(worst, float(np.max(np.linalg.norm(rel, axis=1))))
+        return worst
 
 
 def resolve_turn(speed: float, yaw_rate, turn_radius):

@@ -135,13 +135,14 @@ def check_feasibility(problem) -> None:
     durations = np.diff(np.asarray(sch.boundaries, float))
     counts = np.array([int(np.sum(mask)) for mask in sch.masks])
     mean = float(np.dot(counts, durations) / np.sum(durations)) if np.sum(durations) > 0 else 0.0
-    if prog.periodic and prog.terrain.kind in ("flat", "slope") and mean > 0 and s.min_normal_force * mean > Mg * (1 + 1e-9):
+    plane = prog.terrain.plane_angle  # None unless the ground is one plane
+    if prog.periodic and plane is not None and mean > 0 and s.min_normal_force * mean > Mg * (1 + 1e-9):
         raise ProblemFileError(
             f"{s.min_normal_force:.4g} N on every stance foot cannot be met: the feet stand {mean:.3g} at a time on "
             f"average and carry the machine's weight M |g| = {Mg:.4g} N on average, so the least normal force can be "
             f"at most {Mg / mean:.4g} N", file=problem.file, key="constraints.min_normal_force")
-    if prog.terrain.kind == "slope":
-        angle = abs(float(prog.terrain.angle))
+    if plane:  # a slope
+        angle = abs(float(plane))
         if s.mu < np.tan(angle) * (1 - 1e-9):
             raise ProblemFileError(
                 f"mu = {s.mu:.3g} cannot hold the machine on a slope of {np.degrees(angle):.3g} degrees: standing on it "

@@ -153,7 +153,7 @@ def check_freedom(program, freedom: Freedom) -> None:
     if not program.periodic:
         raise GaitError("free footholds or phase durations need a periodic program (gait.start and gait.stop "
                         "\"periodic\")", key=key)
-    if program.terrain.kind != "flat":
+    if not program.terrain.plain:
         raise GaitError(f"free footholds or phase durations need flat ground (the terrain is a "
                         f"{program.terrain.kind})", key=key)
     for j, name in enumerate(program.leg_names):

@@ -226,7 +226,7 @@ def build_grid(problem):
         eq[i] = _ik(ik, ebp[i:i + 1], epos[i:i + 1], q[k], te[i:i + 1], m, problem.file, _stride_key(problem),
                     erpy[i:i + 1])[0]
     ground = {}
-    if prog.terrain.kind != "flat":  # the normals under the feet and the body's lift by the terrain
+    if not prog.terrain.plain:  # the normals under the feet and the body's lift by the terrain
         ground = dict(normals=prog.foot_normals(t[:-1]), extra_normals=prog.foot_normals(te),
                       height_offset=prog.body_height_offset(t[:-1]), extra_height_offset=prog.body_height_offset(te))
     freedom = getattr(problem.settings, "freedom", None)

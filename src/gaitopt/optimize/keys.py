@@ -41,7 +41,7 @@ from dataclasses import dataclass
 from ..errors import ProblemFileError
 from ..gait.schedule import NODE_SPACINGS
 from ..gait.startstop import BOUNDARIES
-from ..gait.terrain import TERRAIN_KINDS, Terrain
+from ..gait.terrain import TERRAIN_KINDS, Flat, Step
 
 __all__ = ["Key", "KEYS", "TABLES", "DEFAULTS", "FILLED_TABLES", "STRUCTURAL", "FORMULATIONS", "BODY_ACCELERATIONS",
            "HESSIANS", "MAX_NODES", "MAX_VARIABLES", "MAX_SWEEP_POINTS", "MAX_DEPTH", "check_value", "check_number",
@@ -305,13 +305,13 @@ KEYS: dict[str, Key] = {k.name: k for k in (
        meaning="Free phase durations: every phase of the cycle lasts `lambda_p` times its nominal duration, "
        "`min <= lambda_p <= max`, with the cycle time kept (so the speed and the stride are the file's)."),
     # terrain
-    _k("terrain.type", "str", "", None, _default_of(Terrain, "kind"), "the ground: flat, step, slope or heightmap "
+    _k("terrain.type", "str", "", None, Flat.kind, "the ground: flat, step, slope or heightmap "
        "(see gaitopt.gait.terrain)", choices=TERRAIN_KINDS, meaning="The kind of ground."),
     _k("terrain.edge", "float", "m", (-1e3, 1e3), None, "step: distance of the edge from the origin along "
        "direction", meaning="Step: the edge is the line `p . direction = edge`; beyond it the ground is at `rise`."),
     _k("terrain.rise", "float", "m", (-1.0, 1.0), None, "step: the height beyond the edge (negative: down)",
        meaning="Step: the height beyond the edge (negative: a step down)."),
-    _k("terrain.edge_margin", "float", "m", (0.0, 1.0), _default_of(Terrain, "edge_margin"), "step: the closest a "
+    _k("terrain.edge_margin", "float", "m", (0.0, 1.0), _default_of(Step, "edge_margin"), "step: the closest a "
        "foothold may stand to the edge",
        meaning="Step: a foothold closer than this to the edge is refused (naming the leg and the instant)."),
     _k("terrain.direction", "array", "", (-1e3, 1e3), None, "step or slope: horizontal direction of the rise "

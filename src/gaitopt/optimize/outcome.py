@@ -103,7 +103,7 @@ def make_result(problem: Problem, nlp, x, status: dict) -> Result:
                     base_acceleration=u_end[0:3], base_angular_acceleration=u_end[3:6],
                     ground_normal=grid.extra_normals[i - K])
     arrays = {k: np.concatenate([v, ends[k][None]], axis=0) for k, v in rows.items()}
-    if problem.program.terrain.kind == "flat":  # the ground's normals are written for a plan on terrain
+    if problem.program.terrain.plain:  # the ground's normals are written for a plan on terrain
         del arrays["ground_normal"]
     summary = {"problem": _jsonable_problem(problem), "solver": dict(status),
                "formulation": problem.settings.formulation, "n_nodes": K + 1, "plan": plan_record(problem)}

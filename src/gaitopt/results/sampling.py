@@ -147,7 +147,7 @@ def _evaluate(result, ks, ss, times, stance, restart=None) -> "object":
     # enforced here: between the nodes they hold only approximately, and the dense check judges by how much
     dist = distribute_batch(m, X, stance, plan.weights, method="kkt", motion_tol=None)
     foot = pos  # the stance and swing feet as planned (equal to the legs' kinematics through the IK above)
-    if result.ground_normal is not None or plan.program.terrain.kind != "flat":  # the ground under the feet
+    if result.ground_normal is not None or not plan.program.terrain.plain:  # the ground under the feet
         out["ground_normal"] = plan.program.foot_normals(np.asarray(times, float))
     if result.base_jerk is not None:  # each row keeps its interval's jerks (the next cycle's first at a restart)
         kk = np.where(restart, 0, np.asarray(ks, int))

@@ -21,6 +21,7 @@ import numpy as np
 
 from ..conventions import rpy_to_matrix
 from ..errors import GaitoptError
+from ..gait.terrain import Flat, GroundBox, GroundGrid, GroundPlane
 from ..machine.model import Machine
 
 __all__ = ["require_mujoco", "SimModel", "build_model", "FOOT_RADIUS", "TIMESTEP", "SOLREF", "SOLIMP"]
@@ -136,43 +137,39 @@ class SimModel:
 
 
 def terrain_geoms(spec, terrain, contact: dict) -> None:
-    """Add the ground of ``terrain`` to ``spec``'s world, offset by the foot radius (a foot sphere touches it
-    when its foot point is on the terrain): a slope's tilted plane; a step's lower plane and a box for its
-    upper level (its top face on the higher level, its side face on the edge); a height map's height field
-    (MuJoCo triangulates each cell, the plan interpolates bilinearly: they agree at the grid points)."""
+    """Add the ground of ``terrain`` to ``spec``'s world: its solids (:meth:`gaitopt.gait.terrain.Terrain.solids`:
+    a plane for flat ground or a slope, a plane and a box for a step, a height field for a height map),
+    offset by the foot radius (a foot sphere touches them when its foot point is on the terrain; MuJoCo
+    triangulates each cell of a height field, the plan interpolates bilinearly: they agree at the grid
+    points)."""
     mujoco = require_mujoco()
     up = np.asarray(terrain.up, float)
     world = spec.worldbody
-    plane = lambda name, normal, height: world.add_geom(
-        name=name, type=mujoco.mjtGeom.mjGEOM_PLANE, size=[0, 0, 1], quat=_up_quat(normal),
-        pos=height * up - FOOT_RADIUS * np.asarray(normal), **contact)
-    if terrain.kind == "slope":
-        plane("ground", terrain.normal(np.zeros(3)), 0.0)
-        return
-    if terrain.kind == "step":
-        d = np.asarray(terrain.direction)
-        lo, hi = min(0.0, terrain.rise), max(0.0, terrain.rise)
-        plane("ground", up, lo)
-        if hi > lo:
-            side = 1.0 if terrain.rise > 0 else -1.0  # the higher level lies beyond the edge for a rise
-            L = 50.0
-            e2 = np.cross(up, d)
-            R = np.stack([d, e2, up], axis=1)
-            centre = (terrain.edge + side * L) * d + (lo + hi) / 2 * up - FOOT_RADIUS * up
-            world.add_geom(name="step", type=mujoco.mjtGeom.mjGEOM_BOX, size=[L, L, (hi - lo) / 2],
-                           pos=centre, quat=_quat_wxyz(R), **contact)
-        return
-    H = np.asarray(terrain.heights, float)  # heightmap: up is +Z
-    lo, hi = float(H.min()), float(H.max())
-    span = max(hi - lo, 1e-6)
-    nx, ny = H.shape
-    (x0, y0), (dx, dy) = terrain.origin, terrain.spacing
-    rx, ry = (nx - 1) * dx / 2, (ny - 1) * dy / 2
-    # MuJoCo's rows run along y and its columns along x; elevation = base + data * size[2]
-    hf = spec.add_hfield(name="terrain", size=[rx, ry, span, 0.1], nrow=ny, ncol=nx,
-                         userdata=((H.T - lo) / span).reshape(-1).tolist())
-    world.add_geom(name="ground", type=mujoco.mjtGeom.mjGEOM_HFIELD, hfieldname=hf.name,
-                   pos=[x0 + rx, y0 + ry, lo - FOOT_RADIUS], **contact)
+
+    def plane(shape):
+        world.add_geom(name=shape.name, type=mujoco.mjtGeom.mjGEOM_PLANE, size=[0, 0, 1], quat=_up_quat(shape.normal),
+                       pos=shape.height * up - FOOT_RADIUS * np.asarray(shape.normal), **contact)
+
+    def box(shape):
+        world.add_geom(name=shape.name, type=mujoco.mjtGeom.mjGEOM_BOX, size=list(shape.half_size),
+                       pos=shape.centre - FOOT_RADIUS * up, quat=_quat_wxyz(shape.rotation), **contact)
+
+    def grid(shape):  # up is +Z
+        H = np.asarray(shape.heights, float)
+        lo, hi = float(H.min()), float(H.max())
+        span = max(hi - lo, 1e-6)
+        nx, ny = H.shape
+        (x0, y0), (dx, dy) = shape.origin, shape.spacing
+        rx, ry = (nx - 1) * dx / 2, (ny - 1) * dy / 2
+        # MuJoCo's rows run along y and its columns along x; elevation = base + data * size[2]
+        hf = spec.add_hfield(name="terrain", size=[rx, ry, span, 0.1], nrow=ny, ncol=nx,
+                             userdata=((H.T - lo) / span).reshape(-1).tolist())
+        world.add_geom(name=shape.name, type=mujoco.mjtGeom.mjGEOM_HFIELD, hfieldname=hf.name,
+                       pos=[x0 + rx, y0 + ry, lo - FOOT_RADIUS], **contact)
+
+    add = {GroundPlane: plane, GroundBox: box, GroundGrid: grid}
+    for shape in terrain.solids():
+        add[type(shape)](shape)
 
 
 def build_model(machine: Machine, mu: float, *, effort_limited: bool = False, timestep: float = TIMESTEP,
@@ -227,14 +224,9 @@ def build_model(machine: Machine, mu: float, *, effort_limited: bool = False, ti
         geom.contype, geom.conaffinity = 0, 0
     body = spec.body(machine.body.name)
     body.add_freejoint(name=f"{machine.body.name}_free")
-    world = spec.worldbody
     contact = dict(contype=0, conaffinity=1, condim=3, friction=[mu, 0.005, 1e-4], solref=list(SOLREF),
                    solimp=list(SOLIMP) + [0.5, 2.0])
-    if terrain is None or terrain.kind == "flat":
-        world.add_geom(name="ground", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[0, 0, 1], pos=-FOOT_RADIUS * up,
-                       quat=_up_quat(up), **contact)
-    else:
-        terrain_geoms(spec, terrain, contact)
+    terrain_geoms(spec, Flat(up=tuple(up)) if terrain is None else terrain, contact)
     for leg in machine.legs:
         link = spec.body(leg.links[2].name)
         link.add_geom(name=f"{leg.name}_foot_sphere", type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[FOOT_RADIUS, 0, 0],
