@@ -29,31 +29,78 @@ from .checks import check_feet, legs_text, check_names, check_real, check_unit
 from ..errors import GaitError
 
 
+@dataclass(frozen=True)
+class Pattern:
+    """A standard gait pattern: one row of :data:`PATTERN_TABLE` (see :func:`pattern` for each).
+
+    Attributes
+    ----------
+    name : str
+        The pattern's own name (that of its phase tables).
+    names : tuple of str
+        Every name :func:`pattern` knows it by (``name`` and its aliases), in the order of :data:`PATTERNS`.
+    n_legs : int
+        The legs it needs.
+    duty_factor : float
+        The default duty factor beta.
+    min_duty_factor : float
+        The least beta it allows (0: any in (0, 1)).
+    offsets : tuple of (str, float)
+        Lift-off phases [cycles] by place (side + F/M/H, e.g. ``"RF"``).
+    walk : bool
+        A walk: at least :data:`MIN_STANCE` legs down at every instant (its minimum duty factor ensures it).
+    """
+
+    name: str
+    names: tuple
+    n_legs: int
+    duty_factor: float
+    min_duty_factor: float = 0.0
+    offsets: tuple = ()
+    walk: bool = False
+
+    def role_offsets(self, beta: float) -> dict:
+        """``{place: lift-off phase}`` at the duty factor ``beta``."""
+        return dict(self.offsets)
+
+
+@dataclass(frozen=True)
+class WavePattern(Pattern):
+    """The wave: on each side the legs step rear to front, each lifting off when the one behind touches down
+    (RH 0, RM 1 - beta, RF 2 (1 - beta)); the left side lags by half a cycle. Its offsets follow from beta."""
+
+    def role_offsets(self, beta: float) -> dict:
+        # exact arithmetic where beta is a simple fraction (5/6 -> offsets k/6 exactly)
+        fb = Fraction(beta).limit_denominator(10**6)
+        d = 1 - (fb if abs(float(fb) - beta) < 1e-15 else Fraction(beta))
+        return {r: float((k * d + half) % 1) for r, k, half in
+                (("RH", 0, 0), ("RM", 1, 0), ("RF", 2, 0),
+                 ("LH", 0, Fraction(1, 2)), ("LM", 1, Fraction(1, 2)), ("LF", 2, Fraction(1, 2)))}
+
+
+_TRIPOD = (("RF", 0.0), ("LM", 0.0), ("RH", 0.0), ("LF", 0.5), ("RM", 0.5), ("LH", 0.5))
+#: The standard patterns, one record each, in the order of :data:`PATTERNS`.
+PATTERN_TABLE = (
+    Pattern("tripod", ("tripod",), 6, 0.5, 0.5, _TRIPOD, walk=True),
+    Pattern("ripple", ("ripple", "tetrapod"), 6, 2.0 / 3.0, 2.0 / 3.0,
+            (("RF", 0.0), ("LM", 0.0), ("RH", 1 / 3), ("LF", 1 / 3), ("RM", 2 / 3), ("LH", 2 / 3)), walk=True),
+    WavePattern("wave", ("wave",), 6, 5.0 / 6.0, 0.5, walk=True),
+    Pattern("crawl", ("crawl",), 4, 0.75, 0.75, (("LH", 0.0), ("LF", 0.25), ("RH", 0.5), ("RF", 0.75)), walk=True),
+    Pattern("fast_tripod", ("fast_tripod",), 6, 0.4, offsets=_TRIPOD),
+    Pattern("trot", ("trot",), 4, 0.5, offsets=(("LF", 0.0), ("RH", 0.0), ("RF", 0.5), ("LH", 0.5))),
+    Pattern("pace", ("pace",), 4, 0.5, offsets=(("LF", 0.0), ("LH", 0.0), ("RF", 0.5), ("RH", 0.5))),
+    Pattern("bound", ("bound",), 4, 0.4, offsets=(("LF", 0.0), ("RF", 0.0), ("LH", 0.5), ("RH", 0.5))),
+    Pattern("pronk", ("pronk",), 4, 0.4, offsets=(("LF", 0.0), ("RF", 0.0), ("LH", 0.0), ("RH", 0.0))),
+    Pattern("transverse_gallop", ("gallop", "transverse_gallop"), 4, 0.3,
+            offsets=(("LH", 0.0), ("RH", 0.1), ("LF", 0.4), ("RF", 0.5))),
+    Pattern("rotary_gallop", ("rotary_gallop",), 4, 0.3, offsets=(("LH", 0.0), ("RH", 0.1), ("RF", 0.4), ("LF", 0.5))),
+)
+#: Every name :func:`pattern` knows, aliases included, to its record.
+PATTERN_BY_NAME = {n: rec for rec in PATTERN_TABLE for n in rec.names}
 #: Names understood by :func:`pattern` ("tetrapod" is an alias of "ripple", "gallop" of "transverse_gallop").
-PATTERNS = ("tripod", "ripple", "tetrapod", "wave", "crawl", "fast_tripod", "trot", "pace", "bound", "pronk",
-            "gallop", "transverse_gallop", "rotary_gallop")
+PATTERNS = tuple(PATTERN_BY_NAME)
 #: The walks: at least :data:`MIN_STANCE` legs down at every instant (their minimum duty factors ensure it).
-WALKS = ("tripod", "ripple", "wave", "crawl")
-_ALIASES = {"tetrapod": "ripple", "gallop": "transverse_gallop"}
-_DEFAULT_DUTY = {"tripod": 0.5, "ripple": 2.0 / 3.0, "wave": 5.0 / 6.0, "crawl": 0.75, "fast_tripod": 0.4,
-                 "trot": 0.5, "pace": 0.5, "bound": 0.4, "pronk": 0.4, "transverse_gallop": 0.3,
-                 "rotary_gallop": 0.3}
-_MIN_DUTY = {"tripod": 0.5, "ripple": 2.0 / 3.0, "wave": 0.5, "crawl": 0.75}
-_N_LEGS = {"tripod": 6, "ripple": 6, "wave": 6, "crawl": 4, "fast_tripod": 6, "trot": 4, "pace": 4, "bound": 4,
-           "pronk": 4, "transverse_gallop": 4, "rotary_gallop": 4}
-#: Lift-off phases by place (side + F/M/H) of the gaits with fixed offsets.
-_OFFSETS = {
-    "tripod": {"RF": 0.0, "LM": 0.0, "RH": 0.0, "LF": 0.5, "RM": 0.5, "LH": 0.5},
-    "fast_tripod": {"RF": 0.0, "LM": 0.0, "RH": 0.0, "LF": 0.5, "RM": 0.5, "LH": 0.5},
-    "ripple": {"RF": 0.0, "LM": 0.0, "RH": 1 / 3, "LF": 1 / 3, "RM": 2 / 3, "LH": 2 / 3},
-    "crawl": {"LH": 0.0, "LF": 0.25, "RH": 0.5, "RF": 0.75},
-    "trot": {"LF": 0.0, "RH": 0.0, "RF": 0.5, "LH": 0.5},
-    "pace": {"LF": 0.0, "LH": 0.0, "RF": 0.5, "RH": 0.5},
-    "bound": {"LF": 0.0, "RF": 0.0, "LH": 0.5, "RH": 0.5},
-    "pronk": {"LF": 0.0, "RF": 0.0, "LH": 0.0, "RH": 0.0},
-    "transverse_gallop": {"LH": 0.0, "RH": 0.1, "LF": 0.4, "RF": 0.5},
-    "rotary_gallop": {"LH": 0.0, "RH": 0.1, "RF": 0.4, "LF": 0.5},
-}
+WALKS = tuple(rec.name for rec in PATTERN_TABLE if rec.walk)
 _POSITIONS = {6: ("F", "M", "H"), 4: ("F", "H")}
 #: Minimum number of stance legs at every instant of a walk (:data:`WALKS`).
 MIN_STANCE = 3
@@ -301,16 +348,16 @@ def pattern(name: str, leg_names, duty_factor=None, *, layout=None, nominal_feet
     key = str(name).strip().lower()
     if key not in PATTERNS:
         raise GaitError(f"unknown gait '{name}'; known gaits: {', '.join(PATTERNS)}", key="gait.pattern")
-    key = _ALIASES.get(key, key)
+    rec = PATTERN_BY_NAME[key]
     names = check_names(leg_names)
-    if len(names) != _N_LEGS[key]:
-        raise GaitError(f"the {name} gait needs {_N_LEGS[key]} legs, the machine has {len(names)} "
+    if len(names) != rec.n_legs:
+        raise GaitError(f"the {name} gait needs {rec.n_legs} legs, the machine has {len(names)} "
                         f"({legs_text(names)})", key="gait.pattern")
-    beta = _DEFAULT_DUTY[key] if duty_factor is None else check_real(duty_factor, "gait.duty_factor", "duty factor")
+    beta = rec.duty_factor if duty_factor is None else check_real(duty_factor, "gait.duty_factor", "duty factor")
     if not 0.0 < beta < 1.0:
         raise GaitError(f"duty factor must be in (0, 1), got {beta}", key="gait.duty_factor")
-    if beta < _MIN_DUTY.get(key, 0.0) - 1e-12:
-        raise GaitError(f"the {name} gait needs a duty factor >= {_MIN_DUTY[key]:.6g}, got {beta:.6g}",
+    if beta < rec.min_duty_factor - 1e-12:
+        raise GaitError(f"the {name} gait needs a duty factor >= {rec.min_duty_factor:.6g}, got {beta:.6g}",
                         key="gait.duty_factor")
     if layout is None and nominal_feet is not None:
         layout = layout_from_feet(names, nominal_feet, forward, up)
@@ -320,19 +367,11 @@ def pattern(name: str, leg_names, duty_factor=None, *, layout=None, nominal_feet
             raise GaitError(f"cannot tell front/rear and left/right of legs {legs_text(names)}: "
                             "pass layout or nominal_feet", key="gait.layout")
     roles = _roles(names, layout)
-    if key == "wave":
-        # exact arithmetic where beta is a simple fraction (5/6 -> offsets k/6 exactly)
-        fb = Fraction(beta).limit_denominator(10**6)
-        d = 1 - (fb if abs(float(fb) - beta) < 1e-15 else Fraction(beta))
-        by_role = {r: float((k * d + half) % 1) for r, k, half in
-                   (("RH", 0, 0), ("RM", 1, 0), ("RF", 2, 0),
-                    ("LH", 0, Fraction(1, 2)), ("LM", 1, Fraction(1, 2)), ("LF", 2, Fraction(1, 2)))}
-    else:
-        by_role = _OFFSETS[key]
+    by_role = rec.role_offsets(beta)
     offsets = {roles[r]: o for r, o in by_role.items()}
-    table = PhaseTable(names, beta, tuple(offsets[n] for n in names), name=key)
+    table = PhaseTable(names, beta, tuple(offsets[n] for n in names), name=rec.name)
     counts = table.in_stance(mid_phases(table.events())).sum(axis=-1)
-    if key in WALKS and counts.min() < MIN_STANCE:
+    if rec.walk and counts.min() < MIN_STANCE:
         at = float(table.events()[int(np.argmin(counts))])
         raise GaitError(f"the {name} gait with duty factor {beta:.6g} leaves only {int(counts.min())} legs "
                         f"in stance at phase {at:.6g}", key="gait.duty_factor")
