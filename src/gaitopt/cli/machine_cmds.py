@@ -11,10 +11,10 @@ def _com_at_zero(machine):
     """Whole-machine centre of mass [m] at q = 0 with the body frame at the world origin (so in body axes)."""
     import numpy as np
 
-    from ..mechanics.kinematics import kinematics_function, state_size
+    from ..mechanics.kinematics import kinematics_function
+    from ..mechanics.state import State
 
-    x = np.zeros(state_size(machine.n_legs))
-    x[3:12] = np.eye(3).reshape(-1, order="F")
+    x = State.at_rest(np.zeros((machine.n_legs, 3))).to_vector()
     kin = kinematics_function(machine)
     out = kin(x=x)
     link_com = np.asarray(out["link_com"])  # (3, 3N), column 3 j + i

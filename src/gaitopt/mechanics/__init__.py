@@ -1,6 +1,8 @@
 """The mechanics layer: the paper's Sections 2-4, symbolic in CasADi.
 
-- :mod:`~gaitopt.mechanics.state`: :class:`State`, the pointwise contract;
+- :mod:`~gaitopt.mechanics.state`: :class:`State`, the pointwise contract, and the layout of its vector
+  (:func:`~gaitopt.mechanics.state.state_vector`);
+- :mod:`~gaitopt.mechanics.attitude`: the roll-pitch-yaw integration over a step, for CasADi and numpy alike;
 - :mod:`~gaitopt.mechanics.kinematics`: the recursive omega_ji, eps_ji and point motions;
 - :mod:`~gaitopt.mechanics.dynamics`: E_01, E_11 (1)-(2), H (4), leg bases, reactions (5);
 - :mod:`~gaitopt.mechanics.distribution`: the elimination (6)-(11), the optimum (12), the KKT form;
@@ -16,6 +18,7 @@ import importlib
 _NAMES = {
     "State": "state",
     "stack_states": "state",
+    "state_vector": "state",
     "Distributor": "pointwise",
     "distribute": "pointwise",
     "distribute_batch": "pointwise",

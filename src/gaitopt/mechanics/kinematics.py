@@ -23,25 +23,18 @@ import casadi as ca
 
 from ..conventions import ca_axis_angle
 from ..machine.model import Machine
-
-N_BASE = 24  # p, R, V, omega, W, eps
-
-
-def state_size(n_legs: int) -> int:
-    """Length of the state vector of a machine with ``n_legs`` legs."""
-    return N_BASE + 9 * n_legs
+from .state import N_BASE, state_size, state_slices  # noqa: F401 (N_BASE, state_size: the layout's, used here too)
 
 
 def split_state(x, n_legs: int) -> dict:
-    """Named slices of a (symbolic) state vector; q, dq, ddq as (3, N), column j = leg j."""
-    n = 3 * n_legs
-    return {
-        "p": x[0:3], "R": ca.reshape(x[3:12], 3, 3), "V": x[12:15], "omega": x[15:18],
-        "W": x[18:21], "eps": x[21:24],
-        "q": ca.reshape(x[24:24 + n], 3, n_legs),
-        "dq": ca.reshape(x[24 + n:24 + 2 * n], 3, n_legs),
-        "ddq": ca.reshape(x[24 + 2 * n:24 + 3 * n], 3, n_legs),
-    }
+    """Named slices of a (symbolic) state vector (:func:`gaitopt.mechanics.state.state_slices`); R as (3, 3),
+    q, dq, ddq as (3, N), column j = leg j."""
+    sl = state_slices(n_legs)
+    out = {name: x[sl[name]] for name in ("p", "V", "omega", "W", "eps")}
+    out["R"] = ca.reshape(x[sl["R"]], 3, 3)
+    for name in ("q", "dq", "ddq"):
+        out[name] = ca.reshape(x[sl[name]], 3, n_legs)
+    return out
 
 
 @dataclass

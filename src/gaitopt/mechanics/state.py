@@ -1,4 +1,11 @@
-"""The pointwise state of a machine: the contract between dynamics, distribution and results."""
+"""The pointwise state of a machine: the contract between dynamics, distribution and results.
+
+The layout of its vector, declared once here (:data:`STATE_LAYOUT`, :func:`state_slices`, :func:`state_vector`)::
+
+    [p(3), R(9, column-major), V(3), omega(3), W(3), eps(3), q(3N), dq(3N), ddq(3N)]
+
+(joints leg by leg, each leg's joints from the body outwards).
+"""
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -6,6 +13,57 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import GaitoptError
+
+__all__ = ["N_BASE", "STATE_LAYOUT", "State", "stack_states", "state_size", "state_slices", "state_vector"]
+
+#: The parts of the state vector in order, with their sizes (``"3N"``: three per leg).
+STATE_LAYOUT = (("p", 3), ("R", 9), ("V", 3), ("omega", 3), ("W", 3), ("eps", 3), ("q", "3N"), ("dq", "3N"),
+                ("ddq", "3N"))
+#: Entries of the body's part: p, R, V, omega, W, eps.
+N_BASE = 24
+
+
+def state_size(n_legs: int) -> int:
+    """Length of the state vector of a machine with ``n_legs`` legs."""
+    return N_BASE + 9 * n_legs
+
+
+def state_slices(n_legs: int) -> dict:
+    """``{part: slice}`` of the state vector of a machine with ``n_legs`` legs (the parts of
+    :data:`STATE_LAYOUT`)."""
+    out, i = {}, 0
+    for name, size in STATE_LAYOUT:
+        n = 3 * n_legs if size == "3N" else size
+        out[name] = slice(i, i + n)
+        i += n
+    return out
+
+
+def state_vector(p, R, v, omega, a, eps, q, dq, ddq):
+    """The state vector from its parts, for numpy arrays or CasADi expressions alike.
+
+    Parameters
+    ----------
+    p, v, omega, a, eps : (3,)
+        Body origin [m], its velocity and acceleration, the angular velocity and acceleration (world).
+    R : (3, 3)
+        World-from-body rotation.
+    q, dq, ddq
+        Joint positions, velocities and accelerations: ndarrays (N, 3), a row per leg, or CasADi expressions
+        (3, N), a column per leg (as :func:`gaitopt.mechanics.kinematics.split_state` gives them).
+
+    Returns
+    -------
+    ndarray (24 + 9N,) or CasADi column
+        In the order of :data:`STATE_LAYOUT`.
+    """
+    if any(type(x).__module__.split(".")[0] == "casadi" for x in (p, R, v, omega, a, eps, q, dq, ddq)):
+        import casadi as ca  # only for expressions: the numeric layout needs no CasADi
+
+        return ca.vertcat(p, ca.vec(R), v, omega, a, eps, ca.vec(q), ca.vec(dq), ca.vec(ddq))
+    flat = lambda x: np.asarray(x, dtype=float).reshape(-1)
+    return np.concatenate([flat(p), np.asarray(R, dtype=float).reshape(-1, order="F"), flat(v), flat(omega),
+                           flat(a), flat(eps), flat(q), flat(dq), flat(ddq)])
 
 
 def _arr(value, shape, what):
@@ -78,25 +136,23 @@ class State:
                    z, z, z, z, q, np.zeros_like(q), np.zeros_like(q))
 
     def to_vector(self) -> np.ndarray:
-        """Flat vector in the order of the symbolic builders' inputs.
+        """Flat vector in the order of the symbolic builders' inputs (:func:`state_vector`).
 
         ``[p(3), R(9, column-major), v(3), omega(3), a(3), eps(3), q(3N), dq(3N), ddq(3N)]``
         """
-        return np.concatenate([
-            self.base_position, self.base_rotation.reshape(-1, order="F"), self.base_velocity,
-            self.base_angular_velocity, self.base_acceleration, self.base_angular_acceleration,
-            self.q.reshape(-1), self.dq.reshape(-1), self.ddq.reshape(-1),
-        ])
+        return state_vector(self.base_position, self.base_rotation, self.base_velocity, self.base_angular_velocity,
+                            self.base_acceleration, self.base_angular_acceleration, self.q, self.dq, self.ddq)
 
     @classmethod
     def from_vector(cls, x, n_legs: int) -> "State":
+        """The state of a vector in the layout of :func:`state_vector`."""
         x = np.asarray(x, dtype=float).reshape(-1)
-        n = 3 * n_legs
-        if x.size != 24 + 3 * n:
-            raise GaitoptError(f"state vector must have {24 + 3 * n} entries, got {x.size}")
-        return cls(x[0:3], x[3:12].reshape(3, 3, order="F"), x[12:15], x[15:18], x[18:21], x[21:24],
-                   x[24:24 + n].reshape(n_legs, 3), x[24 + n:24 + 2 * n].reshape(n_legs, 3),
-                   x[24 + 2 * n:24 + 3 * n].reshape(n_legs, 3))
+        if x.size != state_size(n_legs):
+            raise GaitoptError(f"state vector must have {state_size(n_legs)} entries, got {x.size}")
+        sl = state_slices(n_legs)
+        joints = lambda name: x[sl[name]].reshape(n_legs, 3)
+        return cls(x[sl["p"]], x[sl["R"]].reshape(3, 3, order="F"), x[sl["V"]], x[sl["omega"]], x[sl["W"]],
+                   x[sl["eps"]], joints("q"), joints("dq"), joints("ddq"))
 
 
 def stack_states(states) -> np.ndarray:

@@ -30,6 +30,7 @@ from ..conventions import rpy_to_matrix
 from ..errors import GaitoptError
 from ..machine.model import Machine
 from ..mechanics.distribution import BASIS_CHOICES, basis_quality_function
+from ..mechanics.state import state_vector
 from .blocks.base import Block
 from .blocks.costs import BodyMotionSpec, ControlChangeSpec
 from .blocks.point import PointSpec, limit_rows
@@ -617,8 +618,8 @@ def _nominal_state_vector(grid: Grid, pts: Points, i: int) -> np.ndarray:
         p, v, qq = grid.body_pos[k] + grid.body_vel[k] * s, grid.body_vel[k], grid.extra_q_guess[e]
         rpy = grid.body_rpy[k] + (grid.body_rpy[k + 1] - grid.body_rpy[k]) * s / (grid.times[k + 1] - grid.times[k])
     om = grid.body_omega if grid.period_yaw != 0.0 else z
-    R = rpy_to_matrix(rpy).reshape(-1, order="F") if grid.period_yaw != 0.0 else np.eye(3).reshape(-1)
-    return np.concatenate([p, R, v, om, z, z, qq.reshape(-1), np.zeros(qq.size), np.zeros(qq.size)])
+    R = rpy_to_matrix(rpy) if grid.period_yaw != 0.0 else np.eye(3)
+    return state_vector(p, R, v, om, z, z, qq, np.zeros_like(qq), np.zeros_like(qq))
 
 
 def initial_guess(nlp: NLP, X=None, U=None, q=None) -> np.ndarray:

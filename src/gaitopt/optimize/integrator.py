@@ -1,6 +1,7 @@
 """The body's motion on a shooting interval: constant (or linearly varying) linear and angular acceleration
 (world), exact for the position, velocity and angular velocity, RK4 for the URDF roll-pitch-yaw kinematics
-``d(rpy)/dt = T(rpy)^{-1} omega``.
+``d(rpy)/dt = T(rpy)^{-1} omega`` (:mod:`gaitopt.mechanics.attitude`, shared with the plan's sampling
+between the nodes).
 
 Two control parametrisations (``solver.body_acceleration``):
 
@@ -13,36 +14,22 @@ from __future__ import annotations
 import casadi as ca
 
 from ..conventions import ca_rpy_to_matrix
+from ..mechanics.attitude import RPY_SUBSTEPS, integrate_rpy
+from ..mechanics.state import state_vector as machine_state_vector
 
 
-def rpy_rate_inverse(rpy):
-    """T(rpy)^{-1}: ``d(rpy)/dt = T^{-1} omega`` for URDF roll-pitch-yaw (singular at pitch = +-pi/2)."""
-    p, y = rpy[1], rpy[2]
-    cp, sp, cy, sy = ca.cos(p), ca.sin(p), ca.cos(y), ca.sin(y)
-    return ca.vertcat(ca.horzcat(cy / cp, sy / cp, 0), ca.horzcat(-sy, cy, 0),
-                      ca.horzcat(cy * sp / cp, sy * sp / cp, 1))
-
-
-def integrator_function(substeps: int = 2) -> ca.Function:
-    """``phi(X, U, h) -> X+``: exact for p, V, omega under constant (W, eps); RK4 for rpy."""
+def integrator_function(substeps: int = RPY_SUBSTEPS) -> ca.Function:
+    """``phi(X, U, h) -> X+``: exact for p, V, omega under constant (W, eps); RK4 for rpy
+    (:func:`gaitopt.mechanics.attitude.integrate_rpy`)."""
     X, U, h = ca.SX.sym("X", 12), ca.SX.sym("U", 6), ca.SX.sym("h")
     p, rpy, v, w = X[0:3], X[3:6], X[6:9], X[9:12]
     a, e = U[0:3], U[3:6]
-    dt = h / substeps
-    r = rpy
-    for s in range(substeps):
-        t0 = s * dt
-        f = lambda rr, t: ca.mtimes(rpy_rate_inverse(rr), w + e * t)
-        k1 = f(r, t0)
-        k2 = f(r + dt / 2 * k1, t0 + dt / 2)
-        k3 = f(r + dt / 2 * k2, t0 + dt / 2)
-        k4 = f(r + dt * k3, t0 + dt)
-        r = r + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    r = integrate_rpy(rpy, w, e, h, substeps=substeps)
     Xn = ca.vertcat(p + v * h + a * h * h / 2, r, v + a * h, w + e * h)
     return ca.Function("phi", [X, U, h], [Xn], ["X", "U", "h"], ["X_next"])
 
 
-def linear_integrator_function(substeps: int = 2) -> ca.Function:
+def linear_integrator_function(substeps: int = RPY_SUBSTEPS) -> ca.Function:
     """``phi(X, U, h, s) -> X(s)``: the state at offset ``s`` of an interval of length ``h`` whose accelerations
     vary linearly from ``U[0:6]`` (at its start) to ``U[6:12]`` (at its end); exact for p, V, omega, RK4 for rpy
     (``s = h`` gives the next node). With ``U[6:12] = U[0:6]`` it equals :func:`integrator_function`."""
@@ -50,17 +37,7 @@ def linear_integrator_function(substeps: int = 2) -> ca.Function:
     p, rpy, v, w = X[0:3], X[3:6], X[6:9], X[9:12]
     a0, e0 = U[0:3], U[3:6]
     ja, je = (U[6:9] - a0) / h, (U[9:12] - e0) / h  # the jerks
-    dt = s_ / substeps
-    r = rpy
-    for i in range(substeps):
-        t0 = i * dt
-        om = lambda t: w + e0 * t + je * t * t / 2
-        f = lambda rr, t: ca.mtimes(rpy_rate_inverse(rr), om(t))
-        k1 = f(r, t0)
-        k2 = f(r + dt / 2 * k1, t0 + dt / 2)
-        k3 = f(r + dt / 2 * k2, t0 + dt / 2)
-        k4 = f(r + dt * k3, t0 + dt)
-        r = r + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    r = integrate_rpy(rpy, w, e0, s_, jerk=je, substeps=substeps)
     s2, s3 = s_ * s_, s_ * s_ * s_
     Xn = ca.vertcat(p + v * s_ + a0 * s2 / 2 + ja * s3 / 6, r, v + a0 * s_ + ja * s2 / 2, w + e0 * s_ + je * s2 / 2)
     return ca.Function("phi_linear", [X, U, h, s_], [Xn], ["X", "U", "h", "s"], ["X_s"])
@@ -75,7 +52,6 @@ def linear_control_at(U, h, s):
 
 
 def state_vector(X, U, q, dq, ddq):
-    """The machine's state vector (``gaitopt.mechanics.state`` layout) of a node's body state X (12: p, rpy,
-    V, omega), control U (6: W, eps) and joints q, dq, ddq (3, N)."""
-    R = ca_rpy_to_matrix(X[3:6])
-    return ca.vertcat(X[0:3], ca.vec(R), X[6:9], X[9:12], U[0:3], U[3:6], ca.vec(q), ca.vec(dq), ca.vec(ddq))
+    """The machine's state vector (:func:`gaitopt.mechanics.state.state_vector`) of a node's body state X (12: p,
+    rpy, V, omega), control U (6: W, eps) and joints q, dq, ddq (3, N)."""
+    return machine_state_vector(X[0:3], ca_rpy_to_matrix(X[3:6]), X[6:9], X[9:12], U[0:3], U[3:6], q, dq, ddq)

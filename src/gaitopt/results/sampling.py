@@ -9,7 +9,8 @@ transcription, and this module evaluates it there:
   (``base_jerk``, ``solver.body_acceleration = "linear"``) adds their cubic and quadratic terms
   (``J_k s^3 / 6``, ``J_k s^2 / 2``, ...); the roll-pitch-yaw angles
   integrate ``d(rpy)/dt = T(rpy)^{-1} omega(t)`` by the same two Runge-Kutta-4 steps over ``[0, s]``
-  that the optimiser uses over ``[0, h]`` (so ``s = h`` reproduces node ``k + 1``);
+  that the optimiser uses over ``[0, h]`` (so ``s = h`` reproduces node ``k + 1``), one implementation for both
+  (:func:`gaitopt.mechanics.attitude.integrate_rpy`);
 - feet: the gait program stored with the result (``summary["plan"]["program"]``);
 - joints: the legs' inverse kinematics of those feet (positions), and the exact joint rates and
   accelerations through the leg bases (:func:`gaitopt.mechanics.dynamics.joint_rates_function`);
@@ -33,13 +34,13 @@ from collections import OrderedDict
 
 import numpy as np
 
-from ..conventions import rpy_rates_matrix, rpy_to_matrix
+from ..conventions import rpy_to_matrix
 from ..errors import GaitoptError
+from ..mechanics.attitude import RPY_SUBSTEPS, integrate_rpy
+from ..mechanics.state import state_size, state_vector
 
 __all__ = ["sample", "dense", "sample_with_nodes", "plan_of", "RPY_SUBSTEPS", "DENSE_CACHE_SIZE"]
 
-#: Runge-Kutta-4 steps integrating the roll-pitch-yaw angles over a (part of a) shooting interval.
-RPY_SUBSTEPS = 2
 #: Dense evaluations kept (:func:`dense`): the figures, the dense check and the plots of one result share one.
 DENSE_CACHE_SIZE = 4
 _DENSE_CACHE: OrderedDict = OrderedDict()
@@ -77,10 +78,6 @@ def plan_of(result) -> _Plan:
     return plan
 
 
-def _rpy_rate(rpy, omega):
-    return np.linalg.solve(rpy_rates_matrix(rpy), omega)
-
-
 def _body(result, k, s):
     """Body state at offset ``s`` [s] into interval ``k``: (p, rpy, v, omega, a, eps)."""
     p0, r0 = result.base_position[k], result.base_rpy[k]
@@ -88,18 +85,9 @@ def _body(result, k, s):
     a, e = result.base_acceleration[k], result.base_angular_acceleration[k]
     z = np.zeros(3)
     ja, je = (z, z) if result.base_jerk is None else (result.base_jerk[k], result.base_angular_jerk[k])
-    om = lambda t: w0 + e * t + je * t * t / 2
-    dt = s / RPY_SUBSTEPS
-    r = r0.copy()
-    for i in range(RPY_SUBSTEPS):
-        t0 = i * dt
-        k1 = _rpy_rate(r, om(t0))
-        k2 = _rpy_rate(r + dt / 2 * k1, om(t0 + dt / 2))
-        k3 = _rpy_rate(r + dt / 2 * k2, om(t0 + dt / 2))
-        k4 = _rpy_rate(r + dt * k3, om(t0 + dt))
-        r = r + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-    return (p0 + v0 * s + a * s * s / 2 + ja * s ** 3 / 6, r, v0 + a * s + ja * s * s / 2, om(s), a + ja * s,
-            e + je * s)
+    r = integrate_rpy(r0, w0, e, s, jerk=None if result.base_jerk is None else je, substeps=RPY_SUBSTEPS)
+    return (p0 + v0 * s + a * s * s / 2 + ja * s ** 3 / 6, r, v0 + a * s + ja * s * s / 2, w0 + e * s + je * s * s / 2,
+            a + ja * s, e + je * s)
 
 
 def _evaluate(result, ks, ss, times, stance, restart=None) -> "object":
@@ -118,15 +106,13 @@ def _evaluate(result, ks, ss, times, stance, restart=None) -> "object":
                                                 "base_angular_velocity", "base_acceleration",
                                                 "base_angular_acceleration")}
     q, dq, ddq = np.empty((T, n, 3)), np.empty((T, n, 3)), np.empty((T, n, 3))
-    X = np.empty((T, 24 + 9 * n))
+    X = np.empty((T, state_size(n)))
     last = result.n_nodes - 1
     for r, (k, s) in enumerate(zip(ks, ss)):
         p, rpy, v, w, a, e = _body(result, k, s)
         if restart[r]:  # the acceleration jumps at the period like at any node
-            a, e = result.base_acceleration[0], result.base_angular_acceleration[0]
-            if plan.program.turning:  # the next cycle's start, turned with the program
-                Rp = plan.program.cycle_motion(plan.program.n_cycles)[0]
-                a, e = Rp @ a, Rp @ e
+            Rp = plan.program.cycle_motion(plan.program.n_cycles)[0]  # the next cycle's start, turned with a turn
+            a, e = Rp @ result.base_acceleration[0], Rp @ result.base_angular_acceleration[0]
         for name, val in zip(out, (p, rpy, v, w, a, e)):
             out[name][r] = val
         h = result.time[k + 1] - result.time[k] if k < last else 1.0
@@ -139,10 +125,10 @@ def _evaluate(result, ks, ss, times, stance, restart=None) -> "object":
                                instant=float(times[r]))
         q[r] = qq
         R = rpy_to_matrix(rpy)
-        xs = np.concatenate([p, R.reshape(-1, order="F"), v, w, a, e, qq.reshape(-1), np.zeros(6 * n)])
-        d1, d2 = plan.rates(xs, vel[r].T, acc[r].T)
+        zero = np.zeros((n, 3))  # the joint rates follow from the feet's (joint_rates_function ignores them)
+        d1, d2 = plan.rates(state_vector(p, R, v, w, a, e, qq, zero, zero), vel[r].T, acc[r].T)
         dq[r], ddq[r] = np.asarray(d1).T, np.asarray(d2).T
-        X[r] = np.concatenate([xs[:24 + 3 * n], dq[r].reshape(-1), ddq[r].reshape(-1)])
+        X[r] = state_vector(p, R, v, w, a, e, qq, dq[r], ddq[r])
     # the motion conditions of states with at most two stance legs are measured (motion_conditions), not
     # enforced here: between the nodes they hold only approximately, and the dense check judges by how much
     dist = distribute_batch(m, X, stance, plan.weights, method="kkt", motion_tol=None)
