@@ -64,6 +64,8 @@ def test_kind_names_and_classes():
     assert TERRAIN_KINDS == ("flat", "step", "slope", "heightmap")
     assert [KINDS[k] for k in TERRAIN_KINDS] == [Flat, Step, Slope, HeightMap]
     assert terrain_from_table(None) == Flat()
+    with pytest.raises(GaitError, match="interface of the kinds"):
+        Terrain()
     assert Step(direction=(0, 2, 0), edge=0.1, rise=0.02).direction == (0.0, 1.0, 0.0)
 
 

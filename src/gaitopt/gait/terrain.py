@@ -121,6 +121,9 @@ class Terrain:
     up: tuple = (0.0, 0.0, 1.0)
 
     def __post_init__(self):
+        if not self.kind:
+            raise GaitError("Terrain is the interface of the kinds: build a Flat, Step, Slope or HeightMap (or use "
+                            "terrain_from_table)", key="terrain.type")
         up = _unit(np.asarray(self.up, float))
         object.__setattr__(self, "up", tuple(float(c) for c in up))
         self._check(up)
