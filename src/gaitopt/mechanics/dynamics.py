@@ -24,7 +24,8 @@ from __future__ import annotations
 
 import casadi as ca
 
-from .kinematics import N_BASE, forward, state_size
+from .kinematics import forward
+from .state import state_size, state_slices
 from ..machine.model import Machine
 
 
@@ -132,12 +133,13 @@ def joint_rates_expressions(machine: Machine, x, foot_vel, foot_acc) -> tuple:
     """
     n = machine.n_legs
     zero = ca.SX.zeros(3 * n)
-    x0 = ca.vertcat(x[:N_BASE + 3 * n], zero, zero)
+    body_q = x[:state_slices(n)["q"].stop]  # the body's part and q (the layout's order: dq and ddq follow)
+    x0 = ca.vertcat(body_q, zero, zero)
     nil = ca.SX.zeros(3)
     er = dynamics_expressions(machine, x0, nil, nil)["e_recip"]
     _, _, _, legs0 = forward(machine, x0)
     dq = ca.horzcat(*[ca.mtimes(er[:, 3 * j:3 * j + 3].T, foot_vel[:, j] - legs0[j].foot[1]) for j in range(n)])
-    x1 = ca.vertcat(x[:N_BASE + 3 * n], ca.vec(dq), zero)
+    x1 = ca.vertcat(body_q, ca.vec(dq), zero)
     _, _, _, legs1 = forward(machine, x1)
     ddq = ca.horzcat(*[ca.mtimes(er[:, 3 * j:3 * j + 3].T, foot_acc[:, j] - legs1[j].foot[2]) for j in range(n)])
     return dq, ddq
