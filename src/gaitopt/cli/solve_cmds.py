@@ -336,8 +336,6 @@ def _run_analyze(args) -> int:
     if sol.violations:
         console.print("the nominal program violates constraints:", markup=False)
         console.print(sol.report(), markup=False, highlight=False, soft_wrap=True)
-    if progress is not None and not args.no_plots:
-        progress.say("writing the trajectory, plots, animation and report ...")
     out = sol.result.save(out, plots=not args.no_plots, plot_options=_plot_options(args))
     print(f"result written to {out}", flush=True)  # one line, never wrapped (logs, scripts)
     return 0
