@@ -386,7 +386,8 @@ def assemble(machine: Machine, settings: Settings, grid: Grid, like: NLP | None 
     U = lay.add("U", K, settings.n_controls)
     q = lay.add("q", NP, 3 * n)
     projected = _projected(machine, settings, grid, pts, fd)
-    blocks = _shooting_blocks(machine, grid, X, U, lay, nl, nd, linear, fd, q, projected)
+    _lift(projected, grid, pts, X, lay)
+    blocks = _shooting_blocks(machine, grid, X, U, lay, nl, nd, linear, fd, q, projected, pts)
     blocks += _point_blocks(machine, settings, grid, pts, X, U, q, lay, nl, fd, like, projected)
     free_idx = lay.groups.get("free")
     if fd is not None and nl:  # the free phase durations keep the cycle time
@@ -403,10 +404,13 @@ def assemble(machine: Machine, settings: Settings, grid: Grid, like: NLP | None 
 
 
 class _Projected:
-    """Which stance sets move under projected accelerations, and where each interval's end point is."""
+    """Which stance sets move under projected accelerations, where each interval's end point is, and the state
+    variables of their points between the nodes (``states[i]``: point i's 12 indices into x; the next node's for an
+    interval's end)."""
 
     def __init__(self, stances, ends):
         self.stances, self.ends = set(stances), ends
+        self.inner, self.states = [], None
 
     def __contains__(self, stance) -> bool:
         return tuple(bool(b) for b in stance) in self.stances
@@ -429,7 +433,24 @@ def _projected(machine, settings, grid, pts, fd) -> _Projected:
     return _Projected(few, ends)
 
 
-def _shooting_blocks(machine, grid, X, U, lay, nl, nd, linear, fd, q, projected) -> list:
+def _lift(projected: _Projected, grid, pts, X, lay) -> None:
+    """The state variables of the points between the nodes of projected supports (in place): an interval's end
+    takes the next node's state, every other point a variable of its own (``Xp``)."""
+    K = grid.n_intervals
+    h = np.diff(grid.times)
+    projected.states = np.zeros((pts.n, 12), int)
+    inner = [i for i in range(K, pts.n) if pts.stance[i] in projected
+             and abs(pts.offset[i] - h[pts.interval[i]]) > 1e-12 * max(1.0, h[pts.interval[i]])]
+    Xp = lay.add("Xp", len(inner), 12)
+    for r, i in enumerate(inner):
+        projected.states[i] = Xp[r]
+    for i in range(K, pts.n):
+        if pts.stance[i] in projected and i not in set(inner):
+            projected.states[i] = X[int(pts.interval[i]) + 1]
+    projected.inner = inner
+
+
+def _shooting_blocks(machine, grid, X, U, lay, nl, nd, linear, fd, q, projected, pts) -> list:
     """Continuity (projected on the intervals of a support of fewer than three feet), periodicity or the ends at
     rest, and the joins of linear accelerations."""
     K = grid.n_intervals
@@ -452,8 +473,18 @@ def _shooting_blocks(machine, grid, X, U, lay, nl, nd, linear, fd, q, projected)
             continue
         spec = ProjectedContinuitySpec(machine, stance, linear)
         V = spec.var_fields().index(len(ks), X=X[ks], U=U[ks], q0=q[ks], q1=q[projected.ends[ks]], Xn=X[ks + 1])
-        P = spec.param_fields().pack(len(ks), h=h[ks], feet=grid.stage_feet[ks].reshape(len(ks), -1))
+        P = spec.param_fields().pack(len(ks), h=h[ks], s=h[ks], feet=grid.stage_feet[ks].reshape(len(ks), -1))
         blocks.append(Block.of("projected continuity", spec, V, P, 0.0, 0.0, ks + 1, times[ks + 1]))
+        # the points between the nodes: their states are variables, reached by the same integration
+        inner = np.array([i for i in projected.inner if int(pts.interval[i]) in set(ks.tolist())], int)
+        if len(inner):
+            ki = pts.interval[inner]
+            Xp = projected.states[inner]
+            V = spec.var_fields().index(len(inner), X=X[ki], U=U[ki], q0=q[ki], q1=q[projected.ends[ki]], Xn=Xp)
+            P = spec.param_fields().pack(len(inner), h=h[ki], s=pts.offset[inner],
+                                         feet=grid.extra_stage_feet[inner - K].reshape(len(inner), -1))
+            blocks.append(Block.of("projected states", spec, V, P, 0.0, 0.0, ki, pts.time[inner], inner,
+                                   np.ones(len(inner), bool)))
     R = grid.rotation if grid.period_yaw != 0.0 else np.eye(3)
     if grid.periodic:
         spec = PeriodicitySpec()
@@ -532,16 +563,14 @@ def _point_blocks(machine, settings, grid, pts, X, U, q, lay, nl, fd, like=None,
                          settings.cost_legs, proj)
         Z = lay.add(f"Z{len(blocks)}", m, spec.n_z)
         k = pts.interval[idx]
-        ends = dict(q0=q[k], q1=q[projected.ends[k]]) if (proj and interior) else \
-            dict(q0=np.zeros((m, 0), int), q1=np.zeros((m, 0), int))
-        V = spec.var_fields().index(m, X=X[k], U=U[k] if interior else U[k, 0:6], q=q[idx], Z=Z,
-                                    lam=np.tile(lam, (m, 1)), delta=np.tile(delta, (m, 1)), **ends)
+        Xi = projected.states[idx] if (proj and interior) else X[k]  # a projected point's own state
+        V = spec.var_fields().index(m, X=Xi, U=U[k] if interior else U[k, 0:6], q=q[idx], Z=Z,
+                                    lam=np.tile(lam, (m, 1)), delta=np.tile(delta, (m, 1)))
         parts = dict(k=k_w, mu=settings.mu, fmin=settings.min_normal_force, normal=pts.normal[idx].reshape(m, -1),
                      lift=pts.lift[idx], weight=pts.weight[idx], limit=limit_values,
                      phase=phase_onehot(fd, K)[k] if nl else np.zeros((m, 0)))
         if interior:
             parts.update(h=h[k], s=pts.offset[idx])
-            parts["stage_feet"] = grid.extra_stage_feet[idx - K].reshape(m, -1) if proj else np.zeros((m, 0))
         if spec.free:
             parts.update(_free_parts(fd, idx, nl, nd))
         else:

@@ -92,9 +92,9 @@ class PointSpec(UnitSpec):
     cost_legs: str = "stance"
     #: A support of fewer than three feet whose accelerations are projected onto what it allows
     #: (``solver.underactuated = "projected"``): the point's accelerations are the control's projection at its
-    #: state (a point between the nodes: its state integrated under the projected accelerations from the
-    #: interval's node, the legs following the feet from the joints at the interval's ends), and the motion
-    #: conditions hold by construction (no rows).
+    #: state (a point between the nodes: its state is a variable, the integration to it a block of its own,
+    #: :class:`~gaitopt.optimize.blocks.shooting.ProjectedContinuitySpec`), and the motion conditions hold by
+    #: construction (no rows).
     projected: bool = False
 
     family = "point"
@@ -115,9 +115,8 @@ class PointSpec(UnitSpec):
     def var_fields(self) -> Fields:
         n = self.machine.n_legs
         nu = (12 if self.linear else 6) if self.interior else 6
-        ends = 3 * n if (self.projected and self.interior) else 0  # the joints at the interval's start and end
         return Fields((("X", 12), ("U", nu), ("q", 3 * n), ("Z", self.n_z), ("lam", self.n_lambda),
-                       ("delta", self.n_delta), ("q0", ends), ("q1", ends)))
+                       ("delta", self.n_delta)))
 
     def param_fields(self) -> Fields:
         n, nl, nd = self.machine.n_legs, self.n_lambda, self.n_delta
@@ -125,7 +124,7 @@ class PointSpec(UnitSpec):
                  ("Ce", n * nl), ("CD", n * nl), ("height", 1), ("up", 3)) if self.free else (("feet", 9 * n),))
         return Fields(feet + (("k", 3 * n), ("mu", 1), ("fmin", 1), ("normal", 3 * n), ("lift", 1), ("weight", 1),
                               ("limit", len(self.limits))) + ((("h", 1), ("s", 1)) if self.interior else ())
-                      + (("phase", nl), ("stage_feet", 27 * n if (self.projected and self.interior) else 0)))
+                      + (("phase", nl),))
 
     def sizes(self) -> tuple:
         return self.var_fields().size, self.param_fields().size, len(self.rows()["kind"])
@@ -236,14 +235,8 @@ class PointSpec(UnitSpec):
         lam = V["lam"] if self.n_lambda else None
         scale = ca.dot(P["phase"], lam) if self.n_lambda else 1.0
         X, U = V["X"], V["U"]
-        if self.interior and self.projected:  # under the accelerations the support allows, from the node
-            from ..integrator import projected_integrator_function
-            from .shooting import stage_feet
-
+        if self.interior and self.projected:  # the state is the point's own; the control at its offset
             h, s = P["h"] * scale, P["s"] * scale
-            FP, FV, FA = stage_feet(P["stage_feet"], self.machine.n_legs)
-            X = projected_integrator_function(self.machine, self.stance, self.linear)(X, U, V["q0"], V["q1"], h, s,
-                                                                                      FP, FV, FA)
             U = linear_control_at(U, h, s) if self.linear else U
         elif self.interior:  # the interval's own integration from its node to the point
             h, s = P["h"] * scale, P["s"] * scale

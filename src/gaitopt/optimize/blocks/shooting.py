@@ -65,10 +65,12 @@ class ContinuitySpec(_Spec):
 
 @dataclass(frozen=True)
 class ProjectedContinuitySpec(_Spec):
-    """``phi(X_k, U_k, q_k, q_e, h) - X_k+1`` (12 rows) on an interval of a support of fewer than three feet: the
+    """``phi(X_k, U_k, q_k, q_e, h, s) - X_s`` (12 rows) on an interval of a support of fewer than three feet: the
     body's motion under the accelerations that support allows at every stage of the integration
     (:func:`gaitopt.optimize.integrator.projected_integrator_function`), the legs following the feet from the
-    joints at the interval's start (``q0``: its node's) and end (``q1``: its end point's)."""
+    joints at the interval's start (``q0``: its node's) and end (``q1``: its end point's), to ``X_s`` its state at
+    offset ``s``: the next node's (``s = h``, the continuity of the shooting), or a point's between the nodes
+    (whose state is then a variable of its own, so that its unit needs no integration)."""
 
     machine: object
     stance: tuple
@@ -81,7 +83,7 @@ class ProjectedContinuitySpec(_Spec):
 
     def param_fields(self) -> Fields:
         n = self.machine.n_legs
-        return Fields((("h", 1), ("feet", 27 * n)))
+        return Fields((("h", 1), ("s", 1), ("feet", 27 * n)))
 
     def rows(self) -> dict:
         return templates("continuity", 12, axis=list(STATE_COMPONENTS))
@@ -99,8 +101,9 @@ class ProjectedContinuitySpec(_Spec):
         p, P = self.param_fields().symbols("p")
         FP, FV, FA = stage_feet(P["feet"], self.machine.n_legs)
         phi = projected_integrator_function(self.machine, self.stance, self.linear)
-        end = phi(V["X"], V["U"], V["q0"], V["q1"], P["h"], P["h"], FP, FV, FA)
-        return Symbolic(w=w, p=p, g=end - V["Xn"])
+        end = phi(V["X"], V["U"], V["q0"], V["q1"], P["h"], P["s"], FP, FV, FA)
+        # the projected dynamics are far from linear: even a Gauss-Newton Hessian keeps their curvature
+        return Symbolic(w=w, p=p, g=end - V["Xn"], curvature=np.ones(12, bool))
 
 
 def stage_feet(v, n_legs: int) -> tuple:
