@@ -139,7 +139,7 @@ def test_gauss_newton_hessian_is_psd_without_constraint_curvature():
 
 
 def test_limited_memory_and_wrong_values():
-    assert HESSIANS == ("exact", "gauss-newton", "limited-memory")
+    assert HESSIANS == ("auto", "exact", "gauss-newton", "limited-memory")
     with pytest.raises(ProblemFileError, match="solver.hessian"):
         load_problem(TRIPOD, ["solver.hessian=newton"])
     with pytest.raises(ProblemFileError, match="solver.hessian.*analytic"):

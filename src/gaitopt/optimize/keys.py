@@ -412,12 +412,14 @@ KEYS: dict[str, Key] = {k.name: k for k in (
        meaning="IPOPT convergence tolerance (below 1e-6 also its acceptable level)."),
     _k("solver.print_level", "int", "", (0, 12), 0, "IPOPT output level", structural=True,
        meaning="IPOPT's output level."),
-    _k("solver.hessian", "str", "", None, "exact", "Hessian of the Lagrangian IPOPT uses: exact, gauss-newton "
-       "or limited-memory (see gaitopt.optimize.evaluator)", choices=("exact", "gauss-newton", "limited-memory"),
-       structural=True,
-       allowed_text='`"exact"` (CasADi\'s exact Hessian of the Lagrangian), `"gauss-newton"` (J* = sum k Q^2 by '
-       'its Gauss-Newton form, the constraints\' curvature kept for the foot positions and the body\'s height and '
-       'tilt only; formulation `"analytic"` only), `"limited-memory"` (IPOPT\'s L-BFGS)',
+    _k("solver.hessian", "str", "", None, "auto", "Hessian of the Lagrangian IPOPT uses: auto, exact, "
+       "gauss-newton or limited-memory (see gaitopt.optimize.evaluator)",
+       choices=("auto", "exact", "gauss-newton", "limited-memory"), structural=True,
+       allowed_text='`"auto"` (Gauss-Newton for the formulation `"analytic"` where every support has three or more '
+       'feet or moves with its motion conditions in a band, exact otherwise), `"exact"` (the exact Hessian of the '
+       'Lagrangian), `"gauss-newton"` (J* = sum k Q^2 by its Gauss-Newton form, the constraints\' curvature kept '
+       'for the foot positions, the motion conditions, the body\'s height and tilt and the projected dynamics; '
+       'formulation `"analytic"` only), `"limited-memory"` (IPOPT\'s L-BFGS)',
        meaning="The Hessian IPOPT uses. The optimum (the KKT conditions) does not depend on it, the cost of an "
        "iteration and the number of iterations do; where a problem has several local optima, two choices may end "
        "in different ones (see gaitopt.optimize.evaluator and the README's speed section)."),

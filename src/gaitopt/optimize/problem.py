@@ -27,7 +27,7 @@ Example::
     [solver]
     formulation = "analytic"       # analytic, free, full
     nodes_per_phase = 5
-    hessian = "exact"              # exact, gauss-newton, limited-memory
+    hessian = "auto"               # auto, exact, gauss-newton, limited-memory
     body_acceleration = "constant" # or "linear" on every interval (gaits with flight)
     node_spacing = "uniform"       # or "cosine": shorter intervals at the ends of every phase
 """

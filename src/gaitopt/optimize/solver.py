@@ -195,6 +195,16 @@ class Solution:
                          report=text)
 
 
+def auto_hessian(problem: Problem, nlp: NLP) -> str:
+    """What ``solver.hessian = "auto"`` takes: Gauss-Newton (an iteration several times cheaper, the same optimum
+    on the statically stable shipped problems) for the formulation "analytic" without projected supports; the
+    exact Hessian where supports of fewer than three feet move under projected accelerations (Gauss-Newton, even
+    with the projected dynamics' curvature, converges only linearly there: the trot, 500 iterations against 29)
+    and for the formulations "free" and "full" (whose curvature sits in the body equations and force bounds)."""
+    projected = any(getattr(b.spec, "projected", False) for b in nlp.blocks)
+    return "gauss-newton" if problem.settings.formulation == "analytic" and not projected else "exact"
+
+
 def _ipopt_options(opts: dict) -> dict:
     tol = float(opts.get("tol", 1e-6))
     return {"print_level": int(opts.get("print_level", 0)), "max_iter": int(opts.get("max_iter", 500)),
@@ -223,14 +233,17 @@ class Solver:
         self.problem = problem
         self.key = problem.structure_key()
         opts = problem.solver_options
-        self.hessian = str(opts.get("hessian", "exact"))
+        self.hessian = str(opts.get("hessian", "auto"))
         if self.hessian not in HESSIANS:
             raise GaitoptError(f"solver.hessian must be one of {', '.join(HESSIANS)}, got {self.hessian!r}",
                                key="solver.hessian")
-        if self.hessian == "gauss-newton" and problem.settings.formulation != "analytic":
+        if self.hessian == "gauss-newton" and problem.settings.formulation != "analytic":  # refused by the file too
             raise GaitoptError('solver.hessian "gauss-newton" needs solver.formulation "analytic"',
                                key="solver.hessian")
         self.nlp = assemble(problem.machine, problem.settings, problem.grid)
+        self.hessian_option = self.hessian  # as the problem says it; "auto" resolved for this NLP
+        if self.hessian == "auto":
+            self.hessian = auto_hessian(problem, self.nlp)
         self.signature = self.nlp.signature()
         notify = getattr(progress, "say", None)
         self.evaluator = Evaluator(self.nlp, self.hessian, notify)
@@ -314,7 +327,7 @@ class Solver:
         if problem.structure_key() != self.key:
             return False
         opts = problem.solver_options
-        if _ipopt_options(opts) != self.ipopt_options or str(opts.get("hessian", "exact")) != self.hessian:
+        if _ipopt_options(opts) != self.ipopt_options or str(opts.get("hessian", "auto")) != self.hessian_option:
             return False
         return self._nlp_of(problem).signature() == self.signature
 
