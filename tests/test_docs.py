@@ -53,7 +53,7 @@ def test_problem_file_reference_is_generated_from_the_key_table():
     the list of structural keys) from KEYS, its prose as written."""
     text = (DOCS / "problem-files.md").read_text()
     assert text == write_docs(text), "run: python -m gaitopt.optimize.keys --write-docs docs/problem-files.md"
-    for table in ("top-level", "gait", "terrain", "constraints", "cost", "solver", "structural"):
+    for table in ("top-level", "machine", "gait", "terrain", "constraints", "cost", "solver", "structural"):
         assert f"<!-- keys: {table} -->\n{key_table(table)}\n<!-- /keys -->" in text, table
     rows = _rows(text)
     for name, key in KEYS.items():
@@ -70,10 +70,10 @@ def test_key_tables_need_their_markers():
         write_docs("<!-- keys: gait -->\n| old |\n")
     with pytest.raises(ValueError, match="no keys in table 'gaits'"):
         write_docs("<!-- keys: gaits -->\n<!-- /keys -->\n")
-    with pytest.raises(ValueError, match="no '<!-- keys: TABLE -->' block for top-level, terrain"):
+    with pytest.raises(ValueError, match="no '<!-- keys: TABLE -->' block for top-level, machine, terrain"):
         write_docs("<!-- keys: gait -->\n<!-- /keys -->\n")
     blocks = "".join(f"<!-- keys: {t} -->\nstale\n<!-- /keys -->\n"
-                     for t in ("top-level", "gait", "terrain", "constraints", "cost", "solver"))
+                     for t in ("top-level", "machine", "gait", "terrain", "constraints", "cost", "solver"))
     written = write_docs("# prose\n" + blocks + "more prose\n")
     assert written.startswith("# prose\n<!-- keys: top-level -->\n| key | unit |") and written.endswith("more prose\n")
     assert "stale" not in written and write_docs(written) == written

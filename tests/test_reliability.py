@@ -51,9 +51,12 @@ def nominal():
 # --------------------------------------------------------------------------- 1. one validation layer
 
 def test_key_table_covers_every_key_with_unit_range_default_description():
+    from gaitopt.optimize.keys import MACHINE_KEYS
+
     dotted = {k for k, v in TABLES.items() if v is None} | {f"{t}.{k}" for t, ks in TABLES.items() if ks
                                                              for k in ks}
-    assert dotted == set(KEYS)
+    assert dotted | set(MACHINE_KEYS) == set(KEYS) and not dotted & set(MACHINE_KEYS)
+    assert MACHINE_KEYS and all(k.startswith("machine.") for k in MACHINE_KEYS)
     for key, entry in KEYS.items():
         assert entry.description and entry.kind
         if set(entry.kinds()) & {"int", "float"}:
@@ -80,6 +83,8 @@ def test_tables_defaults_settings_and_domains_come_from_the_key_table():
     for k in KEYS.values():  # the tables in KEYS order, top-level keys without one
         if "." not in k.name:
             tables[k.name] = None
+        elif k.name.split(".", 1)[0] in KEYS:  # the keys inside a top-level key: machine.payload.mass, ...
+            continue
         else:
             t, f = k.name.split(".", 1)
             tables[t] = tables.get(t, ()) + (f,)
@@ -136,7 +141,7 @@ def _variant(base: dict, set_=None, drop=(), file=PROBLEM):
         *parents, last = key.split(".")
         for p in parents:
             node = node.setdefault(p, {})
-        node[last] = value
+        node[last] = copy.deepcopy(value)
     return problem_from_dict(raw, file, raw.get("name"))
 
 
@@ -146,6 +151,17 @@ SMALL = {"solver.nodes_per_phase": 1}
 STRUCTURAL_CASES = {
     "machine": ({}, None, ()),
     "gait.pattern": ({}, {"gait.pattern": "ripple"}, ()),
+    **{k: ({"machine": {"file": str(PROBLEM.parent / "machines" / "hexapod.toml")}, **base}, var, ()) for k, base, var in (
+        ("machine.payload.mass", {}, {"machine.payload.mass": 0.5}),
+        ("machine.payload.position", {"machine.payload.mass": 0.5}, {"machine.payload.position": [0.0, 0.0, 0.02]}),
+        ("machine.payload.inertia", {"machine.payload.mass": 0.5},
+         {"machine.payload.inertia": [1e-3, 0.0, 0.0, 1e-3, 0.0, 1e-3]}),
+        ("machine.scale.coxa", {}, {"machine.scale.coxa": 1.1}),
+        ("machine.scale.femur", {}, {"machine.scale.femur": 1.1}),
+        ("machine.scale.tibia", {}, {"machine.scale.tibia": 0.95}),
+        ("machine.hip_scale", {}, {"machine.hip_scale": [1.1, 1.0]}),
+        ("machine.effort_scale", {}, {"machine.effort_scale": 1.5}),
+        ("machine.velocity_scale", {}, {"machine.velocity_scale": 1.5}))},
     "gait.duty_factor": ({}, {"gait.duty_factor": 0.6}, ()),
     "gait.offsets": ({}, {"gait.duty_factor": 0.5, "gait.offsets": {"RF": 0.0, "LM": 0.0, "RH": 0.0, "LF": 0.5,
                                                                     "RM": 0.5, "LH": 0.25}}, ("gait.pattern",)),

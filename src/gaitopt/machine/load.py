@@ -4,7 +4,10 @@
 A problem file gives its machine either inline (a ``[machine]`` table) or as a
 string: the path of a machine ``.toml`` or ``.urdf`` file, relative to the
 problem file's folder unless absolute, or ``"example-robot-data:<path>"`` for
-a URDF shipped with the example-robot-data package. Both ``gaitopt check``,
+a URDF shipped with the example-robot-data package. A ``[machine]`` table may
+also hold the keys that vary the machine it describes (or the machine file it
+names with ``file``): a payload, segment and hip scales, limit scales
+(:mod:`gaitopt.machine.variation`), applied after the machine is built. Both ``gaitopt check``,
 ``gaitopt export-urdf``, :func:`load_machine` and the problem reader use
 :func:`resolve_machine`, so they accept the same files.
 """
@@ -16,8 +19,9 @@ import os
 
 from ..errors import GaitoptError, ProblemFileError, URDFError
 from .checks import check_machine_ranges, file_kind
-from .toml_io import machine_from_table, read_toml_document
+from .toml_io import MACHINE_TABLE_KEYS, machine_from_table, read_toml_document
 from .urdf import load_urdf
+from .variation import VARIATION_KEYS, apply_variation, parse_variation, split_variation
 
 __all__ = ["load_machine", "resolve_machine", "machine_path"]
 
@@ -66,7 +70,10 @@ def resolve_machine(value, file=None, *, _depth: int = 0):
     ----------
     value : str or dict
         A ``[machine]`` table, or a string naming a machine file (see
-        :func:`machine_path`).
+        :func:`machine_path`). A table may hold the keys of
+        :mod:`gaitopt.machine.variation` (``payload``, ``scale``, ``hip_scale``,
+        ``effort_scale``, ``velocity_scale``) beside the machine, or beside
+        ``file``, a machine file's name (as the string form).
     file : str or Path, optional
         The problem file: named in errors, and the folder relative paths start from.
 
@@ -84,7 +91,26 @@ def resolve_machine(value, file=None, *, _depth: int = 0):
     """
     where = file if file is not None else "<problem>"
     if isinstance(value, dict):
-        machine = machine_from_table(value, where)
+        unknown = [k for k in value if k not in MACHINE_TABLE_KEYS + VARIATION_KEYS]
+        if unknown:
+            raise ProblemFileError(f"unknown key(s) {', '.join(map(repr, unknown))}; allowed: "
+                                   f"{', '.join(MACHINE_TABLE_KEYS + VARIATION_KEYS)}", file=where, key="machine")
+        base, var = split_variation(value)
+        if "file" in value:
+            others = [k for k in value if k not in VARIATION_KEYS]
+            if others:
+                raise ProblemFileError(f"'{others[0]}' cannot be given with 'file' (the machine file gives the "
+                                       "machine; beside it only the keys that vary it: "
+                                       f"{', '.join(k for k in VARIATION_KEYS if k != 'file')})",
+                                       file=where, key=f"machine.{others[0]}")
+            if not isinstance(base, str) or not base:
+                raise ProblemFileError(f"must be a machine file name, got {base!r}", file=where, key="machine.file")
+        variation = parse_variation(var, where, "machine")  # shapes and ranges first, before any file is read
+        if isinstance(base, str):
+            machine = resolve_machine(base, file, _depth=_depth)
+        else:
+            machine = machine_from_table(base, where)
+        machine = apply_variation(machine, variation, file=where, key_prefix="machine")
         check_machine_ranges(machine, where, "machine")
         return machine
     if not isinstance(value, str):

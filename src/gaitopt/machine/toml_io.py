@@ -61,9 +61,11 @@ from .checks import check_machine_ranges, read_regular_file
 from .generators import box_inertial, rod_inertial
 from .model import Inertial, Joint, Leg, Link, Machine
 
-__all__ = ["machine_from_table", "machine_to_table", "dump_machine_toml", "load_machine_toml"]
+__all__ = ["machine_from_table", "machine_to_table", "dump_machine_toml", "load_machine_toml", "MACHINE_TABLE_KEYS"]
 
 _MACHINE_KEYS = ("name", "gravity", "urdf", "base", "feet", "lock", "foot_spheres", "body", "legs")
+#: The keys of a ``[machine]`` table that describe a machine (those that vary one: :mod:`gaitopt.machine.variation`).
+MACHINE_TABLE_KEYS = _MACHINE_KEYS
 _INERTIAL_KEYS = ("mass", "com", "inertia", "box", "rod")
 _BODY_KEYS = ("name",) + _INERTIAL_KEYS
 _LINK_KEYS = _BODY_KEYS

@@ -1,12 +1,13 @@
 """The keys of a problem file: the one declaration of their type, unit, range, default and meaning.
 
 :data:`KEYS` is the single table of every key of a problem file (top level,
-``[gait]``, ``[terrain]``, ``[constraints]``, ``[cost]``, ``[solver]``; the
-``[machine]`` table is described in :mod:`gaitopt.machine.toml_io`). Everything
+``[gait]``, ``[terrain]``, ``[constraints]``, ``[cost]``, ``[solver]``, and the keys of ``[machine]`` that vary
+the machine: ``machine.payload.mass``, ``machine.scale.femur``, ... (:mod:`gaitopt.machine.variation`); the
+keys that describe a machine are those of :mod:`gaitopt.machine.toml_io`). Everything
 else about the keys is derived from it:
 
 - :data:`TABLES` and :data:`DEFAULTS` (the keys of every table, the defaults filled in), which
-  :mod:`gaitopt.optimize.problem` reads files with;
+  :mod:`gaitopt.optimize.problem` reads files with; :data:`MACHINE_KEYS`, the machine's variation keys;
 - the defaults of :class:`gaitopt.optimize.settings.Settings`;
 - the domains :data:`FORMULATIONS`, :data:`BODY_ACCELERATIONS` and :data:`HESSIANS` (the choices of their
   keys); the gait layer's own domains (:data:`gaitopt.gait.terrain.TERRAIN_KINDS`,
@@ -42,8 +43,10 @@ from ..errors import ProblemFileError
 from ..gait.schedule import NODE_SPACINGS
 from ..gait.startstop import BOUNDARIES
 from ..gait.terrain import TERRAIN_KINDS, Terrain
+from ..machine.variation import (LIMIT_SCALE_RANGE, PAYLOAD_BOX, PAYLOAD_INERTIA_RANGE, PAYLOAD_MASS_RANGE,
+                                 PAYLOAD_POSITION_RANGE, SCALE_RANGE, SEGMENTS)
 
-__all__ = ["Key", "KEYS", "TABLES", "DEFAULTS", "FILLED_TABLES", "STRUCTURAL", "FORMULATIONS", "BODY_ACCELERATIONS",
+__all__ = ["Key", "KEYS", "TABLES", "DEFAULTS", "FILLED_TABLES", "MACHINE_KEYS", "STRUCTURAL", "FORMULATIONS", "BODY_ACCELERATIONS",
            "HESSIANS", "MAX_NODES", "MAX_VARIABLES", "MAX_SWEEP_POINTS", "MAX_DEPTH", "check_value", "check_number",
            "check_bool", "check_name", "check_depth", "check_size", "variables_per_node", "key_reference",
            "structural_keys", "is_structural", "key_table", "write_docs"]
@@ -206,6 +209,48 @@ KEYS: dict[str, Key] = {k.name: k for k in (
        "of the problem file** unless absolute, or `\"example-robot-data:<path>\"` for a URDF shipped with the "
        "`example-robot-data` package (e.g. `\"example-robot-data:go1_description/urdf/go1.urdf\"`). If you copy "
        "a problem file elsewhere, copy its machine file along (the error message says where it looked)."),
+    # machine: the keys that vary the machine a problem resolves (gaitopt.machine.variation), after it is built;
+    # the keys that describe a machine (body, legs, urdf, file, ...) are the [machine] table's (machine.toml_io)
+    _k("machine.payload.mass", "float", "kg", PAYLOAD_MASS_RANGE, 0.0, "mass of a rigid payload fixed to the "
+       "body, merged into the body link by the parallel-axis theorem", structural=True,
+       meaning="A payload fixed to the body: its mass, centre and inertia merged into the body link "
+       "(`M = m_b + m`, the centre of mass `(m_b c_b + m p) / M`, the inertia `I_b + m_b X(c_b - c) + I_p + "
+       "m X(p - c)` about it, `X(d) = abs(d)^2 1 - d d^T`)."),
+    _k("machine.payload.position", "array", "m", PAYLOAD_POSITION_RANGE, None, "the payload's centre in the body "
+       "frame; default the body's centre of mass", structural=True,
+       default_text="the body link's centre of mass", allowed_text="3 numbers, body frame, within "
+       f"{PAYLOAD_BOX:g} x the body's size of its centre of mass",
+       meaning=f"The payload's centre of mass. Refused beyond {PAYLOAD_BOX:g} times the body's size (the farthest "
+       "hip, a first joint's origin, from the body origin: 0.224 m for the hexapod) from the body's centre of "
+       "mass along any body axis."),
+    _k("machine.payload.inertia", "array|table", "kg m^2", PAYLOAD_INERTIA_RANGE, None, "the payload's inertia "
+       "about its own centre, body axes; default a point mass", structural=True,
+       default_text="0 (a point mass)",
+       allowed_text="`[ixx, ixy, ixz, iyy, iyz, izz]`, a 3x3 list, or `{ixx=.., ...}`; positive definite",
+       meaning="The payload's inertia about its own centre of mass, in body axes (e.g. a uniform box of mass m "
+       "and sides a, b, c: `m/12 [b^2+c^2, 0, 0, a^2+c^2, 0, a^2+b^2]`)."),
+    *(_k(f"machine.scale.{seg}", "float", "", SCALE_RANGE, 1.0, f"factor of the length of every leg's {seg} "
+         f"(segment {i + 1})", structural=True,
+         meaning=f"Every leg's segment {i + 1} ({seg}: the link of joint {i + 1}, from its joint to "
+         + ("the next joint" if i < 2 else "the foot") + ") stretched by this factor along its length: the "
+         + ("next joint's origin" if i < 2 else "foot point") + " in that link's frame, the link's mass (its "
+         "linear density kept), its centre of mass along the segment and its inertia with it (see \"Scaling "
+         "a segment\" below).") for i, seg in enumerate(SEGMENTS)),
+    _k("machine.hip_scale", "array", "", SCALE_RANGE, [1.0, 1.0], "factors of the hips' (first joints' origins') "
+       "x and y (and z) in the body frame", structural=True, unit_text="1",
+       allowed_text="`[sx, sy]` or `[sx, sy, sz]`, each in {range}",
+       meaning="The hips (every first joint's origin in the body frame) scaled along the body's x and y axes "
+       "(and z, if given): `[1.2, 1]` makes the body 20 % longer between its front and hind hips. The body's own "
+       "mass and inertia are kept."),
+    _k("machine.effort_scale", "float|array", "", LIMIT_SCALE_RANGE, 1.0, "factor of the joints' effort limits: "
+       "one for every joint, or three (first, second, third joint of every leg)", structural=True, unit_text="1",
+       allowed_text="a number, or 3 numbers (first, second, third joint of every leg), in {range}",
+       meaning="The joints' effort limits multiplied (a joint without a limit keeps none). With "
+       "`cost.weights = \"effort\"` the weights 1/effort^2 change with them, and J* with the weights."),
+    _k("machine.velocity_scale", "float|array", "", LIMIT_SCALE_RANGE, 1.0, "factor of the joints' velocity "
+       "limits: one for every joint, or three", structural=True, unit_text="1",
+       allowed_text="a number, or 3 numbers (first, second, third joint of every leg), in {range}",
+       meaning="The joints' velocity limits multiplied (a joint without a limit keeps none)."),
     # gait
     _k("gait.pattern", "str", "", None, None, "named gait: tripod, ripple/tetrapod, wave, crawl, "
        "fast_tripod (6 legs); trot, pace, bound, pronk, gallop/transverse_gallop, rotary_gallop (4 legs); or give "
@@ -447,9 +492,12 @@ TABLES: dict = {}
 for _key in KEYS.values():
     if not _key.table:
         TABLES[_key.name] = None
-    else:
+    elif _key.table not in KEYS:  # not the keys inside a top-level key (machine.payload.mass, ...)
         TABLES[_key.table] = TABLES.get(_key.table, ()) + (_key.field,)
 del _key
+#: The keys inside the top-level key ``machine`` that vary the machine it resolves (:mod:`gaitopt.machine.variation`),
+#: in :data:`KEYS` order; the ``[machine]`` table's other keys describe the machine (:mod:`gaitopt.machine.toml_io`).
+MACHINE_KEYS: tuple = tuple(k for k in KEYS if k.startswith("machine."))
 #: The tables whose absent keys are filled with their defaults when a problem is read. ``[gait]`` and
 #: ``[terrain]`` are read key by key (a gait sequence refuses some keys if present, a terrain's keys depend on
 #: its type), with the same defaults.
@@ -637,7 +685,7 @@ def check_value(key, value, file=None):
                     if k != "pattern":
                         check_number(v, f"{key}[{i}].{k}", file, spec=spec)
             return value
-        depth = 2 if key in ("gait.nominal_q", "gait.nominal_feet", "terrain.heights") else 1
+        depth = 2 if key in ("gait.nominal_q", "gait.nominal_feet", "terrain.heights", "machine.payload.inertia") else 1
         _numbers(value, key, file, spec, depth)
         return value
     if "int" in kinds or "float" in kinds:

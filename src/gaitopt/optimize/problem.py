@@ -44,7 +44,7 @@ import numpy as np
 from ..errors import GaitError, ProblemFileError
 from ..machine.checks import check_machine_ranges
 from ..machine.model import Machine
-from .keys import (DEFAULTS, KEYS, MAX_DEPTH, TABLES, check_depth, check_name, check_number, check_size,
+from .keys import (DEFAULTS, KEYS, MACHINE_KEYS, MAX_DEPTH, TABLES, check_depth, check_name, check_number, check_size,
                    check_value, structural_keys)
 
 __all__ = ["Problem", "TABLES", "DEFAULTS", "load_problem", "problem_from_dict", "apply_overrides", "parse_value",
@@ -79,7 +79,12 @@ def parse_value(text: str, key=None):
 
 
 def apply_overrides(raw: dict, overrides, file=None) -> dict:
-    """A deep copy of ``raw`` with dotted ``key=value`` overrides (strings or a dict) applied."""
+    """A deep copy of ``raw`` with dotted ``key=value`` overrides (strings or a dict) applied.
+
+    A ``machine.*`` key set on a problem whose machine is a file name (``machine = "FILE"``) makes the machine
+    the table ``{file = "FILE", ...}`` (:mod:`gaitopt.machine.variation`), so ``machine.payload.mass=2`` varies
+    the machine of that file.
+    """
     out = copy.deepcopy(raw)
     items = overrides.items() if isinstance(overrides, dict) else [_split(o, file) for o in overrides]
     for key, value in items:
@@ -90,6 +95,8 @@ def apply_overrides(raw: dict, overrides, file=None) -> dict:
         if allowed is not None and (len(parts) < 2 or parts[1] not in allowed):
             raise _err(file, key, f"unknown key; keys of [{parts[0]}] are {', '.join(allowed)}")
         node = out
+        if parts[0] == "machine" and len(parts) > 1 and isinstance(out.get("machine"), str):
+            out["machine"] = {"file": out["machine"]}  # machine = "FILE" varied: [machine] file = "FILE", ...
         for p in parts[:-1]:
             if p not in node or not isinstance(node[p], dict):
                 if isinstance(node.get(p), list):
@@ -264,6 +271,7 @@ def problem_from_dict(raw: dict, file=None, name=None) -> Problem:
         check_depth(v, k, file)
         if k in KEYS:
             check_value(k, v, file)
+    _check_machine_keys(raw["machine"], file)
     gait, cons, cost, solver = (_table(raw, t, file) for t in ("gait", "constraints", "cost", "solver"))
     if "name" in raw:
         name = raw["name"]
@@ -333,6 +341,19 @@ def problem_from_dict(raw: dict, file=None, name=None) -> Problem:
     check_feasibility(prob)  # bounds no plan can meet, from statics: before any work on the program's grid
     _ = prob.grid  # inverse kinematics of the whole program: reach errors surface here
     return prob
+
+
+def _check_machine_keys(machine, file) -> None:
+    """The values of the machine's variation keys (:data:`gaitopt.optimize.keys.MACHINE_KEYS`, e.g.
+    ``machine.payload.mass``) in a ``[machine]`` table, checked against the key table (type, range)."""
+    if not isinstance(machine, dict):
+        return
+    for key in MACHINE_KEYS:
+        node = machine
+        for part in key.split(".")[1:]:
+            node = node.get(part) if isinstance(node, dict) else None
+        if node is not None:
+            check_value(key, node, file)
 
 
 def _freedom(gait: dict, file):
