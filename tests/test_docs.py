@@ -115,9 +115,10 @@ def _example(name, *args, cwd):
                           capture_output=True, text=True, timeout=900)
 
 
-def test_examples_are_the_three_documented():
-    assert sorted(p.name for p in EXAMPLES.glob("*.py")) == ["custom_gait_table.py", "results_with_pandas.py",
-                                                             "sweep_custom_plot.py"]
+def test_examples_are_the_four_documented():
+    assert sorted(p.name for p in EXAMPLES.glob("*.py")) == ["custom_gait_table.py", "design_study.py",
+                                                             "results_with_pandas.py", "sweep_custom_plot.py"]
+    # (design_study.py runs in tests/test_design_study.py)
 
 
 def test_example_sweep_with_custom_plot(tmp_path):
