@@ -96,7 +96,7 @@ def test_tables_defaults_settings_and_domains_come_from_the_key_table():
         assert problem_mod.DEFAULTS[table] == want, table
     fields = {f.name: f.default for f in dataclasses.fields(settings.Settings)}
     assert set(fields) - set(settings.FIELD_KEYS) == {"weights", "height_bounds", "refine_points", "body_weights",
-                                                      "condition_band", "freedom"}
+                                                      "condition_band", "freedom", "backoff"}
     for name, key in settings.FIELD_KEYS.items():
         assert fields[name] == KEYS[key].default, (name, key)
     assert fields["attitude_bound"] == KEYS["constraints.attitude"].default == 0.15
@@ -176,6 +176,9 @@ STRUCTURAL_CASES = {
     "gait.phase_durations": ({}, {"gait.phase_durations": [0.9, 1.1]}, ()),
     "constraints.effort_limits": ({}, {"constraints.effort_limits": False}, ()),
     "cost.force_rate": ({"solver.nodes_per_phase": 2}, {"cost.force_rate": 0.1}, ()),  # pairs of nodes in a phase
+    "cost.legs": ({}, {"cost.legs": "all"}, ()),
+    "solver.underactuated": ({"gait.pattern": "fast_tripod", "gait.duty_factor": 0.4, "gait.cycle_time": 0.5,
+                              "gait.step_height": 0.01}, {"solver.underactuated": "band"}, ()),  # flights
     "constraints.velocity_limits": ({}, {"constraints.velocity_limits": False}, ()),
     "solver.formulation": ({}, {"solver.formulation": "full"}, ()),
     "solver.nodes_per_phase": ({}, {"solver.nodes_per_phase": 2}, ()),
@@ -271,6 +274,7 @@ def _non_structural_cases(base):
         "terrain.spacing": ({**hmap, "terrain.spacing": [1.5, 1.0]}, ()),
         "terrain.heights": ({**hmap, "terrain.heights": [[0.01] + [0.0] * 3] + [[0.0] * 4] * 3}, ()),  # x = y = -2
         "constraints.mu": ({"constraints.mu": 0.5}, ()),
+        "constraints.joint_margin": ({"constraints.joint_margin": 0.03}, ()),
         "constraints.min_normal_force": ({"constraints.min_normal_force": 1.5}, ()),
         "constraints.body_height": ({"constraints.body_height": [h - 0.03, h + 0.03]}, ()),
         "constraints.height_margin": ({"constraints.height_margin": 0.03}, ()),
