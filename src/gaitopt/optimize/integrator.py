@@ -57,7 +57,7 @@ def state_vector(X, U, q, dq, ddq):
     return machine_state_vector(X[0:3], ca_rpy_to_matrix(X[3:6]), X[6:9], X[9:12], U[0:3], U[3:6], q, dq, ddq)
 
 
-def projected_integrator_function(machine, stance, linear: bool, substeps: int = 1, newton: int = 2) -> ca.Function:
+def projected_integrator_function(machine, stance, linear: bool, substeps: int = 1, newton: int = 1) -> ca.Function:
     """``phi(X, U, q0, q1, h, s, FP, FV, FA) -> X(s)``: the body's motion on an interval of a support of fewer
     than three feet, under the accelerations that support allows at every instant.
 

@@ -288,17 +288,21 @@ class Solver:
         compiled = sum(1 for u, fn in used if u.compiled[fn])
         events = [what for _, _, what in self.compile_events()]
         queued = sum(1 for w in events if w == "compiling in the background")
+        large = sum(1 for w in events if w.endswith("too large to compile)"))
         waited = [float(w.split()[2]) for w in events if w.startswith("compiled in")]
         parts = [f"NLP of {self.nlp.n_x} variables and {self.nlp.n_g} constraints from {len(self.units)} units, "
                  f"built in {self.build_time:.1f} s"]
         if compiled:
             parts.append(f"{compiled} of {n} functions compiled" + (f" ({len(waited)} now, {sum(waited):.0f} s)"
                                                                     if waited else " (from the cache)"))
+        if large:
+            parts.append(f"{large} too large to compile, interpreted")
         if queued:
-            parts.append(f"{n - compiled} interpreted this run, {queued} compiling in the background for the next")
-        elif compiled < n:
+            parts.append(f"{n - compiled - large} interpreted this run, {queued} compiling in the background for "
+                         "the next")
+        elif compiled + large < n:
             why = "no C compiler" if any(w == "no compiler" for w in events) else "GAITOPT_COMPILE=off"
-            parts.append(f"{n - compiled} interpreted ({why})")
+            parts.append(f"{n - compiled - large} interpreted ({why})")
         notices = [w[len("notice: "):] for w in events if w.startswith("notice: ")]
         return "; ".join(parts + notices)
 

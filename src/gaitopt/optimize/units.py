@@ -42,6 +42,9 @@ __all__ = ["Symbolic", "UnitSpec", "Unit", "Mapped", "FUNCTIONS", "compile_polic
 
 #: The derivative functions of a unit (see the module docstring).
 FUNCTIONS = ("val", "der", "hess", "hess_gn")
+#: Functions of more operations are not compiled (interpreted only): at -O1 gcc takes minutes and gigabytes for
+#: them (the exact Hessian of a tripod's point, 634,000 operations: 3 min, 1 GB), longer than they would save.
+MAX_COMPILE_OPS = 1_000_000
 #: What happens when a unit's compiled function is not in the disk cache (``GAITOPT_COMPILE``):
 #: "background" (default): the solve runs the interpreted function and the compilation runs in a background
 #: process for the next run; "wait": compile first, then solve; "off": interpreted only, nothing compiled.
@@ -215,6 +218,10 @@ class Unit:
             done = f is not None
             if f is None:
                 built = self._build(fn)
+                if built.n_instructions() > MAX_COMPILE_OPS:
+                    self.events.append((fn, f"interpreted ({built.n_instructions()} operations: too large to compile)"))
+                    self._fn[fn], self.compiled[fn] = built, False
+                    return built
                 if policy == "wait":
                     import time
 
