@@ -187,17 +187,21 @@ SECTIONS = {"points": points_section, "problems": problems_section, "memory": me
             "mainjob": mainjob_section}
 
 
-def write_docs(lines, section):
+def write_docs(lines, section, script="solve"):
+    """Put ``lines`` into docs/benchmarks.md between ``<!-- script:section -->`` and its closing marker (appended
+    when the file has none), atomically."""
     doc = ROOT / "docs" / "benchmarks.md"
     text = doc.read_text() if doc.exists() else "# Benchmarks\n"
-    begin, end = f"<!-- solve:{section} -->", f"<!-- /solve:{section} -->"
+    begin, end = f"<!-- {script}:{section} -->", f"<!-- /{script}:{section} -->"
     block = "\n".join([begin, *lines, end])
     if begin in text:
         a, b = text.index(begin), text.index(end) + len(end)
         text = text[:a] + block + text[b:]
     else:
         text = text.rstrip() + "\n\n" + block + "\n"
-    doc.write_text(text)
+    tmp = doc.with_suffix(".md.part")
+    tmp.write_text(text)
+    os.replace(tmp, doc)
 
 
 def main(argv=None):

@@ -1,0 +1,136 @@
+"""Every shipped problem solved at its file's resolution: what it gains against its nominal program and how it holds
+at every instant (a script, not a test): ``python benchmarks/problems.py [--only NAME ...] [--write]``.
+
+For each problems/*.toml (default settings, the default compile policy; CPU seconds of this process): nodes,
+evaluation points, refinement rounds, iterations, build and solve time, the Hessian used, the integral of J* of the
+nominal program and of the plan (the plan at every instant, and the optimiser's quadrature), and between the nodes:
+the worst friction usage, the least normal force, the tilt; for a plan with supports of fewer than three feet the
+worst residual of the body's equations at 1 kHz against Pinocchio's RNEA (tests/reference.py), and the share of the
+horizon's motion conditions.
+
+``--write`` puts the table in docs/benchmarks.md between ``<!-- problems:solved -->`` markers; the JSON of every
+row goes to results/benchmarks/problems.json (git-ignored) so a run can resume (``--resume``).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+OUT = ROOT / "results" / "benchmarks" / "problems.json"
+
+
+def balance(result, program):
+    """Worst residuals of the body's equations at 1 kHz away from switches, over M|g| and M|g|L (Pinocchio)."""
+    sys.path.insert(0, str(ROOT / "tests"))
+    from reference import PinMachine
+
+    from gaitopt.mechanics.general import motion_condition_length
+
+    pm = PinMachine.from_machine(result.machine)
+    b = np.asarray(program.schedule.boundaries)
+    sw = np.concatenate([b + c * b[-1] for c in range(program.n_cycles)])
+    t = np.arange(0.0, result.time[-1], 1e-3)
+    t = t[np.min(np.abs(t[:, None] - sw[None]), axis=1) > 2e-3]
+    d = result.sample(t)
+    Mg = result.machine.total_mass * float(np.linalg.norm(result.machine.gravity))
+    L = motion_condition_length(result.machine)
+    worst = 0.0
+    for i in range(len(d.time)):
+        rn = pm.rnea(d.state(i))
+        st = d.stance[i]
+        F, p = d.reactions[i][st], d.foot_position[i][st]
+        worst = max(worst, np.abs(rn.E01 - F.sum(0)).max() / Mg, np.abs(rn.E11 - np.cross(p, F).sum(0)).max() / (Mg * L))
+    return float(worst)
+
+
+def run(file: Path) -> dict:
+    from gaitopt.optimize.problem import load_problem
+    from gaitopt.optimize.solver import solve
+
+    problem = load_problem(file)
+    c0, w0 = time.process_time(), time.perf_counter()
+    sol = solve(problem)
+    cpu, wall = time.process_time() - c0, time.perf_counter() - w0
+    s, head = sol.result.summary["solver"], sol.result.summary.get("headline", {})
+    items = {i.name: i for i in sol.dense.items} if sol.dense is not None else {}
+    row = {"problem": file.stem, "success": sol.success, "status": sol.status,
+           "nodes": int(problem.grid.n_intervals), "points": int(problem.grid.n_intervals + problem.grid.n_extra),
+           "refinements": s.get("refinements"), "iterations": s.get("total_iterations"), "hessian": s.get("hessian"),
+           "build": s.get("total_build_time"), "solve": s.get("total_wall_time"), "cpu": cpu, "wall": wall,
+           "nominal_quadrature": sol.nominal_integral, "quadrature": sol.integral,
+           "integral_J": head.get("integral_J"),
+           "nominal_integral_J": sol.result.summary.get("nominal", {}).get("integral_J"),
+           "friction": items["friction"].value if "friction" in items else None,
+           "normal_force": items["normal force"].value if "normal force" in items else None,
+           "tilt": items["body tilt"].value if "body tilt" in items else None,
+           "dynamic": bool(np.any(problem.grid.stance.sum(axis=1) < 3))}
+    if row["dynamic"] and sol.success:
+        row["balance"] = balance(sol.result, problem.program)
+    return row
+
+
+def table(rows) -> list:
+    lines = ["| problem | nodes | points | rounds | iterations | Hessian | build + solve [s] | ∫J* nominal | ∫J* plan "
+             "(quadrature) | change | friction | min F_n [N] | tilt [rad] | body equations at 1 kHz | holds |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        if "error" in r:
+            lines.append(f"| `{r['problem']}` | | | | | | | | | | | | | | error: {r['error'][:80]} |")
+            continue
+        nom, J = r.get("nominal_integral_J"), r.get("integral_J")
+        change = f"{100 * (J / nom - 1):+.1f} %" if nom and J else ""
+        bal = f"{r['balance']:.1e}" if r.get("balance") is not None else ("" if not r["dynamic"] else "-")
+        lines.append(f"| `{r['problem']}` | {r['nodes']} | {r['points']} | {r['refinements']} | {r['iterations']} | "
+                     f"{r['hessian']} | {r['build']:.1f} + {r['solve']:.1f} | {nom:.5g} | {J:.5g} "
+                     f"({r['quadrature']:.5g}) | {change} | {r['friction']:.3f} | {r['normal_force']:.3g} | "
+                     f"{r['tilt']:.4f} | {bal} | {'yes' if r['success'] else 'no: ' + r['status']} |")
+    return lines
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--only", nargs="+", help="problem names (file stems)")
+    ap.add_argument("--resume", action="store_true", help="skip the problems of results/benchmarks/problems.json")
+    ap.add_argument("--write", action="store_true", help="write the table into docs/benchmarks.md")
+    args = ap.parse_args(argv)
+    files = sorted((ROOT / "problems").glob("*.toml"))
+    if args.only:
+        files = [f for f in files if f.stem in args.only]
+    done = json.loads(OUT.read_text()) if (args.resume and OUT.exists()) else {}
+    OUT.parent.mkdir(parents=True, exist_ok=True)
+    print(f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores", flush=True)
+    for f in files:
+        if f.stem in done:
+            continue
+        try:
+            done[f.stem] = run(f)
+        except Exception as e:  # noqa: BLE001 - a benchmark reports every problem, failing ones too
+            done[f.stem] = {"problem": f.stem, "error": repr(e)}
+        tmp = OUT.with_suffix(".part")
+        tmp.write_text(json.dumps(done, indent=1, default=float))
+        os.replace(tmp, OUT)
+        print(table([done[f.stem]])[-1], flush=True)
+    rows = [done[k] for k in sorted(done)]
+    lines = ["### Every shipped problem at its file's resolution", "",
+             "Default settings; CPU and wall seconds on this shared 2-core machine (the units as the default compile "
+             "policy left them); ∫J* of the plan at every instant and, in brackets, the optimiser's quadrature; "
+             "between the nodes the worst friction usage, least normal force and tilt of the dense check; for a plan "
+             "with supports of fewer than three feet the worst residual of the whole body's equations at 1 kHz "
+             "against Pinocchio, over M|g| and M|g|L.", ""] + table(rows)
+    print("\n".join(lines))
+    if args.write:
+        sys.path.insert(0, str(ROOT / "benchmarks"))
+        from solve import write_docs
+
+        write_docs(lines, "solved", script="problems")
+
+
+if __name__ == "__main__":
+    main()
