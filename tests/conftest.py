@@ -1,24 +1,41 @@
-"""What every test shares: the environment of a test run, the tiers, and the shared checks.
+"""What every test shares: the environment of a test run, the tiers, the grouping of tests on the parallel
+workers, and the shared solves.
 
-Tiers: a plain ``pytest`` runs the fast tier (the tests not marked ``slow``: minutes); ``pytest --slow``
+Tiers: a plain ``pytest`` runs the fast tier (the tests not marked ``slow``: a few minutes); ``pytest --slow``
 runs every test (what CI and the README's test command run). ``GAITOPT_SLOW=1`` does the same as ``--slow``.
+
+Workers (``-n 2``, ``--dist loadgroup`` from pyproject's addopts): tests marked ``xdist_group(name)`` run on
+one worker, so that what they share (a module-scoped solve) is computed once; every test of a module that
+solves in a module-scoped fixture is in one group (``pytestmark``), and the per-problem checks of
+tests/test_solve.py have one group per problem. Ungrouped tests are spread one by one.
 
 Environment: the tests run with ``MPLBACKEND=Agg``, their own cache of compiled units (one folder for the whole
 run, shared by the xdist workers: ``GAITOPT_CACHE``, unless set) and ``GAITOPT_COMPILE=off`` unless set (every
 unit interpreted, so no test waits for or competes with a compiler; the tests of the cache choose their own
-policy).
+policy). The checkout's ``src`` comes first on ``sys.path`` (pyproject's ``pythonpath``) and on the
+``PYTHONPATH`` of every subprocess a test starts, whatever gaitopt the environment has installed.
+
+``GAITOPT_TEST_ERRORS=path`` appends the worst relative error of every named :func:`reference.check` of a
+module to ``path`` (one JSON line a module).
 """
 from __future__ import annotations
 
+import json
 import os
+import sys
 import tempfile
 from pathlib import Path
 
 import pytest
 
+ROOT = Path(__file__).resolve().parents[1]
+SRC = ROOT / "src"
+
 os.environ.setdefault("MPLBACKEND", "Agg")
 os.environ.setdefault("GAITOPT_COMPILE", "off")
 os.environ.setdefault("GAITOPT_CACHE", str(Path(tempfile.gettempdir()) / f"gaitopt-test-cache-{os.getuid()}"))
+os.environ["PYTHONPATH"] = os.pathsep.join([str(SRC)] + [p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep)
+                                                         if p and Path(p).resolve() != SRC])
 
 
 def pytest_addoption(parser):
@@ -33,3 +50,19 @@ def pytest_collection_modifyitems(config, items):
     for item in items:
         if "slow" in item.keywords:
             item.add_marker(skip)
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _worst_errors(request):
+    """The module's worst errors of :func:`reference.check` to ``GAITOPT_TEST_ERRORS`` (JSON lines)."""
+    ref = sys.modules.get("reference")
+    if ref is not None:
+        ref.WORST.clear()
+    yield
+    ref = sys.modules.get("reference")
+    path = os.environ.get("GAITOPT_TEST_ERRORS")
+    if ref is not None and ref.WORST and path:
+        with open(path, "a") as fh:
+            fh.write(json.dumps({"module": request.module.__name__, "worst": dict(ref.WORST)}) + "\n")
+    if ref is not None:
+        ref.WORST.clear()

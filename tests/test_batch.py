@@ -10,25 +10,22 @@
 """
 from __future__ import annotations
 
-import sys
 import threading
 import warnings
-from pathlib import Path
 
 import casadi as ca
 import numpy as np
 import pytest
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-import reference as ref  # noqa: E402
+import reference as ref
 from gaitopt.mechanics import pointwise as api
-from gaitopt.machine import generators as machines  # noqa: E402
-from gaitopt.mechanics.records import CHUNK, chunk_sizes, collinear_feet, singular_legs  # noqa: E402
-from gaitopt.errors import (GaitoptError, MotionConditionError, NoSupportBasisError, SingularLegError,  # noqa: E402
+from gaitopt.machine import generators as machines
+from gaitopt.mechanics.records import CHUNK, chunk_sizes, collinear_feet, singular_legs
+from gaitopt.errors import (GaitoptError, MotionConditionError, NoSupportBasisError, SingularLegError,
                             StanceError)
-from gaitopt.machine.urdf import load_urdf  # noqa: E402
-from gaitopt.mechanics.state import State, stack_states  # noqa: E402
+from gaitopt.machine.urdf import load_urdf
+from gaitopt.mechanics.state import State, stack_states
 
 with warnings.catch_warnings():
     warnings.simplefilter("ignore", pytest.PytestUnknownMarkWarning)

@@ -19,8 +19,7 @@ from gaitopt.machine import generators as machines
 from gaitopt.errors import GaitoptError, ProblemFileError, SolveError
 from gaitopt.machine import dump_machine_toml, load_machine, load_urdf, load_urdf_string
 
-sys.path.insert(0, str(Path(__file__).parent))
-import reference as ref  # noqa: E402
+import reference as ref
 
 ROOT = Path(__file__).resolve().parent.parent
 HEXAPOD_TOML = ROOT / "tests" / "data" / "hexapod.toml"

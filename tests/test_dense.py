@@ -4,23 +4,21 @@ refinement, scale invariance, and ``gaitopt verify``.
 from __future__ import annotations
 
 import dataclasses
-import sys
 from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
 import pytest
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-import reference as ref  # noqa: E402
-from gaitopt import cli  # noqa: E402
-from gaitopt.conventions import rpy_to_matrix  # noqa: E402
-from gaitopt.errors import GaitoptError  # noqa: E402
-from gaitopt.optimize.problem import load_problem  # noqa: E402
-from gaitopt.optimize.solver import Solver, solve  # noqa: E402
-from gaitopt.results.checks import dense_check  # noqa: E402
-from gaitopt.results.result import load_result  # noqa: E402
+import reference as ref
+from gaitopt import cli
+from gaitopt.conventions import rpy_to_matrix
+from gaitopt.errors import GaitoptError
+from gaitopt.optimize.problem import load_problem
+from gaitopt.optimize.solver import Solver, solve
+from gaitopt.results.checks import dense_check
+from gaitopt.results.result import load_result
 
 ROOT = Path(__file__).resolve().parents[1]
 TRIPOD = ROOT / "problems" / "hexapod_tripod.toml"

@@ -3,7 +3,6 @@ the interval integration against an independent propagation, a linear plan's sam
 differences, its files, and the keys' errors."""
 from __future__ import annotations
 
-import sys
 from pathlib import Path
 
 import casadi as ca
@@ -11,17 +10,16 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from gaitopt.conventions import rpy_to_matrix  # noqa: E402
-from gaitopt.errors import GaitError, ProblemFileError  # noqa: E402
-from gaitopt.gait.phases import pattern  # noqa: E402
-from gaitopt.gait.schedule import ContactSchedule  # noqa: E402
-from gaitopt.optimize.integrator import (integrator_function, linear_control_at,  # noqa: E402
+from gaitopt.conventions import rpy_to_matrix
+from gaitopt.errors import GaitError, ProblemFileError
+from gaitopt.gait.phases import pattern
+from gaitopt.gait.schedule import ContactSchedule
+from gaitopt.optimize.integrator import (integrator_function, linear_control_at,
                                          linear_integrator_function)
-from gaitopt.optimize.problem import load_problem  # noqa: E402
-from gaitopt.optimize.solver import solve  # noqa: E402
-from gaitopt.results.result import load_result  # noqa: E402
+from gaitopt.optimize.problem import load_problem
+from gaitopt.optimize.solver import solve
+from gaitopt.results.result import load_result
 
 ROOT = Path(__file__).resolve().parents[1]
 TRIPOD = ROOT / "problems" / "hexapod_tripod.toml"

@@ -1,19 +1,16 @@
 """Self-checks of the Pinocchio reference (tests/reference.py), independent of gaitopt's own dynamics."""
 from __future__ import annotations
 
-import sys
-from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
 import pytest
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-import reference as ref  # noqa: E402
-from gaitopt.machine import generators as machines  # noqa: E402
-from gaitopt.machine.model import Inertial, Joint, Leg, Link, Machine  # noqa: E402
-from gaitopt.mechanics.state import State  # noqa: E402
+import reference as ref
+from gaitopt.machine import generators as machines
+from gaitopt.machine.model import Inertial, Joint, Leg, Link, Machine
+from gaitopt.mechanics.state import State
 
 MACHINES = {
     "hexapod": machines.hexapod,

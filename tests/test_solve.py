@@ -15,7 +15,6 @@ from __future__ import annotations
 import json
 import math
 import os
-import sys
 import time
 from dataclasses import dataclass
 from typing import NamedTuple
@@ -25,13 +24,12 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-import reference as ref  # noqa: E402
-from gaitopt.errors import ProblemFileError, SolveError  # noqa: E402
-from gaitopt.optimize.problem import load_problem  # noqa: E402
-from gaitopt.results.result import SUMMARY_FILE, TRAJECTORY_FILE, load_result  # noqa: E402
-from gaitopt.optimize.solver import analyze, solve  # noqa: E402
+import reference as ref
+from gaitopt.errors import ProblemFileError, SolveError
+from gaitopt.optimize.problem import load_problem
+from gaitopt.results.result import SUMMARY_FILE, TRAJECTORY_FILE, load_result
+from gaitopt.optimize.solver import analyze, solve
 
 ROOT = Path(__file__).resolve().parents[1]
 PROBLEM_DIR = ROOT / "problems"

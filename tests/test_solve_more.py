@@ -4,14 +4,11 @@ between two test files so that the parallel suite's two workers solve them side 
 from __future__ import annotations
 
 import inspect
-import sys
-from pathlib import Path
 
 import pytest
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-import test_solve as ts  # noqa: E402
+import test_solve as ts
 
 OTHERS = [p for p in ts.PROBLEMS if p not in ts.MINE]
 

@@ -2,11 +2,16 @@
 the TOML table's errors, and the round trip of its record."""
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
-from gaitopt.errors import GaitError
+from gaitopt.errors import GaitError, ProblemFileError
+from gaitopt.gait.program import GaitProgram
+from gaitopt.gait.serialize import program_from_dict, program_to_dict
 from gaitopt.gait.terrain import Terrain, terrain_from_table
+from gaitopt.optimize.problem import load_problem
 
 RNG = np.random.default_rng(3)
 
@@ -104,13 +109,6 @@ def test_heightmap_needs_z_up():
 
 
 # ----------------------------------------------------------------------------- programs on terrain
-
-from pathlib import Path  # noqa: E402
-
-from gaitopt.errors import ProblemFileError  # noqa: E402
-from gaitopt.gait.program import GaitProgram  # noqa: E402
-from gaitopt.gait.serialize import program_from_dict, program_to_dict  # noqa: E402
-from gaitopt.optimize.problem import load_problem  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 CRAWL = ROOT / "problems" / "quadruped_crawl.toml"

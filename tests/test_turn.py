@@ -5,7 +5,6 @@ centre ``(v / w) left`` and the body pose at mid-stance applied to each leg's ho
 """
 from __future__ import annotations
 
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -17,9 +16,8 @@ from gaitopt.gait.serialize import program_from_dict, program_to_dict
 from gaitopt.optimize.problem import load_problem
 from gaitopt.optimize.solver import Solver, solve
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-import reference as ref  # noqa: E402
+import reference as ref
 
 ROOT = Path(__file__).resolve().parents[1]
 IN_PLACE = ROOT / "problems" / "hexapod_turn_in_place.toml"
