@@ -459,3 +459,54 @@ TEST_GENERATORS = {
     "mixed": machines.mixed_hexapod,
 }
 TEST_MACHINE_NAMES = sorted(TEST_GENERATORS) + sorted(TEST_URDFS)
+
+
+# -- the tests' shared comparisons --------------------------------------------------------------
+#: The worst relative error of every named :func:`check` of the running test module (tests/conftest.py
+#: writes it to ``GAITOPT_TEST_ERRORS``, one JSON line a module, and clears it).
+WORST: dict = {}
+
+
+def rel_err(actual, expected, scale=None) -> float:
+    """``max |actual - expected| / scale``, the scale ``max(1, max |expected|)`` unless given; 0 for empty arrays.
+    The shapes must agree."""
+    actual, expected = np.asarray(actual, dtype=float), np.asarray(expected, dtype=float)
+    assert actual.shape == expected.shape, (actual.shape, expected.shape)
+    if not expected.size:
+        return 0.0
+    if scale is None:
+        scale = max(1.0, float(np.abs(expected).max()))
+    return float(np.abs(actual - expected).max() / scale)
+
+
+def check(name, actual, expected, tol=1e-9, scale=None):
+    """Assert that ``actual`` equals ``expected`` to ``tol`` (relative, :func:`rel_err`), and record the error
+    under ``name`` in :data:`WORST`."""
+    err = rel_err(actual, expected, scale)
+    WORST[name] = max(WORST.get(name, 0.0), err)
+    assert err <= tol, f"{name}: relative error {err:.3g} > {tol:g}"
+
+
+def check_cost(name, actual, expected, tol=1e-9):
+    """:func:`check` of a positive criterion value, relative to itself."""
+    assert expected > 0, (name, expected)
+    check(name, actual, expected, tol, scale=expected)
+
+
+_BUILT: dict = {}
+
+
+def build(name: str):
+    """``(machine, PinMachine)`` of one of :data:`TEST_MACHINE_NAMES`, built once per process: a URDF of
+    example-robot-data read by gaitopt (Pinocchio parses the original file), or a generated machine."""
+    if name not in _BUILT:
+        if name in TEST_URDFS:
+            from gaitopt.machine.urdf import load_urdf
+
+            path = example_robot_urdf(TEST_URDFS[name])
+            m = load_urdf(path)
+            _BUILT[name] = (m, PinMachine.from_urdf(path, m))
+        else:
+            m = TEST_GENERATORS[name]()
+            _BUILT[name] = (m, PinMachine.from_machine(m))
+    return _BUILT[name]

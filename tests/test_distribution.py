@@ -15,13 +15,8 @@ append the worst error of every check to a file (JSON lines).
 """
 from __future__ import annotations
 
-import json
-import os
-import sys
-import warnings
 from dataclasses import replace
 from itertools import combinations
-from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
@@ -29,17 +24,15 @@ import pytest
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-
-import reference as ref  # noqa: E402
+import reference as ref
+from reference import build, check, check_cost, rel_err
 from gaitopt.mechanics import pointwise as api
-from gaitopt.machine import generators as machines  # noqa: E402
-from gaitopt.mechanics.distribution import BASIS_CHOICES  # noqa: E402
-from gaitopt.mechanics.dynamics import dynamics_function  # noqa: E402
-from gaitopt.errors import MotionConditionError, NoSupportBasisError, SingularLegError, StanceError  # noqa: E402
-from gaitopt.machine.urdf import load_urdf  # noqa: E402
-from gaitopt.machine.model import Leg, Machine  # noqa: E402
-from gaitopt.mechanics.state import State  # noqa: E402
+from gaitopt.machine import generators as machines
+from gaitopt.mechanics.distribution import BASIS_CHOICES
+from gaitopt.mechanics.dynamics import dynamics_function
+from gaitopt.errors import MotionConditionError, NoSupportBasisError, SingularLegError, StanceError
+from gaitopt.machine.model import Leg, Machine
+from gaitopt.mechanics.state import State
 
 TOL = 1e-9
 # A user-given three-support basis with a small normalised |s| (down to 1e-3) makes the paper's 3x3 system (12)
@@ -48,52 +41,9 @@ TOL = 1e-9
 USER_BASIS_TOL = TOL
 SEEDS = (0, 1, 2)
 
-URDFS, GENERATED, MACHINE_NAMES = ref.TEST_URDFS, ref.TEST_GENERATORS, ref.TEST_MACHINE_NAMES
+MACHINE_NAMES = ref.TEST_MACHINE_NAMES
 
-with warnings.catch_warnings():  # the marker is not registered in pyproject.toml (not this file's to edit)
-    warnings.simplefilter("ignore", pytest.PytestUnknownMarkWarning)
-    compiled = pytest.mark.compiled  # compiles generated C with gcc; deselect with -m "not compiled"
-
-# -- worst errors, for the report -------------------------------------------------------------
-WORST: dict = {}
-
-
-@pytest.fixture(scope="module", autouse=True)
-def _error_report():
-    yield
-    path = os.environ.get("GAITOPT_TEST_ERRORS")
-    if path:
-        with open(path, "a") as fh:
-            fh.write(json.dumps({"module": __name__, "worst": WORST}) + "\n")
-
-
-def rel_err(actual, expected, scale=None) -> float:
-    actual, expected = np.asarray(actual, dtype=float), np.asarray(expected, dtype=float)
-    assert actual.shape == expected.shape, (actual.shape, expected.shape)
-    if scale is None:
-        scale = max(1.0, np.abs(expected).max()) if expected.size else 1.0
-    return float(np.abs(actual - expected).max() / scale)
-
-
-def check(name, actual, expected, tol=TOL, scale=None):
-    err = rel_err(actual, expected, scale)
-    WORST[name] = max(WORST.get(name, 0.0), err)
-    assert err <= tol, f"{name}: relative error {err:.3g} > {tol:g}"
-
-
-def check_cost(name, actual, expected, tol=TOL):
-    assert expected > 0
-    check(name, actual, expected, tol, scale=expected)
-
-
-# -- machines, states, stance sets -----------------------------------------------------------------
-def build(name):
-    if name in URDFS:
-        path = ref.example_robot_urdf(URDFS[name])
-        m = load_urdf(path)
-        return m, ref.PinMachine.from_urdf(path, m)  # Pinocchio reads the original URDF
-    m = GENERATED[name]()
-    return m, ref.PinMachine.from_machine(m)
+compiled = pytest.mark.compiled  # compiles generated C with gcc; deselect with -m "not compiled"
 
 
 class Setup:
@@ -251,7 +201,7 @@ def test_every_basis_gives_the_same_optimum(setup):
 @given(name=st.sampled_from(["hexapod", "mixed", "cartesian_z", "a1"]), seed=st.integers(0, 2 ** 31),
        triple_index=st.integers(0, 100), basis=st.sampled_from(BASIS_CHOICES))
 def test_random_basis_same_optimum_property(name, seed, triple_index, basis):
-    m, pm = _cached_build(name)
+    m, pm = build(name)
     s = ref.random_state(m, np.random.default_rng(seed))
     all_triples = list(combinations(range(m.n_legs), 3))
     triple = all_triples[triple_index % len(all_triples)]
@@ -263,15 +213,6 @@ def test_random_basis_same_optimum_property(name, seed, triple_index, basis):
     k = api.distribute(m, s, stance, method="kkt")
     check("property basis gdf", d.gdf, k.gdf, USER_BASIS_TOL)
     check_cost("property basis cost", d.cost, k.cost, USER_BASIS_TOL)
-
-
-_BUILT: dict = {}
-
-
-def _cached_build(name):
-    if name not in _BUILT:
-        _BUILT[name] = build(name)
-    return _BUILT[name]
 
 
 # -- weights -----------------------------------------------------------------------------------------------
@@ -305,7 +246,7 @@ def test_default_weights_are_inverse_squared_efforts():
 
 @pytest.mark.parametrize("name", ["go1", "hexapod"])
 def test_custom_weights(name):
-    m, pm = _cached_build(name)
+    m, pm = build(name)
     s = ref.random_state(m, np.random.default_rng(31))
     stance = np.array([1, 1, 1] + [1] + [0] * (m.n_legs - 4), bool)
     base = m.default_weights()
@@ -405,7 +346,7 @@ def _rigid(s: State, Rg, t) -> State:
 def test_cost_invariant_to_rigid_motion(name, seed, quat, shift):
     quat = np.array(quat)
     assume(np.linalg.norm(quat) > 0.1)
-    m, pm = _cached_build(name)
+    m, pm = build(name)
     rng = np.random.default_rng(seed)
     s = ref.random_state(m, rng)
     stance = np.isin(np.arange(m.n_legs), rng.choice(m.n_legs, rng.integers(3, m.n_legs + 1), replace=False))
@@ -449,7 +390,7 @@ def _well_spread_states(m, pm, rng, n_states, stance_fn, **kw):
 
 @pytest.mark.parametrize("name", ["hexapod", "a1"])
 def test_batch_vm(name):
-    m, pm = _cached_build(name)
+    m, pm = build(name)
     n = m.n_legs
     rng = np.random.default_rng(40)
     tripod = np.isin(np.arange(n), [0, 2, 4] if n == 6 else [0, 1, 3])
@@ -472,7 +413,7 @@ def test_batch_compiled_c(tmp_path, monkeypatch):
     """The "c" backend (generated C compiled by gcc) on one quadruped; states near one pose so that
     few three-support bases (few compilations) are needed."""
     monkeypatch.setenv("GAITOPT_CACHE", str(tmp_path))  # really compile, in a private cache
-    m, pm = _cached_build("solo12")
+    m, pm = build("solo12")
     rng = np.random.default_rng(0)
     s0 = ref.random_state(m, rng)
     stance = np.array([1, 0, 1, 1], bool)

@@ -14,9 +14,6 @@ file (JSON lines) at the end of the module.
 """
 from __future__ import annotations
 
-import json
-import os
-import sys
 from pathlib import Path
 
 import casadi as ca
@@ -24,16 +21,15 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-
-import reference as ref  # noqa: E402
+import reference as ref
+from reference import check, rel_err
 from gaitopt.machine.urdf_writer import machine_to_urdf
-from gaitopt.machine import generators as machines  # noqa: E402
-from gaitopt.mechanics.dynamics import dynamics_function, reactions_function  # noqa: E402
-from gaitopt.machine import load_machine  # noqa: E402
-from gaitopt.machine.urdf import load_urdf  # noqa: E402
-from gaitopt.mechanics.kinematics import foot_position_function, forward, kinematics_function, state_size  # noqa: E402
-from gaitopt.mechanics.state import State  # noqa: E402
+from gaitopt.machine import generators as machines
+from gaitopt.mechanics.dynamics import dynamics_function, reactions_function
+from gaitopt.machine import load_machine
+from gaitopt.machine.urdf import load_urdf
+from gaitopt.mechanics.kinematics import foot_position_function, forward, kinematics_function, state_size
+from gaitopt.mechanics.state import State
 
 DATA = Path(__file__).resolve().parent / "data"
 TOL = 1e-9  # against Pinocchio
@@ -41,31 +37,7 @@ FD_TOL = 1e-6  # against central finite differences, h = FD_H
 FD_H = 1e-5
 SEEDS = (0, 1, 2)
 
-URDFS, GENERATED, MACHINE_NAMES = ref.TEST_URDFS, ref.TEST_GENERATORS, ref.TEST_MACHINE_NAMES
-
-# -- worst errors, for the report -------------------------------------------------------------
-WORST: dict = {}
-
-
-@pytest.fixture(scope="module", autouse=True)
-def _error_report():
-    yield
-    path = os.environ.get("GAITOPT_TEST_ERRORS")
-    if path:
-        with open(path, "a") as fh:
-            fh.write(json.dumps({"module": __name__, "worst": WORST}) + "\n")
-
-
-def rel_err(actual, expected) -> float:
-    actual, expected = np.asarray(actual, dtype=float), np.asarray(expected, dtype=float)
-    assert actual.shape == expected.shape, (actual.shape, expected.shape)
-    return float(np.abs(actual - expected).max() / max(1.0, np.abs(expected).max()))
-
-
-def check(name, actual, expected, tol=TOL):
-    err = rel_err(actual, expected)
-    WORST[name] = max(WORST.get(name, 0.0), err)
-    assert err <= tol, f"{name}: relative error {err:.3g} > {tol:g}"
+MACHINE_NAMES = ref.TEST_MACHINE_NAMES
 
 
 # -- machines and their functions, built once ------------------------------------------------------
@@ -73,13 +45,7 @@ class Setup:
     """A machine, its reference and its gaitopt functions."""
 
     def __init__(self, name):
-        if name in URDFS:
-            path = ref.example_robot_urdf(URDFS[name])
-            self.machine = load_urdf(path)
-            self.pm = ref.PinMachine.from_urdf(path, self.machine)  # Pinocchio parses the original file
-        else:
-            self.machine = GENERATED[name]()
-            self.pm = ref.PinMachine.from_machine(self.machine)
+        self.machine, self.pm = ref.build(name)  # for a URDF, Pinocchio parses the original file
         m = self.machine
         self.name, self.n = name, m.n_legs
         self.dyn = dynamics_function(m)

@@ -17,67 +17,26 @@ Errors are relative to ``max(1, max|reference|)`` over the compared array.
 """
 from __future__ import annotations
 
-import json
-import os
-import sys
 from dataclasses import replace
 from itertools import combinations
-from pathlib import Path
 
 import casadi as ca
 import numpy as np
 import pytest
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-
-import reference as ref  # noqa: E402
-from gaitopt.errors import MotionConditionError, NoSupportBasisError, SingularLegError  # noqa: E402
-from gaitopt.machine.urdf import load_urdf  # noqa: E402
-from gaitopt.mechanics import pointwise as api  # noqa: E402
-from gaitopt.mechanics import records  # noqa: E402
-from gaitopt.mechanics.distribution import kkt_function  # noqa: E402
-from gaitopt.mechanics.general import (CONDITION_SIZE, condition_scale, general_function,  # noqa: E402
+import reference as ref
+from reference import build, check
+from gaitopt.errors import MotionConditionError, NoSupportBasisError, SingularLegError
+from gaitopt.mechanics import pointwise as api
+from gaitopt.mechanics import records
+from gaitopt.mechanics.distribution import kkt_function
+from gaitopt.mechanics.general import (CONDITION_SIZE, condition_scale, general_function,
                                        stance_class)
-from gaitopt.mechanics.state import State  # noqa: E402
+from gaitopt.mechanics.state import State
 
 TOL = 1e-9
 MACHINES = ("hexapod", "mixed", "a1")
 SEEDS = (0, 1, 2, 3)
-WORST: dict = {}
-
-
-@pytest.fixture(scope="module", autouse=True)
-def _error_report():
-    yield
-    path = os.environ.get("GAITOPT_TEST_ERRORS")
-    if path:
-        with open(path, "a") as fh:
-            fh.write(json.dumps({"module": __name__, "worst": WORST}) + "\n")
-
-
-def check(name, actual, expected, tol=TOL, scale=None):
-    actual, expected = np.asarray(actual, dtype=float), np.asarray(expected, dtype=float)
-    assert actual.shape == expected.shape, (name, actual.shape, expected.shape)
-    if scale is None:
-        scale = max(1.0, np.abs(expected).max()) if expected.size else 1.0
-    err = float(np.abs(actual - expected).max() / scale) if expected.size else 0.0
-    WORST[name] = max(WORST.get(name, 0.0), err)
-    assert err <= tol, f"{name}: relative error {err:.3g} > {tol:g}"
-
-
-_BUILT: dict = {}
-
-
-def build(name):
-    if name not in _BUILT:
-        if name == "a1":
-            path = ref.example_robot_urdf(ref.TEST_URDFS["a1"])
-            m = load_urdf(path)
-            _BUILT[name] = (m, ref.PinMachine.from_urdf(path, m))
-        else:
-            m = ref.TEST_GENERATORS[name]()
-            _BUILT[name] = (m, ref.PinMachine.from_machine(m))
-    return _BUILT[name]
 
 
 # -- the reference -----------------------------------------------------------------------------------
