@@ -6,6 +6,9 @@ Every ``import`` and ``from ... import`` of every module under ``src/gaitopt`` i
 from __future__ import annotations
 
 import ast
+import re
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -133,3 +136,64 @@ def test_no_private_names_shared_across_modules():
                     if a.name.startswith("_") and not a.name.startswith("__"):
                         bad.append(f"gaitopt.{m} imports {a.name} from {'.' * node.level}{node.module or ''}")
     assert not bad, "\n".join(bad)
+
+
+# ----------------------------------------------------------------------------- the README's layout
+
+def _layout_entries() -> dict:
+    """The README's layout block as ``{entry: text}``: an entry (``machine/``, ``version.py``, the ground
+    floor's ``conventions.py, errors.py``) and the words of its description, continuation lines included."""
+    text = (SRC.parents[1] / "README.md").read_text()
+    section = text.split("\n## Layout\n", 1)[1].split("\n## ", 1)[0]
+    block = section.split("```\n", 1)[1].split("```", 1)[0]
+    lines = block.splitlines()
+    assert lines[0] == "src/gaitopt/", lines[0]
+    entries, key = {}, None
+    for line in lines[1:]:
+        if line.startswith("  ") and not line.startswith("   "):  # a new entry: its names, then its words
+            head = line.strip().split("  ", 1)
+            key = head[0].strip()
+            entries[key] = head[1] if len(head) > 1 else ""
+        else:
+            entries[key] += " " + line.strip()
+    return entries
+
+
+def _module_files() -> list:
+    return sorted(p.relative_to(SRC).as_posix() for p in SRC.rglob("*.py") if p.name != "__init__.py")
+
+
+def test_the_readme_layout_names_every_module():
+    """Every module of src/gaitopt is named in the README's layout: a top-level one as an entry of its own, a
+    module of a subpackage in that subpackage's entry (a nested one with its folder, ``blocks/point.py``)."""
+    entries = _layout_entries()
+    tops = {n.strip() for key in entries for n in key.split(",")}
+    missing = []
+    for rel in _module_files():
+        part, _, rest = rel.partition("/")
+        if not rest:
+            if rel not in tops:
+                missing.append(rel)
+        elif not re.search(rf"(?<![\w/.]){re.escape(rest)}\b", entries.get(f"{part}/", "")):
+            missing.append(rel)
+    assert not missing, f"modules missing from the README's layout section: {missing}"
+
+
+def test_the_readme_layout_names_no_module_that_is_gone():
+    entries = _layout_entries()
+    files = set(_module_files())
+    gone = [f"{key}{name}" for key, words in entries.items() if key.endswith("/")
+            for name in re.findall(r"(?<![\w/.])((?:\w+/)*\w+\.py)\b", words) if f"{key}{name}" not in files]
+    gone += [n.strip() for key in entries if not key.endswith("/") for n in key.split(",") if n.strip() not in files]
+    assert not gone, f"the README's layout names modules that do not exist: {gone}"
+
+
+def test_the_tests_import_this_checkout(tmp_path):
+    """The tests, and the processes they start, import the gaitopt of this checkout's src (pyproject's
+    ``pythonpath``, tests/conftest.py's ``PYTHONPATH``), whatever gaitopt the environment has installed."""
+    import gaitopt
+
+    assert Path(gaitopt.__file__).resolve().parent == SRC
+    out = subprocess.run([sys.executable, "-c", "import gaitopt; print(gaitopt.__file__)"], cwd=tmp_path,
+                         capture_output=True, text=True, check=True)
+    assert Path(out.stdout.strip()).resolve().parent == SRC
