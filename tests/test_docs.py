@@ -34,6 +34,22 @@ def _rows(text):
     return out
 
 
+def test_readme_opens_with_its_two_commands_and_ci_runs_them():
+    """The README opens with exactly its two commands (set up and run the main job; every test, both tiers), and
+    .ci/run runs the same two (the install there quiet)."""
+    text = (ROOT / "README.md").read_text()
+    title, rest = text.split("\n", 1)
+    assert title == "# gaitopt"
+    assert rest.lstrip("\n").startswith("```sh\n"), "the README's first lines after its title are its commands"
+    block = rest.lstrip("\n")[len("```sh\n"):].split("```", 1)[0]
+    setup, tests = block.strip().splitlines()
+    assert setup.endswith(".venv/bin/gaitopt solve problems/hexapod_tripod.toml") and "pip install -e '.[test]'" in setup
+    assert tests == ".venv/bin/python -m pytest -n 2 --dist loadgroup --slow"
+    ci = [line for line in (ROOT / ".ci" / "run").read_text().splitlines() if line and not line.startswith("#")]
+    assert setup.replace("pip install -e", "pip install -q -e") in ci
+    assert ci[-1] == tests
+
+
 def test_problem_file_reference_lists_every_key_with_its_default():
     rows = _rows((DOCS / "problem-files.md").read_text())
     for table, keys in TABLES.items():
