@@ -66,3 +66,23 @@ def _worst_errors(request):
             fh.write(json.dumps({"module": request.module.__name__, "worst": dict(ref.WORST)}) + "\n")
     if ref is not None:
         ref.WORST.clear()
+
+
+@pytest.fixture(scope="session")
+def solved():
+    """``solved(problem_file, *overrides) -> Solution``: the solve of a problem file with ``--set`` overrides,
+    done once per worker and shared by every test that asks for the same one (tests that share a solve put
+    themselves in one ``xdist_group``, so that it is done once in the whole run). A Result is read-only; a test
+    that wants another plan builds it (``dataclasses.replace``) instead of changing a shared one."""
+    from gaitopt.optimize.problem import load_problem
+    from gaitopt.optimize.solver import solve
+
+    done = {}
+
+    def get(path, *overrides):
+        key = (str(Path(path).resolve()), tuple(overrides))
+        if key not in done:
+            done[key] = solve(load_problem(path, list(overrides)))
+        return done[key]
+
+    return get

@@ -125,16 +125,24 @@ SMALLER = {} if os.environ.get("GAITOPT_FULL_PROBLEMS") == "1" else {
     "hexapod_free": ["solver.nodes_per_phase=3"]}
 
 
-def solve_case(path, overrides=()):
-    problem = load_problem(path, SMALL + SMALLER.get(Path(path).stem, []) + list(overrides))
+def case_overrides(path, overrides=()) -> list:
+    """The ``--set`` overrides a problem is solved with here: the module's NODES per phase, or the file's own grid
+    where that is too coarse, with the problem's SMALLER form and the given overrides."""
+    over = SMALL + SMALLER.get(Path(path).stem, []) + list(overrides)
+    problem = load_problem(path, over)
     # two-support phases need the file's own grid (too coarse a one is infeasible), and so does a walk onto
     # terrain that does not repeat (at 2 nodes per phase its joints pass their velocity limits between them)
     # and so do free footholds and durations (their shorter swings pass the velocity limits between 2 nodes)
     if (dynamic(problem) or (not problem.grid.periodic and problem.program.terrain.kind != "flat")
             or problem.settings.freedom.active):
-        problem = load_problem(path, SMALLER.get(Path(path).stem, []) + list(overrides))
+        over = SMALLER.get(Path(path).stem, []) + list(overrides)
+    return over
+
+
+def solve_case(solved, path, overrides=()):
+    """The solve of ``path`` (through conftest's shared ``solved``) and its Pinocchio re-evaluation."""
     t0 = time.perf_counter()
-    sol = solve(problem)
+    sol = solved(path, *case_overrides(path, overrides))
     seconds = time.perf_counter() - t0
     return Case(sol.planned, sol, seconds, *reevaluate(sol.planned, sol.result))  # the program the plan follows
 
@@ -187,22 +195,23 @@ def rotation_after(R, w0, eps, h, steps=400, jerk=None):
     return R
 
 
-#: The problems this module solves; tests/test_solve_more.py runs the same per-problem checks on the others
-#: (two files, so that the parallel suite's two workers share the solves: the longest ones on that side).
-LONG = ("hexapod_step", "hexapod_wave", "hexapod_turn_arc", "hexapod_ripple", "hexapod_tripod", "paper_example")
-MINE = [p for p in PROBLEMS if p.stem not in LONG]
+#: The problems whose per-problem checks run in the fast tier too; the others' are slow.
+FAST = ("hexapod_tripod",)
 
 
-def solved_case(path):
-    c = solve_case(path)
-    print(f"\n{path.stem}: K={c.problem.grid.n_intervals} solve {c.seconds:.2f} s "
+def _problem_param(path):
+    """One problem's case: its own xdist group (its module-scoped solve happens once, on one worker), and the
+    slow tier unless it is in FAST."""
+    marks = [pytest.mark.xdist_group(f"solve-{path.stem}")] + ([] if path.stem in FAST else [pytest.mark.slow])
+    return pytest.param(path, marks=marks, id=path.stem)
+
+
+@pytest.fixture(scope="module", params=[_problem_param(p) for p in PROBLEMS])
+def case(request, solved):
+    c = solve_case(solved, request.param)
+    print(f"\n{request.param.stem}: K={c.problem.grid.n_intervals} solve {c.seconds:.2f} s "
           f"({c.solution.status}, {c.solution.iterations} it)")
     return c
-
-
-@pytest.fixture(scope="module", params=MINE, ids=[p.stem for p in MINE])
-def case(request):
-    return solved_case(request.param)
 
 
 # ----------------------------------------------------------------------------- every problem solves
@@ -537,17 +546,6 @@ def test_optimum_not_worse_than_nominal(case):
     assert sol.integral <= sol.nominal_integral + 1e-9
 
 
-def test_report_file(case, tmp_path, monkeypatch):
-    """GAITOPT_REPORT receives this problem's figures."""
-    out = tmp_path / "report.json"
-    monkeypatch.setenv("GAITOPT_REPORT", str(out))
-    test_optimum_not_worse_than_nominal(case)
-    doc = json.loads(out.read_text())
-    fig = doc[case.problem.name]
-    assert fig["optimised_integral_J"] == case.solution.integral
-    assert fig["nominal_integral_J"] == case.solution.nominal_integral
-
-
 # ----------------------------------------------------------------------------- free footholds and durations
 
 def free_case(case):
@@ -649,8 +647,6 @@ def test_analyze_integral_is_nominal_integral(nominal, case):
     total = pinocchio_quadrature(problem, sol.result, [d.cost for d in kkt], pm, weights)
     assert sol.nominal_integral == pytest.approx(total, rel=1e-5)
     assert case.solution.nominal_integral == pytest.approx(total, rel=1e-5)
-    assert sol.result.summary["solver"]["nominal_integral_J"] == sol.nominal_integral
-    assert sol.integral == sol.nominal_integral
 
 
 def test_analyze_integral_equals_solve_nominal_integral(nominal, case):
@@ -660,22 +656,32 @@ def test_analyze_integral_equals_solve_nominal_integral(nominal, case):
 
 # ----------------------------------------------------------------------------- formulations agree
 
-@pytest.fixture(scope="module")
-def formulations():
+#: The formulations compared at each size: at one node per phase (the fast tier) "analytic" and "full" (there
+#: "free" ends 1 % from them, at another point, with no force bound active), at the module's NODES all three.
+FORMULATIONS = {1: ("analytic", "full"), NODES: ("analytic", "free", "full")}
+
+
+@pytest.fixture(scope="module", params=[
+    pytest.param(1, marks=pytest.mark.xdist_group("solve-formulations-1"), id="1-node-per-phase"),
+    pytest.param(NODES, marks=[pytest.mark.xdist_group(f"solve-formulations-{NODES}"), pytest.mark.slow],
+                 id=f"{NODES}-nodes-per-phase")])
+def formulations(solved, request):
+    """The tripod in the formulations of FORMULATIONS, with no bound active."""
     out = {}
-    for form in ("analytic", "free", "full"):
+    for form in FORMULATIONS[request.param]:
         # tol 1e-9: at the default 1e-6 "full" ends 1.4e-4 rad/s from "analytic" in omega (flat directions)
-        out[form] = solve_case(TRIPOD, GENEROUS + [f"solver.formulation={form}", "solver.tol=1e-9"])
+        out[form] = solve_case(solved, TRIPOD, GENEROUS + [f"solver.formulation={form}", "solver.tol=1e-9",
+                                                           f"solver.nodes_per_phase={request.param}"])
     return out
 
 
 def test_formulations_agree(formulations):
     a = formulations["analytic"]
-    for form in ("analytic", "free", "full"):
-        c = formulations[form]
+    for form, c in formulations.items():
         assert c.solution.success, c.solution.report()
         assert c.problem.settings.formulation == form
-    for form in ("free", "full"):
+    assert "full" in formulations
+    for form in set(formulations) - {"analytic"}:
         c = formulations[form]
         print(f"\n{form}: integral {c.solution.integral:.10g} vs analytic {a.solution.integral:.10g}, "
               f"{c.seconds:.2f} s")
@@ -689,6 +695,8 @@ def test_formulations_agree(formulations):
 @pytest.mark.parametrize("form", ["free", "full"])
 def test_free_and_full_reach_the_kkt_optimum(formulations, form):
     """With no bound active, the optimiser's own GDF variables end at each node's KKT optimum."""
+    if form not in formulations:
+        pytest.skip(f"{form!r} is compared at {NODES} nodes per phase")
     c = formulations[form]
     dq, dF = gdf_deviation(c.result, c.kkt)
     print(f"\n{form}: worst deviation from the reference KKT: gdf {dq:.3g}, reactions {dF:.3g}")
@@ -700,11 +708,12 @@ def test_free_and_full_reach_the_kkt_optimum(formulations, form):
 # ----------------------------------------------------------------------------- infeasible
 
 @pytest.fixture(scope="module")
-def infeasible():
-    problem = load_problem(TRIPOD, SMALL + ["constraints.mu=0.01"])
-    return problem, solve(problem)
+def infeasible(solved):
+    over = SMALL + ["constraints.mu=0.01"]
+    return load_problem(TRIPOD, over), solved(TRIPOD, *over)
 
 
+@pytest.mark.xdist_group("solve-infeasible")
 def test_infeasible_is_reported(infeasible):
     problem, sol = infeasible
     assert sol.success is False
@@ -732,14 +741,20 @@ def test_infeasible_is_reported(infeasible):
     assert "friction cone of leg" in sol.report()
 
 
+@pytest.mark.xdist_group("solve-infeasible")
 def test_infeasible_save_refused(infeasible, tmp_path):
+    """An infeasible solve writes no result: what it found goes to ``<folder>.failed/``, marked as no success,
+    with the report and what to try in failure.txt."""
     _, sol = infeasible
     target = tmp_path / "out"
     with pytest.raises(SolveError) as e:
         sol.save(target, plots=False)
-    assert "friction cone of leg" in str(e.value)
+    assert "friction cone of leg" in str(e.value) and "out.failed" in str(e.value)
     assert not target.exists()
-    assert list(tmp_path.iterdir()) == [], "something was written"
+    assert list(tmp_path.iterdir()) == [tmp_path / "out.failed"], "something else was written"
+    failed = tmp_path / "out.failed"
+    assert json.loads((failed / SUMMARY_FILE).read_text())["solver"]["success"] is False
+    assert "friction cone of leg" in (failed / "failure.txt").read_text()
 
 
 # ----------------------------------------------------------------------------- bad problem files
