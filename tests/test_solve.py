@@ -58,6 +58,7 @@ class Case:
     feet: np.ndarray  # (K+1, N, 3) Pinocchio foot positions
     foot_vel: np.ndarray
     foot_acc: np.ndarray
+    path: Path = None  # the problem file
 
     @property
     def result(self):
@@ -144,7 +145,8 @@ def solve_case(solved, path, overrides=()):
     t0 = time.perf_counter()
     sol = solved(path, *case_overrides(path, overrides))
     seconds = time.perf_counter() - t0
-    return Case(sol.planned, sol, seconds, *reevaluate(sol.planned, sol.result))  # the program the plan follows
+    return Case(sol.planned, sol, seconds, *reevaluate(sol.planned, sol.result),  # the program the plan follows
+                path=Path(path))
 
 
 def gdf_deviation(result, kkt):
@@ -199,10 +201,12 @@ def rotation_after(R, w0, eps, h, steps=400, jerk=None):
 FAST = ("hexapod_tripod",)
 
 
-def _problem_param(path):
-    """One problem's case: its own xdist group (its module-scoped solve happens once, on one worker), and the
-    slow tier unless it is in FAST."""
-    marks = [pytest.mark.xdist_group(f"solve-{path.stem}")] + ([] if path.stem in FAST else [pytest.mark.slow])
+def _problem_param(path, fast=False):
+    """One problem as a fixture's parameter: in its own xdist group (its module-scoped solve happens once, on
+    one worker), and in the slow tier unless it is in FAST (or ``fast``)."""
+    marks = [pytest.mark.xdist_group(f"solve-{path.stem}")]
+    if not (fast or path.stem in FAST):
+        marks.append(pytest.mark.slow)
     return pytest.param(path, marks=marks, id=path.stem)
 
 
@@ -533,13 +537,9 @@ def test_optimum_not_worse_than_nominal(case):
     if target:
         Path(target).write_text(json.dumps(_REPORT, indent=2) + "\n")
     assert math.isfinite(sol.nominal_integral) and sol.nominal_integral > 0
-    if dynamic(case.problem):  # the nominal program (level body at constant speed) is not a plan here
-        nominal = analyze(case.problem)  # a level body at constant speed cannot meet the motion conditions
-        assert "violates" in nominal.status and not nominal.result.summary["solver"]["success"]
-        assert any(v["kind"] == "motion condition" and v["amount"] > 1e-3 for v in nominal.violations)
-        items = {i["name"]: i for i in nominal.result.summary["dense_check"]["items"]}
-        mc = items["motion condition"]  # and between the nodes, in physical units, against its allowance
-        assert not mc["holds"] and mc["value"] > mc["allowance"] > 0 and mc["unit"] in ("N", "N m")
+    if dynamic(case.problem):  # the nominal program is no plan (test_nominal_of_a_dynamic_gait_is_no_plan)
+        _, nominal, _ = nominal_of(case.path)
+        mc = {i["name"]: i for i in nominal.result.summary["dense_check"]["items"]}["motion condition"]
         solved = {i["name"]: i for i in sol.result.summary["dense_check"]["items"]}["motion condition"]
         assert solved["holds"] and solved["value"] < mc["value"]
         return
@@ -622,11 +622,24 @@ def test_sequence_walks_in_mujoco(case):
 
 # ----------------------------------------------------------------------------- analyze (nominal program)
 
-@pytest.fixture(scope="module")
-def nominal(case):
-    problem = case.solution.problem  # the problem as given (free footholds and durations at their nominal)
-    sol = analyze(problem)
-    return problem, sol, reevaluate(problem, sol.result)
+_NOMINALS: dict = {}
+
+
+def nominal_of(path):
+    """``(problem, analyze(problem), reevaluate(...))`` of a problem file as the module solves it (free footholds
+    and durations at their nominal), once per worker."""
+    path = Path(path)
+    if path not in _NOMINALS:
+        problem = load_problem(path, case_overrides(path))
+        sol = analyze(problem)
+        _NOMINALS[path] = (problem, sol, reevaluate(problem, sol.result))
+    return _NOMINALS[path]
+
+
+@pytest.fixture(scope="module", params=[_problem_param(p, fast=True) for p in PROBLEMS])
+def nominal(request):
+    """The nominal program of every problem (the fast tier: no solve), in the group of the problem's case."""
+    return nominal_of(request.param)
 
 
 def test_analyze_gdf_equal_pinocchio_kkt(nominal):
@@ -641,16 +654,28 @@ def test_analyze_gdf_equal_pinocchio_kkt(nominal):
     assert np.abs(feet - periodic_targets(grid, "foot_pos")).max() <= 1e-6
 
 
-def test_analyze_integral_is_nominal_integral(nominal, case):
-    problem, sol, (pm, weights, kkt, _, _, _) = nominal
+def test_nominal_of_a_dynamic_gait_is_no_plan(nominal):
+    """A level body at constant speed cannot meet the motion conditions of phases with at most two stance legs:
+    the nominal program of such a gait violates them at its nodes and between them, in physical units."""
+    problem, sol, _ = nominal
+    if not dynamic(problem):
+        pytest.skip("every phase has three or more stance legs")
+    assert "violates" in sol.status and not sol.result.summary["solver"]["success"]
+    assert any(v["kind"] == "motion condition" and v["amount"] > 1e-3 for v in sol.violations)
+    mc = {i["name"]: i for i in sol.result.summary["dense_check"]["items"]}["motion condition"]
+    assert not mc["holds"] and mc["value"] > mc["allowance"] > 0 and mc["unit"] in ("N", "N m")
+
+
+def test_analyze_integral_is_nominal_integral(case):
+    problem, sol, (pm, weights, kkt, _, _, _) = nominal_of(case.path)
     # the nominal integral (the NLP's quadrature) is the reference's, for analyze and solve alike
     total = pinocchio_quadrature(problem, sol.result, [d.cost for d in kkt], pm, weights)
     assert sol.nominal_integral == pytest.approx(total, rel=1e-5)
     assert case.solution.nominal_integral == pytest.approx(total, rel=1e-5)
 
 
-def test_analyze_integral_equals_solve_nominal_integral(nominal, case):
-    problem, sol, _ = nominal
+def test_analyze_integral_equals_solve_nominal_integral(case):
+    problem, sol, _ = nominal_of(case.path)
     assert sol.integral == pytest.approx(case.solution.nominal_integral, rel=1e-9)
 
 
