@@ -4,10 +4,11 @@ workers, and the shared solves.
 Tiers: a plain ``pytest`` runs the fast tier (the tests not marked ``slow``: a few minutes); ``pytest --slow``
 runs every test (what CI and the README's test command run). ``GAITOPT_SLOW=1`` does the same as ``--slow``.
 
-Workers (``-n 2``, ``--dist loadgroup`` from pyproject's addopts): tests marked ``xdist_group(name)`` run on
-one worker, so that what they share (a module-scoped solve) is computed once; every test of a module that
-solves in a module-scoped fixture is in one group (``pytestmark``), and the per-problem checks of
-tests/test_solve.py have one group per problem. Ungrouped tests are spread one by one.
+Workers (``-n 2``, ``--dist loadgroup`` from pyproject's addopts): the tests of one ``xdist_group`` run on one
+worker, so that what they share (a module-scoped fixture, a solve) is computed once. A test without a group of
+its own is in its module's (as ``--dist loadfile`` would run it); the per-problem checks of
+tests/test_solve.py have one group per problem, and the modules that share test_solve.py's tripod solve
+(``solved``) are in that problem's group.
 
 Environment: the tests run with ``MPLBACKEND=Agg``, their own cache of compiled units (one folder for the whole
 run, shared by the xdist workers: ``GAITOPT_CACHE``, unless set) and ``GAITOPT_COMPILE=off`` unless set (every
@@ -44,6 +45,9 @@ def pytest_addoption(parser):
 
 
 def pytest_collection_modifyitems(config, items):
+    for item in items:  # a test of no group of its own is in its module's: its module-scoped fixtures run once
+        if item.get_closest_marker("xdist_group") is None:
+            item.add_marker(pytest.mark.xdist_group(item.module.__name__))
     if config.getoption("--slow") or os.environ.get("GAITOPT_SLOW") == "1":
         return
     skip = pytest.mark.skip(reason="slow tier: run with --slow (or GAITOPT_SLOW=1)")

@@ -23,12 +23,13 @@ from gaitopt.results.result import load_result
 ROOT = Path(__file__).resolve().parents[1]
 TRIPOD = ROOT / "problems" / "hexapod_tripod.toml"
 SMALL = ["solver.nodes_per_phase=2"]
+#: the tripod's solve is test_solve.py's (conftest's shared ``solved``): one worker does both
+pytestmark = pytest.mark.xdist_group("solve-hexapod_tripod")
 
 
 @pytest.fixture(scope="module")
-def tripod():
-    problem = load_problem(TRIPOD, SMALL)
-    return problem, solve(problem)
+def tripod(solved):
+    return load_problem(TRIPOD, SMALL), solved(TRIPOD, *SMALL)
 
 
 @pytest.fixture(scope="module")
@@ -150,7 +151,7 @@ def test_dense_check_finds_an_injected_violation(tripod):
     assert 0.015 < item.excess < 0.031
 
 
-@pytest.mark.parametrize("factor", [1e6, 1e-6])
+@pytest.mark.parametrize("factor", [1e6, pytest.param(1e-6, marks=pytest.mark.slow)])
 def test_the_optimum_does_not_depend_on_the_scale_of_the_weights(tripod, factor):
     problem, sol = tripod
     k = 1.0 / 36.0  # the tripod's "effort" weights: every effort limit is 6 N m

@@ -118,7 +118,10 @@ def test_your_own_robot_walkthrough_runs(tmp_path):
     assert (tmp_path / "results" / "go1_crawl_nominal" / "summary.json").is_file()
     lines = (tmp_path / "go1_plan.csv").read_text().splitlines()
     assert lines[0].startswith("time,phase,stance_FR,stance_FL,stance_RR,stance_RL,")
-    assert len(lines) == 1 + 1001  # 2 s at 500 Hz, both ends
+    import gaitopt
+
+    nodes = gaitopt.load_result(res).n_nodes  # on the 500 Hz grid, each but the first twice (its left limit first)
+    assert len(lines) == 1 + 1001 + nodes - 1  # 2 s at 500 Hz, both ends
     assert (tmp_path / "go1_gaitopt.urdf").read_text().lstrip().startswith("<")
     out = subprocess.run([sys.executable, "-c", python[0]], cwd=tmp_path, env=_env(), capture_output=True,
                          text=True, timeout=300)

@@ -432,7 +432,7 @@ def test_broken_lines_at_repeated_times():
     assert plots.broken(t[[0, 3]], y[[0, 3]])[1].tolist() == [1.0, 8.0]
 
 
-@pytest.mark.parametrize("fmt", ["png", "svg", "pdf"])
+@pytest.mark.parametrize("fmt", ["png", pytest.param("svg", marks=pytest.mark.slow), pytest.param("pdf", marks=pytest.mark.slow)])
 def test_save_all_formats(result, tmp_path, fmt):
     paths = plots.save_all(result, tmp_path / fmt, fmt=fmt, dpi=80)
     assert [p.name for p in paths] == [f"{n}.{fmt}" for n in PNGS]
@@ -474,7 +474,9 @@ def test_gif_points_the_way_it_travels(tmp_path):
     assert legend > 0 and moving > 2 * legend  # the arrow drawn, beside its legend entry; on the spot the entry only
 
 
-@pytest.mark.parametrize("machine", [machines.hexapod, lambda: machines.cartesian_hexapod(up="y")])
+@pytest.mark.parametrize("machine", [pytest.param(machines.hexapod, id="hexapod"),
+                                     pytest.param(lambda: machines.cartesian_hexapod(up="y"), id="y-up",
+                                                  marks=pytest.mark.slow)])
 def test_gif(tmp_path, machine):
     r = make_result(machine(), K=31, duration=3.0)
     path = stick_figure_gif(r, tmp_path / "walk.gif", fps=10)

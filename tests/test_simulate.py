@@ -24,16 +24,16 @@ from gaitopt.simulate.replay import PLOT_FILE, REPORT_FILE, replay
 from gaitopt.simulate.table import PlanTable, quintic
 
 ROOT = Path(__file__).resolve().parents[1]
+#: the tripod's solve is test_solve.py's (conftest's shared ``solved``): one worker does both
+pytestmark = pytest.mark.xdist_group("solve-hexapod_tripod")
 
 
 @pytest.fixture(scope="module")
-def tripod(tmp_path_factory):
+def tripod(tmp_path_factory, solved):
     """The main job solved at two nodes per phase, saved and read back: (result, directory)."""
-    from gaitopt.optimize.problem import load_problem
-    from gaitopt.optimize.solver import solve
     from gaitopt.results.result import load_result
 
-    sol = solve(load_problem(ROOT / "problems" / "hexapod_tripod.toml", ["solver.nodes_per_phase=2"]))
+    sol = solved(ROOT / "problems" / "hexapod_tripod.toml", "solver.nodes_per_phase=2")
     directory = sol.result.save(tmp_path_factory.mktemp("sim") / "tripod", plots=False)
     return load_result(directory), directory
 
@@ -211,12 +211,10 @@ def test_cli_simulate_needs_a_plan_record(capsys, tmp_path):
     assert code == 2 and len(err.strip().splitlines()) == 1 and "plan record" in err
 
 
-def test_y_up_prismatic_machine_walks(tmp_path):
+@pytest.mark.slow
+def test_y_up_prismatic_machine_walks(tmp_path, solved):
     """The paper's Cartesian machine (prismatic joints, gravity along -Y) replayed over one cycle."""
-    from gaitopt.optimize.problem import load_problem
-    from gaitopt.optimize.solver import solve
-
-    res = solve(load_problem(ROOT / "problems" / "paper_example.toml", ["solver.nodes_per_phase=2"])).result
+    res = solved(ROOT / "problems" / "paper_example.toml", "solver.nodes_per_phase=2").result
     assert not np.all(res.machine.revolute_mask)
     s = build_model(res.machine, res.summary["plan"]["mu"])
     assert checks.inverse_dynamics_errors(s, res).max() < 1e-9

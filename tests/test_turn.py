@@ -259,11 +259,11 @@ def test_problem_files_are_the_documented_turns():
 # ----------------------------------------------------------------------------- solves
 
 @pytest.fixture(scope="module")
-def arc():
-    problem = load_problem(ARC, SMALL)
-    return problem, solve(problem)
+def arc(solved):
+    return load_problem(ARC, SMALL), solved(ARC, *SMALL)  # test_solve.py's case of the arc, shared in its group
 
 
+@pytest.mark.xdist_group("solve-hexapod_turn_arc")
 def test_turning_arc_solves_periodic_up_to_the_turn(arc):
     problem, sol = arc
     assert sol.success, sol.report()
@@ -289,12 +289,13 @@ def test_turning_arc_solves_periodic_up_to_the_turn(arc):
     assert sol.integral < sol.nominal_integral
 
 
+@pytest.mark.xdist_group("solve-hexapod_turn_arc")
 def test_turning_plan_between_the_nodes(arc, tmp_path):
     """The dense evaluation from the stored record: its last row is the next cycle's start, turned."""
     from gaitopt.results.result import load_result
 
     problem, sol = arc
-    sol.save(tmp_path / "arc")
+    sol.save(tmp_path / "arc", plots=False)
     res = load_result(tmp_path / "arc")
     d = res.dense(4)
     Rg = Rz(0.2 * problem.program.duration)
@@ -315,6 +316,7 @@ def test_heading_cost_follows_the_turn():
     assert dev.max() <= 0.01, dev.max()
 
 
+@pytest.mark.slow
 def test_yaw_rate_is_a_parameter_of_the_built_nlp():
     """Two turns share one NLP (the sweeps reuse it): solved on the other's solver they agree with their own."""
     a = load_problem(IN_PLACE, SMALL)
@@ -327,12 +329,14 @@ def test_yaw_rate_is_a_parameter_of_the_built_nlp():
     assert np.abs(shared.result.base_rpy - own.result.base_rpy).max() <= 1e-5
 
 
-def test_turn_on_the_spot_replays_in_mujoco():
+@pytest.mark.slow
+@pytest.mark.xdist_group("solve-hexapod_turn_in_place")  # the solve is test_solve.py's case of the turn
+def test_turn_on_the_spot_replays_in_mujoco(solved):
     pytest.importorskip("mujoco")
     from gaitopt.simulate.replay import replay
 
     problem = load_problem(IN_PLACE, SMALL)
-    sol = solve(problem)
+    sol = solved(IN_PLACE, *SMALL)
     assert sol.success, sol.report()
     rep = replay(sol.result, 2)
     r = rep.report
