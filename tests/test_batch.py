@@ -91,7 +91,7 @@ def triple_mask(m, legs):
 
 # -- the batch equals the per-state distribution ------------------------------------------------------------
 @pytest.mark.parametrize("check", [True, False])
-@pytest.mark.parametrize("name", ["hexapod", "a1"])
+@pytest.mark.parametrize("name", ["hexapod", pytest.param("a1", marks=pytest.mark.slow)])
 def test_vm_one_stance(name, check):
     m = machine(name)
     tri = triple_mask(m, [0, 2, 4] if m.n_legs == 6 else [0, 1, 3])
@@ -106,7 +106,7 @@ def test_vm_one_stance(name, check):
     assert_per_state(m, b, states, np.tile(tri, (len(states), 1)), "paper")
 
 
-@pytest.mark.parametrize("name", ["hexapod", "a1"])
+@pytest.mark.parametrize("name", ["hexapod", pytest.param("a1", marks=pytest.mark.slow)])
 def test_vm_mixed_stance_sets(name):
     """A different stance set per state: the states are grouped (and put back in order) correctly."""
     m = machine(name)
@@ -196,6 +196,7 @@ def test_threads_share_a_distributor():
 
 
 @compiled
+@pytest.mark.slow
 def test_compiled_c_hexapod(tmp_path, monkeypatch):
     """The "c" backend on the hexapod: a tripod near one pose (few bases to compile), more than one chunk."""
     monkeypatch.setenv("GAITOPT_CACHE", str(tmp_path))

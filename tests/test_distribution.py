@@ -388,7 +388,7 @@ def _well_spread_states(m, pm, rng, n_states, stance_fn, **kw):
     return states, np.array(stances)
 
 
-@pytest.mark.parametrize("name", ["hexapod", "a1"])
+@pytest.mark.parametrize("name", ["hexapod", pytest.param("a1", marks=pytest.mark.slow)])
 def test_batch_vm(name):
     m, pm = build(name)
     n = m.n_legs
@@ -409,6 +409,7 @@ def test_batch_vm(name):
 
 
 @compiled
+@pytest.mark.slow
 def test_batch_compiled_c(tmp_path, monkeypatch):
     """The "c" backend (generated C compiled by gcc) on one quadruped; states near one pose so that
     few three-support bases (few compilations) are needed."""

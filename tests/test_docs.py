@@ -99,6 +99,7 @@ def _blocks(path, lang):
     return re.findall(rf"```{lang}\n(.*?)```", path.read_text(), flags=re.S)
 
 
+@pytest.mark.slow
 def test_your_own_robot_walkthrough_runs(tmp_path):
     """Every ```sh block of docs/your-own-robot.md, in order, in an empty folder; then the Python block."""
     doc = DOCS / "your-own-robot.md"
@@ -139,6 +140,7 @@ def test_examples_are_the_three_documented():
                                                              "sweep_custom_plot.py"]
 
 
+@pytest.mark.slow
 def test_example_sweep_with_custom_plot(tmp_path):
     out = _example("sweep_custom_plot.py", "--speeds", "0.08", "0.1", "--out", "sw", cwd=tmp_path)
     assert out.returncode == 0, out.stderr
@@ -148,6 +150,7 @@ def test_example_sweep_with_custom_plot(tmp_path):
     assert (tmp_path / "sw" / "speed_tradeoff.png").stat().st_size > 10_000
 
 
+@pytest.mark.slow
 def test_example_custom_gait_table(tmp_path):
     out = _example("custom_gait_table.py", "--out", "custom", cwd=tmp_path)
     assert out.returncode == 0, out.stderr

@@ -217,6 +217,7 @@ def test_rigid_motion_of_the_scene(name):
 
 
 @pytest.mark.compiled
+@pytest.mark.slow
 def test_compiled_backend_few_legs(tmp_path, monkeypatch):
     monkeypatch.setenv("GAITOPT_CACHE", str(tmp_path))
     m, pm = build("a1")

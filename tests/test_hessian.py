@@ -51,7 +51,8 @@ def _point(nlp, x, rng):
     return np.clip(y, nlp.lbx + 1e-6, nlp.ubx - 1e-6)
 
 
-@pytest.mark.parametrize("file", ["hexapod_tripod.toml", "quadruped_trot.toml", "hexapod_ripple.toml"])
+@pytest.mark.parametrize("file", ["hexapod_tripod.toml", "quadruped_trot.toml",
+                                  pytest.param("hexapod_ripple.toml", marks=pytest.mark.slow)])
 def test_assembled_derivatives_agree_with_finite_differences(file):
     """The gradient, the constraint Jacobian and the exact Hessian of the Lagrangian that IPOPT is handed,
     assembled from the units' own, against central differences of the assembled values and gradients."""

@@ -30,7 +30,7 @@ def run(argv, cwd, **kw):
 
 
 @pytest.fixture(scope="module")
-def solved(tmp_path_factory):
+def job(tmp_path_factory):
     """The main job (with a --set of the file's own value), solved twice from a fresh folder, stderr a pipe."""
     cwd = tmp_path_factory.mktemp("job")
     first = run(["solve", PROBLEMS / "hexapod_tripod.toml", *SMALL], cwd)
@@ -46,8 +46,9 @@ def solved(tmp_path_factory):
 
 # ------------------------------------------------------------------------------ result folder
 
-def test_overrides_get_their_own_folder_named_in_the_output(solved, tmp_path):
-    cwd, folders, first, _, _ = solved
+@pytest.mark.slow  # the main job's solves (the module's fixture)
+def test_overrides_get_their_own_folder_named_in_the_output(job, tmp_path):
+    cwd, folders, first, _, _ = job
     assert [p.name for p in folders] == ["hexapod_tripod-" + folders[0].name.split("-")[1]]
     assert len(folders[0].name.split("-")[1]) == 6
     assert f"result written to {folders[0]}" in first.stdout
@@ -58,8 +59,9 @@ def test_overrides_get_their_own_folder_named_in_the_output(solved, tmp_path):
     assert len({n.split("-")[1].split("_")[0] for n in names}) == 2
 
 
-def test_rerun_reproduces_every_committed_file_byte_for_byte(solved):
-    _, folders, _, _, snapshot = solved
+@pytest.mark.slow  # the main job's solves (the module's fixture)
+def test_rerun_reproduces_every_committed_file_byte_for_byte(job):
+    _, folders, _, _, snapshot = job
     now = {p.name: p.read_bytes() for p in folders[0].iterdir()}
     assert set(now) == set(snapshot) >= {"summary.json", "trajectory.csv", "report.html", "animation.gif",
                                          "timing.json", "force_profiles.png"}
@@ -79,8 +81,9 @@ def test_timing_file_is_not_committed():
     assert out.returncode == 0 and "timing.json" in out.stdout
 
 
-def test_progress_lines_without_a_terminal(solved):
-    _, _, first, _, _ = solved
+@pytest.mark.slow  # the main job's solves (the module's fixture)
+def test_progress_lines_without_a_terminal(job):
+    _, _, first, _, _ = job
     lines = first.stderr.strip().splitlines()
     assert lines[0] == "gaitopt: building the NLP of hexapod_tripod ..."
     iters = [ln for ln in lines if ": iteration " in ln]
@@ -90,8 +93,9 @@ def test_progress_lines_without_a_terminal(solved):
     assert "\x1b[" not in first.stderr  # plain text, no terminal escapes
 
 
-def test_summary_holds_nominal_profile_and_bounds(solved):
-    _, folders, _, _, _ = solved
+@pytest.mark.slow  # the main job's solves (the module's fixture)
+def test_summary_holds_nominal_profile_and_bounds(job):
+    _, folders, _, _, _ = job
     res = gaitopt.load_result(folders[0])
     nominal = res.summary["nominal"]
     assert len(nominal["cost_density"]) == res.n_nodes
@@ -111,14 +115,16 @@ def test_summary_holds_nominal_profile_and_bounds(solved):
     assert hi - lo == pytest.approx(0.04)
 
 
-def test_animation_size_and_frames(solved):
-    _, folders, _, _, _ = solved
+@pytest.mark.slow  # the main job's solves (the module's fixture)
+def test_animation_size_and_frames(job):
+    _, folders, _, _, _ = job
     with Image.open(folders[0] / "animation.gif") as im:
         assert im.size == (480, 288) and im.n_frames == 7  # 1 s at 6 frames/s, both ends
 
 
-def test_plot_command_formats_and_options(solved, tmp_path):
-    _, folders, _, _, _ = solved
+@pytest.mark.slow  # the main job's solves (the module's fixture)
+def test_plot_command_formats_and_options(job, tmp_path):
+    _, folders, _, _, _ = job
     copy = tmp_path / "copy"
     shutil.copytree(folders[0], copy)
     out = run(["plot", copy, "--format", "svg", "--no-animation"], tmp_path)
@@ -137,10 +143,31 @@ def test_plot_command_formats_and_options(solved, tmp_path):
     assert bad.returncode == 2 and "invalid choice" in bad.stderr
 
 
+def test_solve_command_writes_the_whole_folder(tmp_path):
+    """The main job's command at one node per phase (what the slow tier checks on the job above, in the fast
+    tier): the result folder with its data, plots, animation and report.html, the nominal program beside it in
+    the summary, and the result named on stdout."""
+    out = run(["solve", PROBLEMS / "hexapod_tripod.toml", "--set", "solver.nodes_per_phase=1", "--fps", "2",
+               "--width", "240", "--dpi", "40", "--out", tmp_path / "r"], tmp_path)
+    assert out.returncode == 0, out.stderr
+    assert f"result written to {tmp_path / 'r'}" in out.stdout
+    names = {p.name for p in (tmp_path / "r").iterdir()}
+    assert names >= {"trajectory.csv", "summary.json", "timing.json", "animation.gif", "report.html",
+                     "force_profiles.png", "torque_speed.png"}
+    res = gaitopt.load_result(tmp_path / "r")
+    assert res.n_nodes == 3 and res.summary["solver"]["success"]
+    assert len(res.summary["nominal"]["cost_density"]) == res.n_nodes
+    with Image.open(tmp_path / "r" / "animation.gif") as im:
+        assert im.size == (240, 144) and im.n_frames == 3  # 1 s at 2 frames/s, both ends
+    text = (tmp_path / "r" / "report.html").read_text()
+    assert text.count("data:image/png;base64,") == 6 and text.count("data:image/gif;base64,") == 1
+
+
 # ------------------------------------------------------------------------------ report.html in a browser
 
-def test_report_is_self_contained(solved):
-    _, folders, _, _, _ = solved
+@pytest.mark.slow  # the main job's solves (the module's fixture)
+def test_report_is_self_contained(job):
+    _, folders, _, _, _ = job
     text = (folders[0] / "report.html").read_text()
     assert text.count("data:image/png;base64,") == 6 and text.count("data:image/gif;base64,") == 1
     assert "hexapod_tripod" in text and "Solve_Succeeded" in text
@@ -159,9 +186,10 @@ def _chromium(*args, cwd):
     return subprocess.run(cmd, cwd=cwd, capture_output=True, text=True, timeout=120)
 
 
+@pytest.mark.slow  # the main job's solves (the module's fixture)
 @pytest.mark.skipif(CHROMIUM is None, reason="chromium is not installed")
-def test_report_renders_in_headless_chromium(solved, tmp_path):
-    _, folders, _, _, _ = solved
+def test_report_renders_in_headless_chromium(job, tmp_path):
+    _, folders, _, _, _ = job
     page = folders[0] / "report.html"
     shot = tmp_path / "report.png"
     out = _chromium(f"--screenshot={shot}", "--window-size=1200,2000", page.as_uri(), cwd=tmp_path)
@@ -238,8 +266,9 @@ def test_unreachable_speed_blames_the_key_the_user_set(capsys):
 
 # ------------------------------------------------------------------------------ export
 
-def test_export_at_controller_rate(solved, tmp_path):
-    _, folders, _, _, _ = solved
+@pytest.mark.slow  # the main job's solves (the module's fixture)
+def test_export_at_controller_rate(job, tmp_path):
+    _, folders, _, _, _ = job
     res = gaitopt.load_result(folders[0])
     out = run(["export", folders[0], "--rate", "250", "-o", tmp_path / "plan.csv"], tmp_path)
     assert out.returncode == 0, out.stderr
@@ -282,13 +311,14 @@ def test_export_at_controller_rate(solved, tmp_path):
     shutil.rmtree(beside)
 
 
+@pytest.mark.slow  # the main job's solves (the module's fixture)
 @pytest.mark.parametrize("argv, words", [
     (["--rate", "0"], "rate must be a finite number"),
     (["--rate", "nan"], "rate must be a finite number"),
     (["--rate", "1e9"], "more than"),
     (["--rate", "10", "-o", "/nonexistent/dir/x.csv"], "cannot write"),
 ])
-def test_export_bad_input_one_line(solved, tmp_path, argv, words):
-    _, folders, _, _, _ = solved
+def test_export_bad_input_one_line(job, tmp_path, argv, words):
+    _, folders, _, _, _ = job
     out = run(["export", folders[0], *argv], tmp_path)
     assert out.returncode == 2 and len(out.stderr.strip().splitlines()) == 1 and words in out.stderr

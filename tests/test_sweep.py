@@ -86,6 +86,7 @@ def test_public_name_is_the_function():
 
 # --------------------------------------------------------------------------- pool, Dask, files
 
+@pytest.mark.slow
 def test_pool_sweep_writes_loadable_points(pool_sweep):
     d = pool_sweep.directory
     assert_complete_once(d, 3)
@@ -110,6 +111,7 @@ def test_pool_sweep_writes_loadable_points(pool_sweep):
     assert not (d / ".sweep.lock").exists()
 
 
+@pytest.mark.slow
 def test_dask_cluster_gives_the_same_summary(pool_sweep, problem, tmp_path):
     distributed = pytest.importorskip("distributed")
     with distributed.LocalCluster(n_workers=2, processes=True, threads_per_worker=1, dashboard_address=None) as c, \
@@ -121,6 +123,7 @@ def test_dask_cluster_gives_the_same_summary(pool_sweep, problem, tmp_path):
         assert math.isclose(a["integral_J"], b["integral_J"], rel_tol=1e-9)
 
 
+@pytest.mark.slow
 def test_summary_rebuilt_from_folders_is_identical(pool_sweep):
     path = pool_sweep.directory / "summary.csv"
     original = path.read_bytes()
@@ -129,6 +132,7 @@ def test_summary_rebuilt_from_folders_is_identical(pool_sweep):
     assert path.read_bytes() == original and len(rows) == 3
 
 
+@pytest.mark.slow
 def test_rerun_skips_done_points_and_refuses_another_grid(pool_sweep, problem, capsys):
     d = pool_sweep.directory
     code = cli.main(["sweep", str(PROBLEM), "--set", FAST[0], "--vary", "gait.speed=0.05,0.1,0.15", "--out", str(d),
@@ -147,6 +151,7 @@ def test_rerun_skips_done_points_and_refuses_another_grid(pool_sweep, problem, c
 GRID3 = {"gait.speed": [0.05, 0.1, 0.15]}
 
 
+@pytest.mark.slow
 def test_interrupt_from_progress_then_resume(problem, tmp_path):
     grid, d = GRID3, tmp_path / "interrupted"
 
@@ -165,6 +170,7 @@ def test_interrupt_from_progress_then_resume(problem, tmp_path):
     assert_complete_once(d, 3)
 
 
+@pytest.mark.slow
 def test_killed_worker_then_resume(problem, tmp_path):
     grid, d = GRID3, tmp_path / "killed_worker"
     pool = cf.ProcessPoolExecutor(2, mp_context=mp.get_context("spawn"))
@@ -188,6 +194,7 @@ def test_killed_worker_then_resume(problem, tmp_path):
     assert_complete_once(d, 3)
 
 
+@pytest.mark.slow
 def test_killed_process_then_resume(problem, tmp_path):
     d = tmp_path / "killed_process"
     code = ("from gaitopt.sweeps.engine import sweep\n"
@@ -211,6 +218,7 @@ def test_killed_process_then_resume(problem, tmp_path):
 
 # --------------------------------------------------------------------------- reuse, warm start, failures
 
+@pytest.mark.slow
 def test_one_worker_builds_the_nlp_once(problem, tmp_path, monkeypatch):
     from gaitopt.optimize import solver as solver_module
 
@@ -315,6 +323,7 @@ def test_bad_vary_is_one_line_and_exit_2(args, words, tmp_path, capsys):
     assert not (tmp_path / "never").exists()
 
 
+@pytest.mark.slow
 def test_plots_of_every_grid_shape(tmp_path):
     from gaitopt.sweeps.plots import figures
 
