@@ -1,24 +1,42 @@
-"""What every test shares: the environment of a test run, the tiers, and the shared checks.
+"""What every test shares: the environment of a test run, the tiers, the grouping of tests on the parallel
+workers, and the shared solves.
 
-Tiers: a plain ``pytest`` runs the fast tier (the tests not marked ``slow``: minutes); ``pytest --slow``
+Tiers: a plain ``pytest`` runs the fast tier (the tests not marked ``slow``: a few minutes); ``pytest --slow``
 runs every test (what CI and the README's test command run). ``GAITOPT_SLOW=1`` does the same as ``--slow``.
+
+Workers (``-n 2``, ``--dist loadgroup`` from pyproject's addopts): the tests of one ``xdist_group`` run on one
+worker, so that what they share (a module-scoped fixture, a solve) is computed once. A test without a group of
+its own is in its module's (as ``--dist loadfile`` would run it); the per-problem checks of
+tests/test_solve.py have one group per problem, and the modules that share test_solve.py's tripod solve
+(``solved``) are in that problem's group.
 
 Environment: the tests run with ``MPLBACKEND=Agg``, their own cache of compiled units (one folder for the whole
 run, shared by the xdist workers: ``GAITOPT_CACHE``, unless set) and ``GAITOPT_COMPILE=off`` unless set (every
 unit interpreted, so no test waits for or competes with a compiler; the tests of the cache choose their own
-policy).
+policy). The checkout's ``src`` comes first on ``sys.path`` (pyproject's ``pythonpath``) and on the
+``PYTHONPATH`` of every subprocess a test starts, whatever gaitopt the environment has installed.
+
+``GAITOPT_TEST_ERRORS=path`` appends the worst relative error of every named :func:`reference.check` of a
+module to ``path`` (one JSON line a module).
 """
 from __future__ import annotations
 
+import json
 import os
+import sys
 import tempfile
 from pathlib import Path
 
 import pytest
 
+ROOT = Path(__file__).resolve().parents[1]
+SRC = ROOT / "src"
+
 os.environ.setdefault("MPLBACKEND", "Agg")
 os.environ.setdefault("GAITOPT_COMPILE", "off")
 os.environ.setdefault("GAITOPT_CACHE", str(Path(tempfile.gettempdir()) / f"gaitopt-test-cache-{os.getuid()}"))
+os.environ["PYTHONPATH"] = os.pathsep.join([str(SRC)] + [p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep)
+                                                         if p and Path(p).resolve() != SRC])
 
 
 def pytest_addoption(parser):
@@ -27,9 +45,48 @@ def pytest_addoption(parser):
 
 
 def pytest_collection_modifyitems(config, items):
+    for item in items:  # a test of no group of its own is in its module's: its module-scoped fixtures run once
+        if item.get_closest_marker("xdist_group") is None:
+            item.add_marker(pytest.mark.xdist_group(item.module.__name__))
     if config.getoption("--slow") or os.environ.get("GAITOPT_SLOW") == "1":
         return
     skip = pytest.mark.skip(reason="slow tier: run with --slow (or GAITOPT_SLOW=1)")
     for item in items:
         if "slow" in item.keywords:
             item.add_marker(skip)
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _worst_errors(request):
+    """The module's worst errors of :func:`reference.check` to ``GAITOPT_TEST_ERRORS`` (JSON lines)."""
+    ref = sys.modules.get("reference")
+    if ref is not None:
+        ref.WORST.clear()
+    yield
+    ref = sys.modules.get("reference")
+    path = os.environ.get("GAITOPT_TEST_ERRORS")
+    if ref is not None and ref.WORST and path:
+        with open(path, "a") as fh:
+            fh.write(json.dumps({"module": request.module.__name__, "worst": dict(ref.WORST)}) + "\n")
+    if ref is not None:
+        ref.WORST.clear()
+
+
+@pytest.fixture(scope="session")
+def solved():
+    """``solved(problem_file, *overrides) -> Solution``: the solve of a problem file with ``--set`` overrides,
+    done once per worker and shared by every test that asks for the same one (tests that share a solve put
+    themselves in one ``xdist_group``, so that it is done once in the whole run). A Result is read-only; a test
+    that wants another plan builds it (``dataclasses.replace``) instead of changing a shared one."""
+    from gaitopt.optimize.problem import load_problem
+    from gaitopt.optimize.solver import solve
+
+    done = {}
+
+    def get(path, *overrides):
+        key = (str(Path(path).resolve()), tuple(overrides))
+        if key not in done:
+            done[key] = solve(load_problem(path, list(overrides)))
+        return done[key]
+
+    return get

@@ -10,25 +10,22 @@
 """
 from __future__ import annotations
 
-import sys
 import threading
 import warnings
-from pathlib import Path
 
 import casadi as ca
 import numpy as np
 import pytest
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-import reference as ref  # noqa: E402
+import reference as ref
 from gaitopt.mechanics import pointwise as api
-from gaitopt.machine import generators as machines  # noqa: E402
-from gaitopt.mechanics.records import CHUNK, chunk_sizes, collinear_feet, singular_legs  # noqa: E402
-from gaitopt.errors import (GaitoptError, MotionConditionError, NoSupportBasisError, SingularLegError,  # noqa: E402
+from gaitopt.machine import generators as machines
+from gaitopt.mechanics.records import CHUNK, chunk_sizes, collinear_feet, singular_legs
+from gaitopt.errors import (GaitoptError, MotionConditionError, NoSupportBasisError, SingularLegError,
                             StanceError)
-from gaitopt.machine.urdf import load_urdf  # noqa: E402
-from gaitopt.mechanics.state import State, stack_states  # noqa: E402
+from gaitopt.machine.urdf import load_urdf
+from gaitopt.mechanics.state import State, stack_states
 
 with warnings.catch_warnings():
     warnings.simplefilter("ignore", pytest.PytestUnknownMarkWarning)
@@ -94,7 +91,7 @@ def triple_mask(m, legs):
 
 # -- the batch equals the per-state distribution ------------------------------------------------------------
 @pytest.mark.parametrize("check", [True, False])
-@pytest.mark.parametrize("name", ["hexapod", "a1"])
+@pytest.mark.parametrize("name", ["hexapod", pytest.param("a1", marks=pytest.mark.slow)])
 def test_vm_one_stance(name, check):
     m = machine(name)
     tri = triple_mask(m, [0, 2, 4] if m.n_legs == 6 else [0, 1, 3])
@@ -109,7 +106,7 @@ def test_vm_one_stance(name, check):
     assert_per_state(m, b, states, np.tile(tri, (len(states), 1)), "paper")
 
 
-@pytest.mark.parametrize("name", ["hexapod", "a1"])
+@pytest.mark.parametrize("name", ["hexapod", pytest.param("a1", marks=pytest.mark.slow)])
 def test_vm_mixed_stance_sets(name):
     """A different stance set per state: the states are grouped (and put back in order) correctly."""
     m = machine(name)
@@ -199,6 +196,7 @@ def test_threads_share_a_distributor():
 
 
 @compiled
+@pytest.mark.slow
 def test_compiled_c_hexapod(tmp_path, monkeypatch):
     """The "c" backend on the hexapod: a tripod near one pose (few bases to compile), more than one chunk."""
     monkeypatch.setenv("GAITOPT_CACHE", str(tmp_path))

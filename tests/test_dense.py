@@ -4,33 +4,32 @@ refinement, scale invariance, and ``gaitopt verify``.
 from __future__ import annotations
 
 import dataclasses
-import sys
 from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
 import pytest
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-import reference as ref  # noqa: E402
-from gaitopt import cli  # noqa: E402
-from gaitopt.conventions import rpy_to_matrix  # noqa: E402
-from gaitopt.errors import GaitoptError  # noqa: E402
-from gaitopt.optimize.problem import load_problem  # noqa: E402
-from gaitopt.optimize.solver import Solver, solve  # noqa: E402
-from gaitopt.results.checks import dense_check  # noqa: E402
-from gaitopt.results.result import load_result  # noqa: E402
+import reference as ref
+from gaitopt import cli
+from gaitopt.conventions import rpy_to_matrix
+from gaitopt.errors import GaitoptError
+from gaitopt.optimize.problem import load_problem
+from gaitopt.optimize.solver import Solver, solve
+from gaitopt.results.checks import dense_check
+from gaitopt.results.result import load_result
 
 ROOT = Path(__file__).resolve().parents[1]
 TRIPOD = ROOT / "problems" / "hexapod_tripod.toml"
 SMALL = ["solver.nodes_per_phase=2"]
+#: the tripod's solve is test_solve.py's (conftest's shared ``solved``): one worker does both
+pytestmark = pytest.mark.xdist_group("solve-hexapod_tripod")
 
 
 @pytest.fixture(scope="module")
-def tripod():
-    problem = load_problem(TRIPOD, SMALL)
-    return problem, solve(problem)
+def tripod(solved):
+    return load_problem(TRIPOD, SMALL), solved(TRIPOD, *SMALL)
 
 
 @pytest.fixture(scope="module")
@@ -152,7 +151,7 @@ def test_dense_check_finds_an_injected_violation(tripod):
     assert 0.015 < item.excess < 0.031
 
 
-@pytest.mark.parametrize("factor", [1e6, 1e-6])
+@pytest.mark.parametrize("factor", [1e6, pytest.param(1e-6, marks=pytest.mark.slow)])
 def test_the_optimum_does_not_depend_on_the_scale_of_the_weights(tripod, factor):
     problem, sol = tripod
     k = 1.0 / 36.0  # the tripod's "effort" weights: every effort limit is 6 N m

@@ -34,6 +34,22 @@ def _rows(text):
     return out
 
 
+def test_readme_opens_with_its_two_commands_and_ci_runs_them():
+    """The README opens with exactly its two commands (set up and run the main job; every test, both tiers), and
+    .ci/run runs the same two (the install there quiet)."""
+    text = (ROOT / "README.md").read_text()
+    title, rest = text.split("\n", 1)
+    assert title == "# gaitopt"
+    assert rest.lstrip("\n").startswith("```sh\n"), "the README's first lines after its title are its commands"
+    block = rest.lstrip("\n")[len("```sh\n"):].split("```", 1)[0]
+    setup, tests = block.strip().splitlines()
+    assert setup.endswith(".venv/bin/gaitopt solve problems/hexapod_tripod.toml") and "pip install -e '.[test]'" in setup
+    assert tests == ".venv/bin/python -m pytest -n 2 --dist loadgroup --slow"
+    ci = [line for line in (ROOT / ".ci" / "run").read_text().splitlines() if line and not line.startswith("#")]
+    assert setup.replace("pip install -e", "pip install -q -e") in ci
+    assert ci[-1] == tests
+
+
 def test_problem_file_reference_lists_every_key_with_its_default():
     rows = _rows((DOCS / "problem-files.md").read_text())
     for table, keys in TABLES.items():
@@ -83,6 +99,7 @@ def _blocks(path, lang):
     return re.findall(rf"```{lang}\n(.*?)```", path.read_text(), flags=re.S)
 
 
+@pytest.mark.slow
 def test_your_own_robot_walkthrough_runs(tmp_path):
     """Every ```sh block of docs/your-own-robot.md, in order, in an empty folder; then the Python block."""
     doc = DOCS / "your-own-robot.md"
@@ -102,7 +119,10 @@ def test_your_own_robot_walkthrough_runs(tmp_path):
     assert (tmp_path / "results" / "go1_crawl_nominal" / "summary.json").is_file()
     lines = (tmp_path / "go1_plan.csv").read_text().splitlines()
     assert lines[0].startswith("time,phase,stance_FR,stance_FL,stance_RR,stance_RL,")
-    assert len(lines) == 1 + 1001  # 2 s at 500 Hz, both ends
+    import gaitopt
+
+    nodes = gaitopt.load_result(res).n_nodes  # on the 500 Hz grid, each but the first twice (its left limit first)
+    assert len(lines) == 1 + 1001 + nodes - 1  # 2 s at 500 Hz, both ends
     assert (tmp_path / "go1_gaitopt.urdf").read_text().lstrip().startswith("<")
     out = subprocess.run([sys.executable, "-c", python[0]], cwd=tmp_path, env=_env(), capture_output=True,
                          text=True, timeout=300)
@@ -121,6 +141,7 @@ def test_examples_are_the_four_documented():
     # (design_study.py runs in tests/test_design_study.py)
 
 
+@pytest.mark.slow
 def test_example_sweep_with_custom_plot(tmp_path):
     out = _example("sweep_custom_plot.py", "--speeds", "0.08", "0.1", "--out", "sw", cwd=tmp_path)
     assert out.returncode == 0, out.stderr
@@ -130,6 +151,7 @@ def test_example_sweep_with_custom_plot(tmp_path):
     assert (tmp_path / "sw" / "speed_tradeoff.png").stat().st_size > 10_000
 
 
+@pytest.mark.slow
 def test_example_custom_gait_table(tmp_path):
     out = _example("custom_gait_table.py", "--out", "custom", cwd=tmp_path)
     assert out.returncode == 0, out.stderr

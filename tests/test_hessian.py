@@ -52,9 +52,9 @@ def _point(nlp, x, rng):
 
 
 @pytest.mark.parametrize("file, extra", [("hexapod_tripod.toml", []), ("quadruped_trot.toml", []),
-                                         ("hexapod_ripple.toml", []),
+                                         pytest.param("hexapod_ripple.toml", [], marks=pytest.mark.slow),
                                          ("hexapod_tripod.toml", ["cost.force_rate=0.1", "solver.nodes_per_phase=2"]),
-                                         ("hexapod_free.toml", [])])
+                                         pytest.param("hexapod_free.toml", [], marks=pytest.mark.slow)])
 def test_assembled_derivatives_agree_with_finite_differences(file, extra):
     """The gradient, the constraint Jacobian and the exact Hessian of the Lagrangian that IPOPT is handed,
     assembled from the units' own, against central differences of the assembled values and gradients."""
