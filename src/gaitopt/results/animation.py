@@ -204,51 +204,28 @@ def stick_figure_gif(result, path, *, fps: float = 20, max_frames: int = 240, wi
     elev = VIEWS[view][0] if elev is None else elev
     azim = VIEWS[view][1] if azim is None else azim
     path = Path(path)
-    machine, N = result.machine, result.n_legs
+    machine = result.machine
     n_frames = 1 if result.duration <= 0 else int(np.clip(round(result.duration * fps) + 1, 2, max_frames))
     ts, pos, rpy, q, stance = _sample(result, n_frames)
     D = _display_frame(result)
     pts = np.stack([skeleton(machine, pos[f], rpy[f], q[f]) for f in range(n_frames)]) @ D.T
     base = pos @ D.T
-    # body outline: the hips ordered by angle about their centre, in the body's horizontal plane
-    hips_body = skeleton(machine, np.zeros(3), np.eye(3), np.zeros((N, 3)))[:, 0] @ D.T
-    c = hips_body.mean(axis=0)
-    order = list(np.argsort(np.arctan2(hips_body[:, 1] - c[1], hips_body[:, 0] - c[0])))
-    order.append(order[0])
+    order = _outline_order(machine, D)
 
     reach = float(np.max(np.abs(pts - base[:, None, None, :]))) * 1.15
     half = np.array([reach, reach])
     zlim = (min(float(pts[..., 2].min()), 0.0), max(float(pts[..., 2].max()), 0.2 * reach) * 1.05)
 
-    fig = Figure(figsize=size, facecolor="white")
-    FigureCanvasAgg(fig)
-    fig.subplots_adjust(0, 0, 0.8, 0.92)
-    ax = fig.add_subplot(projection="3d")
-    ax.set_axis_off()
-    ax.view_init(elev=elev, azim=azim)
-    if view != "3d" and elev in (0.0, 90.0):
-        ax.set_proj_type("ortho")
-    ax.set_box_aspect((half[0], half[1], (zlim[1] - zlim[0]) / 2), zoom=1.3)
-    ax.set_zlim(*zlim)
-    # ground grid: lines at multiples of ``step`` inside the current view, redrawn every frame
-    step = _nice_step(2 * max(half))
-    grid = [[ax.plot([], [], [], color="0.85", lw=0.6)[0] for _ in range(int(2 * h / step) + 2)] for h in half]
+    fig, ax = _scene(size, view, elev, azim, half, zlim)
+    ground = _Ground(ax, half)
     body, = ax.plot([], [], [], color="k", lw=2.0)
-    legs = [ax.plot([], [], [], color=f"C{j % 10}", lw=2.0)[0] for j in range(N)]
-    arrow = [ax.plot([], [], [], color=ARROW, lw=2.5, solid_capstyle="round")[0] for _ in range(3)]  # shaft, head
-    head_up = abs(elev) < 30.0  # seen from the side the head stands up, else it lies on the ground
+    legs = [ax.plot([], [], [], color=f"C{j % 10}", lw=2.0)[0] for j in range(result.n_legs)]
+    arrow = _Arrow(ax, reach, head_up=abs(elev) < 30.0)
     travel = _travel(result, ts, D)
     feet_st, = ax.plot([], [], [], ls="", marker="o", ms=6, color="k")
     feet_sw, = ax.plot([], [], [], ls="", marker="o", ms=6, mfc="none", color="0.4")
     title = fig.suptitle("", fontsize=10)
-    from matplotlib.lines import Line2D
-
-    handles = [Line2D([], [], color=f"C{j % 10}", lw=2.0, label=name) for j, name in enumerate(machine.leg_names)]
-    handles += [Line2D([], [], ls="", marker="o", ms=6, color="k", label="stance foot"),
-                Line2D([], [], ls="", marker="o", ms=6, mfc="none", color="0.4", label="swing foot"),
-                Line2D([], [], color="k", lw=2.0, label="body"),
-                Line2D([], [], color=ARROW, lw=2.5, marker=">", ms=7, label="direction of travel")]
-    fig.legend(handles=handles, loc="center right", fontsize=8, frameon=False)
+    _legend(fig, machine)
     name = result.summary.get("problem", {}).get("name") if isinstance(result.summary.get("problem"), dict) else None
     label = f"{name} ({machine.name})" if name else machine.name
 
@@ -264,7 +241,56 @@ def stick_figure_gif(result, path, *, fps: float = 20, max_frames: int = 240, wi
         c = base[f, :2]
         ax.set_xlim(c[0] - half[0], c[0] + half[0])
         ax.set_ylim(c[1] - half[1], c[1] + half[1])
-        for d, lines in enumerate(grid):  # d = 0: lines of constant x
+        ground.draw(c)
+        u = travel[f]  # the arrow on the ground ahead of the body, along the direction of travel
+        arrow.draw(c, u)
+        title.set_text(f"{label}   t = {ts[f]:.2f} s" + ("" if np.any(u) else "   (turning on the spot)"
+                                                         if _turning(result) else ""))
+
+    _write_gif(fig, path, draw, n_frames, fps, dpi)
+    return path
+
+
+def _scene(size, view: str, elev: float, azim: float, half, zlim):
+    """A figure (no pyplot) and its 3-D axes, without axes drawn, seen from ``elev``, ``azim`` (orthographic in
+    the side and top views), ``half`` the half-widths of the view about the body and ``zlim`` its height."""
+    fig = Figure(figsize=size, facecolor="white")
+    FigureCanvasAgg(fig)
+    fig.subplots_adjust(0, 0, 0.8, 0.92)
+    ax = fig.add_subplot(projection="3d")
+    ax.set_axis_off()
+    ax.view_init(elev=elev, azim=azim)
+    if view != "3d" and elev in (0.0, 90.0):
+        ax.set_proj_type("ortho")
+    ax.set_box_aspect((half[0], half[1], (zlim[1] - zlim[0]) / 2), zoom=1.3)
+    ax.set_zlim(*zlim)
+    return fig, ax
+
+
+def _outline_order(machine, D) -> list:
+    """The body outline: the indices of the hips ordered by angle about their centre in the body's horizontal
+    plane (display frame ``D``), the first repeated at the end."""
+    hips_body = skeleton(machine, np.zeros(3), np.eye(3), np.zeros((machine.n_legs, 3)))[:, 0] @ D.T
+    c = hips_body.mean(axis=0)
+    order = list(np.argsort(np.arctan2(hips_body[:, 1] - c[1], hips_body[:, 0] - c[0])))
+    order.append(order[0])
+    return order
+
+
+class _Ground:
+    """The ground grid: lines at multiples of ``step`` inside the current view (half-widths ``half`` about the
+    body), redrawn every frame."""
+
+    def __init__(self, ax, half):
+        self.half = half
+        self.step = _nice_step(2 * max(half))
+        self.lines = [[ax.plot([], [], [], color="0.85", lw=0.6)[0] for _ in range(int(2 * h / self.step) + 2)]
+                      for h in half]
+
+    def draw(self, c) -> None:
+        """The grid of the view centred on ``c`` (display frame, ground plane)."""
+        half, step = self.half, self.step
+        for d, lines in enumerate(self.lines):  # d = 0: lines of constant x
             e = 1 - d
             at = np.arange(np.ceil((c[d] - half[d]) / step), np.floor((c[d] + half[d]) / step) + 1) * step
             for n, line in enumerate(lines):
@@ -274,21 +300,48 @@ def stick_figure_gif(result, path, *, fps: float = 20, max_frames: int = 240, wi
                 xy = np.empty((2, 2))
                 xy[:, d], xy[:, e] = at[n], (c[e] - half[e], c[e] + half[e])
                 line.set_data_3d(xy[:, 0], xy[:, 1], [0.0, 0.0])
-        u = travel[f]  # the arrow on the ground ahead of the body, along the direction of travel
+
+
+class _Arrow:
+    """The arrow of the direction of travel on the ground ahead of the body: a shaft and the two strokes of its
+    head, which stands up when seen from the side (``head_up``) and lies on the ground otherwise."""
+
+    def __init__(self, ax, reach: float, head_up: bool):
+        self.reach, self.head_up = reach, head_up
+        self.lines = [ax.plot([], [], [], color=ARROW, lw=2.5, solid_capstyle="round")[0] for _ in range(3)]
+
+    def draw(self, c, u) -> None:
+        """The arrow ahead of ``c`` along the unit direction ``u`` (display frame, ground plane); none if ``u``
+        is zero."""
+        reach, head_up = self.reach, self.head_up
         if np.any(u):
             u3 = np.array([u[0], u[1], 0.0])
             side = np.array([0.0, 0.0, 1.0]) if head_up else np.array([-u[1], u[0], 0.0])
             ground = np.array([c[0], c[1], 0.1 * reach if head_up else 0.0])  # standing: just above the ground
             tail, tip = ground + 0.45 * reach * u3, ground + 0.9 * reach * u3
             wings = [tip - 0.12 * reach * (u3 + sgn * 0.6 * side) for sgn in (1, -1)]
-            for line, (a, b) in zip(arrow, ((tail, tip), (wings[0], tip), (wings[1], tip))):
+            for line, (a, b) in zip(self.lines, ((tail, tip), (wings[0], tip), (wings[1], tip))):
                 line.set_data_3d([a[0], b[0]], [a[1], b[1]], [a[2], b[2]])
         else:
-            for line in arrow:
+            for line in self.lines:
                 line.set_data_3d([], [], [])
-        title.set_text(f"{label}   t = {ts[f]:.2f} s" + ("" if np.any(u) else "   (turning on the spot)"
-                                                         if _turning(result) else ""))
 
+
+def _legend(fig, machine) -> None:
+    """The legend: the colour of each leg, the markers of stance and swing feet, the body and the arrow."""
+    from matplotlib.lines import Line2D
+
+    handles = [Line2D([], [], color=f"C{j % 10}", lw=2.0, label=name) for j, name in enumerate(machine.leg_names)]
+    handles += [Line2D([], [], ls="", marker="o", ms=6, color="k", label="stance foot"),
+                Line2D([], [], ls="", marker="o", ms=6, mfc="none", color="0.4", label="swing foot"),
+                Line2D([], [], color="k", lw=2.0, label="body"),
+                Line2D([], [], color=ARROW, lw=2.5, marker=">", ms=7, label="direction of travel")]
+    fig.legend(handles=handles, loc="center right", fontsize=8, frameon=False)
+
+
+def _write_gif(fig, path: Path, draw, n_frames: int, fps: float, dpi: int) -> None:
+    """Write ``n_frames`` frames of ``fig`` (``draw(f)`` sets frame ``f``) as the GIF ``path``, through a
+    temporary sibling renamed at the end."""
     tmp = path.with_name(f".{path.stem}.partial{path.suffix or '.gif'}")
     try:
         writer = PillowWriter(fps=fps)
@@ -300,4 +353,3 @@ def stick_figure_gif(result, path, *, fps: float = 20, max_frames: int = 240, wi
     except BaseException:
         tmp.unlink(missing_ok=True)
         raise
-    return path

@@ -148,6 +148,183 @@ class Replay:
         return fig
 
 
+def _replay_inputs(result, cycles, effort_limited: bool, rate: float, table: PlanTable | None,
+                   sim: SimModel | None):
+    """The checked arguments of :func:`replay`: (program, mu, sim, table), the model and table built if not given."""
+    from ..gait.serialize import program_from_dict
+
+    if isinstance(cycles, bool) or not isinstance(cycles, (int, np.integer)) or cycles < 1:
+        raise GaitoptError(f"cycles must be an integer >= 1, got {cycles!r}")
+    if cycles > 1 and not program_from_dict(result.summary["plan"]["program"]).periodic:
+        raise GaitoptError(f"a plan that starts or stops is not periodic: it is replayed once (cycles 1), not "
+                           f"{cycles} times", key="cycles")
+    mu = result.summary.get("plan", {}).get("mu", result.mu)
+    if mu is None:
+        raise GaitoptError("the result has no friction coefficient mu", key="plan.mu")
+    program = program_from_dict(result.summary["plan"]["program"])
+    if sim is None:  # on the plan's own ground
+        sim = build_model(result.machine, float(mu), effort_limited=effort_limited, terrain=program.terrain)
+    if table is None:
+        table = PlanTable.from_result(result, sim.model.opt.timestep, rate)
+    return program, mu, sim, table
+
+
+def _horizontal(v, up):
+    """``v`` projected on the ground plane (normal ``up``)."""
+    return v - (v @ up) * up
+
+
+class _Heading:
+    """The heading of the body about ``up``: the angle of its ``forward`` axis projected on the ground plane from
+    its direction at the start, followed continuously (:attr:`value`)."""
+
+    def __init__(self, up, fwd, R0):
+        self.up, self.fwd = up, fwd
+        self.f0 = _horizontal(R0 @ fwd, up)  # the body's forward axis at the start (world, on the ground plane)
+        self.value, self.previous = 0.0, 0.0
+
+    def update(self, Rm) -> None:
+        f = _horizontal(Rm @ self.fwd, self.up)
+        now = math.atan2(float(np.cross(self.f0, f) @ self.up), float(self.f0 @ f))
+        self.value += (now - self.previous + math.pi) % (2 * math.pi) - math.pi  # followed continuously
+        self.previous = now
+
+
+class _Slip:
+    """The horizontal displacement of every stance foot since its touchdown, and the largest one so far
+    (:attr:`worst`: value [m], leg, time [s])."""
+
+    def __init__(self, n_legs: int, up, leg_names):
+        self.anchor = np.full((n_legs, 3), np.nan)
+        self.up, self.leg_names = up, leg_names
+        self.worst: tuple = (0.0, None, None)
+
+    def update(self, feet, stance, t: float) -> float:
+        """The largest slip of this instant's stance feet (0 without one)."""
+        self.anchor[~stance] = np.nan
+        new = stance & np.isnan(self.anchor[:, 0])
+        self.anchor[new] = feet[new]
+        dx = feet - self.anchor
+        dx -= (dx @ self.up)[:, None] * self.up
+        slips = np.where(stance, np.linalg.norm(dx, axis=1), 0.0)
+        worst = int(np.argmax(slips))
+        if slips[worst] > self.worst[0]:
+            self.worst = (float(slips[worst]), self.leg_names[worst], float(t))
+        return slips.max()
+
+
+@dataclass
+class _Run:
+    """What the stepping of :func:`replay` records: one row of ``series`` per step (height error, horizontal
+    error, attitude error, tilt, slip) up to the last one simulated, the sums of squares of the PD and motor
+    torques, the fall and the heading walked."""
+
+    series: np.ndarray
+    times: np.ndarray
+    slip: tuple
+    pd2: float
+    tot2: float
+    fell_at: float | None
+    heading: float
+
+
+def _references(result, program, table: PlanTable, cycles: int):
+    """``reference(i)``: the planned body position and attitude (p, R) at simulation step ``i`` of ``cycles``
+    periods (period ``c`` moved by ``c`` periods of the plan; the last step of a plan that starts or stops its
+    own end)."""
+    n, total = table.n_steps, cycles * table.n_steps
+    turning = table.heading != 0.0
+    motions = [table.period_motion(c) for c in range(cycles + 1)] if turning else None
+
+    def reference(i: int):
+        if i == total and not program.periodic:  # the plan's own end, not a next cycle's start
+            return result.base_position[-1], rpy_to_matrix(result.base_rpy[-1])
+        c, j = divmod(i, n)
+        if motions is not None:
+            Rc, sc = motions[c]
+            return Rc @ table.position[j] + sc, Rc @ table.rotation[j]
+        return table.position[j] + c * table.shift, table.rotation[j]
+
+    return reference
+
+
+def _step(mujoco, sim: SimModel, d, result, program, table: PlanTable, cycles: int, kp_a, kd_a) -> _Run:
+    """Drive the simulation ``d`` (in the planned initial state) through ``cycles`` periods of the plan, or up to
+    a fall."""
+    m, up = sim.model, sim.up
+    fwd = np.asarray(program.forward, float)
+    n, total = table.n_steps, cycles * table.n_steps
+    b_up = up  # the body's up axis at the program's nominal (identity) attitude
+    hmin = FALL_HEIGHT * float(program.body_height)
+    qa, da, act = sim.qpos_adr, sim.dof_adr, sim.actuator
+    series = np.zeros((total + 1, 5))
+    times = np.arange(total + 1) * table.dt
+    slip = _Slip(sim.machine.n_legs, up, sim.machine.leg_names)
+    pd2 = tot2 = 0.0
+    fell_at, last = None, total
+    R = np.empty(9)
+    reference = _references(result, program, table, cycles)
+    heading = _Heading(up, fwd, table.rotation[0])
+    for i in range(total + 1):
+        mujoco.mj_step1(m, d)  # positions and velocities of the current state (sites, contacts)
+        j = i % n
+        p_ref, R_ref = reference(i)
+        p = d.qpos[0:3]
+        mujoco.mju_quat2Mat(R, d.qpos[3:7])
+        Rm = R.reshape(3, 3)
+        e = p - p_ref
+        eh = float(e @ up)
+        tilt = _angle((Rm @ b_up) @ up)
+        att = _angle((np.trace(R_ref.T @ Rm) - 1) / 2)
+        heading.update(Rm)
+        worst_slip = slip.update(d.site_xpos[sim.foot_site], table.stance[j], times[i])
+        series[i] = (eh, np.linalg.norm(e - eh * up), att, tilt, worst_slip)
+        if float(p @ up) < hmin or tilt > FALL_TILT:
+            fell_at, last = float(times[i]), i
+            break
+        if i == total:
+            break
+        q, dq = d.qpos[qa], d.qvel[da]
+        pd = kp_a * (table.q[j] - q) + kd_a * (table.dq[j] - dq)
+        tau = table.gdf[j] + pd
+        d.ctrl[act.reshape(-1)] = tau.reshape(-1)
+        pd2 += float(np.sum(pd * pd))
+        tot2 += float(np.sum(tau * tau))
+        mujoco.mj_step2(m, d)
+        if not np.all(np.isfinite(d.qpos)):
+            fell_at, last = float(times[i + 1]), i + 1
+            series[i + 1] = np.nan
+            break
+    return _Run(series=series[:last + 1], times=times[:last + 1], slip=slip.worst, pd2=pd2, tot2=tot2,
+                fell_at=fell_at, heading=heading.value)
+
+
+def _distances(table: PlanTable, cycles: int, up, fwd, p_final, finite: bool):
+    """(planned, walked, position error) [m] of a replay that ended with the body at ``p_final`` (walked and
+    error nan unless ``finite``, the final state): along ``fwd``, or along the chord of the planned displacement
+    of a turning plan."""
+    p0 = table.position[0]
+    if table.heading != 0.0:  # along the chord of the planned displacement
+        Rc, sc = table.period_motion(cycles)
+        p_end = Rc @ p0 + sc
+        chord = (p_end - p0) - ((p_end - p0) @ up) * up
+        direction = chord / max(float(np.linalg.norm(chord)), 1e-300)
+        planned = float(np.linalg.norm(chord))
+        walked = float((p_final - p0) @ direction) if finite else float("nan")
+    else:
+        p_end = table.position[0] + cycles * table.shift
+        walked = float((p_final - p0) @ fwd) if finite else float("nan")
+        planned = float((p_end - p0) @ fwd)
+    e_end = p_final - p_end
+    pos_err = float(np.linalg.norm(e_end - (e_end @ up) * up)) if finite else float("nan")
+    return planned, walked, pos_err
+
+
+def _nanmax(v) -> float:
+    """The largest absolute finite value of ``v``, nan if none is finite."""
+    return float(np.nanmax(np.abs(v))) if np.any(np.isfinite(v)) else float("nan")
+
+
 def replay(result, cycles: int = 2, *, kp: float | None = None, kd: float | None = None,
            effort_limited: bool = False, rate: float = 1000.0, table: PlanTable | None = None,
            sim: SimModel | None = None) -> Replay:
@@ -181,133 +358,42 @@ def replay(result, cycles: int = 2, *, kp: float | None = None, kd: float | None
         heading ratio >= 0.9 when it turns), the gains and settings.
     """
     mujoco = require_mujoco()
-    from ..gait.serialize import program_from_dict
-
-    if isinstance(cycles, bool) or not isinstance(cycles, (int, np.integer)) or cycles < 1:
-        raise GaitoptError(f"cycles must be an integer >= 1, got {cycles!r}")
-    if cycles > 1 and not program_from_dict(result.summary["plan"]["program"]).periodic:
-        raise GaitoptError(f"a plan that starts or stops is not periodic: it is replayed once (cycles 1), not "
-                           f"{cycles} times", key="cycles")
-    mu = result.summary.get("plan", {}).get("mu", result.mu)
-    if mu is None:
-        raise GaitoptError("the result has no friction coefficient mu", key="plan.mu")
-    program = program_from_dict(result.summary["plan"]["program"])
-    if sim is None:  # on the plan's own ground
-        sim = build_model(result.machine, float(mu), effort_limited=effort_limited, terrain=program.terrain)
-    if table is None:
-        table = PlanTable.from_result(result, sim.model.opt.timestep, rate)
+    program, mu, sim, table = _replay_inputs(result, cycles, effort_limited, rate, table, sim)
     up, fwd = sim.up, np.asarray(program.forward, float)
     L = _leg_length(sim, table)
     kp_a, kd_a, kp_r, kd_r = default_gains(result.machine, L, kp, kd)
-    m, d = sim.model, mujoco.MjData(sim.model)
+    d = mujoco.MjData(sim.model)
     d.qpos[:] = sim.qpos(table.position[0], matrix_to_rpy(table.rotation[0]), table.q[0])
     d.qvel[:] = sim.qvel(matrix_to_rpy(table.rotation[0]), table.velocity[0],
                          _omega0(result), table.dq[0])
-    n, total = table.n_steps, cycles * table.n_steps
-    b_up = up  # the body's up axis at the program's nominal (identity) attitude
-    hmin = FALL_HEIGHT * float(program.body_height)
-    qa, da, act = sim.qpos_adr, sim.dof_adr, sim.actuator
-    series = np.zeros((total + 1, 5))
-    times = np.arange(total + 1) * table.dt
-    anchor = np.full((sim.machine.n_legs, 3), np.nan)
-    slip_best = (0.0, None, None)
-    pd2 = tot2 = 0.0
-    fell_at, last = None, total
-    R = np.empty(9)
+    run = _step(mujoco, sim, d, result, program, table, cycles, kp_a, kd_a)
+    finite = bool(np.all(np.isfinite(d.qpos)))
     turning = table.heading != 0.0
-    motions = [table.period_motion(c) for c in range(cycles + 1)] if turning else None
-    horizontal = lambda v: v - (v @ up) * up
-    f0 = horizontal(table.rotation[0] @ fwd)  # the body's forward axis at the start (world, on the ground plane)
-    heading, h_prev = 0.0, 0.0
-    for i in range(total + 1):
-        mujoco.mj_step1(m, d)  # positions and velocities of the current state (sites, contacts)
-        c, j = divmod(i, n)
-        if turning:
-            Rc, sc = motions[c]
-            p_ref, R_ref = Rc @ table.position[j] + sc, Rc @ table.rotation[j]
-        else:
-            p_ref, R_ref = table.position[j] + c * table.shift, table.rotation[j]
-        if i == total and not program.periodic:  # the plan's own end, not a next cycle's start
-            p_ref, R_ref = result.base_position[-1], rpy_to_matrix(result.base_rpy[-1])
-        p = d.qpos[0:3]
-        mujoco.mju_quat2Mat(R, d.qpos[3:7])
-        Rm = R.reshape(3, 3)
-        e = p - p_ref
-        eh = float(e @ up)
-        tilt = _angle((Rm @ b_up) @ up)
-        att = _angle((np.trace(R_ref.T @ Rm) - 1) / 2)
-        f = horizontal(Rm @ fwd)
-        h_now = math.atan2(float(np.cross(f0, f) @ up), float(f0 @ f))
-        heading += (h_now - h_prev + math.pi) % (2 * math.pi) - math.pi  # followed continuously
-        h_prev = h_now
-        feet = d.site_xpos[sim.foot_site]
-        st = table.stance[j]
-        anchor[~st] = np.nan
-        new = st & np.isnan(anchor[:, 0])
-        anchor[new] = feet[new]
-        dx = feet - anchor
-        dx -= (dx @ up)[:, None] * up
-        slips = np.where(st, np.linalg.norm(dx, axis=1), 0.0)
-        worst = int(np.argmax(slips))
-        if slips[worst] > slip_best[0]:
-            slip_best = (float(slips[worst]), sim.machine.leg_names[worst], float(times[i]))
-        series[i] = (eh, np.linalg.norm(e - eh * up), att, tilt, slips.max())
-        if float(p @ up) < hmin or tilt > FALL_TILT:
-            fell_at, last = float(times[i]), i
-            break
-        if i == total:
-            break
-        q, dq = d.qpos[qa], d.qvel[da]
-        pd = kp_a * (table.q[j] - q) + kd_a * (table.dq[j] - dq)
-        tau = table.gdf[j] + pd
-        d.ctrl[act.reshape(-1)] = tau.reshape(-1)
-        pd2 += float(np.sum(pd * pd))
-        tot2 += float(np.sum(tau * tau))
-        mujoco.mj_step2(m, d)
-        if not np.all(np.isfinite(d.qpos)):
-            fell_at, last = float(times[i + 1]), i + 1
-            series[i + 1] = np.nan
-            break
-    series, times = series[:last + 1], times[:last + 1]
-    p0 = table.position[0]
-    finite = np.all(np.isfinite(d.qpos))
-    if turning:  # along the chord of the planned displacement
-        Rc, sc = table.period_motion(cycles)
-        p_end = Rc @ p0 + sc
-        chord = (p_end - p0) - ((p_end - p0) @ up) * up
-        direction = chord / max(float(np.linalg.norm(chord)), 1e-300)
-        planned = float(np.linalg.norm(chord))
-        walked = float((d.qpos[0:3] - p0) @ direction) if finite else float("nan")
-    else:
-        p_end = table.position[0] + cycles * table.shift
-        walked = float((d.qpos[0:3] - p0) @ fwd) if finite else float("nan")
-        planned = float((p_end - p0) @ fwd)
+    planned, walked, pos_err = _distances(table, cycles, up, fwd, d.qpos[0:3], finite)
     ratio = walked / planned if abs(planned) > 1e-12 else float("nan")
-    e_end = d.qpos[0:3] - p_end
-    pos_err = float(np.linalg.norm(e_end - (e_end @ up) * up)) if finite else float("nan")
     planned_turn = float(cycles * table.heading)
-    walked_turn = heading if finite and fell_at is None else float("nan")
+    walked_turn = run.heading if finite and run.fell_at is None else float("nan")
     turn_ratio = walked_turn / planned_turn if turning else float("nan")
-    nanmax = lambda v: float(np.nanmax(np.abs(v))) if np.any(np.isfinite(v)) else float("nan")
+    series = run.series
     report = {
         "cycles": int(cycles), "duration": float(cycles * table.period), "timestep": float(table.dt),
         "plan_rate": float(rate), "kp": kp_r, "kd": kd_r, "leg_length": L,
-        "effort_limited": bool(np.any(m.actuator_forcelimited)),
+        "effort_limited": bool(np.any(sim.model.actuator_forcelimited)),
         "mu": float(mu), "planned_distance": planned, "walked_distance": walked, "distance_ratio": ratio,
         "planned_heading": planned_turn, "walked_heading": walked_turn, "heading_error": walked_turn - planned_turn,
         "heading_ratio": turn_ratio, "position_error": pos_err,
-        "max_height_error": nanmax(series[:, 0]), "max_track_error": nanmax(series[:, 1]),
-        "max_attitude_error": nanmax(series[:, 2]), "max_tilt": nanmax(series[:, 3]),
-        "max_slip": {"value": slip_best[0], "leg": slip_best[1], "time": slip_best[2]},
-        "pd_share": math.sqrt(pd2 / tot2) if tot2 > 0 else float("nan"),
-        "fell": fell_at is not None, "fell_at": fell_at,
+        "max_height_error": _nanmax(series[:, 0]), "max_track_error": _nanmax(series[:, 1]),
+        "max_attitude_error": _nanmax(series[:, 2]), "max_tilt": _nanmax(series[:, 3]),
+        "max_slip": {"value": run.slip[0], "leg": run.slip[1], "time": run.slip[2]},
+        "pd_share": math.sqrt(run.pd2 / run.tot2) if run.tot2 > 0 else float("nan"),
+        "fell": run.fell_at is not None, "fell_at": run.fell_at,
     }
     on_spot = turning and float(program.speed) == 0.0  # no distance to walk: judged by the turn
     distance_ok = on_spot or (math.isfinite(ratio) and ratio >= 0.9)
     turn_ok = not turning or (math.isfinite(turn_ratio) and turn_ratio >= 0.9)
     report["success"] = bool(not report["fell"] and distance_ok and turn_ok)
-    return Replay(time=times, height_error=series[:, 0], track_error=series[:, 1], attitude_error=series[:, 2],
-                  tilt=series[:, 3], slip=series[:, 4], report=report)
+    return Replay(time=run.times, height_error=series[:, 0], track_error=series[:, 1],
+                  attitude_error=series[:, 2], tilt=series[:, 3], slip=series[:, 4], report=report)
 
 
 def _omega0(result) -> np.ndarray:
