@@ -245,11 +245,28 @@ def test_export_carries_both_sides_of_every_node(tripod, export):
 
 # ------------------------------------------------------------------------------ where the figures are shown
 
+def _assert_close(a, b, path="headline"):
+    """Nested dicts and lists equal in structure and text, their numbers to 1e-12 relative."""
+    if isinstance(a, dict):
+        assert isinstance(b, dict) and set(a) == set(b), f"{path}: keys {sorted(a)} != {sorted(b)}"
+        for k in a:
+            _assert_close(a[k], b[k], f"{path}.{k}")
+    elif isinstance(a, list):
+        assert isinstance(b, list) and len(a) == len(b), path
+        for i, (x, y) in enumerate(zip(a, b)):
+            _assert_close(x, y, f"{path}[{i}]")
+    elif isinstance(a, (int, float)) and not isinstance(a, bool):
+        assert b == pytest.approx(a, rel=1e-12, abs=1e-14), f"{path}: {a} != {b}"
+    else:
+        assert a == b, f"{path}: {a!r} != {b!r}"
+
+
 def test_summary_headline_is_the_dense_figures(tripod):
     doc = json.loads((TRIPOD / "summary.json").read_text())
     head = doc["headline"]
     f = tripod.figures().to_dict()
-    assert head["source"] == "dense" and head == json.loads(json.dumps(f))
+    assert head["source"] == "dense"
+    _assert_close(head, json.loads(json.dumps(f)))  # recomputed here: equal to round-off
     assert head["integral_J"] == doc["dense_check"]["integral_J"]
     assert head["integral_J_quadrature"] == doc["solver"]["integral_J"]
     nominal = doc["nominal"]

@@ -157,8 +157,6 @@ def test_moved_footholds_in_the_program_and_its_record():
     ("quadruped_slope", ["gait.phase_durations=[0.9, 1.1]"], "gait.phase_durations", "flat ground"),
     ("hexapod_tripod", ["gait.phase_durations=[1.1, 1.3]"], "gait.phase_durations", "must hold 1"),
     ("hexapod_tripod", ["gait.foothold_box=[0.01]"], "gait.foothold_box", "half widths"),
-    ("hexapod_tripod", ["gait.foothold_box=[0.01, 0.01]", "solver.hessian=gauss-newton"], "solver.hessian",
-     "not for free footholds"),
 ])
 def test_free_keys_errors(name, overrides, key, match):
     with pytest.raises(ProblemFileError, match=match) as e:

@@ -15,7 +15,7 @@ from gaitopt.conventions import rpy_to_matrix
 from gaitopt.errors import GaitError, ProblemFileError
 from gaitopt.gait.phases import pattern
 from gaitopt.gait.schedule import ContactSchedule
-from gaitopt.optimize.integrator import (integrator_function, linear_control_at,
+from gaitopt.mechanics.interval import (integrator_function, linear_control_at,
                                          linear_integrator_function)
 from gaitopt.optimize.problem import load_problem
 from gaitopt.optimize.solver import solve

@@ -655,15 +655,23 @@ def test_analyze_gdf_equal_pinocchio_kkt(nominal):
 
 
 def test_nominal_of_a_dynamic_gait_is_no_plan(nominal):
-    """A level body at constant speed cannot meet the motion conditions of phases with at most two stance legs:
-    the nominal program of such a gait violates them at its nodes and between them, in physical units."""
+    """A level body at constant speed cannot meet the motion conditions of phases with at most two stance legs.
+    Projected (the default): the body moves as the support allows, so the program's level body is not its motion:
+    the shooting continuity fails by a physical amount while the motion conditions hold at every instant. Band:
+    the nominal program violates the conditions at its nodes and between them, in physical units."""
     problem, sol, _ = nominal
     if not dynamic(problem):
         pytest.skip("every phase has three or more stance legs")
     assert "violates" in sol.status and not sol.result.summary["solver"]["success"]
-    assert any(v["kind"] == "motion condition" and v["amount"] > 1e-3 for v in sol.violations)
     mc = {i["name"]: i for i in sol.result.summary["dense_check"]["items"]}["motion condition"]
-    assert not mc["holds"] and mc["value"] > mc["allowance"] > 0 and mc["unit"] in ("N", "N m")
+    assert mc["unit"] in ("N", "N m")
+    if problem.settings.underactuated == "projected":
+        worst = max(v["amount"] for v in sol.violations if v["kind"] == "continuity")
+        assert worst > 1e-2, f"the nominal body follows the projected dynamics to {worst:.3g}"
+        assert mc["holds"] and mc["value"] < mc["allowance"]
+        return
+    assert any(v["kind"] == "motion condition" and v["amount"] > 1e-3 for v in sol.violations)
+    assert not mc["holds"] and mc["value"] > mc["allowance"] > 0
 
 
 def test_analyze_integral_is_nominal_integral(case):

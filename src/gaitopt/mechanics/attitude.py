@@ -1,6 +1,6 @@
 """The body's roll-pitch-yaw over a time step: one Runge-Kutta-4 integration of the URDF roll-pitch-yaw
 kinematics ``d(rpy)/dt = T(rpy)^{-1} omega(t)`` under a constant or linear angular acceleration, for CasADi
-expressions (the optimiser's shooting intervals, :mod:`gaitopt.optimize.integrator`) and numpy arrays (the
+expressions (the optimiser's shooting intervals, :mod:`gaitopt.mechanics.interval`) and numpy arrays (the
 plan between its nodes, :mod:`gaitopt.results.sampling`) alike, so that both evaluate the same arithmetic.
 
 With the angular velocity ``omega`` at the step's start, the angular acceleration ``eps`` and, for a linear

@@ -37,7 +37,7 @@ from .blocks.point import PointSpec, limit_rows
 from .blocks.shooting import (ContinuitySpec, CycleTimeSpec, JoinSpec, PeriodicitySpec, ProjectedContinuitySpec,
                               RestSpec, identity9)
 from .grid import Grid
-from .integrator import integrator_function, linear_integrator_function
+from ..mechanics.interval import integrator_function, linear_integrator_function
 from .keys import BODY_ACCELERATIONS, FORMULATIONS
 from .rows import RowTable
 from .settings import Settings

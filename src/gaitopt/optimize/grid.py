@@ -22,6 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import GaitError, ProblemFileError
+from ..mechanics.interval import STAGES
 
 __all__ = ["Grid", "build_grid"]
 
@@ -107,7 +108,7 @@ class Grid:
     #: (K, 3, 3, N, 3) and (M, 3, 3, N, 3): the feet's position, velocity and acceleration at the stages of the
     #: integration of each interval (``t_k + [0, h/2, h]``) and of each extra point's part of its interval
     #: (``t_k + [0, s/2, s]``), for the motion of a support of fewer than three feet
-    #: (:func:`gaitopt.optimize.integrator.projected_integrator_function`); stage, kind, leg, axis.
+    #: (:func:`gaitopt.mechanics.interval.projected_integrator_function`); stage, kind, leg, axis.
     stage_feet: np.ndarray = None
     extra_stage_feet: np.ndarray = None
 
@@ -255,9 +256,6 @@ def build_grid(problem):
                 boundary=prog.boundary, **turn, **ground)
 
 
-#: The stages of an interval's integration under the motion a support of fewer than three feet allows, as
-#: fractions of the integrated span (one RK4 step: its start, middle and end).
-STAGES = (0.0, 0.5, 1.0)
 
 
 def _stage_feet(prog, start, span) -> np.ndarray:

@@ -75,7 +75,7 @@ class _Plan:
         """The NLP's integration of a support of fewer than three feet (projected accelerations), numerically."""
         key = (tuple(bool(b) for b in stance), linear)
         if key not in self._phi:
-            from ..optimize.integrator import projected_integrator_function
+            from ..mechanics.interval import projected_integrator_function
 
             self._phi[key] = projected_integrator_function(self.machine, key[0], linear)
         return self._phi[key]
@@ -127,10 +127,10 @@ def _control(result, k, s) -> np.ndarray:
 
 def _projected_body(result, plan, k, s):
     """Body state at offset ``s`` of interval ``k`` of a support of fewer than three feet moving under projected
-    accelerations: the NLP's own integration (:func:`gaitopt.optimize.integrator.projected_integrator_function`)
+    accelerations: the NLP's own integration (:func:`gaitopt.mechanics.interval.projected_integrator_function`)
     from node ``k``, the legs following the feet from the joints of its nodes. Returns (p, rpy, v, omega) and
     placeholders for the accelerations (the projection at the row's own state gives them)."""
-    from ..optimize.grid import STAGES
+    from ..mechanics.interval import STAGES
 
     linear = result.base_jerk is not None
     h = result.time[k + 1] - result.time[k]

@@ -4,7 +4,7 @@ At every evaluation point (the K shooting nodes and the points between them: int
 refinement points) the NLP evaluates, for the point's stance set,
 
 - the body state: the node's own (a node), or the interval's integration from its node to the point's offset
-  (an interior point: :mod:`gaitopt.optimize.integrator`);
+  (an interior point: :mod:`gaitopt.mechanics.interval`);
 - the joints' velocities and accelerations, exact from the feet's motion through the leg bases
   (:func:`gaitopt.mechanics.dynamics.joint_rates_expressions`);
 - the machine's equations of motion (1)-(2), the free-leg GDF (4), the leg bases and reactions (5)
@@ -34,7 +34,7 @@ from ...mechanics.formulations import free_expressions, free_size, full_expressi
 from ...mechanics.general import (CONDITION_LABELS, condition_scale, general_expressions, motion_condition_length,
                                   stance_class)
 from ..freedom import point_feet
-from ..integrator import integrator_function, linear_control_at, linear_integrator_function, state_vector
+from ...mechanics.interval import integrator_function, linear_control_at, linear_integrator_function, state_vector
 from ..rows import KINDS, concat_templates, templates
 from ..units import Symbolic, UnitSpec
 from .base import Fields

@@ -2,7 +2,7 @@
 
 - :class:`ContinuitySpec`: ``X_k+1 = phi(X_k, U_k, h_k)``, the interval's integration (exact for the position,
   velocity and angular velocity under a constant or linear acceleration, RK4 for the roll-pitch-yaw angles,
-  :mod:`gaitopt.optimize.integrator`), 12 rows per interval;
+  :mod:`gaitopt.mechanics.interval`), 12 rows per interval;
 - :class:`PeriodicitySpec`: ``X_K`` the periodic image of ``X_0``: shifted by the stride, turned about the
   vertical by a turning program's turn (a rotation R and a yaw increment), 12 rows;
 - :class:`JoinSpec`: with linear accelerations, the accelerations continuous at the nodes inside a phase (the
@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from ..integrator import integrator_function, linear_integrator_function
+from ...mechanics.interval import integrator_function, linear_integrator_function
 from ..rows import STATE_COMPONENTS, templates
 from ..units import Symbolic, UnitSpec
 from .base import Fields
@@ -67,7 +67,7 @@ class ContinuitySpec(_Spec):
 class ProjectedContinuitySpec(_Spec):
     """``phi(X_k, U_k, q_k, q_e, h, s) - X_s`` (12 rows) on an interval of a support of fewer than three feet: the
     body's motion under the accelerations that support allows at every stage of the integration
-    (:func:`gaitopt.optimize.integrator.projected_integrator_function`), the legs following the feet from the
+    (:func:`gaitopt.mechanics.interval.projected_integrator_function`), the legs following the feet from the
     joints at the interval's start (``q0``: its node's) and end (``q1``: its end point's), to ``X_s`` its state at
     offset ``s``: the next node's (``s = h``, the continuity of the shooting), or a point's between the nodes
     (whose state is then a variable of its own, so that its unit needs no integration)."""
@@ -95,7 +95,7 @@ class ProjectedContinuitySpec(_Spec):
         return hash(self.identity())
 
     def build(self) -> Symbolic:
-        from ..integrator import projected_integrator_function
+        from ...mechanics.interval import projected_integrator_function
 
         w, V = self.var_fields().symbols("w")
         p, P = self.param_fields().symbols("p")

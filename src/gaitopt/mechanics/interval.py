@@ -14,8 +14,13 @@ from __future__ import annotations
 import casadi as ca
 
 from ..conventions import ca_rpy_to_matrix
-from ..mechanics.attitude import RPY_SUBSTEPS, integrate_rpy, rpy_rate_inverse
-from ..mechanics.state import state_vector as machine_state_vector
+from .attitude import RPY_SUBSTEPS, integrate_rpy, rpy_rate_inverse
+from .state import state_vector as machine_state_vector
+
+
+#: The stages of an interval's integration under the motion a support of fewer than three feet allows, as
+#: fractions of the integrated span (one RK4 step: its start, middle and end).
+STAGES = (0.0, 0.5, 1.0)
 
 
 def integrator_function(substeps: int = RPY_SUBSTEPS) -> ca.Function:
@@ -71,8 +76,8 @@ def projected_integrator_function(machine, stance, linear: bool, substeps: int =
     start and end, (3N,)), their rates from the feet's velocities and accelerations. ``FP``, ``FV``, ``FA``
     (3N, 2 substeps + 1): the feet's positions, velocities and accelerations at ``t = i s / (2 substeps)``.
     """
-    from ..mechanics.dynamics import dynamics_expressions
-    from ..mechanics.projection import projected_accelerations
+    from .dynamics import dynamics_expressions
+    from .projection import projected_accelerations
 
     n = machine.n_legs
     nu = 12 if linear else 6
