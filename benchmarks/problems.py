@@ -99,12 +99,14 @@ def main(argv=None):
     ap.add_argument("--only", nargs="+", help="problem names (file stems)")
     ap.add_argument("--resume", action="store_true", help="skip the problems of results/benchmarks/problems.json")
     ap.add_argument("--write", action="store_true", help="write the table into docs/benchmarks.md")
+    ap.add_argument("--json", type=Path, default=OUT, help=f"the rows' JSON file (default {OUT.relative_to(ROOT)})")
     args = ap.parse_args(argv)
+    out = args.json
     files = sorted((ROOT / "problems").glob("*.toml"))
     if args.only:
         files = [f for f in files if f.stem in args.only]
-    done = json.loads(OUT.read_text()) if (args.resume and OUT.exists()) else {}
-    OUT.parent.mkdir(parents=True, exist_ok=True)
+    done = json.loads(out.read_text()) if (args.resume and out.exists()) else {}
+    out.parent.mkdir(parents=True, exist_ok=True)
     print(f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores", flush=True)
     for f in files:
         if f.stem in done:
@@ -113,14 +115,14 @@ def main(argv=None):
             done[f.stem] = run(f)
         except Exception as e:  # noqa: BLE001 - a benchmark reports every problem, failing ones too
             done[f.stem] = {"problem": f.stem, "error": repr(e)}
-        tmp = OUT.with_suffix(".part")
+        tmp = out.with_suffix(".part")
         tmp.write_text(json.dumps(done, indent=1, default=float))
-        os.replace(tmp, OUT)
+        os.replace(tmp, out)
         print(table([done[f.stem]])[-1], flush=True)
     rows = [done[k] for k in sorted(done)]
     lines = ["### Every shipped problem at its file's resolution", "",
-             "Default settings; CPU and wall seconds on this shared 2-core machine (the units as the default compile "
-             "policy left them); ∫J* of the plan at every instant and, in brackets, the optimiser's quadrature; "
+             "Default settings; CPU and wall seconds on this shared 2-core machine, two problems at a time (compile "
+             f"policy GAITOPT_COMPILE={os.environ.get('GAITOPT_COMPILE', 'background')}); ∫J* of the plan at every instant and, in brackets, the optimiser's quadrature; "
              "between the nodes the worst friction usage, least normal force and tilt of the dense check; for a plan "
              "with supports of fewer than three feet the worst residual of the whole body's equations at 1 kHz "
              "against Pinocchio, over M|g| and M|g|L.", ""] + table(rows)

@@ -2,7 +2,11 @@
 workers, and the shared solves.
 
 Tiers: a plain ``pytest`` runs the fast tier (the tests not marked ``slow``: a few minutes); ``pytest --slow``
-runs every test (what CI and the README's test command run). ``GAITOPT_SLOW=1`` does the same as ``--slow``.
+runs the slow tier too (what CI and the README's test command run). ``GAITOPT_SLOW=1`` does the same as
+``--slow``. The tests marked ``full`` (the solves of the dynamic gaits at their files' own resolution with
+the exact Hessian: 5 to 20 minutes each, two hours in all) run only with ``--full`` or
+``GAITOPT_FULL_PROBLEMS=1`` (which also solves the sequence and the free program in their files' own form);
+``benchmarks/problems.py`` reports the same plans.
 
 Workers (``-n 2``, ``--dist loadgroup`` from pyproject's addopts): the tests of one ``xdist_group`` run on one
 worker, so that what they share (a module-scoped fixture, a solve) is computed once. A test without a group of
@@ -41,19 +45,33 @@ os.environ["PYTHONPATH"] = os.pathsep.join([str(SRC)] + [p for p in os.environ.g
 
 def pytest_addoption(parser):
     parser.addoption("--slow", action="store_true", default=False,
-                     help="run the slow tier too (the solves of every shipped problem, studies)")
+                     help="run the slow tier too (the solves of the shipped problems, studies)")
+    parser.addoption("--full", action="store_true", default=False,
+                     help="run every tier: the slow one and the dynamic gaits' full solves (GAITOPT_FULL_PROBLEMS=1)")
+
+
+def pytest_configure(config):
+    if config.getoption("--full"):
+        os.environ["GAITOPT_FULL_PROBLEMS"] = "1"
+
+
+def _full(config) -> bool:
+    return bool(config.getoption("--full")) or os.environ.get("GAITOPT_FULL_PROBLEMS") == "1"
 
 
 def pytest_collection_modifyitems(config, items):
     for item in items:  # a test of no group of its own is in its module's: its module-scoped fixtures run once
         if item.get_closest_marker("xdist_group") is None:
             item.add_marker(pytest.mark.xdist_group(item.module.__name__))
-    if config.getoption("--slow") or os.environ.get("GAITOPT_SLOW") == "1":
-        return
-    skip = pytest.mark.skip(reason="slow tier: run with --slow (or GAITOPT_SLOW=1)")
+    full = _full(config)
+    slow = full or config.getoption("--slow") or os.environ.get("GAITOPT_SLOW") == "1"
+    skip_slow = pytest.mark.skip(reason="slow tier: run with --slow (or GAITOPT_SLOW=1)")
+    skip_full = pytest.mark.skip(reason="a dynamic gait's full solve: run with --full (or GAITOPT_FULL_PROBLEMS=1)")
     for item in items:
-        if "slow" in item.keywords:
-            item.add_marker(skip)
+        if "full" in item.keywords and not full:
+            item.add_marker(skip_full)
+        elif "slow" in item.keywords and not slow:
+            item.add_marker(skip_slow)
 
 
 @pytest.fixture(scope="module", autouse=True)

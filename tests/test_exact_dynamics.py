@@ -99,12 +99,18 @@ def test_small_trot_balances_at_every_instant():
     assert proj.result.base_control is not None and band.result.base_control is None
 
 
+DYNAMIC = ["quadruped_trot", "quadruped_bound", "quadruped_pronk", "hexapod_fast_tripod", "quadruped_pace",
+           "quadruped_gallop", "quadruped_rotary_gallop", "quadruped_trot_calm", "quadruped_trot_start_stop"]
+
+
 @pytest.mark.slow
-@pytest.mark.parametrize("name", ["quadruped_trot", "quadruped_bound", "quadruped_pronk", "hexapod_fast_tripod"])
-def test_shipped_dynamic_plans_balance_at_1khz(name):
+@pytest.mark.parametrize("name", [pytest.param(n, marks=[pytest.mark.xdist_group(f"solve-{n}")]
+                                               + ([] if n == "quadruped_trot" else [pytest.mark.full]))
+                                  for n in DYNAMIC])
+def test_shipped_dynamic_plans_balance_at_1khz(name, solved):
     """Every shipped plan with supports of fewer than three feet balances the body's equations to 1e-6 of
-    M|g| (and M|g|L) at every 1 ms sample away from a switch."""
-    sol = solve(load_problem(PROBLEMS / f"{name}.toml"))
+    M|g| (and M|g|L) at every 1 ms sample away from a switch (the solve test_solve.py checks, shared)."""
+    sol = solved(PROBLEMS / f"{name}.toml")
     assert sol.success, sol.report()
     f, mo, n = balance(sol.result, sol.problem.program)
     print(f"\n{name}: {n} samples, force residual {f:.3g} M|g|, moment {mo:.3g} M|g|L")

@@ -200,6 +200,12 @@ def rotation_after(R, w0, eps, h, steps=400, jerk=None):
 #: The problems whose per-problem checks run in the fast tier too; the others' are slow.
 FAST = ("hexapod_tripod",)
 
+#: The problems whose solve at their file's resolution takes minutes (supports of fewer than three feet under
+#: the projected dynamics with the exact Hessian, interpreted: 5 to 20 minutes each): their per-problem checks
+#: are in the ``full`` tier (``--full``); the trot stands for them in the slow one.
+HEAVY = ("hexapod_fast_tripod", "quadruped_bound", "quadruped_gallop", "quadruped_pace", "quadruped_pronk",
+         "quadruped_rotary_gallop", "quadruped_trot_calm", "quadruped_trot_start_stop")
+
 
 def _problem_param(path, fast=False):
     """One problem as a fixture's parameter: in its own xdist group (its module-scoped solve happens once, on
@@ -207,6 +213,8 @@ def _problem_param(path, fast=False):
     marks = [pytest.mark.xdist_group(f"solve-{path.stem}")]
     if not (fast or path.stem in FAST):
         marks.append(pytest.mark.slow)
+    if not fast and path.stem in HEAVY:
+        marks.append(pytest.mark.full)
     return pytest.param(path, marks=marks, id=path.stem)
 
 
