@@ -24,6 +24,7 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 OUT = ROOT / "results" / "benchmarks" / "problems.json"
+PLANS = ROOT / "results" / "benchmarks" / "plans"  # the solved plans (git-ignored), for gaitopt verify/simulate
 
 
 def balance(result, program):
@@ -73,24 +74,50 @@ def run(file: Path) -> dict:
            "dynamic": bool(np.any(problem.grid.stance.sum(axis=1) < 3))}
     if row["dynamic"] and sol.success:
         row["balance"] = balance(sol.result, problem.program)
+    from gaitopt.errors import GaitoptError
+
+    try:
+        sol.save(PLANS / file.stem, plots=False)
+    except GaitoptError as e:  # an unsuccessful solve: what it found is in <name>.failed/
+        row["failed"] = str(e)
+    if sol.success:
+        row.update(simulate(sol.result))
     return row
+
+
+def simulate(result, cycles: int = 5) -> dict:
+    """The plan replayed in MuJoCo with the default (weak) PD gains over ``cycles`` cycles (one for a plan that
+    starts or stops): the share of the planned distance walked, the PD's share of the RMS torque, a fall."""
+    try:
+        from gaitopt.simulate.replay import replay
+    except ImportError:  # mujoco not installed
+        return {}
+    from gaitopt.gait.serialize import program_from_dict
+
+    periodic = program_from_dict(result.summary["plan"]["program"]).periodic
+    rep = replay(result, cycles=cycles if periodic else 1).report
+    return {"walked": float(rep["distance_ratio"]), "pd_share": float(rep["pd_share"]), "fell": bool(rep["fell"]),
+            "replay_cycles": cycles if periodic else 1}
 
 
 def table(rows) -> list:
     lines = ["| problem | nodes | points | rounds | iterations | Hessian | build + solve [s] | ∫J* nominal | ∫J* plan "
-             "(quadrature) | change | friction | min F_n [N] | tilt [rad] | body equations at 1 kHz | holds |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+             "(quadrature) | change | friction | min F_n [N] | tilt [rad] | body equations at 1 kHz | holds | MuJoCo: walked, "
+             "PD share |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         if "error" in r:
-            lines.append(f"| `{r['problem']}` | | | | | | | | | | | | | | error: {r['error'][:80]} |")
+            lines.append(f"| `{r['problem']}` | | | | | | | | | | | | | | error: {r['error'][:80]} | |")
             continue
         nom, J = r.get("nominal_integral_J"), r.get("integral_J")
         change = f"{100 * (J / nom - 1):+.1f} %" if nom and J else ""
         bal = f"{r['balance']:.1e}" if r.get("balance") is not None else ("" if not r["dynamic"] else "-")
+        sim = (f"{100 * r['walked']:.1f} %, {100 * r['pd_share']:.1f} %{', fell' if r.get('fell') else ''} "
+               f"({r['replay_cycles']} cycles)" if "walked" in r else "")
         lines.append(f"| `{r['problem']}` | {r['nodes']} | {r['points']} | {r['refinements']} | {r['iterations']} | "
                      f"{r['hessian']} | {r['build']:.1f} + {r['solve']:.1f} | {nom:.5g} | {J:.5g} "
                      f"({r['quadrature']:.5g}) | {change} | {r['friction']:.3f} | {r['normal_force']:.3g} | "
-                     f"{r['tilt']:.4f} | {bal} | {'yes' if r['success'] else 'no: ' + r['status']} |")
+                     f"{r['tilt']:.4f} | {bal} | {'yes' if r['success'] else 'no: ' + r['status']} | {sim} |")
     return lines
 
 
