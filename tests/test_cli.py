@@ -431,8 +431,6 @@ def test_check_item_of_a_pulling_foot_says_so():
     assert ok.describe() == "friction: worst 0.5 (LH, t=0.25 s) against 1: margin 0.5, holds"
 
 
-@pytest.mark.xfail(strict=True, reason="src: the headline table's friction row prints 'inf (leg LH, t = 0 s)' for a "
-                                       "pulling foot instead of its normal force (since the headline figures, 2f51b86)")
 def test_analyze_of_a_pulling_foot_prints_its_normal_force(tmp_path, capsys):
     """The body's centre of mass far ahead of the front feet: the hind feet pull in the nominal program."""
     import re

@@ -299,7 +299,11 @@ def _compute(result, rows, source, per_interval) -> Figures:
     own = (result.summary.get("solver") or {}).get("integral_J") if isinstance(result.summary, dict) else None
     friction = None
     if rows.mu is not None:
-        friction = _worst(rows.friction_usage(), rows, legs)
+        fu = rows.friction_usage()
+        friction = _worst(fu, rows, legs)
+        if friction is not None and not np.isfinite(friction["value"]):  # a pulling foot: its normal force
+            k, j = np.unravel_index(int(np.argmax(np.where(np.isnan(fu), -np.inf, fu))), fu.shape)
+            friction["normal_force"] = float(rows.normal_force[k, j])
     fn = _worst(np.where(rows.stance, rows.normal_force, np.nan), rows, legs, largest=False)
     return Figures(
         source=source, per_interval=per_interval, instants=int(rows.n_nodes), duration=T, cycles=cycles,

@@ -12,6 +12,7 @@ from __future__ import annotations
 import base64
 import html
 import io
+import math
 import os
 import uuid
 from pathlib import Path
@@ -71,6 +72,15 @@ def write_outputs(result, directory, *, fmt: str = "png", dpi: int = plotting.DP
             tmp.unlink(missing_ok=True)
         paths.append(path)
     return paths
+
+
+def _friction_text(w: dict, f: dict | None) -> str:
+    """The headline's friction row: the usage, or for a pulling foot (usage infinite) its normal force."""
+    if math.isfinite(w["value"]):
+        return f"{w['value']:.3f} (leg {w['leg']}, t = {w['time']:.3g} s)"
+    fn = w.get("normal_force", f["value"] if f and f["leg"] == w["leg"] else None)
+    pull = f"{fn:.3g}" if fn is not None and fn < 0 else "< 0"
+    return f"leg {w['leg']} pulls, F_n = {pull} N (t = {w['time']:.3g} s): outside every friction cone"
 
 
 def bounds_reached(result, rel: float = 0.01, rows=None, allow: float = 1e-6) -> list:
@@ -226,10 +236,9 @@ def figure_rows(result, figs=None) -> list:
         if isinstance(Jqn, (int, float)) and Jqn:
             text += f" (nominal program {Jqn:.6g}, {100 * (Jq / Jqn - 1):+.2f} %)"
         rows.append(("optimiser's quadrature of J*", text))
-    w = figs.worst_friction_usage
+    w, f = figs.worst_friction_usage, figs.min_normal_force
     if w:
-        rows.append(("worst friction-cone usage", f"{w['value']:.3f} (leg {w['leg']}, t = {w['time']:.3g} s)"))
-    f = figs.min_normal_force
+        rows.append(("worst friction-cone usage", _friction_text(w, f)))
     if f:
         rows.append(("min normal force", f"{f['value']:.4g} N (leg {f['leg']}, t = {f['time']:.3g} s)"))
     rows += [("positive mechanical work", f"{figs.positive_work:.4g} J per cycle (sum over the joints of "
