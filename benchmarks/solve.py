@@ -22,7 +22,6 @@ first run on an empty cache and its second run, ``gaitopt solve problems/hexapod
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import resource
 import shutil
@@ -115,7 +114,7 @@ HEADER = ("| variant | points | build CPU s | first solve CPU s | solve CPU s | 
 def points_section(args):
     lines = ["### The tripod at three resolutions (CPU seconds, one process)", "", HEADER]
     for npp in args.npp:
-        over = [f"solver.nodes_per_phase={npp}", f"solver.refinements=0"]
+        over = [f"solver.nodes_per_phase={npp}", "solver.refinements=0"]
         ref = None
         for name in args.variants:
             if name.endswith("/c"):  # the compiled variants with a warm cache: fill it first

@@ -201,7 +201,7 @@ class PinMachine:
                      jq, v[self.idx_v], a[self.idx_v])
 
     # -- reference quantities --------------------------------------------------
-    def rnea(self, state: State, f_ext=np.zeros(3), m_ext=np.zeros(3)) -> RneaResult:
+    def rnea(self, state: State, f_ext=None, m_ext=None) -> RneaResult:
         """Free-floating inverse dynamics (no contacts) with an optional external body wrench.
 
         Parameters
@@ -217,6 +217,8 @@ class PinMachine:
             ``H`` (N, 3), ``E01`` (3,) [N], ``E11`` (3,) [N m] (world frame,
             about O) and Pinocchio's ``tau`` (nv,).
         """
+        f_ext = np.zeros(3) if f_ext is None else f_ext
+        m_ext = np.zeros(3) if m_ext is None else m_ext
         q, v, a = self.state_to_pin(state)
         R, p = state.base_rotation, state.base_position
         f, m = np.asarray(f_ext, dtype=float), np.asarray(m_ext, dtype=float)
@@ -270,7 +272,7 @@ class PinMachine:
     def total_mass(self) -> float:
         return float(pin.computeTotalMass(self.model))
 
-    def kkt_distribution(self, state: State, stance, weights, f_ext=np.zeros(3), m_ext=np.zeros(3)) -> Distribution:
+    def kkt_distribution(self, state: State, stance, weights, f_ext=None, m_ext=None) -> Distribution:
         """Optimal GDF from the explicit KKT system of the equality-constrained least squares.
 
         Unknowns: the stance foot forces F_j (world, ground on foot). Minimises
@@ -290,6 +292,8 @@ class PinMachine:
         -------
         Distribution
         """
+        f_ext = np.zeros(3) if f_ext is None else f_ext
+        m_ext = np.zeros(3) if m_ext is None else m_ext
         stance = np.asarray(stance, dtype=bool)
         k = np.asarray(weights, dtype=float)
         legs = np.flatnonzero(stance)
@@ -317,7 +321,7 @@ class PinMachine:
         cost = float(np.sum(k[legs] * gdf[legs] ** 2))
         return Distribution(gdf, reactions, cost)
 
-    def residual(self, state: State, stance, gdf, reactions, f_ext=np.zeros(3), m_ext=np.zeros(3)) -> np.ndarray:
+    def residual(self, state: State, stance, gdf, reactions, f_ext=None, m_ext=None) -> np.ndarray:
         """Residual of ``tau_free = S^T Q + sum_stance J_c^T F`` for any distribution.
 
         Returns
@@ -328,6 +332,8 @@ class PinMachine:
             the swing legs, which must vanish too. Zero for an admissible
             distribution.
         """
+        f_ext = np.zeros(3) if f_ext is None else f_ext
+        m_ext = np.zeros(3) if m_ext is None else m_ext
         stance = np.asarray(stance, dtype=bool)
         gdf, reactions = np.asarray(gdf, dtype=float), np.asarray(reactions, dtype=float)
         tau = self.rnea(state, f_ext, m_ext).tau
@@ -340,7 +346,7 @@ class PinMachine:
 
 
 # -- generators for tests -------------------------------------------------------
-def few_leg_distribution(pm, s, stance, k, f_ext=np.zeros(3), m_ext=np.zeros(3)):
+def few_leg_distribution(pm, s, stance, k, f_ext=None, m_ext=None):
     """Distribution and unproducible wrench of any stance set from Pinocchio's quantities only.
 
     With moments about the first stance foot: the wrench map G of the stance feet, its range and orthogonal
@@ -351,6 +357,8 @@ def few_leg_distribution(pm, s, stance, k, f_ext=np.zeros(3), m_ext=np.zeros(3))
     Returns ``(gdf (N, 3), reactions (N, 3), cost, unproducible (6,), rank)``; the unproducible wrench is
     ``(force, moment)`` with moments about the first stance foot (about the world origin in flight).
     """
+    f_ext = np.zeros(3) if f_ext is None else f_ext
+    m_ext = np.zeros(3) if m_ext is None else m_ext
     H, E01, E11, _ = pm.rnea(s, f_ext, m_ext)
     legs = np.flatnonzero(stance)
     feet = pm.foot_positions(s)

@@ -534,7 +534,6 @@ def test_derived_outputs_go_beside_the_result_never_into_it(tmp_path, capsys, mo
 def test_readme_commands_write_only_where_git_ignores():
     """Every file the README's command examples write is ignored by git (git status stays clean), and none
     writes into the committed result folder."""
-    import re
 
     text = (ROOT / "README.md").read_text()
     block = text.split("## Using it", 1)[1].split("```sh", 1)[1].split("```", 1)[0]

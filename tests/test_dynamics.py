@@ -63,7 +63,9 @@ class Setup:
         out = self.kin(x=state.to_vector())
         return {k: np.asarray(v) for k, v in out.items()}
 
-    def dynamics(self, state, f_ext=np.zeros(3), m_ext=np.zeros(3)):
+    def dynamics(self, state, f_ext=None, m_ext=None):
+        f_ext = np.zeros(3) if f_ext is None else f_ext
+        m_ext = np.zeros(3) if m_ext is None else m_ext
         out = self.dyn(x=state.to_vector(), f_ext=f_ext, m_ext=m_ext)
         return {k: np.asarray(v) for k, v in out.items()}
 

@@ -67,7 +67,7 @@ def test_figures_recomputed_from_the_1khz_export(tripod, export):
     m = tripod.machine
     k = np.asarray(tripod.summary["plan"]["weights"], float).reshape(-1)
     work = 0.0
-    for i, n in enumerate(m.joint_names):
+    for n in m.joint_names:
         Q, dq = c[f"{n}_gdf"], c[f"{n}_dq"]
         P = np.maximum(Q * dq, 0.0)
         # the export holds every dense instant (t_k + j h / 10 is on the 1 ms grid) and more
@@ -97,7 +97,7 @@ def test_figures_recomputed_from_the_1khz_export(tripod, export):
     assert work / (m.total_mass * g * distance) == pytest.approx(f.cost_of_transport, rel=2e-3)
     # friction and normal force over the stance feet of the export
     usage, fn_min = [], []
-    for j, leg in enumerate(m.leg_names):
+    for leg in m.leg_names:
         F = np.stack([c[f"{leg}_F{a}"] for a in "xyz"], axis=1)
         fn = F @ up
         ft = np.linalg.norm(F - fn[:, None] * up, axis=1)

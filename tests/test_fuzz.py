@@ -25,7 +25,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from gaitopt import cli
-from gaitopt.errors import GaitoptError, ProblemFileError, SweepError, URDFError
+from gaitopt.errors import ProblemFileError, SweepError, URDFError
 from gaitopt.machine import generators as machines
 from gaitopt.machine import load_urdf_string
 from gaitopt.machine.checks import check_machine_ranges

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from hypothesis import assume, given, settings
+from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from gaitopt.conventions import rot_x
@@ -389,7 +389,7 @@ def test_node_times_grid():
     assert times[0] == 0.0 and times[-1] == pytest.approx(prog.duration, abs=1e-15)
     assert np.all(np.diff(times) > 0)
     for c in range(2):
-        for k, b in enumerate(prog.schedule.boundaries[:-1]):
+        for b in prog.schedule.boundaries[:-1]:
             assert np.min(np.abs(times - (b + c * prog.cycle_time))) < 1e-15
     mid = 0.5 * (times[1:] + times[:-1])
     assert np.array_equal(stance, prog.stance_at(mid))

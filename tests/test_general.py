@@ -55,11 +55,13 @@ def expected_conditions(pm, s, stance, unprod):
     return unprod, unprod
 
 
-def supported(pm, s, stance, f_ext=np.zeros(3), m_ext=np.zeros(3)):
+def supported(pm, s, stance, f_ext=None, m_ext=None):
     """``s`` with body accelerations corrected (by Pinocchio) so that the motion conditions hold.
 
     Two feet: the angular acceleration along a fixed direction; one foot: the angular acceleration;
     flight: the linear and angular accelerations. The unproducible wrench is affine in them."""
+    f_ext = np.zeros(3) if f_ext is None else f_ext
+    m_ext = np.zeros(3) if m_ext is None else m_ext
     m = int(np.sum(stance))
     n_par = {2: 1, 1: 3, 0: 6}[m]
     dirs = np.eye(6)[:, 3:] if m == 1 else (np.eye(6) if m == 0 else np.array([[0, 0, 0, 0.6, 0.0, 0.8]]).T)

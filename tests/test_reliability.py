@@ -24,7 +24,7 @@ from gaitopt.machine import generators as machines
 from gaitopt.machine import load_machine, load_urdf, load_urdf_string, dump_machine_toml
 from gaitopt.machine.urdf_writer import machine_to_urdf
 from gaitopt.optimize import problem as problem_mod
-from gaitopt.optimize.keys import KEYS, MAX_NODES, MAX_SWEEP_POINTS, check_value, key_reference
+from gaitopt.optimize.keys import KEYS, MAX_NODES, MAX_SWEEP_POINTS, key_reference
 from gaitopt.optimize.problem import TABLES, load_problem
 from gaitopt.results import files
 from gaitopt.results.result import load_result
@@ -676,7 +676,7 @@ def test_machine_paths_that_are_not_regular_files(tmp_path, suffix):
                         (folder, "is a directory, not a regular file"),
                         (zero, "is a character device (a link to /dev/zero), not a regular file")):
         for reader in (load_machine, load_urdf if suffix == ".urdf" else load_problem):
-            e = _within(10, lambda: reader(path))
+            e = _within(10, lambda reader=reader, path=path: reader(path))
             assert e is not None and words in str(e) and str(path) in str(e), (reader, e)
     e = _within(10, lambda: load_problem(tmp_path / "missing.toml"))
     assert "file not found" in str(e)

@@ -356,7 +356,7 @@ def test_plots_structure():
                           f"{leg.joints[2].name} [N]"]
         top = ax.get_ylim()[1]  # the axes are scaled to the forces: 1.2 x the largest |GDF| of all legs
         assert top == pytest.approx(1.2 * np.abs(r.gdf).max()) and ax.get_ylim()[0] == -top
-        for i, joint in enumerate(leg.joints):  # +-effort drawn for every joint whose limit is in view
+        for joint in leg.joints:  # +-effort drawn for every joint whose limit is in view
             ys = sorted(ln.get_ydata()[0] for ln in _lines(ax) if "limit" in ln.get_label()
                         and joint.name in ln.get_label().split("limit of ")[1].split(", "))
             assert ys == ([-joint.effort, joint.effort] if joint.effort and joint.effort <= top else [])

@@ -15,7 +15,6 @@ from pathlib import Path
 
 import pytest
 
-import gaitopt
 from gaitopt import cli
 from gaitopt.sweeps import engine as sweep_module
 from gaitopt.errors import SweepError

@@ -10,7 +10,7 @@ import pytest
 from gaitopt.errors import GaitError, ProblemFileError
 from gaitopt.gait.program import GaitProgram
 from gaitopt.gait.serialize import program_from_dict, program_to_dict
-from gaitopt.gait.terrain import Terrain, terrain_from_table
+from gaitopt.gait.terrain import terrain_from_table
 from gaitopt.optimize.problem import load_problem
 
 RNG = np.random.default_rng(3)

@@ -74,7 +74,7 @@ def test_footholds_of_consecutive_cycles_differ_by_the_turn_about_the_centre():
     for f in prog.footholds:
         by_leg.setdefault(f.leg, []).append(f)
     pairs = 0
-    for leg, fs in by_leg.items():
+    for fs in by_leg.values():
         for a in fs:
             for b in fs:
                 if abs(b.t_start - a.t_start - T) < 1e-9:
@@ -242,7 +242,7 @@ def test_problem_keys_are_checked(overrides, key):
 
 def test_turning_needs_a_vertical_along_z():
     with pytest.raises(ProblemFileError) as e:
-        load_problem(ROOT / "problems" / "paper_example.toml", ["gait.yaw_rate=0.1"]).grid
+        _ = load_problem(ROOT / "problems" / "paper_example.toml", ["gait.yaw_rate=0.1"]).grid  # the grid raises
     assert e.value.key == "gait.yaw_rate" and "Z" in e.value.reason
 
 

@@ -164,7 +164,7 @@ class GaitProgram:
         a step's edge, swings above the ground."""
         flat, moved = [], []
         for j, plan in enumerate(self._plans):
-            for r, (a, e, s) in enumerate(plan.runs):
+            for r, (_, _, s) in enumerate(plan.runs):
                 if s and plan.mode == "cyclic":
                     F = plan.run_feet[r, 0]
                     flat.append((j, F))

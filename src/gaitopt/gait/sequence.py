@@ -186,7 +186,7 @@ def sequence_schedule(tables, seq: Sequence):
     n = len(names)
     betas = np.array([tb.duty_factor for tb in tables])
     centres = []
-    for k, tb in enumerate(tables):  # each pattern's stance centres, shifted as a whole close to the last's
+    for tb in tables:  # each pattern's stance centres, shifted as a whole close to the last's
         c = np.asarray(tb.offsets, float) + 1.0 - 0.5 * tb.duty_factor
         if centres:
             prev = centres[-1]

@@ -222,7 +222,7 @@ def plan_leg(runs, boundaries, home, motion, offsets=None) -> LegPlan:
         hold[r] = hold[r] + np.asarray(d, dtype=float)
     last = len(runs) - 1  # runs start with a swing and end with a stance
     run_feet = np.empty((len(runs), 2, 3))
-    for r, (a, e, s) in enumerate(runs):
+    for r, (_, _, s) in enumerate(runs):
         if s:
             run_feet[r] = hold[r]
         else:

@@ -362,7 +362,7 @@ def _machine_from_tree(tree, root_el, file, feet, base):
     feet = dict(feet or {})
     out = []
     leg_names = [named.get(names[0]) or _leg_name(names) for names, _, _ in legs]
-    for leg, (names, steps, last_members) in zip(leg_names, legs):
+    for leg, (_, steps, last_members) in zip(leg_names, legs):
         joints = tuple(_joint(j, *_placement(j, T, raw), file) for j, T in steps)
         links = tuple(Link(j.child, tree.inertial(tree.cluster(j.child)[0], j.child)) for j, _ in steps)
         foot = _foot(tree, last_members, leg, steps[-1][0].child, feet.pop(leg, None), file)

@@ -399,7 +399,7 @@ def body_motion(result) -> Figure:
               (tilt(rows)[:, None], "tilt |angle(body up, up)| [rad]", ("tilt",)),
               (rows.base_velocity, "velocity [m/s]", ("v_x", "v_y", "v_z")),
               (rows.base_angular_velocity, "angular velocity [rad/s]", ("w_x", "w_y", "w_z")))
-    for n, (ax, (data, name, labels)) in enumerate(zip(axes, panels)):
+    for ax, (data, name, labels) in zip(axes, panels):
         for i in range(data.shape[1]):
             ax.plot(*broken(rows.time, data[:, i]), color=f"C{i}" if data.shape[1] > 1 else "k", lw=1.2,
                     label=labels[i])

@@ -399,7 +399,7 @@ def _dispatch(executor, own, width, base, chunks, points, coords, groups, tracke
             done = list(cf.wait(list(inflight), timeout=0.3, return_when=cf.FIRST_COMPLETED)[0])
             finished = [inflight.pop(f) for f in done]
             tracker.running(inflight.values(), finished)
-            for f, chunk in zip(done, finished):
+            for f in done:
                 try:
                     res = f.result()
                 except BrokenProcessPool:

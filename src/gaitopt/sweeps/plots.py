@@ -170,7 +170,7 @@ def _from_zero(ax, y):
 
 
 def _heatmap(fig, ax, rows, keys, column, label):
-    (x, xp, xl), (y, yp, yl) = _axis(rows, keys[0]), _axis(rows, keys[1])
+    (x, _, xl), (y, _, yl) = _axis(rows, keys[0]), _axis(rows, keys[1])
     xs, ys = np.unique(x), np.unique(y)
     Z = np.full((len(ys), len(xs)), np.nan)
     for r, a, b in zip(rows, x, y):
@@ -307,7 +307,7 @@ def _feasibility(rows, keys, zipped):
     if len(keys) == 2 and not zipped:
         fig = _figure(7.0, 5.0)
         ax = fig.add_subplot()
-        (x, xp, xl), (y, yp, yl) = _axis(rows, keys[0]), _axis(rows, keys[1])
+        (x, _, xl), (y, _, yl) = _axis(rows, keys[0]), _axis(rows, keys[1])
         xs, ys = np.unique(x), np.unique(y)
         Z = np.full((len(ys), len(xs)), np.nan)
         for k, a, b in zip(kinds, x, y):
@@ -384,7 +384,7 @@ def _limits(rows, keys, zipped):
     if len(keys) == 2 and not zipped:
         fig = _figure(11.0, 4.2 * ((len(present) + 1) // 2))
         axes = fig.subplots((len(present) + 1) // 2, 2, squeeze=False).ravel()
-        (x, xp, xl), (y, yp, yl) = _axis(rows, keys[0]), _axis(rows, keys[1])
+        (x, _, xl), (y, _, yl) = _axis(rows, keys[0]), _axis(rows, keys[1])
         xs, ys = np.unique(x), np.unique(y)
         for ax, (c, lab) in zip(axes, present):
             Z = np.full((len(ys), len(xs)), np.nan)
