@@ -178,15 +178,10 @@ def _wrap(x):
     return x - np.ceil(x - 0.5)
 
 
-def sequence_schedule(tables, seq: Sequence):
-    """The contact schedule over the whole horizon of a sequence whose segments walk the phase tables
-    ``tables`` (see the module docstring): ``(leg_names, boundaries, masks)``."""
-    T, D = seq.cycle_time, seq.duration
-    names = tables[0].leg_names
-    n = len(names)
-    betas = np.array([tb.duty_factor for tb in tables])
+def _aligned_centres(tables):
+    """Each pattern's stance centres (K, n) in cycles, shifted as a whole close to the previous pattern's."""
     centres = []
-    for tb in tables:  # each pattern's stance centres, shifted as a whole close to the last's
+    for tb in tables:
         c = np.asarray(tb.offsets, float) + 1.0 - 0.5 * tb.duty_factor
         if centres:
             prev = centres[-1]
@@ -195,9 +190,12 @@ def sequence_schedule(tables, seq: Sequence):
             s = cand[int(np.argmin(cost))]
             c = prev + _wrap(c + s - prev)
         centres.append(c)
-    centres = np.array(centres)
-    W = seq.transition * T
-    junctions = seq.junctions
+    return np.array(centres)
+
+
+def _blend(centres, betas, junctions, W):
+    """``state(t)``: the stance centres and duty factors blended across the junctions (each over ``W``)."""
+    n = centres.shape[1]
 
     def state(t):
         """(c (K, n), beta (K,)) at times t (K,)."""
@@ -209,12 +207,25 @@ def sequence_schedule(tables, seq: Sequence):
             b += s * (betas[k + 1] - betas[k])
         return c, b
 
-    # events: psi - c -+ beta / 2 crossing integers, found on a fine grid and refined by bisection
-    eps = 1e-6 * T  # from just before 0 to just after D: an event on an end is found, not guessed
-    t = np.linspace(-eps, D + eps, int(np.ceil(D / T * 2000)) + 1)
-    c, b = state(t)
+    return state
+
+
+def _crossing(state, T, j, sign, lo, hi, target):
+    """The time in (lo, hi] at which leg ``j``'s ``psi - c + sign beta / 2`` reaches ``target`` (bisection)."""
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        cm, bm = state(np.array([mid]))
+        if mid / T - cm[0, j] + sign * 0.5 * bm[0] >= target:
+            hi = mid
+        else:
+            lo = mid
+    return hi
+
+
+def _events(state, t, c, b, T, n):
+    """Lift-offs and touch-downs on the grid ``t`` (where the state is ``c, b``): ``(time, leg, stands after)``."""
     psi = (t / T)[:, None]
-    events = []  # (time, leg, stands after)
+    events = []
     for sign, stands in ((-1.0, False), (1.0, True)):  # lift-off: psi - c - beta/2; touch-down: + beta/2
         g = psi - c + sign * 0.5 * b[:, None]
         if np.any(np.diff(g, axis=0) <= 0):
@@ -223,18 +234,12 @@ def sequence_schedule(tables, seq: Sequence):
         fl = np.floor(g)
         for j in range(n):
             for i in np.flatnonzero(np.diff(fl[:, j]) != 0):
-                lo, hi, target = t[i], t[i + 1], fl[i + 1, j]
-                for _ in range(60):
-                    mid = 0.5 * (lo + hi)
-                    cm, bm = state(np.array([mid]))
-                    if mid / T - cm[0, j] + sign * 0.5 * bm[0] >= target:
-                        hi = mid
-                    else:
-                        lo = mid
-                events.append((hi, j, stands))
-    stance0 = np.abs(_wrap(t[0] / T - c[0])) < 0.5 * b[0]  # at -eps: no event there
-    # merge events closer than SNAP cycles (and those at the ends of the horizon)
-    times = sorted(e[0] for e in events)
+                events.append((_crossing(state, T, j, sign, t[i], t[i + 1], fl[i + 1, j]), j, stands))
+    return events
+
+
+def _snapped(times, T, D):
+    """``{time: snapped time}``: times closer than SNAP cycles merged to their mean (those near an end to it)."""
     clusters, cur = [], []
     for x in times:
         if cur and x - cur[-1] > SNAP * T:
@@ -249,21 +254,47 @@ def sequence_schedule(tables, seq: Sequence):
         m = 0.0 if m < SNAP * T else (D if m > D - SNAP * T else m)
         for x in cl:
             snap[x] = m
-    per_leg = [sorted((snap[x], st) for x, j, st in events if j == jj) for jj in range(n)]
-    cuts = sorted({snap[x] for x in times} | {0.0, D})
-    cuts = [x for x in cuts if 0.0 <= x <= D]
+    return snap
+
+
+def _masks(cuts, per_leg, stance0):
+    """The stance mask of each interval between consecutive cuts."""
     masks = []
     for a, z in zip(cuts[:-1], cuts[1:]):
         mid = 0.5 * (a + z)
         row = []
-        for j in range(n):
+        for j in range(len(per_leg)):
             s = bool(stance0[j])
             for x, st in per_leg[j]:
                 if x <= mid:
                     s = st
             row.append(s)
         masks.append(tuple(row))
-    return names, tuple(cuts), tuple(masks)
+    return masks
+
+
+def sequence_schedule(tables, seq: Sequence):
+    """The contact schedule over the whole horizon of a sequence whose segments walk the phase tables
+    ``tables`` (see the module docstring): ``(leg_names, boundaries, masks)``."""
+    T, D = seq.cycle_time, seq.duration
+    names = tables[0].leg_names
+    n = len(names)
+    betas = np.array([tb.duty_factor for tb in tables])
+    state = _blend(_aligned_centres(tables), betas, seq.junctions, seq.transition * T)
+
+    # events: psi - c -+ beta / 2 crossing integers, found on a fine grid and refined by bisection
+    eps = 1e-6 * T  # from just before 0 to just after D: an event on an end is found, not guessed
+    t = np.linspace(-eps, D + eps, int(np.ceil(D / T * 2000)) + 1)
+    c, b = state(t)
+    events = _events(state, t, c, b, T, n)
+    stance0 = np.abs(_wrap(t[0] / T - c[0])) < 0.5 * b[0]  # at -eps: no event there
+    # merge events closer than SNAP cycles (and those at the ends of the horizon)
+    times = sorted(e[0] for e in events)
+    snap = _snapped(times, T, D)
+    per_leg = [sorted((snap[x], st) for x, j, st in events if j == jj) for jj in range(n)]
+    cuts = sorted({snap[x] for x in times} | {0.0, D})
+    cuts = [x for x in cuts if 0.0 <= x <= D]
+    return names, tuple(cuts), tuple(_masks(cuts, per_leg, stance0))
 
 
 def make_sequence(machine_leg_names, segments, params, *, terrain=None):
