@@ -41,6 +41,40 @@ def _where(el) -> str:
     return f"{owner.tag} '{owner.get('name')}' {tag}"
 
 
+def _check_numbers(el, attr, n, file) -> None:
+    """Attribute ``attr`` of ``el`` holds ``n`` finite numbers within bounds (an axis of a moving joint not zero)."""
+    tag, text = el.tag, el.get(attr)
+    try:
+        values = [float(v) for v in text.split()]
+    except ValueError:
+        values = None
+    if values is None or len(values) != n:
+        what = "a number" if n == 1 else f"{n} numbers"
+        raise URDFError(f"{_where(el)}: attribute {attr}={text!r} must be {what}", file=file)
+    limit = np.inf if tag == "limit" and attr in ("lower", "upper") else _MAX_NUMBER
+    if not all(np.isfinite(v) and abs(v) <= limit for v in values):
+        raise URDFError(f"{_where(el)}: attribute {attr}={text!r} must be finite"
+                        + (f" and within +-{limit:g}" if np.isfinite(limit) else ""), file=file)
+    moving = el.getparent() is not None and el.getparent().get("type") in ("revolute", "continuous",
+                                                                           "prismatic")
+    if tag == "axis" and moving and not any(values):
+        raise URDFError(f"{_where(el)}: attribute xyz={text!r} is a zero axis", file=file)
+
+
+def _check_joint_links(j, file) -> None:
+    """Joint ``j`` has exactly one ``<parent link>`` and one ``<child link>``, and they differ."""
+    for role in ("parent", "child"):
+        found = j.findall(role)
+        if len(found) != 1:
+            raise URDFError(f"joint '{j.get('name')}': needs exactly one <{role} link=...> element, "
+                            f"found {len(found)}", file=file)
+        if not (found[0].get("link") or "").strip():
+            raise URDFError(f"joint '{j.get('name')}' <{role}>: missing attribute 'link'", file=file)
+    if j.find("parent").get("link") == j.find("child").get("link"):
+        raise URDFError(f"joint '{j.get('name')}': link '{j.find('child').get('link')}' is its own parent",
+                        file=file)
+
+
 def check_elements(root, file) -> None:
     """The checks of a URDF tree that its reader does not make, with messages in URDF terms.
 
@@ -61,35 +95,10 @@ def check_elements(root, file) -> None:
             if not (el.get(attr) or "").strip():
                 raise URDFError(f"{_where(el)}: missing attribute '{attr}'", file=file)
         for (tag, attr), n in _NUMERIC.items():
-            if el.tag != tag or el.get(attr) is None:
-                continue
-            text = el.get(attr)
-            try:
-                values = [float(v) for v in text.split()]
-            except ValueError:
-                values = None
-            if values is None or len(values) != n:
-                what = "a number" if n == 1 else f"{n} numbers"
-                raise URDFError(f"{_where(el)}: attribute {attr}={text!r} must be {what}", file=file)
-            limit = np.inf if tag == "limit" and attr in ("lower", "upper") else _MAX_NUMBER
-            if not all(np.isfinite(v) and abs(v) <= limit for v in values):
-                raise URDFError(f"{_where(el)}: attribute {attr}={text!r} must be finite"
-                                + (f" and within +-{limit:g}" if np.isfinite(limit) else ""), file=file)
-            moving = el.getparent() is not None and el.getparent().get("type") in ("revolute", "continuous",
-                                                                                   "prismatic")
-            if tag == "axis" and moving and not any(values):
-                raise URDFError(f"{_where(el)}: attribute xyz={text!r} is a zero axis", file=file)
+            if el.tag == tag and el.get(attr) is not None:
+                _check_numbers(el, attr, n, file)
     for j in root.findall("joint"):
-        for role in ("parent", "child"):
-            found = j.findall(role)
-            if len(found) != 1:
-                raise URDFError(f"joint '{j.get('name')}': needs exactly one <{role} link=...> element, "
-                                f"found {len(found)}", file=file)
-            if not (found[0].get("link") or "").strip():
-                raise URDFError(f"joint '{j.get('name')}' <{role}>: missing attribute 'link'", file=file)
-        if j.find("parent").get("link") == j.find("child").get("link"):
-            raise URDFError(f"joint '{j.get('name')}': link '{j.find('child').get('link')}' is its own parent",
-                            file=file)
+        _check_joint_links(j, file)
     for link in root.findall("link"):
         inr = link.find("inertial")
         if inr is not None and (inr.find("mass") is None):
