@@ -214,6 +214,43 @@ def _inertia(value, key, file) -> tuple:
                           f"{{ixx, iyy, izz, ixy, ixz, iyz}}, got {_kind(value)}")
 
 
+def _payload(pay, pk: str, file) -> dict:
+    """The payload keywords of :class:`Variation` from the table ``pay`` at key ``pk``."""
+    kw = {}
+    if not isinstance(pay, dict):
+        raise _err(file, pk, f"must be a table {{mass, position, inertia}}, got {_kind(pay)}")
+    unknown = [k for k in pay if k not in PAYLOAD_KEYS]
+    if unknown:
+        raise _err(file, pk, f"unknown key(s) {', '.join(map(repr, unknown))}; allowed: {', '.join(PAYLOAD_KEYS)}")
+    if "mass" in pay:
+        kw["payload_mass"] = _number(pay["mass"], f"{pk}.mass", file, PAYLOAD_MASS_RANGE, "kg")
+    if "position" in pay:
+        pos = pay["position"]
+        if not isinstance(pos, list) or len(pos) != 3:
+            raise _err(file, f"{pk}.position", f"must be 3 numbers [m] in the body frame, got {_kind(pos)}")
+        kw["payload_position"] = tuple(_number(v, f"{pk}.position[{i}]", file, PAYLOAD_POSITION_RANGE, "m")
+                                       for i, v in enumerate(pos))
+    if "inertia" in pay:
+        inertia = _inertia(pay["inertia"], f"{pk}.inertia", file)
+        try:
+            Inertial(0.0, (0.0, 0.0, 0.0), inertia)
+        except ModelError as e:
+            raise _err(file, f"{pk}.inertia", e.reason) from None
+        kw["payload_inertia"] = inertia
+    return kw
+
+
+def _segment_scales(sc, sk: str, file) -> tuple:
+    """The factor of each segment from the table ``sc`` at key ``sk`` (1 for a segment it does not name)."""
+    if not isinstance(sc, dict):
+        raise _err(file, sk, f"must be a table {{{', '.join(SEGMENTS)}}} of factors, got {_kind(sc)}")
+    unknown = [k for k in sc if k not in SEGMENTS]
+    if unknown:
+        raise _err(file, sk, f"unknown segment(s) {', '.join(map(repr, unknown))}; the segments are "
+                             f"{', '.join(SEGMENTS)} (the links of the first, second and third joint)")
+    return tuple(_number(sc[s], f"{sk}.{s}", file, SCALE_RANGE) if s in sc else 1.0 for s in SEGMENTS)
+
+
 def parse_variation(table: dict, file=None, key_prefix: str = "machine") -> Variation:
     """The :class:`Variation` of the variation keys of a ``[machine]`` table (see :func:`split_variation`).
 
@@ -238,39 +275,9 @@ def parse_variation(table: dict, file=None, key_prefix: str = "machine") -> Vari
     """
     kw = {}
     if "payload" in table:
-        pk = f"{key_prefix}.payload"
-        pay = table["payload"]
-        if not isinstance(pay, dict):
-            raise _err(file, pk, f"must be a table {{mass, position, inertia}}, got {_kind(pay)}")
-        unknown = [k for k in pay if k not in PAYLOAD_KEYS]
-        if unknown:
-            raise _err(file, pk, f"unknown key(s) {', '.join(map(repr, unknown))}; allowed: {', '.join(PAYLOAD_KEYS)}")
-        if "mass" in pay:
-            kw["payload_mass"] = _number(pay["mass"], f"{pk}.mass", file, PAYLOAD_MASS_RANGE, "kg")
-        if "position" in pay:
-            pos = pay["position"]
-            if not isinstance(pos, list) or len(pos) != 3:
-                raise _err(file, f"{pk}.position", f"must be 3 numbers [m] in the body frame, got {_kind(pos)}")
-            kw["payload_position"] = tuple(_number(v, f"{pk}.position[{i}]", file, PAYLOAD_POSITION_RANGE, "m")
-                                           for i, v in enumerate(pos))
-        if "inertia" in pay:
-            inertia = _inertia(pay["inertia"], f"{pk}.inertia", file)
-            try:
-                Inertial(0.0, (0.0, 0.0, 0.0), inertia)
-            except ModelError as e:
-                raise _err(file, f"{pk}.inertia", e.reason) from None
-            kw["payload_inertia"] = inertia
+        kw.update(_payload(table["payload"], f"{key_prefix}.payload", file))
     if "scale" in table:
-        sk = f"{key_prefix}.scale"
-        sc = table["scale"]
-        if not isinstance(sc, dict):
-            raise _err(file, sk, f"must be a table {{{', '.join(SEGMENTS)}}} of factors, got {_kind(sc)}")
-        unknown = [k for k in sc if k not in SEGMENTS]
-        if unknown:
-            raise _err(file, sk, f"unknown segment(s) {', '.join(map(repr, unknown))}; the segments are "
-                                 f"{', '.join(SEGMENTS)} (the links of the first, second and third joint)")
-        kw["segment_scales"] = tuple(_number(sc[s], f"{sk}.{s}", file, SCALE_RANGE) if s in sc else 1.0
-                                     for s in SEGMENTS)
+        kw["segment_scales"] = _segment_scales(table["scale"], f"{key_prefix}.scale", file)
     if "hip_scale" in table:
         kw["hip_scale"] = _factors(table["hip_scale"], f"{key_prefix}.hip_scale", file, SCALE_RANGE, (2, 3))
     for name in ("effort_scale", "velocity_scale"):
