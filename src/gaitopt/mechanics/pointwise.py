@@ -370,22 +370,9 @@ class Distributor:
             kk, e = min(errors, key=lambda t: t[0])
             raise type(e)(e.reason, leg=e.leg, instant=f"state {kk}", **_extra(e))
 
-    def _paper_batch(self, X, S, mask, k, check, gdf, F, J, dn, foot) -> None:
-        """The paper's method at K three-support states, into ``gdf, F, J, dn, foot``; ``mask`` as from
-        :meth:`_batch_stance`."""
-        K, N = S.shape
-        common = mask is not None
-        zero = np.zeros(3)
-        # -- stance triples: bit codes of the rows (np.unique(S, axis=0) is some 30x slower) --------
-        if common:
-            group = np.zeros(K, dtype=np.intp)
-            triples = [tuple(int(j) for j in np.flatnonzero(mask))]
-        else:
-            codes = S @ (1 << np.arange(N, dtype=np.int64))
-            _, first, group = np.unique(codes, return_index=True, return_inverse=True)
-            group = group.reshape(-1)
-            triples = [tuple(int(j) for j in np.flatnonzero(S[i])) for i in first]
-        # -- basis quality of every state, per triple ---------------------------------------------------
+    def _basis_quality(self, X, group, triples):
+        """The quality (K, len(BASIS_CHOICES)) of every basis at every state, evaluated per stance triple."""
+        K = X.shape[0]
         quality = np.empty((K, len(BASIS_CHOICES)))
         if len(triples) == 1:
             self._run(self.basis_quality(triples[0]), K, [X], (True,), [quality])
@@ -397,12 +384,16 @@ class Distributor:
                 lo, hi = bounds[g], bounds[g + 1]
                 self._run(self.basis_quality(triple), hi - lo, [Xg[lo:hi]], (True,), [Qg[lo:hi]])
             quality[order] = Qg
-        choice = np.argmax(quality, axis=1)
-        best = quality[np.arange(K), choice]
-        nan = np.flatnonzero(np.isnan(best))  # argmax stops at a NaN (a singular leg 2 or 3): best finite one
-        if nan.size:
-            choice[nan] = np.argmax(np.where(np.isnan(quality[nan]), -np.inf, quality[nan]), axis=1)
-            best[nan] = quality[nan, choice[nan]]
+        return quality
+
+    def _paper_batch(self, X, S, mask, k, check, gdf, F, J, dn, foot) -> None:
+        """The paper's method at K three-support states, into ``gdf, F, J, dn, foot``; ``mask`` as from
+        :meth:`_batch_stance`."""
+        K = S.shape[0]
+        common = mask is not None
+        zero = np.zeros(3)
+        group, triples = _stance_triples(S, mask)
+        choice, best = _best_basis(self._basis_quality(X, group, triples))
         bad_basis = ~(best >= BASIS_TOL)  # NaN (a singular leg 2 or 3) counts as bad
         # -- one run of states per (triple, basis), contiguous after a stable sort --------------------------
         nb = len(BASIS_CHOICES)
@@ -437,6 +428,31 @@ class Distributor:
                 dst[order] = src
         if check:
             self._check_batch(S, common, dn, foot, gdf, F, bad_basis, best, lambda kk: triples[group[kk]])
+
+
+def _stance_triples(S, mask):
+    """``(group (K,), triples)``: the stance triples of the rows of ``S`` and the index of each row's; one
+    triple, that of ``mask``, if the rows share it. Bit codes of the rows (np.unique(S, axis=0) is some 30x
+    slower)."""
+    K, N = S.shape
+    if mask is not None:
+        return np.zeros(K, dtype=np.intp), [tuple(int(j) for j in np.flatnonzero(mask))]
+    codes = S @ (1 << np.arange(N, dtype=np.int64))
+    _, first, group = np.unique(codes, return_index=True, return_inverse=True)
+    return group.reshape(-1), [tuple(int(j) for j in np.flatnonzero(S[i])) for i in first]
+
+
+def _best_basis(quality):
+    """``(choice, best)``: the best basis of each state and its quality. argmax stops at a NaN (a singular
+    leg 2 or 3): the best finite one then."""
+    K = quality.shape[0]
+    choice = np.argmax(quality, axis=1)
+    best = quality[np.arange(K), choice]
+    nan = np.flatnonzero(np.isnan(best))
+    if nan.size:
+        choice[nan] = np.argmax(np.where(np.isnan(quality[nan]), -np.inf, quality[nan]), axis=1)
+        best[nan] = quality[nan, choice[nan]]
+    return choice, best
 
 
 def _extra(e) -> dict:
