@@ -645,6 +645,62 @@ def _numbers(value, key, file, spec, depth):
     check_number(value, key, file, spec=spec)
 
 
+def _check_string(key, value: str, file, spec: Key) -> str:
+    """A string value of ``key``: a string key's, one of its choices if it has some."""
+    kinds = spec.kinds()
+    if "str" not in kinds:
+        raise _err(file, key, f"must be {_describe(spec)}, got the string {_show(value)}")
+    if spec.choices and value not in spec.choices and kinds == ("str",):
+        raise _err(file, key, f"must be one of {', '.join(spec.choices)}, got {_show(value)}")
+    if spec.choices and value not in spec.choices:
+        raise _err(file, key, f"must be {_describe(spec)}, got {_show(value)}")
+    return value
+
+
+def _check_table(key, value: dict, file, spec: Key) -> dict:
+    """A table value of ``key``: its numbers (the machine table is checked where it is read)."""
+    if "table" not in spec.kinds():
+        raise _err(file, key, f"must be {_describe(spec)}, got a table")
+    if key == "machine":
+        return value
+    for k, v in value.items():
+        _numbers(v, f"{key}.{k}", file, spec, 1 if key == "gait.nominal_q" else 0)
+    return value
+
+
+def _check_phases(key, value: list, file, spec: Key) -> None:
+    for i, ph in enumerate(value):
+        if not isinstance(ph, dict) or set(ph) != {"stance", "duration"}:
+            raise _err(file, f"{key}[{i}]", "must be {stance = [legs], duration = s}")
+        if not isinstance(ph["stance"], list) or not all(isinstance(s, str) for s in ph["stance"]):
+            raise _err(file, f"{key}[{i}].stance", f"must be a list of leg names, got {_show(ph['stance'])}")
+        check_number(ph["duration"], f"{key}[{i}].duration", file, spec=spec)
+
+
+def _check_segments(key, value: list, file, spec: Key) -> None:
+    """Tables of a pattern name and numbers, checked further by the problem's parser."""
+    for i, sg in enumerate(value):
+        if not isinstance(sg, dict):
+            raise _err(file, f"{key}[{i}]", "must be {pattern = name, speed = m/s, cycles = n}")
+        for k, v in sg.items():
+            if k != "pattern":
+                check_number(v, f"{key}[{i}].{k}", file, spec=spec)
+
+
+def _check_array(key, value: list, file, spec: Key) -> list:
+    """An array value of ``key``: the phases' and segments' tables, or nested numbers."""
+    if "array" not in spec.kinds():
+        raise _err(file, key, f"must be {_describe(spec)}, got an array")
+    if key == "gait.phases":
+        _check_phases(key, value, file, spec)
+    elif key == "gait.segments":
+        _check_segments(key, value, file, spec)
+    else:
+        depth = 2 if key in ("gait.nominal_q", "gait.nominal_feet", "terrain.heights", "machine.payload.inertia") else 1
+        _numbers(value, key, file, spec, depth)
+    return value
+
+
 def check_value(key, value, file=None):
     """Check the value of one key against :data:`KEYS` (type, finiteness, range); returns it.
 
@@ -667,43 +723,11 @@ def check_value(key, value, file=None):
     if key == "name":
         return check_name(value, key, file)
     if isinstance(value, str):
-        if "str" not in kinds:
-            raise _err(file, key, f"must be {_describe(spec)}, got the string {_show(value)}")
-        if spec.choices and value not in spec.choices and kinds == ("str",):
-            raise _err(file, key, f"must be one of {', '.join(spec.choices)}, got {_show(value)}")
-        if spec.choices and value not in spec.choices:
-            raise _err(file, key, f"must be {_describe(spec)}, got {_show(value)}")
-        return value
+        return _check_string(key, value, file, spec)
     if isinstance(value, dict):
-        if "table" not in kinds:
-            raise _err(file, key, f"must be {_describe(spec)}, got a table")
-        if key == "machine":
-            return value
-        for k, v in value.items():
-            _numbers(v, f"{key}.{k}", file, spec, 1 if key == "gait.nominal_q" else 0)
-        return value
+        return _check_table(key, value, file, spec)
     if isinstance(value, list):
-        if "array" not in kinds:
-            raise _err(file, key, f"must be {_describe(spec)}, got an array")
-        if key == "gait.phases":
-            for i, ph in enumerate(value):
-                if not isinstance(ph, dict) or set(ph) != {"stance", "duration"}:
-                    raise _err(file, f"{key}[{i}]", "must be {stance = [legs], duration = s}")
-                if not isinstance(ph["stance"], list) or not all(isinstance(s, str) for s in ph["stance"]):
-                    raise _err(file, f"{key}[{i}].stance", f"must be a list of leg names, got {_show(ph['stance'])}")
-                check_number(ph["duration"], f"{key}[{i}].duration", file, spec=spec)
-            return value
-        if key == "gait.segments":  # tables of a pattern name and numbers, checked by the problem's parser
-            for i, sg in enumerate(value):
-                if not isinstance(sg, dict):
-                    raise _err(file, f"{key}[{i}]", "must be {pattern = name, speed = m/s, cycles = n}")
-                for k, v in sg.items():
-                    if k != "pattern":
-                        check_number(v, f"{key}[{i}].{k}", file, spec=spec)
-            return value
-        depth = 2 if key in ("gait.nominal_q", "gait.nominal_feet", "terrain.heights", "machine.payload.inertia") else 1
-        _numbers(value, key, file, spec, depth)
-        return value
+        return _check_array(key, value, file, spec)
     if "int" in kinds or "float" in kinds:
         return check_number(value, key, file, spec=spec)
     raise _err(file, key, f"must be {_describe(spec)}, got {_show(value)}")
