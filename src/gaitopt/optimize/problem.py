@@ -286,19 +286,7 @@ def problem_from_dict(raw: dict, file=None, name=None) -> Problem:
     mu = _number(cons["mu"], file, "constraints.mu")
     fmin = _number(cons["min_normal_force"], file, "constraints.min_normal_force")
     att = _number(cons["attitude"], file, "constraints.attitude")
-    if "body_height" in cons:
-        bh = cons["body_height"]
-        if not (isinstance(bh, list) and len(bh) == 2):
-            raise _err(file, "constraints.body_height", "must be [min, max] in m")
-        lo, hi = (_number(v, file, "constraints.body_height") for v in bh)
-        if lo > hi:
-            raise _err(file, "constraints.body_height", f"min {lo} exceeds max {hi}")
-        if not lo <= program.body_height <= hi:
-            raise _err(file, "constraints.body_height",
-                       f"the program's body height {program.body_height:.4g} m is outside [{lo}, {hi}]")
-    else:
-        mg = _number(cons["height_margin"], file, "constraints.height_margin")
-        lo, hi = program.body_height - mg, program.body_height + mg
+    lo, hi = _height_bounds(cons, program.body_height, file)
     for k in ("effort_limits", "velocity_limits"):
         check_value(f"constraints.{k}", cons[k], file)
     # cost
@@ -315,14 +303,7 @@ def problem_from_dict(raw: dict, file=None, name=None) -> Problem:
     check_size(npp * n_phases * n_cycles * (1 + sub), machine.n_legs, file,
                f" ({npp} per phase x {n_phases} phases x {n_cycles} cycles"
                + (f" x {1 + sub} for the sub-instants" if sub else "") + ")")
-    opts = {"max_iter": _number(solver["max_iter"], file, "solver.max_iter"),
-            "tol": _number(solver["tol"], file, "solver.tol"),
-            "dense_samples": _number(solver["dense_samples"], file, "solver.dense_samples"),
-            "dense_tol": _number(solver["dense_tol"], file, "solver.dense_tol"),
-            "refinements": _number(solver["refinements"], file, "solver.refinements"),
-            "print_level": _number(solver["print_level"], file, "solver.print_level"),
-            "hessian": check_value("solver.hessian", solver["hessian"], file),
-            "node_spacing": check_value("solver.node_spacing", solver["node_spacing"], file)}
+    opts = _solver_options(solver, file)
     if opts["hessian"] == "gauss-newton" and form != "analytic":
         raise _err(file, "solver.hessian", f'"gauss-newton" needs solver.formulation = "analytic", got {form!r} '
                    "(there the criterion is quadratic in the GDF variables and the curvature IPOPT needs is the "
@@ -343,6 +324,36 @@ def problem_from_dict(raw: dict, file=None, name=None) -> Problem:
     check_feasibility(prob)  # bounds no plan can meet, from statics: before any work on the program's grid
     _ = prob.grid  # inverse kinematics of the whole program: reach errors surface here
     return prob
+
+
+def _height_bounds(cons: dict, body_height: float, file) -> tuple:
+    """``(min, max)`` of the body height: ``constraints.body_height`` (holding the program's height), else the
+    program's height +- ``constraints.height_margin``."""
+    if "body_height" not in cons:
+        mg = _number(cons["height_margin"], file, "constraints.height_margin")
+        return body_height - mg, body_height + mg
+    bh = cons["body_height"]
+    if not (isinstance(bh, list) and len(bh) == 2):
+        raise _err(file, "constraints.body_height", "must be [min, max] in m")
+    lo, hi = (_number(v, file, "constraints.body_height") for v in bh)
+    if lo > hi:
+        raise _err(file, "constraints.body_height", f"min {lo} exceeds max {hi}")
+    if not lo <= body_height <= hi:
+        raise _err(file, "constraints.body_height",
+                   f"the program's body height {body_height:.4g} m is outside [{lo}, {hi}]")
+    return lo, hi
+
+
+def _solver_options(solver: dict, file) -> dict:
+    """The solve's options of the ``[solver]`` table (:attr:`Problem.options`)."""
+    return {"max_iter": _number(solver["max_iter"], file, "solver.max_iter"),
+            "tol": _number(solver["tol"], file, "solver.tol"),
+            "dense_samples": _number(solver["dense_samples"], file, "solver.dense_samples"),
+            "dense_tol": _number(solver["dense_tol"], file, "solver.dense_tol"),
+            "refinements": _number(solver["refinements"], file, "solver.refinements"),
+            "print_level": _number(solver["print_level"], file, "solver.print_level"),
+            "hessian": check_value("solver.hessian", solver["hessian"], file),
+            "node_spacing": check_value("solver.node_spacing", solver["node_spacing"], file)}
 
 
 def _check_machine_keys(machine, file) -> None:
@@ -428,8 +439,45 @@ def _gait(gait: dict, key: str):
     return gait.get(key, KEYS[f"gait.{key}"].default)
 
 
+def _check_speed(gait: dict, file) -> None:
+    """A speed or a step length is given, and neither is negative."""
+    if "speed" not in gait and "step_length" not in gait:
+        raise _err(file, "gait.speed", "give the body speed (m/s) or the step length (m)")
+    for k in ("speed", "step_length"):  # a negative value would walk backwards without saying so
+        v = gait.get(k)
+        if isinstance(v, (int, float)) and not isinstance(v, bool) and v < 0:
+            raise _err(file, f"gait.{k}", f"is negative ({v}), which walks backwards; give a positive "
+                       "value and reverse gait.forward instead (e.g. forward = [-1, 0, 0])")
+
+
+def _gait_table(machine: Machine, gait: dict, file):
+    """The pattern name, :class:`~gaitopt.gait.phases.PhaseTable` or contact schedule that the gait table gives
+    (exactly one of ``gait.pattern``, ``gait.offsets`` and ``gait.phases``)."""
+    from ..gait import ContactSchedule, PhaseTable
+
+    given = [k for k in ("pattern", "offsets", "phases") if k in gait]
+    if len(given) != 1:
+        raise _err(file, "gait.pattern", "give exactly one of pattern, offsets (with duty_factor) or phases")
+    if "pattern" in gait:
+        table = gait["pattern"]
+        if not isinstance(table, str):
+            raise _err(file, "gait.pattern", f"must be a string, got {table!r}")
+        return table
+    if "offsets" in gait:
+        off = gait["offsets"]
+        if not isinstance(off, dict) or set(off) != set(machine.leg_names):
+            raise _err(file, "gait.offsets", f"must give a phase offset for every leg: {', '.join(machine.leg_names)}")
+        if "duty_factor" not in gait:
+            raise _err(file, "gait.duty_factor", "required with offsets")
+        return PhaseTable(machine.leg_names, gait["duty_factor"], [off[n] for n in machine.leg_names])
+    ph = gait["phases"]
+    if not isinstance(ph, list) or not all(isinstance(p, dict) and set(p) == {"stance", "duration"} for p in ph):
+        raise _err(file, "gait.phases", "must be a list of {stance = [legs], duration = s}")
+    return ContactSchedule.from_sets([(p["stance"], p["duration"]) for p in ph], machine.leg_names)
+
+
 def _program(machine: Machine, gait: dict, nominal_q, file, terrain=None):
-    from ..gait import ContactSchedule, GaitParameters, GaitProgram, PhaseTable, make_program
+    from ..gait import GaitParameters, GaitProgram, make_program
     from ..gait.ik import LegIK
     from ..gait.terrain import terrain_from_table
 
@@ -442,39 +490,14 @@ def _program(machine: Machine, gait: dict, nominal_q, file, terrain=None):
                 raise _err(file, f"gait.{k}", "missing required key")
         if "segments" in gait:  # a gait sequence (gaitopt.gait.sequence)
             return _sequence(machine, gait, feet, file, terrain)
-        if "speed" not in gait and "step_length" not in gait:
-            raise _err(file, "gait.speed", "give the body speed (m/s) or the step length (m)")
-        for k in ("speed", "step_length"):  # a negative value would walk backwards without saying so
-            v = gait.get(k)
-            if isinstance(v, (int, float)) and not isinstance(v, bool) and v < 0:
-                raise _err(file, f"gait.{k}", f"is negative ({v}), which walks backwards; give a positive "
-                           "value and reverse gait.forward instead (e.g. forward = [-1, 0, 0])")
+        _check_speed(gait, file)
         params = GaitParameters(
             cycle_time=gait["cycle_time"], step_height=gait["step_height"], nominal_feet=feet,
             speed=gait.get("speed"), step_length=gait.get("step_length"), n_cycles=_gait(gait, "n_cycles"),
             body_height=gait.get("body_height"), duty_factor=gait.get("duty_factor"),
             forward=_gait(gait, "forward"), yaw_rate=gait.get("yaw_rate"),  # None: from turn_radius, else 0
             turn_radius=gait.get("turn_radius"), start=_gait(gait, "start"), stop=_gait(gait, "stop"))
-        given = [k for k in ("pattern", "offsets", "phases") if k in gait]
-        if len(given) != 1:
-            raise _err(file, "gait.pattern", "give exactly one of pattern, offsets (with duty_factor) or phases")
-        if "pattern" in gait:
-            table = gait["pattern"]
-            if not isinstance(table, str):
-                raise _err(file, "gait.pattern", f"must be a string, got {table!r}")
-        elif "offsets" in gait:
-            off = gait["offsets"]
-            if not isinstance(off, dict) or set(off) != set(machine.leg_names):
-                raise _err(file, "gait.offsets", f"must give a phase offset for every leg: {', '.join(machine.leg_names)}")
-            if "duty_factor" not in gait:
-                raise _err(file, "gait.duty_factor", "required with offsets")
-            table = PhaseTable(machine.leg_names, gait["duty_factor"], [off[n] for n in machine.leg_names])
-        else:
-            ph = gait["phases"]
-            if not isinstance(ph, list) or not all(isinstance(p, dict) and set(p) == {"stance", "duration"} for p in ph):
-                raise _err(file, "gait.phases", "must be a list of {stance = [legs], duration = s}")
-            table = ContactSchedule.from_sets([(p["stance"], p["duration"]) for p in ph], machine.leg_names)
-        program = make_program(machine, table, params)
+        program = make_program(machine, _gait_table(machine, gait, file), params)
         if terrain is not None:
             ground = terrain_from_table(terrain, up=program.up, forward=program.forward)
             program = GaitProgram(program.schedule, program.params, program.table, ground, (), program.sequence)
