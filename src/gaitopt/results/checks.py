@@ -156,16 +156,26 @@ def dense_check(result, samples: int = 10, tol: float = 0.01, dense_result=None)
     d = result.dense(samples) if dense_result is None else dense_result
     rec = result.summary["plan"]
     m = result.machine
-    up = result.up
-    legs, joints = m.leg_names, m.joint_names
-    T = d.n_nodes
     items, rows = [], []  # rows: per check, the (T,) excess over the allowance (> 0: the bound is passed)
 
     def add(name, value, bound, excess, allowance, unit, where, k, row_excess, note=""):
         items.append(_item(name, value, bound, excess, allowance, unit, where, d.time[k], note))
         rows.append(row_excess)
 
-    # friction and normal force (stance feet)
+    _contact_forces(d, m, rec, tol, add)
+    _joints(d, m, rec, tol, add)
+    _body(result, d, rec, tol, add)
+    _motion_conditions(d, tol, add)
+    from .figures import integrate  # the headline's integral (the same rows, the same rule)
+
+    return DenseCheck(tuple(items), all(i.holds for i in items), int(samples), float(tol), d.n_nodes,
+                      float(integrate(d, d.cost_density)),
+                      _refinement(d, rows))
+
+
+def _contact_forces(d, m, rec, tol, add) -> None:
+    """The worst friction usage and the smallest normal force of the stance feet."""
+    legs = m.leg_names
     mu, fmin = rec["mu"], rec["min_normal_force"]
     usage = d.friction_usage(mu)
     k, j = _argmax(usage)
@@ -177,7 +187,12 @@ def dense_check(result, samples: int = 10, tol: float = 0.01, dense_result=None)
     Mg = m.total_mass * float(np.linalg.norm(m.gravity))
     allow = tol * max(fmin, 0.01 * Mg)
     add("normal force", fn[k, j], fmin, fmin - fn[k, j], allow, "N", legs[j], k, fmin - fn.min(axis=1) - allow)
-    # joints
+
+
+def _joints(d, m, rec, tol, add) -> None:
+    """The worst joint position, velocity and effort against the machine's limits."""
+    joints = m.joint_names
+    T = d.n_nodes
     # the joints against the machine's own limits, with no allowance for a plan that kept a margin to them at
     # its points (constraints.joint_margin); an older plan with the relative tolerance
     jtol = 0.0 if "joint_margin" in rec else tol
@@ -201,7 +216,11 @@ def dense_check(result, samples: int = 10, tol: float = 0.01, dense_result=None)
         unit = ("rad/s" if rev else "m/s") if lim_name == "velocity" else ("N m" if rev else "N")
         add(name, abs(arr[k, j, i]), lim[j, i], abs(arr[k, j, i]) - lim[j, i], jtol * lim[j, i], unit,
             joints[3 * j + i], k, (u - 1.0 - jtol).reshape(T, -1).max(axis=1))
-    # body
+
+
+def _body(result, d, rec, tol, add) -> None:
+    """The worst body height (over the terrain's lift of the nominal body) and tilt."""
+    up = result.up
     lo_h, hi_h = rec["height_bounds"]
     from .sampling import plan_of  # the body's height over the terrain's lift of the nominal body
 
@@ -215,12 +234,6 @@ def dense_check(result, samples: int = 10, tol: float = 0.01, dense_result=None)
     k = int(np.argmax(tilt))
     att = rec["attitude_bound"]
     add("body tilt", tilt[k], att, tilt[k] - att, tol * att, "rad", "body", k, tilt - att * (1 + tol))
-    _motion_conditions(d, tol, add)
-    from .figures import integrate  # the headline's integral (the same rows, the same rule)
-
-    return DenseCheck(tuple(items), all(i.holds for i in items), int(samples), float(tol), d.n_nodes,
-                      float(integrate(d, d.cost_density)),
-                      _refinement(d, rows))
 
 
 def _motion_conditions(d, tol, add) -> None:

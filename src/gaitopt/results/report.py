@@ -73,6 +73,17 @@ def write_outputs(result, directory, *, fmt: str = "png", dpi: int = plotting.DP
     return paths
 
 
+def _joint_limits(result, add, what: str, limit: str, series: str, units: tuple) -> None:
+    """``add`` the ``|result.<series>|`` of every joint with a finite ``joint.<limit>`` against it; ``units``:
+    (revolute, prismatic)."""
+    for j, leg in enumerate(result.machine.legs):
+        for i, joint in enumerate(leg.joints):
+            bound = getattr(joint, limit)
+            if bound is not None and np.isfinite(bound):
+                add(what, joint.name, np.abs(getattr(result, series)[:, j, i]), bound,
+                    units[0] if joint.revolute else units[1])
+
+
 def bounds_reached(result, rel: float = 0.01, rows=None, allow: float = 1e-6) -> list:
     """The constraints the result reaches (within ``rel`` of the bound) or violates.
 
@@ -122,21 +133,13 @@ def bounds_reached(result, rel: float = 0.01, rows=None, allow: float = 1e-6) ->
         for j, leg in enumerate(names):
             add("normal force", leg, fn[:, j], float(b["min_normal_force"]), "N", upper=False)
     if b.get("effort_limits", True):
-        for j, leg in enumerate(result.machine.legs):
-            for i, joint in enumerate(leg.joints):
-                if joint.effort is not None and np.isfinite(joint.effort):
-                    add("effort", joint.name, np.abs(result.gdf[:, j, i]), joint.effort,
-                        "N m" if joint.revolute else "N")
+        _joint_limits(result, add, "effort", "effort", "gdf", ("N m", "N"))
     if isinstance(b.get("body_height"), (list, tuple)) and len(b["body_height"]) == 2:
         h = result.base_position @ result.up
         add("body height (max)", "", h, float(b["body_height"][1]), "m")
         add("body height (min)", "", h, float(b["body_height"][0]), "m", upper=False)
     if b.get("velocity_limits", True):
-        for j, leg in enumerate(result.machine.legs):
-            for i, joint in enumerate(leg.joints):
-                if joint.velocity is not None and np.isfinite(joint.velocity):
-                    add("joint velocity", joint.name, np.abs(result.dq[:, j, i]), joint.velocity,
-                        "rad/s" if joint.revolute else "m/s")
+        _joint_limits(result, add, "joint velocity", "velocity", "dq", ("rad/s", "m/s"))
     if b.get("attitude") is not None:
         add("body tilt", "", plotting.tilt(result), float(b["attitude"]), "rad")
     return out
