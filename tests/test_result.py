@@ -344,8 +344,18 @@ def _lines(ax, label=None):
     return [ln for ln in ax.lines if (ln.get_label() == label if label else not ln.get_label().startswith("_"))]
 
 
-def test_plots_structure():
-    r = make_result(machines.mixed_hexapod(), K=21, seed=5)
+@pytest.fixture(scope="module")
+def plot_result():
+    return make_result(machines.mixed_hexapod(), K=21, seed=5)
+
+
+def _bounded(r):
+    return Result(**{**_fields(r), "summary": {"problem": {"name": "walk", "tables": {"constraints": {
+        "min_normal_force": 3.5, "attitude": 0.2, "body_height": [0.1, 0.15]}}}}})
+
+
+def test_plots_force_profiles(plot_result):
+    r = plot_result
     N = r.n_legs
     cut = plots.switches(r)
     fig = plots.force_profiles(r)
@@ -369,6 +379,12 @@ def test_plots_structure():
     assert not [ln for ax in fig.axes for ln in _lines(ax) if "limit" in ln.get_label()]
     assert "effort limits beyond the scale: " in fig.get_suptitle()
     assert all(f"\u00b1{v:.4g} N" in fig.get_suptitle() for v in limits)
+
+
+def test_plots_foot_reactions(plot_result):
+    r = plot_result
+    N = r.n_legs
+    cut = plots.switches(r)
     fig = plots.foot_reactions(r)
     assert len(fig.axes) == 2 * N and len(fig.legends) == 1
     for j in range(N):  # no force drawn while a foot swings (the line breaks), none missing in stance
@@ -383,11 +399,15 @@ def test_plots_structure():
     np.testing.assert_allclose(u, plots.broken(r.time, r.friction_usage()[:, 2], cut)[1], equal_nan=True)
     no_mu = plots.foot_reactions(Result(**{**_fields(r), "mu": None}))
     assert [len(_lines(ax)) for ax in no_mu.axes] == [2, 1] * N
-    bounded = Result(**{**_fields(r), "summary": {"problem": {"name": "walk", "tables": {"constraints": {
-        "min_normal_force": 3.5, "attitude": 0.2, "body_height": [0.1, 0.15]}}}}})
-    fig = plots.foot_reactions(bounded)
+    fig = plots.foot_reactions(_bounded(r))
     assert _lines(fig.axes[0], "min normal force")[0].get_ydata()[0] == 3.5
     assert fig.get_suptitle().startswith("walk: foot reactions")
+
+
+def test_plots_gait_diagram_and_body_motion(plot_result):
+    r = plot_result
+    N = r.n_legs
+    bounded = _bounded(r)
     fig = plots.gait_diagram(r)
     assert len(fig.axes) == 1 and len(fig.axes[0].collections) == N
     assert [t.get_text() for t in fig.axes[0].get_yticklabels()] == list(reversed(r.machine.leg_names))
@@ -396,6 +416,10 @@ def test_plots_structure():
     assert sorted(ln.get_ydata()[0] for ln in _lines(fig.axes[2], "height bound")) == [0.1, 0.15]
     assert _lines(fig.axes[3], "tilt bound")[0].get_ydata()[0] == 0.2
     np.testing.assert_allclose(_lines(fig.axes[3], "tilt")[0].get_ydata(), 0.0, atol=1e-12)  # yaw only
+
+
+def test_plots_cost_profile(plot_result):
+    r = plot_result
     # the nominal program between the nodes: every phase to its end, broken at the switches
     d = plots.plot_rows(r)
     fig = plots.cost_profile(Result(**{**_fields(r), "summary": {"nominal": {
