@@ -99,38 +99,13 @@ class Variant:
         return self.best / self.n_states * 1e6
 
 
-def main(argv=None) -> int:
-    """Run the benchmark and the profile; returns 1 if a variant disagrees with the reference."""
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--states", type=int, default=2000, help="K, states per batched call (default 2000)")
-    ap.add_argument("--ref-states", type=int, default=200, help="states timed with the reference (default 200)")
-    ap.add_argument("--repeats", type=int, default=5, help="interleaved rounds, best kept (default 5)")
-    ap.add_argument("--inner", type=int, default=3, help="calls of each variant per round (default 3)")
-    ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--no-profile", action="store_true", help="skip the profile of the compiled variants")
-    args = ap.parse_args(argv)
-    K, KR = args.states, min(args.ref_states, args.states)
+def _methods(name):
+    """The distribution methods benchmarked on a stance: the paper's needs three legs."""
+    return ("paper", "kkt") if name == "tripod" else ("kkt",)
 
-    machine = machines.hexapod()
-    rng = np.random.default_rng(args.seed)
-    states = [ref.random_state(machine, rng) for _ in range(K)]
-    X = stack_states(states)
-    weights = machine.default_weights()
-    stances = {"tripod": np.isin(machine.leg_names, TRIPOD), "six": np.ones(machine.n_legs, dtype=bool)}
-    pin = ref.PinMachine.from_machine(machine)
 
-    def methods(name):
-        return ("paper", "kkt") if name == "tripod" else ("kkt",)
-
-    t0 = time.perf_counter()
-    for backend in ("vm", "c"):  # build and compile everything once, outside the timings
-        for name, mask in stances.items():
-            for method in methods(name):
-                api.distribute_batch(machine, X, mask, method=method, backend=backend, check=False)
-    print(f"hexapod: {machine.n_legs} legs, {machine.total_mass:.3g} kg; K = {K} random states "
-          f"(reference on {KR}); functions built and compiled in {time.perf_counter() - t0:.1f} s")
-
-    # -- agreement with the reference ------------------------------------------------
+def _agreeing_variants(machine, pin, X, states, stances, weights, K, KR):
+    """The timed variants, after checking each against the reference (None if one deviates)."""
     reference = {name: [pin.kkt_distribution(s, mask, weights) for s in states[:KR]]
                  for name, mask in stances.items()}
     variants = []
@@ -139,7 +114,7 @@ def main(argv=None) -> int:
         rg = np.array([r.gdf for r in reference[name]])
         rf = np.array([r.reactions for r in reference[name]])
         rc = np.array([r.cost for r in reference[name]])
-        for method in methods(name):
+        for method in _methods(name):
             for backend in ("vm", "c"):
                 for check in (False, True):
                     out = api.distribute_batch(machine, X, mask, method=method, backend=backend, check=check)
@@ -149,20 +124,18 @@ def main(argv=None) -> int:
                     if not dev <= TOL:
                         print(f"ABORT: {name} {method} {backend} check={check} deviates from the reference by "
                               f"{dev:.3g} > {TOL:g}")
-                        return 1
+                        return None
                     variants.append(Variant(name, method, backend, check, K,
                                             lambda m=mask, me=method, b=backend, c=check:
                                             api.distribute_batch(machine, X, m, method=me, backend=b, check=c)))
         variants.append(Variant(name, "reference", "pinocchio", None, KR,
                                 lambda m=mask: [pin.kkt_distribution(s, m, weights) for s in states[:KR]]))
     print(f"all variants agree with the reference: largest relative deviation {worst_all:.2g} (limit {TOL:g})")
+    return variants
 
-    # -- interleaved timing ------------------------------------------------------------
-    for r in range(args.repeats):
-        order = variants[r % len(variants):] + variants[:r % len(variants)]
-        for v in order:
-            v.best = min(v.best, best_time(v.call, args.inner))
 
+def _print_table(variants, stances, args) -> None:
+    """The timings of the variants, their speed-ups and the compiled targets."""
     print()
     print(f"best of {args.repeats} interleaved rounds x {args.inner} calls of gaitopt.mechanics.pointwise.distribute_batch; "
           "speed-up = reference time / variant time, per state")
@@ -196,6 +169,48 @@ def main(argv=None) -> int:
         print(f"{name}: " + "; ".join(parts))
     print(f"compiled targets (>= {TARGET_SPEEDUP:g}x the reference, < {TARGET_US:g} us/state, checks on and off): "
           f"{'all met' if ok else 'NOT all met'}")
+
+
+def main(argv=None) -> int:
+    """Run the benchmark and the profile; returns 1 if a variant disagrees with the reference."""
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--states", type=int, default=2000, help="K, states per batched call (default 2000)")
+    ap.add_argument("--ref-states", type=int, default=200, help="states timed with the reference (default 200)")
+    ap.add_argument("--repeats", type=int, default=5, help="interleaved rounds, best kept (default 5)")
+    ap.add_argument("--inner", type=int, default=3, help="calls of each variant per round (default 3)")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--no-profile", action="store_true", help="skip the profile of the compiled variants")
+    args = ap.parse_args(argv)
+    K, KR = args.states, min(args.ref_states, args.states)
+
+    machine = machines.hexapod()
+    rng = np.random.default_rng(args.seed)
+    states = [ref.random_state(machine, rng) for _ in range(K)]
+    X = stack_states(states)
+    weights = machine.default_weights()
+    stances = {"tripod": np.isin(machine.leg_names, TRIPOD), "six": np.ones(machine.n_legs, dtype=bool)}
+    pin = ref.PinMachine.from_machine(machine)
+
+    t0 = time.perf_counter()
+    for backend in ("vm", "c"):  # build and compile everything once, outside the timings
+        for name, mask in stances.items():
+            for method in _methods(name):
+                api.distribute_batch(machine, X, mask, method=method, backend=backend, check=False)
+    print(f"hexapod: {machine.n_legs} legs, {machine.total_mass:.3g} kg; K = {K} random states "
+          f"(reference on {KR}); functions built and compiled in {time.perf_counter() - t0:.1f} s")
+
+    # -- agreement with the reference ------------------------------------------------
+    variants = _agreeing_variants(machine, pin, X, states, stances, weights, K, KR)
+    if variants is None:
+        return 1
+
+    # -- interleaved timing ------------------------------------------------------------
+    for r in range(args.repeats):
+        order = variants[r % len(variants):] + variants[:r % len(variants)]
+        for v in order:
+            v.best = min(v.best, best_time(v.call, args.inner))
+
+    _print_table(variants, stances, args)
 
     if not args.no_profile:
         profile(machine, api.distributor(machine, "c"), X, stances, args.repeats * args.inner)
