@@ -42,13 +42,27 @@ def _is_package(path: Path) -> bool:
     return path.name == "__init__.py"
 
 
-def _imports(path: Path) -> set:
-    """gaitopt modules (dotted, relative to gaitopt) that ``path`` imports."""
+def _type_checking_only(tree) -> set:
+    """The import nodes under ``if TYPE_CHECKING:`` (annotations only: never run)."""
+    out = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.If) and ast.unparse(node.test) in ("TYPE_CHECKING", "typing.TYPE_CHECKING"):
+            out |= {id(n) for stmt in node.body for n in ast.walk(stmt) if isinstance(n, (ast.Import, ast.ImportFrom))}
+    return out
+
+
+def _imports(path: Path, annotations: bool = True) -> set:
+    """gaitopt modules (dotted, relative to gaitopt) that ``path`` imports; with ``annotations`` False, only
+    those it imports at run time (not under ``if TYPE_CHECKING:``)."""
     mod = _module_name(path)
     pkg = mod.split(".") if _is_package(path) else mod.split(".")[:-1]
     pkg = [p for p in pkg if p]
     out = set()
-    for node in ast.walk(ast.parse(path.read_text(), str(path))):
+    tree = ast.parse(path.read_text(), str(path))
+    skip = set() if annotations else _type_checking_only(tree)
+    for node in ast.walk(tree):
+        if id(node) in skip:
+            continue
         if isinstance(node, ast.ImportFrom):
             if node.level:
                 base = pkg[:len(pkg) - (node.level - 1)] if node.level > 1 else list(pkg)
@@ -73,7 +87,10 @@ def _imports(path: Path) -> set:
 
 
 MODULES = {(_module_name(p)): p for p in sorted(SRC.rglob("*.py"))}
+#: Every import, type-only ones included (the layers hold for annotations too) ...
 GRAPH = {m: {t for t in _imports(p)} for m, p in MODULES.items()}
+#: ... and those run: an import under ``if TYPE_CHECKING:`` makes no cycle.
+RUN_GRAPH = {m: {t for t in _imports(p, annotations=False)} for m, p in MODULES.items()}
 
 
 def _part(mod: str) -> str:
@@ -105,13 +122,13 @@ def test_no_import_from_a_layer_above(mod):
 
 
 def test_no_import_cycles():
-    """Depth-first search for a cycle in the module graph (package __init__ files included)."""
+    """Depth-first search for a cycle in the graph of the imports run (package __init__ files included)."""
     state, stack = {}, []
 
     def visit(m):
         state[m] = "open"
         stack.append(m)
-        for t in sorted(GRAPH.get(m, ())):
+        for t in sorted(RUN_GRAPH.get(m, ())):
             # importing gaitopt.a.b runs gaitopt/a/__init__.py first, which is not a cycle of b's making
             if state.get(t) == "open":
                 cycle = stack[stack.index(t):] + [t]

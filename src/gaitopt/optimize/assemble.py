@@ -21,6 +21,8 @@ program's (:meth:`NLP.parameters`), so the optimum does not depend on the weight
 """
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import hashlib
 from dataclasses import dataclass, field, replace
 
@@ -41,6 +43,10 @@ from .integrator import integrator_function, linear_integrator_function
 from .keys import BODY_ACCELERATIONS, FORMULATIONS
 from .rows import RowTable
 from .settings import Settings
+
+if TYPE_CHECKING:  # annotations only
+    from .evaluator import Evaluator
+    from .freedom import FreeData
 
 __all__ = ["NLP", "assemble", "Points", "support_triple"]
 
@@ -183,8 +189,8 @@ class NLP:
     ubg: np.ndarray
     lbx: np.ndarray
     ubx: np.ndarray
-    free: object = None
-    _evaluator: object = field(default=None, repr=False)
+    free: FreeData | None = None
+    _evaluator: Evaluator | None = field(default=None, repr=False)
 
     # -- sizes and layout ----------------------------------------------------------------------------------------
     @property

@@ -33,6 +33,8 @@ Example::
 """
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import copy
 import tomllib
 from dataclasses import dataclass, field
@@ -46,6 +48,10 @@ from ..machine.checks import check_machine_ranges
 from ..machine.model import Machine
 from .keys import (DEFAULTS, KEYS, MACHINE_KEYS, MAX_DEPTH, TABLES, check_depth, check_name, check_number, check_size,
                    check_value, structural_keys)
+
+if TYPE_CHECKING:  # annotations only
+    from ..gait.program import GaitProgram
+    from .settings import Settings
 
 __all__ = ["Problem", "TABLES", "DEFAULTS", "load_problem", "problem_from_dict", "apply_overrides", "parse_value",
            "build_grid", "SEGMENT_KEYS"]
@@ -143,9 +149,9 @@ class Problem:
     file: Path | None
     raw: dict
     machine: Machine
-    program: object
+    program: GaitProgram
     nominal_q: np.ndarray
-    settings: object
+    settings: Settings
     nodes_per_phase: int
     solver_options: dict = field(default_factory=dict)
 

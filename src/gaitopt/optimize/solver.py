@@ -11,6 +11,8 @@ nominal program without optimising (the first problem of dynamics).
 """
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import dataclasses
 import time
 from dataclasses import dataclass, field
@@ -27,6 +29,11 @@ from .outcome import fixed_outcome, free_record, make_result
 from .keys import KEYS
 from .problem import Problem
 from .report import FEAS_TOL, active_set, violations
+
+if TYPE_CHECKING:  # annotations only
+    from ..results.checks import DenseCheck
+    from .assemble import Layout
+    from .rows import RowTable
 
 __all__ = ["Solver", "Solution", "solve", "refine", "analyze", "warm_start", "FEAS_TOL", "SUCCESS"]
 
@@ -114,15 +121,15 @@ class Solution:
     build_time: float
     violations: list
     nominal_integral: float
-    x: np.ndarray = field(repr=False, default=None)
-    dense: object = None
+    x: np.ndarray | None = field(repr=False, default=None)
+    dense: DenseCheck | None = None
     planned: Problem | None = None
-    lam_g: np.ndarray = field(repr=False, default=None)
-    lam_x: np.ndarray = field(repr=False, default=None)
+    lam_g: np.ndarray | None = field(repr=False, default=None)
+    lam_x: np.ndarray | None = field(repr=False, default=None)
     #: The layout of x of the NLP this solution solved (:class:`gaitopt.optimize.assemble.Layout`) and its rows
     #: (:class:`gaitopt.optimize.rows.RowTable`).
-    layout: object = field(repr=False, default=None)
-    rows: object = field(repr=False, default=None)
+    layout: Layout | None = field(repr=False, default=None)
+    rows: RowTable | None = field(repr=False, default=None)
 
     def __post_init__(self):
         if self.planned is None:

@@ -10,6 +10,8 @@ by name (never by position).
 """
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 from dataclasses import dataclass, field
 
 import casadi as ca
@@ -17,6 +19,13 @@ import numpy as np
 
 from ..rows import instance_rows
 from ..units import UnitSpec
+
+if TYPE_CHECKING:  # annotations only
+    from ...machine.model import Machine
+    from ..assemble import Layout
+    from ..freedom import FreeData
+    from ..grid import Grid
+    from ..settings import Settings
 
 __all__ = ["Fields", "Block", "Context", "phase_onehot"]
 
@@ -107,7 +116,7 @@ class Block:
     lower: np.ndarray
     upper: np.ndarray
     rows: dict
-    points: np.ndarray = field(default=None)
+    points: np.ndarray | None = field(default=None)
 
     def __post_init__(self):
         m = self.vars.shape[0]
@@ -138,12 +147,12 @@ class Context:
     """What a block builder reads: the machine, the settings, the grid, the layout of x, the point blocks
     (built first: other terms may read their variables and parameters) and the free program's data."""
 
-    machine: object
-    settings: object
-    grid: object
-    layout: object
+    machine: Machine
+    settings: Settings
+    grid: Grid
+    layout: Layout
     points: list
-    free: object = None
+    free: FreeData | None = None
 
     @property
     def n_lambda(self) -> int:

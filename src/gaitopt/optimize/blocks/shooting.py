@@ -14,6 +14,8 @@ Every one is an exact equality (bounds 0).
 """
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 from dataclasses import dataclass
 
 import casadi as ca
@@ -23,6 +25,9 @@ from ..integrator import integrator_function, linear_integrator_function
 from ..rows import STATE_COMPONENTS, templates
 from ..units import Symbolic, UnitSpec
 from .base import Fields
+
+if TYPE_CHECKING:  # annotations only
+    from ...machine.model import Machine
 
 __all__ = ["ContinuitySpec", "ProjectedContinuitySpec", "stage_feet", "PeriodicitySpec", "JoinSpec", "RestSpec", "CycleTimeSpec", "ACCELERATION_COMPONENTS"]
 
@@ -72,7 +77,7 @@ class ProjectedContinuitySpec(_Spec):
     offset ``s``: the next node's (``s = h``, the continuity of the shooting), or a point's between the nodes
     (whose state is then a variable of its own, so that its unit needs no integration)."""
 
-    machine: object
+    machine: Machine
     stance: tuple
     linear: bool
     family = "projected continuity"
