@@ -78,7 +78,7 @@ def _toolchain(cc: str, flags: tuple) -> str:
     except (OSError, subprocess.SubprocessError):
         version = ""
     text = "\n".join([os.path.realpath(cc), version.splitlines()[0] if version else "", " ".join(flags + _ALWAYS),
-                      ca.__version__, sys.platform])
+                      ca.__version__, sys.platform])  # type: ignore[attr-defined]  # not in casadi's stubs
     return hashlib.sha256(text.encode()).hexdigest()[:12]
 
 
@@ -296,7 +296,7 @@ def _compile_renamed(f: ca.Function, name: str) -> ca.Function:
     if loaded is not None:
         return loaded
     sym = ca.SX if f.is_a("SXFunction") else ca.MX
-    ins = [sym.sym(f.name_in(i), f.sparsity_in(i)) for i in range(f.n_in())]
+    ins: list = [sym.sym(f.name_in(i), f.sparsity_in(i)) for i in range(f.n_in())]
     return compile_cached(ca.Function(name, ins, f.call(ins), f.name_in(), f.name_out()), name,
                           POINTWISE_FLAGS)
 

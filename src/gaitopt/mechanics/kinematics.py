@@ -18,6 +18,7 @@ Coriolis term ``2 omega x (dq p)`` and ``ddq p``.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import casadi as ca
 
@@ -41,12 +42,12 @@ def split_state(x, n_legs: int) -> dict:
 class Frame:
     """Symbolic motion of a link frame: rotation, origin and their derivatives (world frame)."""
 
-    R: object
-    o: object
-    v: object
-    a: object
-    omega: object
-    eps: object
+    R: Any
+    o: Any
+    v: Any
+    a: Any
+    omega: Any
+    eps: Any
 
     def point(self, r_local):
         """Position, velocity and acceleration of a point fixed in this frame."""

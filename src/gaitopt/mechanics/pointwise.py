@@ -189,7 +189,7 @@ class Distributor:
         if K == 0:
             return
         singular = singular_legs(S, d_norm)
-        any_singular = singular.any(axis=1)
+        any_singular = np.any(singular, axis=1)
         finite = np.isfinite(gdf.reshape(K, -1)).all(axis=1) & np.isfinite(F.reshape(K, -1)).all(axis=1)
         bad = any_singular | ~finite | collinear_feet(S, foot, common)
         if bad_basis is not None:
@@ -367,8 +367,8 @@ class Distributor:
                 local = e.instant if isinstance(e.instant, int) else int(str(e.instant).split()[-1])
                 errors.append((int(rows[local]), e))
         if errors:
-            kk, e = min(errors, key=lambda t: t[0])
-            raise type(e)(e.reason, leg=e.leg, instant=f"state {kk}", **_extra(e))
+            kk, first = min(errors, key=lambda t: t[0])
+            raise type(first)(first.reason, leg=first.leg, instant=f"state {kk}", **_extra(first))
 
     def _basis_quality(self, X, group, triples):
         """The quality (K, len(BASIS_CHOICES)) of every basis at every state, evaluated per stance triple."""

@@ -33,7 +33,7 @@ def state_slices(n_legs: int) -> dict:
     :data:`STATE_LAYOUT`)."""
     out, i = {}, 0
     for name, size in STATE_LAYOUT:
-        n = 3 * n_legs if size == "3N" else size
+        n = 3 * n_legs if size == "3N" else int(size)
         out[name] = slice(i, i + n)
         i += n
     return out
