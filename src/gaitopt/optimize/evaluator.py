@@ -46,13 +46,19 @@ def _csc(n_rows: int, n_cols: int, rows: np.ndarray, cols: np.ndarray) -> tuple:
 class _Part:
     """One block: its unit's functions over its instances, and where their results go."""
 
+    #: Set by :class:`Evaluator` for the Gauss-Newton Hessian: the block's local Hessian pattern (rows, columns),
+    #: the positions of the unit's Hessian entries in it, and the residual Jacobian's (rows, columns, count).
+    hess_local: tuple
+    gn_from_hess: np.ndarray
+    gn_residual: tuple
+
     def __init__(self, block, g_slice, p_slice, hessian: str, notify=None):
         self.block, self.g, self.p = block, g_slice, p_slice
         self.unit = unit_for(block.spec)
         self.notify = notify
         self.m, self.ng = block.m, block.lower.shape[1]
         self.hessian = hessian
-        self._mapped = {}
+        self._mapped: dict = {}
 
     def mapped(self, fn: str) -> Mapped:
         f = self._mapped.get(fn)
@@ -92,7 +98,7 @@ class Evaluator:
         self.nx, self.ng, self.np = nlp.n_x, nlp.n_g, nlp.n_p
         self.hessian = hessian
         self.parts = [_Part(b, gs, ps, hessian, notify) for b, gs, ps in zip(nlp.blocks, nlp.g_slices(), nlp.p_slices())]
-        self._cache = {}
+        self._cache: dict = {}
         self._jacobian_layout()
         if hessian != "limited-memory":
             self._hessian_layout()

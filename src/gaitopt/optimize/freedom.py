@@ -190,7 +190,7 @@ def free_data(program, freedom: Freedom, times, interval_phase) -> FreeData:
     sw, tau, dur, A0, B0 = program.swing_state(t)
     NP, N = sw.shape
     P = sch.n_phases
-    holds, axes = [], []
+    holds, leg_axes = [], []
     fwd, up = program.forward, program.up
     lat = np.cross(up, fwd)
     for j, name in enumerate(program.leg_names):
@@ -201,8 +201,8 @@ def free_data(program, freedom: Freedom, times, interval_phase) -> FreeData:
             if s:
                 R = program.body_attitude(0.5 * (a + e))
                 holds.append((name, r))
-                axes.append(np.stack([R @ fwd, R @ lat], axis=1))
-    axes = np.array(axes).reshape(-1, 3, 2)
+                leg_axes.append(np.stack([R @ fwd, R @ lat], axis=1))
+    axes = np.array(leg_axes).reshape(-1, 3, 2)
     F = len(holds)
     JA, JB = np.zeros((NP, N, 3, 2 * F)), np.zeros((NP, N, 3, 2 * F))
     if freedom.foothold_box:
@@ -218,11 +218,11 @@ def free_data(program, freedom: Freedom, times, interval_phase) -> FreeData:
     if freedom.phase_durations:
         local = sch.locate(t)[1]
         for i in range(NP):
-            for j in np.flatnonzero(sw[i]):
-                lift = local[i] - e_nom[i, j]
-                Ce[i, j] = _overlap(lift, local[i], sch.boundaries)
-                CD[i, j] = _overlap(lift, lift + d_nom[i, j], sch.boundaries)
-                e0[i, j] = D0[i, j] = 0.0
+            for js in np.flatnonzero(sw[i]):
+                lift = local[i] - e_nom[i, js]
+                Ce[i, js] = _overlap(lift, local[i], sch.boundaries)
+                CD[i, js] = _overlap(lift, lift + d_nom[i, js], sch.boundaries)
+                e0[i, js] = D0[i, js] = 0.0
         if not (np.allclose(Ce.sum(-1) + e0, e_nom, atol=1e-9) and np.allclose(CD.sum(-1) + D0, d_nom, atol=1e-9)):
             raise GaitError("the swings' shares of the phases do not add up to their durations",
                             key="gait.phase_durations")

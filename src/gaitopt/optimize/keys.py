@@ -38,6 +38,7 @@ import math
 import re
 import sys
 from dataclasses import dataclass
+from typing import Any
 
 from ..errors import ProblemFileError
 from ..gait.schedule import NODE_SPACINGS
@@ -105,7 +106,7 @@ class Key:
     unit: str
     low: float | None
     high: float | None
-    default: object
+    default: Any
     description: str
     low_open: bool = False
     high_open: bool = False

@@ -64,7 +64,8 @@ def violations(nlp, x, lbg, ubg, lbx=None, ubx=None, top: int = 10) -> list:
     amount = np.maximum(lbg - g, g - ubg)
     amount = np.where(np.isnan(g), np.inf, amount)
     order = np.argsort(-amount, kind="stable")
-    out, seen, arrays = [], set(), None
+    out: list = []
+    seen, arrays = set(), None
     for i in order:
         if amount[i] <= FEAS_TOL or len(out) >= top:
             break
@@ -104,7 +105,7 @@ def active_set(nlp, x, lbg, ubg) -> list:
     g = nlp.constraints(x)
     T = float(nlp.grid.times[-1] - nlp.grid.times[0])
     rows, weight = nlp.rows, nlp.points.weight
-    found = {}
+    found: dict = {}
     for i in np.flatnonzero(lbg != ubg):
         side = "lower" if np.isfinite(lbg[i]) and g[i] - lbg[i] <= ACTIVE_TOL * max(1.0, abs(lbg[i])) else \
             "upper" if np.isfinite(ubg[i]) and ubg[i] - g[i] <= ACTIVE_TOL * max(1.0, abs(ubg[i])) else None

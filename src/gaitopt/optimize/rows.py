@@ -111,6 +111,14 @@ class RowTable:
     ``node``, ``point`` (int), ``time`` (float), ``between`` (bool). ``table[i]`` is row i's :class:`Row`."""
 
     FIELDS = ("kind", "leg", "joint", "axis", "node", "point", "time", "between")
+    kind: np.ndarray
+    leg: np.ndarray
+    joint: np.ndarray
+    axis: np.ndarray
+    node: np.ndarray
+    point: np.ndarray
+    time: np.ndarray
+    between: np.ndarray
 
     def __init__(self, parts):
         """``parts``: sequence of dicts of equal-length arrays, one per block (in the order of g)."""

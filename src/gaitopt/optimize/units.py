@@ -87,7 +87,7 @@ class Symbolic:
     f: ca.SX = field(default_factory=lambda: ca.SX(0))
     f_res: ca.SX = field(default_factory=lambda: ca.SX(0))
     r: ca.SX = field(default_factory=lambda: ca.SX(0, 1))
-    curvature: np.ndarray = None
+    curvature: np.ndarray | None = None
     outputs: dict = field(default_factory=dict)
 
 
@@ -134,7 +134,7 @@ def _source_hash() -> str:
     return _SOURCE
 
 
-_SOURCE = None
+_SOURCE: str | None = None
 
 
 class Unit:
@@ -147,13 +147,13 @@ class Unit:
 
     def __init__(self, spec: UnitSpec):
         self.spec = spec
-        ident = "\n".join([spec.identity(), _source_hash(), ca.__version__])
+        ident = "\n".join([spec.identity(), _source_hash(), ca.__version__])  # type: ignore[attr-defined]  # not in casadi's stubs
         self.key = hashlib.sha256(ident.encode()).hexdigest()[:24]
         self.nw, self.np, self.ng = spec.sizes()
-        self._sym = None
-        self._fn = {}
-        self.compiled = {}  # name -> bool: whether the function in use is compiled C
-        self.events = []  # (name, what) for the progress line: "loaded", "compiling", "compiled", "notice: ..."
+        self._sym: Symbolic | None = None
+        self._fn: dict = {}
+        self.compiled: dict = {}  # name -> bool: whether the function in use is compiled C
+        self.events: list = []  # (name, what) for the progress line: "loaded", "compiling", "compiled", "notice: ..."
 
     # -- symbolic ------------------------------------------------------------------------------------------------
     def symbolic(self) -> Symbolic:
@@ -185,7 +185,7 @@ class Unit:
         if fn == "hess":
             H = ca.hessian(sig * F + ca.dot(lam, s.g), s.w)[0]
         elif fn == "hess_gn":
-            c = ca.DM(s.curvature.astype(float))
+            c = ca.DM(np.asarray(s.curvature, dtype=float))
             H = ca.hessian(sig * s.f + ca.dot(lam * c, s.g), s.w)[0]
         elif fn == "out":
             names = list(s.outputs)
@@ -272,9 +272,10 @@ class Mapped:
         self.outs = [np.zeros((self.m, f.nnz_out(i))) for i in range(f.n_out())]
         self._buf, self._eval = fm.buffer()
         for i, a in enumerate(self.ins):
-            self._buf.set_arg(i, memoryview(a.reshape(-1)))
+            # casadi's stubs ask for a size and a Buffer; the binding takes the length of any memoryview
+            self._buf.set_arg(i, memoryview(a.reshape(-1)))  # type: ignore[call-arg, arg-type]
         for i, o in enumerate(self.outs):
-            self._buf.set_res(i, memoryview(o.reshape(-1)))
+            self._buf.set_res(i, memoryview(o.reshape(-1)))  # type: ignore[call-arg, arg-type]
 
     def __call__(self):
         self._eval()
