@@ -17,9 +17,8 @@ the node's unit (:func:`gaitopt.optimize.blocks.point.PointSpec`) serves it unch
 """
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -29,6 +28,10 @@ if TYPE_CHECKING:  # annotations only
     from .freedom import FreeData
 
 __all__ = ["Grid", "build_grid"]
+
+
+#: The default of a field that ``Grid.__post_init__`` fills in (an array after construction).
+_FILLED: Any = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -73,39 +76,39 @@ class Grid:
     q_guess: np.ndarray
     shift: np.ndarray
     up: np.ndarray
-    extra_interval: np.ndarray | None = None
-    extra_offset: np.ndarray | None = None
-    extra_stance: np.ndarray | None = None
-    extra_foot_pos: np.ndarray | None = None
-    extra_foot_vel: np.ndarray | None = None
-    extra_foot_acc: np.ndarray | None = None
-    extra_q_guess: np.ndarray | None = None
-    extra_weight: np.ndarray | None = None
+    extra_interval: np.ndarray = _FILLED
+    extra_offset: np.ndarray = _FILLED
+    extra_stance: np.ndarray = _FILLED
+    extra_foot_pos: np.ndarray = _FILLED
+    extra_foot_vel: np.ndarray = _FILLED
+    extra_foot_acc: np.ndarray = _FILLED
+    extra_q_guess: np.ndarray = _FILLED
+    extra_weight: np.ndarray = _FILLED
     #: (K, 3) the nominal body's acceleration on every interval [m/s^2] (at its midpoint: constant on a phase,
     #: the ballistic g in flight); None: zero.
-    body_acc: np.ndarray | None = None
+    body_acc: np.ndarray = _FILLED
     #: (K + 1, 3) the nominal body's acceleration at the nodes [m/s^2] (continuous: the initial guess of linear
     #: accelerations); None: zero.
-    body_acc_nodes: np.ndarray | None = None
+    body_acc_nodes: np.ndarray = _FILLED
     #: (K, N, 3) and (M, N, 3): the ground normal under each foot at the nodes and the extra points (None:
     #: ``up``, flat ground); (K,) and (M,): the terrain's lift of the nominal body there [m] (None: zero).
-    normals: np.ndarray | None = None
-    extra_normals: np.ndarray | None = None
+    normals: np.ndarray = _FILLED
+    extra_normals: np.ndarray = _FILLED
     #: ``(start, stop)`` of the program (:mod:`gaitopt.gait.startstop`): ("periodic", "periodic"), or each
     #: "rest" or "free".
     boundary: tuple = ("periodic", "periodic")
-    height_offset: np.ndarray | None = None
-    extra_height_offset: np.ndarray | None = None
+    height_offset: np.ndarray = _FILLED
+    extra_height_offset: np.ndarray = _FILLED
     #: (3, 3) the rotation of the horizon's periodicity (a turning program's turn over its cycles, about the
     #: vertical): ``p_K = rotation p_0 + shift``, ``V_K = rotation V_0``, ``omega_K = rotation omega_0``, the
     #: yaw ``rpy_K[2] = rpy_0[2] + period_yaw``; None: the identity (a straight program).
-    rotation: np.ndarray | None = None
+    rotation: np.ndarray = _FILLED
     #: The yaw increment [rad] of the roll-pitch-yaw angles over the horizon (0 straight).
     period_yaw: float = 0.0
     #: (K + 1, 3) the nominal body's roll-pitch-yaw [rad] (None: zero, level and heading 0) and its angular
     #: velocity (3,) [rad/s] (None: zero).
-    body_rpy: np.ndarray | None = None
-    body_omega: np.ndarray | None = None
+    body_rpy: np.ndarray = _FILLED
+    body_omega: np.ndarray = _FILLED
     #: The coefficients of the feet's expression in free footholds and phase durations
     #: (:class:`gaitopt.optimize.freedom.FreeData`); None: the program's feet are fixed numbers.
     free: FreeData | None = None
