@@ -6,7 +6,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import NamedTuple
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 
@@ -22,6 +22,12 @@ from .ground import body_lift, check_swing_clearance, foot_lift
 from .motion import BodyMotion, Ramped, Straight
 from .terrain import Flat, Terrain
 from .startstop import SpeedProfile
+
+if TYPE_CHECKING:  # annotations only
+    from .sequence import Sequence
+
+#: The default of a field that ``GaitProgram.__post_init__`` fills in.
+_FILLED: Any = None
 
 
 # --- programs ------------------------------------------------------------------------------
@@ -86,7 +92,7 @@ class GaitProgram:
     params: GaitParameters
     table: PhaseTable | None = None
     #: The ground (:mod:`gaitopt.gait.terrain`; :mod:`gaitopt.gait.ground` for what it changes); None: flat.
-    terrain: Terrain | None = None
+    terrain: Terrain = _FILLED
     #: Moves of single footholds, ``((leg, run, (x, y, z)), ...)`` [m]: the stance run ``run`` of
     #: ``leg.runs`` (counted over one cycle from the leg's first lift-off) holds the foot that much away from
     #: its nominal place, in every cycle (turned with the program when it turns); the swings to and from it
@@ -94,7 +100,7 @@ class GaitProgram:
     foothold_offsets: tuple = ()
     #: A gait sequence's speed profile (:class:`gaitopt.gait.sequence.Sequence`, built by
     #: :func:`gaitopt.gait.sequence.make_sequence`): the schedule then covers the whole horizon as one cycle.
-    sequence: object = None
+    sequence: Sequence | None = None
     _plans: tuple = field(init=False, repr=False)
     _vertical: tuple = field(init=False, repr=False)
     _motion: BodyMotion = field(init=False, repr=False, default=None)

@@ -47,6 +47,7 @@ from .settings import Settings
 if TYPE_CHECKING:  # annotations only
     from .evaluator import Evaluator
     from .freedom import FreeData
+    from .units import UnitSpec
 
 __all__ = ["NLP", "assemble", "Points", "support_triple"]
 
@@ -128,11 +129,13 @@ def support_triple(machine: Machine, stance, feet) -> tuple | None:
     legs = list(np.flatnonzero(stance))
     if len(legs) < 3:
         return None
-    best, area = None, -1.0
+    best: tuple | None = None
+    area = -1.0
     for t in combinations(legs, 3):
-        a = np.linalg.norm(np.cross(feet[t[1]] - feet[t[0]], feet[t[2]] - feet[t[0]]))
+        a = float(np.linalg.norm(np.cross(feet[t[1]] - feet[t[0]], feet[t[2]] - feet[t[0]])))
         if a > area + 1e-12:
             best, area = t, a
+    assert best is not None  # three legs or more: some triangle has an area >= 0
     return tuple(int(i) for i in best)
 
 
@@ -300,7 +303,7 @@ class NLP:
 
         x = np.asarray(x, dtype=float).reshape(-1)
         NP, n = self.points.n, self.machine.n_legs
-        res = {"J": np.empty(NP), "a": np.empty((NP, 6)),
+        res: dict = {"J": np.empty(NP), "a": np.empty((NP, 6)),
                **{k: np.empty((NP, n, 3)) for k in ("gdf", "reactions", "dq", "ddq")}}
         p = self.parameters(J_ref)
         integral = 0.0
@@ -395,8 +398,8 @@ def assemble(machine: Machine, settings: Settings, grid: Grid, like: NLP | None 
     _lift(projected, grid, pts, X, lay)
     blocks = _shooting_blocks(machine, grid, X, U, lay, nl, nd, linear, fd, q, projected, pts)
     blocks += _point_blocks(machine, settings, grid, pts, X, U, q, lay, nl, fd, like, projected)
-    free_idx = lay.groups.get("free")
     if fd is not None and nl:  # the free phase durations keep the cycle time
+        free_idx = lay.groups["free"]
         blocks.append(Block.of("cycle time", CycleTimeSpec(nl), free_idx[None, :nl], fd.durations[None], 0.0, 0.0,
                                [K], [grid.times[K]]))
     ctx = Context(machine, settings, grid, lay, [b for b in blocks if isinstance(b.spec, PointSpec)], fd)
@@ -468,7 +471,7 @@ def _shooting_blocks(machine, grid, X, U, lay, nl, nd, linear, fd, q, projected,
     h = np.diff(times)
     plain = np.array([k for k in range(K) if grid.stance[k] not in projected], int)
     if len(plain):
-        spec = ContinuitySpec(linear, nl)
+        spec: UnitSpec = ContinuitySpec(linear, nl)
         V = spec.var_fields().index(len(plain), X=X[plain], U=U[plain], Xn=X[plain + 1],
                                     lam=np.tile(lam, (len(plain), 1)))
         P = spec.param_fields().pack(len(plain), h=h[plain], phase=phase[plain])
@@ -545,7 +548,8 @@ def _point_blocks(machine, settings, grid, pts, X, U, q, lay, nl, fd, like=None,
         triples = {b.spec.stance: (b.spec.triple, b.spec.basis) for b in like.point_blocks()}
     else:
         triples = _triples(machine, settings, grid, pts)
-    order, members = [], {}
+    order: list = []
+    members: dict = {}
     for i in range(pts.n):
         key = (tuple(bool(b) for b in pts.stance[i]), bool(pts.interior[i]))
         if key not in members:
@@ -559,7 +563,7 @@ def _point_blocks(machine, settings, grid, pts, X, U, q, lay, nl, fd, like=None,
     k_w = np.asarray(settings.weights, dtype=float).reshape(-1)
     eff, vel = machine.limits("effort"), machine.limits("velocity")
     limit_values = np.array([eff[j, i] if kind == "effort" else vel[j, i] for j, i, kind in limits])
-    blocks = []
+    blocks: list = []
     for stance, interior in order:
         idx = np.array(members[(stance, interior)])
         m = len(idx)
@@ -691,7 +695,7 @@ def initial_guess(nlp: NLP, X=None, U=None, q=None) -> np.ndarray:
     if q is not None:
         qq[:K] = np.asarray(q).reshape(K, -1, 3)
     x0[lay.groups["q"]] = qq.reshape(nlp.points.n, -1)
-    if "free" in lay.groups:  # the nominal program's durations and footholds
+    if "free" in lay.groups and grid.free is not None:  # the nominal program's durations and footholds
         x0[lay.groups["free"]] = grid.free.nominal()
     if grid.n_extra:
         # the interval's integration between the nodes need not be the program's own body profile (a linear

@@ -33,7 +33,7 @@ Example::
 """
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import copy
 import tomllib
@@ -210,7 +210,7 @@ class Problem:
             ("gait sequence: " + ", ".join(f"{n} {v:.4g} m/s x {c}" for n, v, c in zip(
                 p.sequence.patterns, p.sequence.speeds, p.sequence.cycles)) + f" cycles of {p.sequence.cycle_time:.4g} s, "
              if p.sequence is not None else
-             f"gait {p.table.name if hasattr(p.table, 'name') else 'custom'}: cycle {p.cycle_time:.4g} s x "
+             f"gait {getattr(p.table, 'name', 'custom')}: cycle {p.cycle_time:.4g} s x "
              f"{p.n_cycles}, speed {p.speed:.4g} m/s, stride {p.stride:.4g} m, ")
             + (f"yaw rate {p.yaw_rate:.4g} rad/s ({np.degrees(p.yaw_rate * p.cycle_time):.4g} deg per cycle), "
                if p.turning else "") + f"step height {p.step_height:.4g} m, "
@@ -368,7 +368,7 @@ def _check_machine_keys(machine, file) -> None:
     if not isinstance(machine, dict):
         return
     for key in MACHINE_KEYS:
-        node = machine
+        node: Any = machine
         for part in key.split(".")[1:]:
             node = node.get(part) if isinstance(node, dict) else None
         if node is not None:
@@ -475,7 +475,7 @@ def _gait_table(machine: Machine, gait: dict, file):
             raise _err(file, "gait.offsets", f"must give a phase offset for every leg: {', '.join(machine.leg_names)}")
         if "duty_factor" not in gait:
             raise _err(file, "gait.duty_factor", "required with offsets")
-        return PhaseTable(machine.leg_names, gait["duty_factor"], [off[n] for n in machine.leg_names])
+        return PhaseTable(machine.leg_names, gait["duty_factor"], tuple(off[n] for n in machine.leg_names))
     ph = gait["phases"]
     if not isinstance(ph, list) or not all(isinstance(p, dict) and set(p) == {"stance", "duration"} for p in ph):
         raise _err(file, "gait.phases", "must be a list of {stance = [legs], duration = s}")
@@ -498,7 +498,8 @@ def _program(machine: Machine, gait: dict, nominal_q, file, terrain=None):
             return _sequence(machine, gait, feet, file, terrain)
         _check_speed(gait, file)
         params = GaitParameters(
-            cycle_time=gait["cycle_time"], step_height=gait["step_height"], nominal_feet=feet,
+            cycle_time=gait["cycle_time"], step_height=gait["step_height"],
+            nominal_feet=feet,  # type: ignore[arg-type]  # array_like (N, 3): GaitParameters makes it a tuple
             speed=gait.get("speed"), step_length=gait.get("step_length"), n_cycles=_gait(gait, "n_cycles"),
             body_height=gait.get("body_height"), duty_factor=gait.get("duty_factor"),
             forward=_gait(gait, "forward"), yaw_rate=gait.get("yaw_rate"),  # None: from turn_radius, else 0

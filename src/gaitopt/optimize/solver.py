@@ -271,7 +271,7 @@ class Solver:
         self._cb = _Progress(self.nlp.n_x, self.nlp.n_g, self.nlp.lbg, self.nlp.ubg, self._on_iteration)
         nlp_opts["iteration_callback"] = self._cb
         self._callbacks = cb  # the callbacks live as long as the solver that calls them
-        self._assembled = None  # (problem, NLP): the last problem assembled on this solver's structure
+        self._assembled: tuple | None = None  # (problem, NLP): the last problem assembled on this solver's structure
         self.nlpsol = ca.nlpsol("gait", "ipopt", cb["nlp"], nlp_opts)
         self.build_time = time.perf_counter() - t0
         self.units = {id(p.unit): p.unit for p in self.evaluator.parts}
@@ -394,7 +394,7 @@ class Solver:
 
     def _outcome(self, problem, nlp, x, status, iters, wall, nominal, x_nominal, lam_g, lam_x) -> Solution:
         finite = bool(np.all(np.isfinite(x)))
-        viol = violations(nlp, x, nlp.lbg, nlp.ubg) if finite else \
+        viol: list = violations(nlp, x, nlp.lbg, nlp.ubg) if finite else \
             [{"what": "the iterate is not finite (NaN)", "kind": "variable", "node": 0, "time": 0.0, "point": -1,
               "amount": float("nan"), "unit": ""}]
         success = bool(finite and status in SUCCESS and not [v for v in viol if v["amount"] > FEAS_TOL])
@@ -536,13 +536,15 @@ def refine(sol: Solution, progress=None, refinements: int | None = None) -> Solu
 
     while rounds < n_ref + (1 if n_ref else 0) and failing(sol):
         escalate = rounds == n_ref  # the last chance: more instants in every interval
-        pts = tuple(sorted(set(problem.settings.refine_points) | set(sol.dense.refine)))
-        settings = dataclasses.replace(problem.settings, refine_points=pts, backoff=backoff(problem, sol.dense))
+        dense = sol.dense
+        assert dense is not None  # failing(sol)
+        pts = tuple(sorted(set(problem.settings.refine_points) | set(dense.refine)))
+        settings = dataclasses.replace(problem.settings, refine_points=pts, backoff=backoff(problem, dense))
         if escalate:
             settings = dataclasses.replace(settings, sub_instants=int(settings.sub_instants) + 1)
         problem = dataclasses.replace(problem, settings=settings)
-        bad = sol.dense.violations[0]
-        _stage(progress, f"round {rounds + 2} of at most {n_ref + 2}: the plan passes {len(sol.dense.violations)} "
+        bad = dense.violations[0]
+        _stage(progress, f"round {rounds + 2} of at most {n_ref + 2}: the plan passes {len(dense.violations)} "
                f"bound(s) between its points ({bad.name} by {bad.excess:.3g} {bad.unit} at t={bad.time:.4g} s); "
                f"{len(pts)} points added, bounds backed off" + (", sub-instants raised" if escalate else ""))
         solver = Solver(problem, progress=progress, warm=True)
@@ -565,7 +567,7 @@ def _multipliers(nlp: NLP, previous: Solution):
     """``(lam_g, lam_x)`` for ``nlp`` from a previous solution's multipliers: each row's of the row with the same
     record (kind, leg, joint, axis, node, instant), the variables' by their layout (X, U, the nodes' joints); zero
     for what the previous NLP did not have. None without previous multipliers."""
-    if previous.lam_g is None or previous.rows is None or previous.layout is None:
+    if previous.lam_g is None or previous.lam_x is None or previous.rows is None or previous.layout is None:
         return None
     old = {_row_key(previous.rows, i): float(previous.lam_g[i]) for i in range(len(previous.rows))}
     lam_g = np.array([old.get(_row_key(nlp.rows, i), 0.0) for i in range(nlp.n_g)])

@@ -31,12 +31,16 @@ from __future__ import annotations
 import hashlib
 import os
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import casadi as ca
 import numpy as np
 
 from ..errors import GaitoptError
 from ..mechanics import codegen
+
+if TYPE_CHECKING:  # annotations only
+    from .blocks.base import Fields
 
 __all__ = ["Symbolic", "UnitSpec", "Unit", "Mapped", "FUNCTIONS", "compile_policy", "unit_for", "clear_memory"]
 
@@ -104,6 +108,14 @@ class UnitSpec:
     family = "unit"
 
     def sizes(self) -> tuple:
+        raise NotImplementedError
+
+    def var_fields(self) -> Fields:
+        """The named fields of the unit's variables w (a block's specs give them)."""
+        raise NotImplementedError
+
+    def param_fields(self) -> Fields:
+        """The named fields of the unit's parameters p."""
         raise NotImplementedError
 
     def rows(self) -> dict:

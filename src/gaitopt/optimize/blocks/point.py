@@ -233,7 +233,7 @@ class PointSpec(UnitSpec):
         quadrature weight, scaled with free phase durations)."""
         V, P = self.var_fields().split(w), self.param_fields().split(p)
         lam = V["lam"] if self.n_lambda else None
-        scale = ca.dot(P["phase"], lam) if self.n_lambda else 1.0
+        scale = ca.dot(P["phase"], V["lam"]) if self.n_lambda else 1.0
         X, U = V["X"], V["U"]
         if self.interior and self.projected:  # the state is the point's own; the control at its offset
             h, s = P["h"] * scale, P["s"] * scale
@@ -262,7 +262,7 @@ class PointSpec(UnitSpec):
         ins = [ca.SX.sym("X", 12), ca.SX.sym("U", 6), ca.SX.sym("q", 3 * n), ca.SX.sym("Z", self.n_z),
                ca.SX.sym("fp", 3, n), ca.SX.sym("fv", 3, n), ca.SX.sym("fa", 3, n),
                ca.SX.sym("p", self.param_fields().size)]
-        c = self._core(*ins[:7], self.param_fields().split(ins[7]))
+        c = self._core(ins[0], ins[1], ins[2], ins[3], ins[4], ins[5], ins[6], self.param_fields().split(ins[7]))
         return ca.Function("point_core", ins, [c[k] for k in _CORE], {"cse": True})
 
     def build(self) -> Symbolic:
