@@ -21,10 +21,9 @@ program's (:meth:`NLP.parameters`), so the optimum does not depend on the weight
 """
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
 import hashlib
 from dataclasses import dataclass, field, replace
+from typing import TYPE_CHECKING
 
 import numpy as np
 

@@ -33,13 +33,12 @@ Example::
 """
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any
-
 import copy
 import tomllib
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
