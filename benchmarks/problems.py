@@ -101,22 +101,22 @@ def simulate(result, cycles: int = 5) -> dict:
 
 
 def table(rows) -> list:
-    lines = ["| problem | nodes | points | rounds | iterations | Hessian | build + solve [s] | ∫J* nominal | ∫J* plan "
-             "(quadrature) | change | friction | min F_n [N] | tilt [rad] | body equations at 1 kHz | holds | MuJoCo: walked, "
+    lines = ["| problem | nodes | points | rounds | iterations | Hessian | build + solve, wall [s] | CPU [s] | ∫J* nominal (quadrature) | "
+             "∫J* plan, every instant (quadrature) | change (quadrature) | friction | min F_n [N] | tilt [rad] | body equations at 1 kHz | holds | MuJoCo: walked, "
              "PD share |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         if "error" in r:
-            lines.append(f"| `{r['problem']}` | | | | | | | | | | | | | | error: {r['error'][:80]} | |")
+            lines.append(f"| `{r['problem']}` | | | | | | | | | | | | | | | error: {r['error'][:80]} | |")
             continue
-        nom, J = r.get("nominal_integral_J"), r.get("integral_J")
-        change = f"{100 * (J / nom - 1):+.1f} %" if nom and J else ""
+        nom, J, Jq = r["nominal_quadrature"], r.get("integral_J"), r["quadrature"]
+        change = f"{100 * (Jq / nom - 1):+.1f} %" if nom else ""
         bal = f"{r['balance']:.1e}" if r.get("balance") is not None else ("" if not r["dynamic"] else "-")
         sim = (f"{100 * r['walked']:.1f} %, {100 * r['pd_share']:.1f} %{', fell' if r.get('fell') else ''} "
                f"({r['replay_cycles']} cycles)" if "walked" in r else "")
         lines.append(f"| `{r['problem']}` | {r['nodes']} | {r['points']} | {r['refinements']} | {r['iterations']} | "
-                     f"{r['hessian']} | {r['build']:.1f} + {r['solve']:.1f} | {nom:.5g} | {J:.5g} "
-                     f"({r['quadrature']:.5g}) | {change} | {r['friction']:.3f} | {r['normal_force']:.3g} | "
+                     f"{r['hessian']} | {r['build']:.1f} + {r['solve']:.1f} | {r['cpu']:.0f} | {nom:.5g} | {J if J is None else f'{J:.5g}'} "
+                     f"({Jq:.5g}) | {change} | {r['friction']:.3f} | {r['normal_force']:.3g} | "
                      f"{r['tilt']:.4f} | {bal} | {'yes' if r['success'] else 'no: ' + r['status']} | {sim} |")
     return lines
 
