@@ -125,8 +125,11 @@ def test_residual_squares_are_the_scaled_criterion():
     assert total == pytest.approx(nlp.integral(x) / 0.7, rel=1e-12)
 
 
-def test_gauss_newton_hessian_is_psd_without_constraint_curvature():
-    nlp = _nlp()
+@pytest.mark.parametrize("file", [TRIPOD, PROBLEMS / "hexapod_free.toml"])
+def test_gauss_newton_hessian_is_psd_without_constraint_curvature(file):
+    """Positive semi-definite and finite, also where free phase durations scale the points' weights (a point of
+    weight 0, constraints only, once gave 0/0 in its residual's Jacobian: IPOPT stopped at iteration 0)."""
+    nlp = _nlp(file)
     ev = Evaluator(nlp, "gauss-newton")
     x = nlp.nominal() + 0.01
     p = nlp.parameters(1.0)
@@ -135,6 +138,7 @@ def test_gauss_newton_hessian_is_psd_without_constraint_curvature():
     hs = ev.hess_sparsity
     Hu[np.asarray(hs.row()), np.asarray(hs.get_col())] = ev.hessian_values(x, p, 1.0, np.zeros(nlp.n_g))
     M = Hu + np.triu(Hu, 1).T
+    assert np.isfinite(M).all()
     assert np.min(np.linalg.eigvalsh(M)) > -1e-9 * np.max(np.abs(M))
 
 

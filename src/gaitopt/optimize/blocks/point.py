@@ -253,6 +253,9 @@ class PointSpec(UnitSpec):
             U = projected_accelerations(self.machine, x, fv, fa, self.stance, U)
         out = dict(zip(_CORE, self._core_function()(X, U, V["q"], V["Z"], fp, fv, fa, p)))
         out["weight"] = P["weight"] * scale
+        # sqrt(weight) as sqrt(P weight) sqrt(scale): a point of weight 0 (constraints only) whose interval a free
+        # duration scales would otherwise differentiate sqrt at 0 (0/0) in the Gauss-Newton residual's Jacobian
+        out["sqrt_weight"] = ca.sqrt(P["weight"]) * ca.sqrt(scale)
         return out
 
     def _core_function(self) -> ca.Function:
@@ -272,7 +275,7 @@ class PointSpec(UnitSpec):
         weight = out["weight"]
         kinds = self.rows()["kind"]
         curvature = np.array([KINDS[k].curvature for k in kinds], dtype=bool)
-        return Symbolic(w=w, p=p, g=out["g"], f_res=weight * out["cost"], r=ca.sqrt(weight) * ca.vec(out["r"]),
+        return Symbolic(w=w, p=p, g=out["g"], f_res=weight * out["cost"], r=out["sqrt_weight"] * ca.vec(out["r"]),
                         curvature=curvature,
                         outputs={"J": out["cost"], "gdf": out["gdf"], "F": out["F"], "dq": out["dq"], "ddq": out["ddq"],
                                  "a": out["a"]})
