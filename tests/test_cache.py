@@ -99,7 +99,7 @@ def test_a_broken_entry_is_rebuilt_with_a_notice(cache):
     u = units.Unit(spec)
     f = u.function("val", policy="wait")
     notices = [w for _, w in u.events if w.startswith("notice:")]
-    assert len(notices) == 1 and "unusable" in notices[0] and so.name in notices[0]
+    assert len(notices) == 1 and "unusable" in notices[0] and so.name in notices[0], u.events
     assert u.compiled["val"] and np.isfinite(np.asarray(f(np.zeros(30), np.ones(1))[1])).all()
     # a foreign entry (another function's file under this name) is refused the same way
     manifest = so.with_suffix(".json")
@@ -124,7 +124,7 @@ def test_two_processes_filling_the_cache_at_once(cache):
     u = units.Unit(ContinuitySpec(linear=True))
     for fn in ("val", "der", "hess"):
         u.function(fn, policy="wait")
-    assert all(what == "loaded" for _, what in u.events)
+    assert all(what == "loaded" for _, what in u.events), u.events
 
 
 @needs_cc

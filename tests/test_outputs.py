@@ -3,6 +3,7 @@ plot options, progress without a terminal, reproducible files, and the machine p
 from __future__ import annotations
 
 import json
+import re
 import os
 import shutil
 import subprocess
@@ -85,7 +86,7 @@ def test_timing_file_is_not_committed():
 def test_progress_lines_without_a_terminal(job):
     _, _, first, _, _ = job
     lines = first.stderr.strip().splitlines()
-    assert lines[0] == "gaitopt: building the NLP of hexapod_tripod ..."
+    assert re.fullmatch(r"gaitopt: hexapod_tripod: building the NLP \.\.\. \[\d+ s\]", lines[0]), lines[0]
     iters = [ln for ln in lines if ": iteration " in ln]
     its = [int(ln.split("iteration ")[1].split(",")[0]) for ln in iters]
     assert its[:3] == [0, 5, 10] and all(i % 5 == 0 for i in its) and len(its) >= 3

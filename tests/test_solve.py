@@ -134,8 +134,9 @@ def case_overrides(path, overrides=()) -> list:
     # two-support phases need the file's own grid (too coarse a one is infeasible), and so does a walk onto
     # terrain that does not repeat (at 2 nodes per phase its joints pass their velocity limits between them)
     # and so do free footholds and durations (their shorter swings pass the velocity limits between 2 nodes)
-    if (dynamic(problem) or (not problem.grid.periodic and problem.program.terrain.kind != "flat")
-            or problem.settings.freedom.active):
+    # and so does a program that starts or stops (at 2 nodes per phase the start-stop tripod's tilt and the
+    # sequence's friction pass their bounds between the nodes after three refinement rounds)
+    if dynamic(problem) or not problem.grid.periodic or problem.settings.freedom.active:
         over = SMALLER.get(Path(path).stem, []) + list(overrides)
     return over
 
@@ -438,6 +439,26 @@ def test_periodicity(case):
     assert np.abs(case.feet[K] - (case.feet[0] @ Rg.T + grid.shift)).max() <= 1e-6
 
 
+def _projected_motion_integrates_its_accelerations(r, n=100):
+    """Projected accelerations: the change of the body's velocity and angular velocity over each interval, and of
+    its position beyond v h, are the integrals of the plan's own accelerations sampled inside the interval
+    (midpoint rule on n instants: the sampler's acceleration at each instant against the NLP's node states)."""
+    worst = 0.0
+    for k in range(r.n_nodes - 1):
+        h = r.time[k + 1] - r.time[k]
+        tau = (np.arange(n) + 0.5) / n * h
+        d = r.sample(r.time[k] + tau)
+        a, e = d.base_acceleration, d.base_angular_acceleration
+        dv = r.base_velocity[k + 1] - r.base_velocity[k]
+        dw = r.base_angular_velocity[k + 1] - r.base_angular_velocity[k]
+        dp = r.base_position[k + 1] - r.base_position[k] - r.base_velocity[k] * h
+        errs = [np.abs(dv - a.sum(0) * h / n).max(), np.abs(dw - e.sum(0) * h / n).max(),
+                np.abs(dp - ((h - tau)[:, None] * a).sum(0) * h / n).max()]
+        worst = max(worst, *errs)
+        assert max(errs) <= 1e-5, f"interval {k}: velocity, angular velocity, position off by {errs}"
+    print(f"\nprojected motion against the quadrature of its accelerations: {worst:.3g}")
+
+
 def test_body_motion_integrates_controls(case):
     """Row k+1 follows from row k and the interval's accelerations (constant, or linear with the row's jerks).
 
@@ -446,6 +467,9 @@ def test_body_motion_integrates_controls(case):
     1 rad/s and h = 0.2 s; 1e-4 at 3 rad/s and h = 0.25 s; a wrong rpy-rate matrix gives ~0.1).
     """
     r = case.result
+    if r.base_control is not None:  # projected: the accelerations vary on an interval with the support's state
+        _projected_motion_integrates_its_accelerations(r)
+        return
     worst_R = 0.0
     z = np.zeros((r.n_nodes, 3))
     jerk = (z, z) if r.base_jerk is None else (r.base_jerk, r.base_angular_jerk)
@@ -684,6 +708,11 @@ def test_nominal_of_a_dynamic_gait_is_no_plan(nominal):
 
 def test_analyze_integral_is_nominal_integral(case):
     problem, sol, (pm, weights, kkt, _, _, _) = nominal_of(case.path)
+    if dynamic(problem) and problem.settings.underactuated == "projected":
+        # the nominal program is no motion of the projected dynamics: its interior points are the NLP's own state
+        # variables (set on the program), which no integration of the plan from its nodes reproduces; the
+        # projected plans are checked at every instant by test_exact_dynamics and the solve's checks
+        pytest.skip("a projected program's nominal interior points are not a sampled plan")
     # the nominal integral (the NLP's quadrature) is the reference's, for analyze and solve alike
     total = pinocchio_quadrature(problem, sol.result, [d.cost for d in kkt], pm, weights)
     assert sol.nominal_integral == pytest.approx(total, rel=1e-5)

@@ -306,7 +306,7 @@ def main(argv=None) -> int:
 def _committed() -> list:
     """The result folders this process has written (none if the results layer is not loaded yet)."""
     files = sys.modules.get("gaitopt.results.files")
-    return list(files.COMMITTED) if files is not None else []
+    return list(getattr(files, "COMMITTED", ())) if files is not None else []  # none while it is being imported
 
 
 def _silence_stdout():

@@ -209,7 +209,7 @@ def _run_solve(args) -> int:
     err = Console(stderr=True)
     progress = None if args.quiet else _progress_printer(problem.name, err, problem.solver_options.get("max_iter"))
     if progress is not None:
-        progress.say(f"building the NLP of {problem.name} ...")
+        progress.say("building the NLP ...")
     with native_call():
         sol = solve(problem, progress=progress)
     if interrupted():  # IPOPT's callback turned Ctrl-C into a status
