@@ -201,3 +201,18 @@ def test_criterion_over_all_legs():
     nlp = assemble(p.machine, p.settings, p.grid)
     assert nlp.integral(every.x) == pytest.approx(every.integral, rel=1e-12)
     assert every.integral <= nlp.integral(stance.x) * (1 + 1e-7)
+
+
+def test_auto_goes_on_with_the_exact_hessian_when_gauss_newton_gives_up():
+    """``solver.hessian = "auto"``: a Gauss-Newton solve that runs out of iterations goes on from its iterate with
+    the exact Hessian (the iterations add up); one that asked for Gauss-Newton by name stops there."""
+    from gaitopt.optimize.solver import solve
+
+    over = ["solver.nodes_per_phase=1", "solver.max_iter=6", "solver.refinements=0"]
+    auto = solve(load_problem(TRIPOD, over))
+    rec = auto.result.summary["solver"]
+    assert rec["gauss_newton_iterations"] == 6 and rec["hessian"] == "exact"
+    assert auto.iterations == 6 + rec["iterations"] and rec["iterations"] > 0
+    named = solve(load_problem(TRIPOD, over + ["solver.hessian=gauss-newton"]))
+    assert named.status == "Maximum_Iterations_Exceeded" and named.iterations == 6
+    assert "gauss_newton_iterations" not in named.result.summary["solver"]

@@ -739,9 +739,12 @@ def formulations(solved, request):
     """The tripod in the formulations of FORMULATIONS, with no bound active."""
     out = {}
     for form in FORMULATIONS[request.param]:
-        # tol 1e-9: at the default 1e-6 "full" ends 1.4e-4 rad/s from "analytic" in omega (flat directions)
+        # tol 1e-9: at the default 1e-6 "full" ends 1.4e-4 rad/s from "analytic" in omega (flat directions);
+        # one NLP for all: no refinement (it would add other points to each formulation's NLP: at 2 nodes per
+        # phase analytic got 12 and full 10, and their optima differed by 0.3 %), the check's tolerance opened
         out[form] = solve_case(solved, TRIPOD, GENEROUS + [f"solver.formulation={form}", "solver.tol=1e-9",
-                                                           f"solver.nodes_per_phase={request.param}"])
+                                                           f"solver.nodes_per_phase={request.param}",
+                                                           "solver.refinements=0", "solver.dense_tol=1"])
     return out
 
 

@@ -458,7 +458,33 @@ def _nominal_refine(dense, nlp, x):
 def solve(problem: Problem, progress=None, x0=None, refinements: int | None = None) -> Solution:
     """Build and solve ``problem`` with IPOPT (see :class:`Solver`), refining where the plan fails between nodes
     (see :func:`refine`)."""
-    return refine(Solver(problem, progress=progress).solve(x0=x0), progress, refinements)
+    solver = Solver(problem, progress=progress)
+    sol = solver.solve(x0=x0)
+    if solver.hessian_option == "auto" and solver.hessian == "gauss-newton" and sol.status in GN_GAVE_UP:
+        sol = _continue_exact(sol, progress)
+    return refine(sol, progress, refinements)
+
+
+#: IPOPT's statuses after which a Gauss-Newton solve that ``solver.hessian = "auto"`` chose goes on with the exact
+#: Hessian (Gauss-Newton converges linearly where the constraints' curvature it leaves out matters: the paper's
+#: Cartesian machine ran out of its 500 iterations).
+GN_GAVE_UP = ("Maximum_Iterations_Exceeded", "Restoration_Failed", "Search_Direction_Becomes_Too_Small",
+              "Error_In_Step_Computation", "Maximum_CpuTime_Exceeded")
+
+
+def _continue_exact(sol: Solution, progress=None) -> Solution:
+    """The solve continued from ``sol``'s iterate (its multipliers too) with the exact Hessian; its times and
+    iterations include the Gauss-Newton solve's (``summary["solver"]["gauss_newton_iterations"]``)."""
+    _stage(progress, f"Gauss-Newton stopped ({sol.status} after {sol.iterations} iterations): going on with the "
+           "exact Hessian")
+    problem = dataclasses.replace(sol.problem, solver_options={**sol.problem.solver_options, "hessian": "exact"})
+    solver = Solver(problem, progress=progress, warm=True)
+    out = solver.solve(x0=warm_start(solver.nlp, sol), lam=_multipliers(solver.nlp, sol))
+    summary = {**out.result.summary, "solver": {**out.result.summary["solver"],
+                                                "gauss_newton_iterations": int(sol.iterations)}}
+    return dataclasses.replace(out, build_time=out.build_time + sol.build_time, wall_time=out.wall_time + sol.wall_time,
+                               iterations=out.iterations + sol.iterations,
+                               result=dataclasses.replace(out.result, summary=summary))
 
 
 #: How far past its measured excess a bound is backed off at the points, when a dense check finds it passed.
