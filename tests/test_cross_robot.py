@@ -15,7 +15,8 @@ from gaitopt.optimize.solver import analyze, solve
 BALANCE = 1e-6  # the body's equations' worst residual, over M|g| and M|g|L
 REL = 1e-6  # relative allowance of the joint limits at 1 kHz (round-off of the sampling)
 
-#: The slow tier's smoke case and its resolution (the cheapest dynamic copy, at the fewest nodes it solves with).
+#: The slow tier's smoke case and its resolution: the cheapest dynamic copy at the fewest nodes it solves with
+#: (about a minute interpreted; at one node per phase it ends at IPOPT's iteration limit, 500).
 SMOKE = ("solo12", "quadruped_trot", 2)
 
 
