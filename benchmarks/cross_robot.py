@@ -4,7 +4,8 @@ script, not a test): ``python benchmarks/cross_robot.py [--only ROBOT:PROBLEM ..
 Each copy is the A1 problem file with the URDF, the name and the nominal posture of another example-robot-data
 robot (tests/cross_robots.py, what docs/your-own-robot.md tells a user to change). For each copy (default settings,
 the default compile policy; CPU seconds of this process): nodes, refinement rounds, iterations, CPU and wall time,
-the integral of J* of the nominal program and of the plan, the dense check's worst friction usage, for a plan with
+the integral of J* of the nominal program (the optimiser's quadrature) and of the plan (at every instant, and the
+quadrature), the dense check's worst friction usage, for a plan with
 supports of fewer than three feet the worst residual of the whole body's equations at 1 kHz against Pinocchio
 (benchmarks/problems.py's ``balance``), and the worst excess of a 1 kHz sampling over the URDF's joint position and
 velocity limits (tests/test_cross_robot.py's check).
@@ -46,8 +47,8 @@ def run(robot: str, problem_name: str) -> dict:
     row = {"robot": robot, "problem": problem_name, "success": bool(sol.success), "status": sol.status,
            "nodes": int(problem.grid.n_intervals), "refinements": s.get("refinements"),
            "iterations": s.get("total_iterations"), "hessian": s.get("hessian"), "cpu": cpu, "wall": wall,
-           "integral_J": head.get("integral_J"),
-           "nominal_integral_J": sol.result.summary.get("nominal", {}).get("integral_J"),
+           "integral_J": head.get("integral_J"), "nominal_quadrature": sol.nominal_integral,
+           "quadrature": sol.integral,
            "friction": items["friction"].value if "friction" in items else None,
            "dense_holds": all(i.holds for i in items.values()) if items else None,
            "dense_failing": [i.name for i in items.values() if not i.holds],
@@ -66,15 +67,16 @@ def _f(v, fmt):
 
 
 def table(rows) -> list:
-    lines = ["| robot | problem | nodes | rounds | iterations | CPU [s] | ∫J* nominal | ∫J* plan | change | friction | "
+    lines = ["| robot | problem | nodes | rounds | iterations | CPU [s] | ∫J* nominal | ∫J* plan (quadrature) | change | "
+             "friction | "
              "body equations at 1 kHz | joint limits at 1 kHz | holds |",
              "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         if "error" in r:
             lines.append(f"| {r['robot']} | `{r['problem']}` | | | | | | | | | | | error: {r['error'][:80]} |")
             continue
-        nom, J = r.get("nominal_integral_J"), r.get("integral_J")
-        change = f"{100 * (J / nom - 1):+.1f} %" if nom and J else ""
+        nom, J, Jq = r.get("nominal_quadrature"), r.get("integral_J"), r.get("quadrature")
+        change = f"{100 * (Jq / nom - 1):+.1f} %" if nom and Jq and r["success"] else ""
         bal = f"{r['balance']:.1e}" if r.get("balance") is not None else ("" if not r["dynamic"] else "-")
         lim = ("" if r.get("position_excess") is None else
                ("within" if max(r["position_excess"], r["velocity_excess"]) <= 1e-6 else
@@ -82,7 +84,7 @@ def table(rows) -> list:
         holds = "yes" if r["success"] else "no: " + r["status"] + (
             f" ({', '.join(r['dense_failing'])} between the nodes)" if r.get("dense_failing") else "")
         lines.append(f"| {r['robot']} | `{r['problem']}` | {r['nodes']} | {r['refinements']} | {r['iterations']} | "
-                     f"{r['cpu']:.0f} | {_f(nom, '.5g')} | {_f(J, '.5g')} | {change} | {_f(r['friction'], '.3f')} | "
+                     f"{r['cpu']:.0f} | {_f(nom, '.5g')} | {_f(J, '.5g')} ({_f(Jq, '.5g')}) | {change} | {_f(r['friction'], '.3f')} | "
                      f"{bal} | {lim} | {holds} |")
     return lines
 
@@ -124,7 +126,8 @@ def main(argv=None):
     lines = ["Each A1 problem file with another robot's URDF, name and nominal posture (tests/cross_robots.py); "
              "default settings at the file's resolution, CPU seconds on this shared 2-core machine, one solve at a "
              f"time (compile policy GAITOPT_COMPILE={os.environ.get('GAITOPT_COMPILE', 'background')}); ∫J* of the "
-             "plan at every instant; friction: the dense check's worst friction usage; for a plan with supports of "
+             "nominal program (the optimiser's quadrature), of the plan at every instant and, in brackets, the "
+             "optimiser's quadrature, the change of the quadrature; friction: the dense check's worst friction usage; for a plan with supports of "
              "fewer than three feet the worst residual of the whole body's equations at 1 kHz against Pinocchio, "
              "over M|g| and M|g|L; the URDF's joint position and velocity limits over a 1 kHz sampling. Copies not "
              "listed have not been run yet (`python benchmarks/cross_robot.py --resume --write`).", ""] + table(rows)
