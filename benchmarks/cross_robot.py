@@ -30,13 +30,15 @@ OUT = ROOT / "results" / "benchmarks" / "cross_robot.json"
 sys.path.insert(0, str(ROOT / "tests"))
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
-import cross_robots as cr  # noqa: E402
-from problems import balance  # noqa: E402
+import cross_robots as cr
+
+from problems import balance
 
 
 def run(robot: str, problem_name: str) -> dict:
-    from gaitopt.optimize.solver import solve
     from test_cross_robot import limits_at_1khz
+
+    from gaitopt.optimize.solver import solve
 
     problem = cr.load(robot, problem_name)
     c0, w0 = time.process_time(), time.perf_counter()
@@ -67,9 +69,8 @@ def _f(v, fmt):
 
 
 def table(rows) -> list:
-    lines = ["| robot | problem | nodes | rounds | iterations | CPU [s] | ∫J* nominal | ∫J* plan (quadrature) | change | "
-             "friction | "
-             "body equations at 1 kHz | joint limits at 1 kHz | holds |",
+    lines = [("| robot | problem | nodes | rounds | iterations | CPU [s] | ∫J* nominal | ∫J* plan (quadrature) | "
+              "change | friction | body equations at 1 kHz | joint limits at 1 kHz | holds |"),
              "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         if "error" in r:
@@ -123,14 +124,15 @@ def main(argv=None):
         print(table([done[key]])[-1], flush=True)
     order = {c: i for i, c in enumerate(cr.CASES)}
     rows = [done[k] for k in sorted(done, key=lambda k: order.get(tuple(k.split(":", 1)), len(order)))]
-    lines = ["Each A1 problem file with another robot's URDF, name and nominal posture (tests/cross_robots.py); "
-             "default settings at the file's resolution, CPU seconds on this shared 2-core machine, one solve at a "
-             f"time (compile policy GAITOPT_COMPILE={os.environ.get('GAITOPT_COMPILE', 'background')}); ∫J* of the "
-             "nominal program (the optimiser's quadrature), of the plan at every instant and, in brackets, the "
-             "optimiser's quadrature, the change of the quadrature; friction: the dense check's worst friction usage; for a plan with supports of "
-             "fewer than three feet the worst residual of the whole body's equations at 1 kHz against Pinocchio, "
-             "over M|g| and M|g|L; the URDF's joint position and velocity limits over a 1 kHz sampling. Copies not "
-             "listed have not been run yet (`python benchmarks/cross_robot.py --resume --write`).", ""] + table(rows)
+    policy = os.environ.get("GAITOPT_COMPILE", "background")
+    lines = [("Each A1 problem file with another robot's URDF, name and nominal posture (tests/cross_robots.py); "
+              "default settings at the file's resolution, CPU seconds on this shared 2-core machine, one solve at a "
+              f"time (compile policy GAITOPT_COMPILE={policy}); ∫J* of the nominal program (the optimiser's "
+              "quadrature), of the plan at every instant and, in brackets, the optimiser's quadrature, the change of "
+              "the quadrature; friction: the dense check's worst friction usage; for a plan with supports of fewer "
+              "than three feet the worst residual of the whole body's equations at 1 kHz against Pinocchio, over "
+              "M|g| and M|g|L; the URDF's joint position and velocity limits over a 1 kHz sampling. Copies not "
+              "listed have not been run yet (`python benchmarks/cross_robot.py --resume --write`)."), ""] + table(rows)
     print("\n".join(lines))
     if args.write:
         from solve import write_docs

@@ -6,10 +6,10 @@ equations at 1 kHz against Pinocchio for supports of fewer than three feet, and 
 velocity limits at 1 kHz. benchmarks/cross_robot.py reports the same solves."""
 from __future__ import annotations
 
+import cross_robots as cr
 import numpy as np
 import pytest
 
-import cross_robots as cr
 from gaitopt.optimize.solver import analyze, solve
 
 BALANCE = 1e-6  # the body's equations' worst residual, over M|g| and M|g|L
