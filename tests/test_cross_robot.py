@@ -26,6 +26,10 @@ def _param(robot, problem, *marks):
 
 
 CASES = [_param(r, p) for r, p in cr.CASES]
+#: The copies whose nominal programs the slow tier analyses (the others' in the full tier): a dynamic gait and a
+#: terrain one per robot.
+ANALYSED = ("quadruped_trot", "quadruped_slope")
+NOMINALS = [_param(r, p, *([] if p in ANALYSED else [pytest.mark.full])) for r, p in cr.CASES]
 
 
 def balance(result, program, rate=1000.0, away=2e-3):
@@ -72,7 +76,7 @@ def test_copy_loads(robot, problem):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("robot, problem", CASES)
+@pytest.mark.parametrize("robot, problem", NOMINALS)
 def test_copy_nominal_program_is_analysable(robot, problem):
     """The copy's nominal program evaluates (at one node per phase)."""
     nominal = analyze(cr.load(robot, problem, "solver.nodes_per_phase=1"))
