@@ -547,7 +547,9 @@ def test_active_set_lists_only_bounds_that_are_met(case):
         if e["kind"] == "friction":
             j = r.machine.leg_index(e["leg"])
             usage = max(float(np.nanmax(x.friction_usage(r.mu)[:, j])) for x in rows)
-            assert usage > 0.99, (e, usage)
+            # a refinement's back-off tightens the cone at the points by what the plan passed it by between them
+            cone = 1.0 / (1.0 + float(r.summary["solver"].get("backoff", {}).get("friction", 0.0)))  # mu / (1 + b)
+            assert usage > 0.99 * cone, (e, usage, cone)
 
 
 # ----------------------------------------------------------------------------- optimisation gains
