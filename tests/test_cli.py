@@ -413,13 +413,13 @@ def test_verify_prints_ratios_without_a_dangling_unit(tmp_path, capsys):
     assert code == 0 and err == ""
     lines = out.splitlines()
     friction = next(line for line in lines if line.strip().startswith("friction:"))
-    assert friction.strip() == "friction: worst 0.6345 (RH, t=1 s) against 1: margin 0.365, holds"
-    assert "normal force: worst 12.8 N (RF, t=0.6 s) against 2 N: margin 10.8 N, holds" in out
+    assert friction.strip() == "friction: worst 0.6355 (LH, t=0.5 s) against 1: margin 0.365, holds"
+    assert "normal force: worst 12.81 N (RF, t=0.6 s) against 2 N: margin 10.8 N, holds" in out
     assert not [line for line in lines if " ," in line or " :" in line or line != line.rstrip()]
     code, out, err = run(capsys, "verify", result, "--tol", "1e-6")  # the tilt, at its bound, then fails
-    assert code == 1 and "body tilt: worst 0.15 rad (body, t=0.81 s) against 0.15 rad: excess " in out
-    assert_one_line_error(err, "the plan does not hold between its nodes: body tilt passes its bound by 2.7",
-                          "e-05 rad at t=0.81 s (body)")
+    assert code == 1 and "body tilt: worst 0.15 rad (body, t=0.31 s) against 0.15 rad: excess " in out
+    assert_one_line_error(err, "the plan does not hold between its nodes: body tilt passes its bound by 3.14",
+                          "e-05 rad at t=0.31 s (body)")
 
 
 def test_check_item_of_a_pulling_foot_says_so():

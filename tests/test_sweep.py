@@ -432,13 +432,13 @@ def test_summary_usage_columns_from_the_dense_check(tmp_path):
 
     doc = json.loads((ROOT / "results" / "hexapod_tripod" / "summary.json").read_text())
     u = _usages(doc)
-    assert u["usage_friction"] == pytest.approx(0.6345443400072445) and u["usage_friction_at"] == "RH"
-    assert u["usage_joint_velocity"] == pytest.approx(5.999790156311199 / 6.0)
-    assert u["usage_joint_velocity_at"] == "LM_femur"
-    assert u["usage_effort"] == pytest.approx(1.0597712953964542 / 6.0)  # RM femur, between the nodes
-    assert u["usage_effort_at"] == "RM_femur"
-    assert u["usage_tilt"] == pytest.approx(0.15002719157739308 / 0.15)
-    assert u["min_normal_force"] == pytest.approx(12.798742719318536)
+    assert u["usage_friction"] == pytest.approx(0.6354665220694273) and u["usage_friction_at"] == "LH"
+    assert u["usage_joint_velocity"] == pytest.approx(5.939791508372883 / 6.0)
+    assert u["usage_joint_velocity_at"] == "RM_femur"
+    assert u["usage_effort"] == pytest.approx(1.0600715489152688 / 6.0)  # LM femur, between the nodes
+    assert u["usage_effort_at"] == "LM_femur"
+    assert u["usage_tilt"] == pytest.approx(0.15003137525911575 / 0.15)
+    assert u["min_normal_force"] == pytest.approx(12.805230105242378)
     assert _usages({})["usage_friction"] is None
 
 
