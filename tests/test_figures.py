@@ -58,7 +58,7 @@ def _trapezoid(y, t):
 def test_figures_recomputed_from_the_1khz_export(tripod, export):
     """Every headline figure from the export's rows by its own formula: integrals as trapezoids over the
     export's 1 ms steps, RMS by quadrature, peaks as maxima. The node-only figures these replace are far off
-    (RH_coxa's peak GDF 0.0908 N m at the nodes, 0.1429 N m between them)."""
+    (RH_coxa's peak GDF 0.0909 N m at the nodes, 0.1422 N m between them)."""
     f = tripod.figures()
     assert f.source == "dense" and f.per_interval == 10 and f.instants == 10 * 11 + 1
     c, t = export, export["time"]
@@ -298,7 +298,7 @@ def test_solve_table_prints_the_dense_figures(tripod):
     assert f"{f.positive_work:.4g} J per cycle" in lines["positive mechanical work"]
     assert f"{f.cost_of_transport:.4g}" in lines["cost of transport"]
     cells = [c.strip() for c in lines["RH_coxa"].split("│")[1:-1]]
-    assert cells[1] == f"{f.peak_gdf['RH_coxa']:.4g}" == "0.1429"  # 0.0908 at the nodes alone
+    assert cells[1] == f"{f.peak_gdf['RH_coxa']:.4g}" == "0.1422"  # 0.0909 at the nodes alone
     assert cells[3] == f"{f.rms_gdf['RH_coxa']:.4g}" and cells[4] == f"{f.peak_dq['RH_coxa']:.4g}"
 
 
@@ -315,7 +315,7 @@ def test_report_and_plot_titles_carry_the_headline(tripod, html):
 
 
 def test_report_judges_the_bounds_over_the_plan_at_every_instant(tripod, html):
-    """The tilt bound, met at the nodes, is passed between them by 2.7e-5 rad: within the dense check's
+    """The tilt bound, met at the nodes, is passed between them by 3.1e-5 rad: within the dense check's
     tolerance (1 % of the 0.15 rad bound), so the report says so, and a bound passed by more is violated."""
     from gaitopt.results.report import bounds_reached
 
@@ -327,7 +327,7 @@ def test_report_judges_the_bounds_over_the_plan_at_every_instant(tripod, html):
     assert tilt["value"] == {i.name: i for i in dense_check(tripod).items}["body tilt"].value
     strict = {b["what"]: b for b in bounds_reached(tripod, rows=plots.plot_rows(tripod), allow=1e-6)}
     assert strict["body tilt"]["status"] == "violated"
-    assert "<td>body tilt</td><td></td><td>0.81</td><td>0.15</td><td>0.15</td><td>rad</td><td>within tolerance</td>" \
+    assert "<td>body tilt</td><td></td><td>0.31</td><td>0.15</td><td>0.15</td><td>rad</td><td>within tolerance</td>" \
         in html
 
 

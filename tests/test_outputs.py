@@ -88,7 +88,7 @@ def test_progress_lines_without_a_terminal(job):
     lines = first.stderr.strip().splitlines()
     assert re.fullmatch(r"gaitopt: hexapod_tripod: building the NLP \.\.\. \[\d+ s\]", lines[0]), lines[0]
     iters = [ln for ln in lines if ": iteration " in ln]
-    its = [int(ln.split("iteration ")[1].split(",")[0]) for ln in iters]
+    its = [int(ln.split("iteration ")[1].split(",")[0].split()[0]) for ln in iters]  # "iteration 5 of at most 500,"
     assert its[:3] == [0, 5, 10] and all(i % 5 == 0 for i in its) and len(its) >= 3
     assert all(ln.startswith("gaitopt: hexapod_tripod: iteration") for ln in iters)
     assert "\x1b[" not in first.stderr  # plain text, no terminal escapes

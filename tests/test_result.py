@@ -131,7 +131,7 @@ def test_friction_usage_by_hand():
     assert u[0, 0] == pytest.approx(1.0) and u[0, 1] == pytest.approx(0.5) and u[0, 2] == np.inf
     assert np.isnan(u[0, 3:]).all() and np.isnan(u[1:]).all()
     assert r.friction_usage(mu=1.0)[0, 0] == pytest.approx(0.5)
-    assert r.worst_friction_usage() == {"value": np.inf, "leg": "RH", "time": 0.0}
+    assert r.worst_friction_usage() == {"value": np.inf, "leg": "RH", "time": 0.0, "normal_force": -2.0}  # it pulls
     # Y-up machine: the normal is along y
     m = machines.cartesian_hexapod(up="y")
     base = make_result(m, K=3, mu=0.8)
