@@ -27,28 +27,14 @@ OUT = ROOT / "results" / "benchmarks" / "problems.json"
 PLANS = ROOT / "results" / "benchmarks" / "plans"  # the solved plans (git-ignored), for gaitopt verify/simulate
 
 
-def balance(result, program):
-    """Worst residuals of the body's equations at 1 kHz away from switches, over M|g| and M|g|L (Pinocchio)."""
+def balance(result, program) -> float:
+    """Worst residual of the body's equations at 1 kHz away from switches, over M|g| and M|g|L (Pinocchio:
+    tests/reference.py's ``balance``)."""
     sys.path.insert(0, str(ROOT / "tests"))
-    from reference import PinMachine
+    from reference import balance as residuals
 
-    from gaitopt.mechanics.general import motion_condition_length
-
-    pm = PinMachine.from_machine(result.machine)
-    b = np.asarray(program.schedule.boundaries)
-    sw = np.concatenate([b + c * b[-1] for c in range(program.n_cycles)])
-    t = np.arange(0.0, result.time[-1], 1e-3)
-    t = t[np.min(np.abs(t[:, None] - sw[None]), axis=1) > 2e-3]
-    d = result.sample(t)
-    Mg = result.machine.total_mass * float(np.linalg.norm(result.machine.gravity))
-    L = motion_condition_length(result.machine)
-    worst = 0.0
-    for i in range(len(d.time)):
-        rn = pm.rnea(d.state(i))
-        st = d.stance[i]
-        F, p = d.reactions[i][st], d.foot_position[i][st]
-        worst = max(worst, np.abs(rn.E01 - F.sum(0)).max() / Mg, np.abs(rn.E11 - np.cross(p, F).sum(0)).max() / (Mg * L))
-    return float(worst)
+    force, moment, _ = residuals(result, program)
+    return float(max(force, moment))
 
 
 def run(file: Path) -> dict:

@@ -35,9 +35,9 @@ NOMINALS = [_param(r, p, *([] if p in ANALYSED else [pytest.mark.full])) for r, 
 def balance(result, program, rate=1000.0, away=2e-3):
     """Worst residuals of the body's equations at ``rate`` samples at least ``away`` s from a stance switch, over
     M|g| and M|g|L (tests/test_exact_dynamics.py's check)."""
-    from test_exact_dynamics import balance as exact_balance
+    from reference import balance as residuals
 
-    wf, wm, _ = exact_balance(result, program, rate, away)
+    wf, wm, _ = residuals(result, program, rate, away)
     return wf, wm
 
 

@@ -14,31 +14,9 @@ from gaitopt.mechanics.general import motion_condition_length
 from gaitopt.mechanics.projection import condition_terms, projected_accelerations
 from gaitopt.optimize.problem import load_problem
 from gaitopt.optimize.solver import solve
-from reference import PinMachine
+from reference import PinMachine, balance
 
 PROBLEMS = Path(__file__).resolve().parents[1] / "problems"
-
-
-def balance(result, program, rate=1000.0, away=2e-3):
-    """Worst residuals of the body's equations at ``rate`` samples at least ``away`` s from a stance switch:
-    ``|E01 - sum F| / M|g|`` and ``|E11 - sum p x F| / (M|g|L)``, E01 and E11 from Pinocchio's RNEA of each
-    sample's state (no contact), F the planned reactions at the planned feet."""
-    pm = PinMachine.from_machine(result.machine)
-    b = np.asarray(program.schedule.boundaries)
-    switches = np.concatenate([b + c * b[-1] for c in range(program.n_cycles)])
-    t = np.arange(0.0, result.time[-1], 1.0 / rate)
-    t = t[np.min(np.abs(t[:, None] - switches[None]), axis=1) > away]
-    d = result.sample(t)
-    Mg = result.machine.total_mass * float(np.linalg.norm(result.machine.gravity))
-    L = motion_condition_length(result.machine)
-    wf, wm = [], []
-    for i in range(len(d.time)):
-        rn = pm.rnea(d.state(i))
-        st = d.stance[i]
-        F, p = d.reactions[i][st], d.foot_position[i][st]
-        wf.append(np.abs(rn.E01 - F.sum(0)).max() / Mg)
-        wm.append(np.abs(rn.E11 - np.cross(p, F).sum(0)).max() / (Mg * L))
-    return max(wf), max(wm), len(t)
 
 
 def test_projection_meets_the_motion_conditions_in_pinocchios_terms():

@@ -89,7 +89,7 @@ class _Reader:
 
     def table(self, value, key, allowed, required=()):
         if not isinstance(value, dict):
-            raise self.error(f"must be a table, got {_kind(value)}", key)
+            raise self.error(f"must be a table, got {value_kind(value)}", key)
         unknown = [k for k in value if k not in allowed]
         if unknown:
             raise self.error(f"unknown key(s) {', '.join(map(repr, unknown))}; allowed: {', '.join(allowed)}",
@@ -101,25 +101,25 @@ class _Reader:
 
     def string(self, value, key):
         if not isinstance(value, str) or not value:
-            raise self.error(f"must be a non-empty string, got {_kind(value)}", key)
+            raise self.error(f"must be a non-empty string, got {value_kind(value)}", key)
         return value
 
     def number(self, value, key):
         if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise self.error(f"must be a finite number, got {_kind(value)}", key)
+            raise self.error(f"must be a finite number, got {value_kind(value)}", key)
         try:
             v = float(value)
         except OverflowError:
             v = float("inf")
         if not np.isfinite(v):
-            raise self.error(f"must be a finite number, got {_kind(value)}", key)
+            raise self.error(f"must be a finite number, got {value_kind(value)}", key)
         if abs(v) > MAX_MAGNITUDE:
             raise self.error(f"must be within +-{MAX_MAGNITUDE:g}, got {v:g}", key)
         return v
 
     def vec3(self, value, key):
         if not isinstance(value, list) or len(value) != 3:
-            raise self.error(f"must be a list of 3 numbers, got {_kind(value)}", key)
+            raise self.error(f"must be a list of 3 numbers, got {value_kind(value)}", key)
         return tuple(self.number(v, f"{key}[{i}]") for i, v in enumerate(value))
 
     def inertia(self, value, key):
@@ -133,7 +133,7 @@ class _Reader:
         if isinstance(value, list) and len(value) == 3 and all(isinstance(r, list) for r in value):
             return tuple(self.vec3(r, f"{key}[{i}]") for i, r in enumerate(value))
         raise self.error("must be 6 numbers [ixx, ixy, ixz, iyy, iyz, izz], a 3x3 list or a table "
-                         f"{{ixx, iyy, izz, ixy, ixz, iyz}}, got {_kind(value)}", key)
+                         f"{{ixx, iyy, izz, ixy, ixz, iyz}}, got {value_kind(value)}", key)
 
     def inertial(self, tbl, key, leg=None) -> Inertial:
         """An :class:`Inertial` from ``mass`` and ``com`` plus ``inertia``, ``box`` or ``rod``."""
@@ -167,7 +167,7 @@ class _Reader:
         radius = self._positive(value.get("radius", 0.01), f"{key}.radius", leg)
         axis = value.get("axis", "x")
         if axis not in _AXES:
-            raise self.error(f"must be one of 'x', 'y', 'z', got {_kind(axis)}", f"{key}.axis", leg)
+            raise self.error(f"must be one of 'x', 'y', 'z', got {value_kind(axis)}", f"{key}.axis", leg)
         return rod_inertial(mass, length, radius, _AXES.index(axis))
 
     def _positive(self, value, key, leg):
@@ -177,7 +177,8 @@ class _Reader:
         return v
 
 
-def _kind(value) -> str:
+def value_kind(value) -> str:
+    """How a value of the wrong type is named in an error: "a table", "a list of 2", "str 'x'"."""
     if isinstance(value, dict):
         return "a table"
     if isinstance(value, list):
@@ -237,7 +238,7 @@ def _leg(r: _Reader, tbl, key, done: dict):
                 raise r.error(f"missing required key '{k}'", key, name)
         joints = tbl["joints"]
         if not isinstance(joints, list) or len(joints) != 3:
-            raise r.error(f"must be a list of exactly 3 joint tables, got {_kind(joints)}", f"{key}.joints",
+            raise r.error(f"must be a list of exactly 3 joint tables, got {value_kind(joints)}", f"{key}.joints",
                           name)
         pairs = [_joint(r, j, f"{key}.joints[{i}]", name) for i, j in enumerate(joints)]
         foot = r.vec3(tbl["foot"], f"{key}.foot")
@@ -283,7 +284,7 @@ def _from_urdf(r: _Reader, tbl, key_prefix):
     if "feet" in tbl:
         fk = f"{key_prefix}.feet"
         if not isinstance(tbl["feet"], dict):
-            raise r.error(f"must be a table of legs, got {_kind(tbl['feet'])}", fk)
+            raise r.error(f"must be a table of legs, got {value_kind(tbl['feet'])}", fk)
         feet = {}
         for leg, spec in tbl["feet"].items():
             spec = r.table(spec, f"{fk}.{leg}", ("link", "offset"))
@@ -297,12 +298,12 @@ def _from_urdf(r: _Reader, tbl, key_prefix):
     if "lock" in tbl:  # {joint = position}: joints fixed before the legs are sought (an arm, a head)
         lk = f"{key_prefix}.lock"
         if not isinstance(tbl["lock"], dict):
-            raise r.error(f"must be a table of joint = position (rad or m), got {_kind(tbl['lock'])}", lk)
+            raise r.error(f"must be a table of joint = position (rad or m), got {value_kind(tbl['lock'])}", lk)
         locked = {name: r.number(v, f"{lk}.{name}") for name, v in tbl["lock"].items()}
     try:
         spheres = tbl.get("foot_spheres", False)
         if not isinstance(spheres, bool):
-            raise r.error(f"must be true or false, got {_kind(spheres)}", f"{key_prefix}.foot_spheres")
+            raise r.error(f"must be true or false, got {value_kind(spheres)}", f"{key_prefix}.foot_spheres")
         machine = load_urdf(path, feet=feet, base=base, locked=locked, foot_spheres=spheres)
     except URDFError as e:
         raise r.error(str(e), f"{key_prefix}.urdf") from e
@@ -354,7 +355,7 @@ def machine_from_table(table: dict, file, key_prefix: str = "machine") -> Machin
     body = Link(bname, r.inertial(btbl, bk))
     legs_value = tbl["legs"]
     if not isinstance(legs_value, list) or not legs_value:
-        raise r.error(f"must be a list of leg tables ([[{key_prefix}.legs]]), got {_kind(legs_value)}",
+        raise r.error(f"must be a list of leg tables ([[{key_prefix}.legs]]), got {value_kind(legs_value)}",
                       f"{key_prefix}.legs")
     done: dict = {}
     for i, lt in enumerate(legs_value):

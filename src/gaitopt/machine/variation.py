@@ -65,6 +65,7 @@ import numpy as np
 
 from ..errors import ModelError, ProblemFileError
 from .model import Inertial, Leg, Link, Machine
+from .toml_io import value_kind
 
 __all__ = ["Variation", "VARIATION_KEYS", "SEGMENTS", "PAYLOAD_MASS_RANGE", "SCALE_RANGE", "LIMIT_SCALE_RANGE",
            "PAYLOAD_BOX", "PAYLOAD_POSITION_RANGE", "PAYLOAD_INERTIA_RANGE", "split_variation", "parse_variation",
@@ -158,17 +159,9 @@ def _err(file, key, message, leg=None):
     return ProblemFileError(message, file=file, key=key, leg=leg)
 
 
-def _kind(value) -> str:
-    if isinstance(value, dict):
-        return "a table"
-    if isinstance(value, list):
-        return f"a list of {len(value)}"
-    return f"{type(value).__name__} {value!r}"
-
-
 def _number(value, key, file, rng, unit="") -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise _err(file, key, f"must be a number, got {_kind(value)}")
+        raise _err(file, key, f"must be a number, got {value_kind(value)}")
     try:
         v = float(value)
     except OverflowError:
@@ -186,11 +179,11 @@ def _factors(value, key, file, rng, sizes=(1, 3)) -> tuple:
     broadcast to all three; two for x, y with z kept at 1)."""
     if isinstance(value, list):
         if len(value) not in sizes:
-            raise _err(file, key, f"must be a list of {' or '.join(map(str, sizes))} numbers, got {_kind(value)}")
+            raise _err(file, key, f"must be a list of {' or '.join(map(str, sizes))} numbers, got {value_kind(value)}")
         vals = tuple(_number(v, f"{key}[{i}]", file, rng) for i, v in enumerate(value))
         return vals * 3 if len(vals) == 1 else vals + (1.0,) * (3 - len(vals))
     if 1 not in sizes:
-        raise _err(file, key, f"must be a list of {' or '.join(map(str, sizes))} numbers, got {_kind(value)}")
+        raise _err(file, key, f"must be a list of {' or '.join(map(str, sizes))} numbers, got {value_kind(value)}")
     v = _number(value, key, file, rng)
     return (v, v, v)
 
@@ -211,14 +204,14 @@ def _inertia(value, key, file) -> tuple:
         return tuple(tuple(_number(v, f"{key}[{i}][{j}]", file, rng) for j, v in enumerate(r))
                      for i, r in enumerate(value))
     raise _err(file, key, "must be 6 numbers [ixx, ixy, ixz, iyy, iyz, izz] [kg m^2], a 3x3 list or a table "
-                          f"{{ixx, iyy, izz, ixy, ixz, iyz}}, got {_kind(value)}")
+                          f"{{ixx, iyy, izz, ixy, ixz, iyz}}, got {value_kind(value)}")
 
 
 def _payload(pay, pk: str, file) -> dict:
     """The payload keywords of :class:`Variation` from the table ``pay`` at key ``pk``."""
     kw = {}
     if not isinstance(pay, dict):
-        raise _err(file, pk, f"must be a table {{mass, position, inertia}}, got {_kind(pay)}")
+        raise _err(file, pk, f"must be a table {{mass, position, inertia}}, got {value_kind(pay)}")
     unknown = [k for k in pay if k not in PAYLOAD_KEYS]
     if unknown:
         raise _err(file, pk, f"unknown key(s) {', '.join(map(repr, unknown))}; allowed: {', '.join(PAYLOAD_KEYS)}")
@@ -227,7 +220,7 @@ def _payload(pay, pk: str, file) -> dict:
     if "position" in pay:
         pos = pay["position"]
         if not isinstance(pos, list) or len(pos) != 3:
-            raise _err(file, f"{pk}.position", f"must be 3 numbers [m] in the body frame, got {_kind(pos)}")
+            raise _err(file, f"{pk}.position", f"must be 3 numbers [m] in the body frame, got {value_kind(pos)}")
         kw["payload_position"] = tuple(_number(v, f"{pk}.position[{i}]", file, PAYLOAD_POSITION_RANGE, "m")
                                        for i, v in enumerate(pos))
     if "inertia" in pay:
@@ -243,7 +236,7 @@ def _payload(pay, pk: str, file) -> dict:
 def _segment_scales(sc, sk: str, file) -> tuple:
     """The factor of each segment from the table ``sc`` at key ``sk`` (1 for a segment it does not name)."""
     if not isinstance(sc, dict):
-        raise _err(file, sk, f"must be a table {{{', '.join(SEGMENTS)}}} of factors, got {_kind(sc)}")
+        raise _err(file, sk, f"must be a table {{{', '.join(SEGMENTS)}}} of factors, got {value_kind(sc)}")
     unknown = [k for k in sc if k not in SEGMENTS]
     if unknown:
         raise _err(file, sk, f"unknown segment(s) {', '.join(map(repr, unknown))}; the segments are "
