@@ -115,7 +115,7 @@ def solve_gaitopt(path, overrides):
     return {"problem": problem, "sol": sol, "build": CPU["build"], "solve": CPU["solve"],
             "build_wall": s["total_build_time"], "solve_wall": s["total_wall_time"],
             "iters": s["total_iterations"], "nodes": problem.grid.n_intervals,
-            "status": sol.status + ("" if sol.success else " (not successful)"), "refinements": s["refinements"]}
+            "status": sol.status + ("; holds between the nodes" if sol.success else "; fails the dense check"), "refinements": s["refinements"]}
 
 
 def gaitopt_on_grid(sol, times):
@@ -374,15 +374,33 @@ def run_problem(path, fine_npp, crocoddyl, pin, args):
     return rows
 
 
+HEADER = ("| task | solver | grid nodes | build s | solve s | total s | iterations | ms/iter/node | criterion "
+          "| max cone usage | min F_n N | status |")
+
+
 def print_table(name, rows):
+    """Print the table of one task; its rows as markdown lines."""
     print(f"\n{name}: CPU seconds; criterion = integral of sum_stance k Q^2 dt on a {EVAL_DT * 1e3:.0f} ms "
           "midpoint grid; cone usage |F_t| / (mu F_n) and F_n of the stance feet on that grid")
-    print("| solver | grid nodes | build s | solve s | iterations | ms/iter/node | criterion | max cone usage "
-          "| min F_n N |")
-    print("|" + "---|" * 9)
-    for label, n, b, s, it, crit, usage, fmin, _ in rows:
-        print(f"| {label} | {n} | {b:.1f} | {s:.1f} | {it} | {1e3 * s / max(it, 1) / n:.2f} | {crit:.4f} | "
-              f"{usage:.2f} | {fmin:.2f} |", flush=True)
+    lines = []
+    print(HEADER + "\n|" + "---|" * 12)
+    for label, n, b, s, it, crit, usage, fmin, status in rows:
+        lines.append(f"| {name} | {label} | {n} | {b:.1f} | {s:.1f} | {b + s:.1f} | {it} | "
+                     f"{1e3 * s / max(it, 1) / n:.2f} | {crit:.4f} | {usage:.2f} | {fmin:.2f} | {status} |")
+        print(lines[-1], flush=True)
+    return lines
+
+
+def write_docs(tables, versions):
+    """The tables into docs/benchmarks.md, block ``crocoddyl:peer`` (benchmarks/solve.py's writer)."""
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    from solve import write_docs as write
+
+    lines = [f"### gaitopt against Crocoddyl ({versions}; CPU seconds, one run, load average "
+             f"{os.getloadavg()[0]:.1f} at the end)", "", HEADER, "|" + "---|" * 12]
+    for _, rows in tables:
+        lines += rows
+    write(lines, "peer", script="crocoddyl")
 
 
 def main(argv=None):
@@ -393,6 +411,7 @@ def main(argv=None):
     ap.add_argument("--max-iter", type=int, default=1000, help="Crocoddyl's iteration limit")
     ap.add_argument("--croc-solvers", default="BoxFDDP,FDDP", help="comma-separated: BoxFDDP, FDDP")
     ap.add_argument("--no-tripod", action="store_true")
+    ap.add_argument("--write", action="store_true", help="write the tables into docs/benchmarks.md")
     args = ap.parse_args(argv)
     crocoddyl, pin = require_crocoddyl()
     print(f"crocoddyl {crocoddyl.__version__}, pinocchio {pin.__version__}")
@@ -400,11 +419,13 @@ def main(argv=None):
     if not args.no_tripod:
         tables.append(("hexapod_tripod", run_problem(ROOT / "problems" / "hexapod_tripod.toml", args.fine_npp,
                                                      crocoddyl, pin, args)))
-        print_table("hexapod_tripod", tables[-1][1])
+        tables[-1] = (tables[-1][0], print_table("tripod", tables[-1][1]))
     if args.quadruped:
         tables.append(("quadruped_crawl", run_problem(ROOT / "problems" / "quadruped_crawl.toml",
                                                       args.quadruped_fine_npp, crocoddyl, pin, args)))
-        print_table("quadruped_crawl", tables[-1][1])
+        tables[-1] = (tables[-1][0], print_table("A1 crawl", tables[-1][1]))
+    if args.write:
+        write_docs(tables, f"crocoddyl {crocoddyl.__version__}, pinocchio {pin.__version__}")
     return 0
 
 

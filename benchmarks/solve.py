@@ -16,7 +16,8 @@ Per point-iteration = solve CPU / (iterations x evaluation points). Ratios are a
 Sections (``--only``): ``points`` (the tripod at 5, 10 and 20 nodes per phase: 22, 42, 82 points),
 ``problems`` (every shipped problem at its resolution, exact against Gauss-Newton, compiled), ``memory``
 (peak resident memory of each variant at 82 points, each in its own process), ``mainjob`` (the main job's
-first run on an empty cache and its second run, ``gaitopt solve problems/hexapod_tripod.toml``).
+first run on an empty cache and its second run, ``gaitopt solve problems/hexapod_tripod.toml``), ``sweep`` (a
+10-point sweep of the tripod's speed with one worker: the legacy engine against today's, compiled units).
 ``--write`` puts the tables in docs/benchmarks.md (between its markers).
 """
 from __future__ import annotations
@@ -182,7 +183,63 @@ def mainjob_section(args):
     return lines
 
 
-SECTIONS = {"points": points_section, "problems": problems_section, "memory": memory_section,
+def _sweep_once(engine, problem, speeds, warm_start=False):
+    """One sweep of ``problem`` over ``speeds`` with one worker: (wall s, CPU s of the process and its children,
+    integral J per point)."""
+    import concurrent.futures as cf
+    import multiprocessing as mp
+
+    out = Path(tempfile.mkdtemp()) / "sweep"
+    r0, c0, w0 = resource.getrusage(resource.RUSAGE_CHILDREN), cpu(), time.perf_counter()
+    # a pool of our own, waited for, so that its worker's CPU is counted here (a sweep's own pool is not joined)
+    with cf.ProcessPoolExecutor(1, mp_context=mp.get_context("spawn")) as pool:
+        res = engine(problem, {"gait.speed": speeds}, executor=pool, out=out, progress=False, plots=False,
+                     warm_start=warm_start)
+    r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    wall, used = time.perf_counter() - w0, cpu() - c0 + r1.ru_utime + r1.ru_stime - r0.ru_utime - r0.ru_stime
+    if not res.complete:
+        raise SystemExit(f"the sweep in {out} did not complete")
+    shutil.rmtree(out.parent, ignore_errors=True)
+    return wall, used, [float(r["integral_J"]) for r in res.rows]
+
+
+def sweep_section(args):
+    """A 10-point sweep of the tripod's speed at the file's resolution, one worker: the legacy engine against
+    today's (compiled units, warm cache), in this process one after the other; then both with warm starts (each
+    point from the nearest solved one, ``sweep(warm_start=True)``). Ratios against the legacy cold sweep."""
+    import numpy as np
+
+    speeds = [float(f"{v:.6g}") for v in np.linspace(0.06, 0.15, args.sweep_points)]
+    sys.path.insert(0, legacy_package())
+    from gaitopt_legacy.optimize.problem import load_problem as load_old
+    from gaitopt_legacy.sweeps.engine import sweep as old_sweep
+
+    from gaitopt.optimize import units
+    from gaitopt.optimize.problem import load_problem
+    from gaitopt.sweeps.engine import sweep as new_sweep
+
+    os.environ["GAITOPT_COMPILE"] = "wait"
+    units.clear_memory()
+    new_problem = load_problem(PROBLEM)
+    _sweep_once(new_sweep, new_problem, speeds[:1])  # fills the cache of compiled units
+    old_problem = load_old(PROBLEM)
+    runs = {"legacy": _sweep_once(old_sweep, old_problem, speeds),
+            "today (compiled, warm cache)": _sweep_once(new_sweep, new_problem, speeds),
+            "legacy, warm starts": _sweep_once(old_sweep, old_problem, speeds, True),
+            "today, warm starts": _sweep_once(new_sweep, new_problem, speeds, True)}
+    base = runs["legacy"][1]
+    J0 = np.array(runs["legacy"][2])
+    lines = [f"### A {len(speeds)}-point sweep of the tripod's speed ({speeds[0]:g} to {speeds[-1]:g} m/s), one worker",
+             "", "| engine | wall s | CPU s | CPU s per point | vs legacy | largest relative difference of ∫J* |",
+             "|---|---|---|---|---|---|"]
+    for name, (wall, used, J) in runs.items():
+        diff = float(np.max(np.abs(np.array(J) / J0 - 1)))
+        lines.append(f"| {name} | {wall:.1f} | {used:.1f} | {used / len(speeds):.2f} | {base / used:.1f}x | {diff:.1e} |")
+        print(lines[-1], flush=True)
+    return lines
+
+
+SECTIONS = {"sweep": sweep_section, "points": points_section, "problems": problems_section, "memory": memory_section,
             "mainjob": mainjob_section}
 
 
@@ -208,6 +265,7 @@ def main(argv=None):
     ap.add_argument("--only", choices=tuple(SECTIONS), action="append")
     ap.add_argument("--variants", nargs="+", default=list(VARIANTS), choices=tuple(VARIANTS))
     ap.add_argument("--npp", nargs="+", type=int, default=[5, 10, 20], help="nodes per phase of 'points'")
+    ap.add_argument("--sweep-points", type=int, default=10, help="speeds of 'sweep'")
     ap.add_argument("--write", action="store_true", help="write the tables into docs/benchmarks.md")
     args = ap.parse_args(argv)
     print(f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores", flush=True)

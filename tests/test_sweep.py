@@ -234,11 +234,12 @@ def test_one_worker_builds_the_nlp_once(problem, tmp_path, monkeypatch):
         res = sweep(problem, SPEEDS, executor=one_worker, out=tmp_path / "reuse", warm_start=True, progress=False,
                     plots=False)
     info = [json.loads((res.directory / r["point"] / "point.json").read_text()) for r in res.rows]
-    # one NLP for the sweep's structure; a point that converged but failed between its nodes was refined with
-    # NLPs of its own (their structure differs), which the cache does not hold
+    # one NLP for the sweep's structure and its warm-start twin (the same NLP, IPOPT's warm start options); a
+    # point that converged but failed between its nodes was refined with NLPs of its own (their structure
+    # differs), which the cache does not hold
     rounds = sum(load_result(res.directory / r["point"]).summary["solver"].get("refinements", 0) for r in res.rows)
     assert res.stats["builds"] == 1 and sweep_module.STATS == {"builds": 1, "reuses": 2}
-    assert len(built) == 1 + rounds
+    assert len(built) == 2 + rounds
     assert [i["reused_solver"] for i in info] == [False, True, True]
     assert [i["warm_start_from"] for i in info] == [None, 0, 1]
     assert info[0]["build_time"] > 0 and info[1]["build_time"] == info[2]["build_time"] == 0
@@ -451,3 +452,25 @@ def test_sweep_progress_without_a_terminal_is_one_line_per_finished_point(capsys
     lines = capsys.readouterr().err.splitlines()
     assert lines == ["sweep: 0/3 points done, 0 failed, 2 running", "sweep: 1/3 points done, 0 failed, 2 running",
                      "sweep: 2/3 points done, 0 failed, 1 running", "sweep: 3/3 points done, 1 failed, 0 running"]
+
+
+@pytest.mark.slow
+def test_warm_starts_carry_the_multipliers(tmp_path):
+    """A warm-started point starts IPOPT from its neighbour's point and multipliers: it needs fewer iterations
+    than the same point solved cold, and reaches the same optimum."""
+    problem = load_problem(PROBLEM, ["solver.refinements=0"])
+    speeds = {"gait.speed": [0.1, 0.11, 0.12]}
+    runs = {}
+    for warm in (False, True):
+        clear_cache()
+        with cf.ThreadPoolExecutor(1) as one_worker:
+            res = sweep(problem, speeds, executor=one_worker, out=tmp_path / f"w{warm}", warm_start=warm,
+                        progress=False, plots=False)
+        runs[warm] = [json.loads((res.directory / r["point"] / "point.json").read_text()) for r in res.rows]
+        runs[warm] = [(i["iterations"], r["integral_J"]) for i, r in zip(runs[warm], res.rows)]
+    clear_cache()
+    (cold, warm) = runs[False], runs[True]
+    assert warm[0] == cold[0]  # the first point has no neighbour
+    for (it_c, J_c), (it_w, J_w) in zip(cold[1:], warm[1:]):
+        assert it_w < 0.75 * it_c, (it_w, it_c)
+        assert abs(J_w / J_c - 1) < 1e-6

@@ -5,6 +5,8 @@ exact Jacobian of :func:`gaitopt.mechanics.kinematics.foot_position_function`.
 """
 from __future__ import annotations
 
+from functools import lru_cache
+
 import casadi as ca
 import numpy as np
 
@@ -12,16 +14,22 @@ from ..mechanics.kinematics import foot_position_function
 from ..machine.model import Machine
 
 
+@lru_cache(maxsize=8)  # a machine is frozen: built once (the inverse kinematics of every solve)
+def _fk_function(machine: Machine) -> ca.Function:
+    """``fk(p, rpy, vec(q)) -> (vec(feet), d vec(feet) / d vec(q))``."""
+    f = foot_position_function(machine)
+    p, rpy, q = ca.SX.sym("p", 3), ca.SX.sym("rpy", 3), ca.SX.sym("q", 3, machine.n_legs)
+    feet = f(p, rpy, q)
+    qv = ca.vec(q)
+    return ca.Function("fk", [p, rpy, qv], [ca.vec(feet), ca.jacobian(ca.vec(feet), qv)])
+
+
 class LegIK:
     """Inverse kinematics for one machine; build once, call many times."""
 
     def __init__(self, machine: Machine):
         self.machine = machine
-        f = foot_position_function(machine)
-        p, rpy, q = ca.SX.sym("p", 3), ca.SX.sym("rpy", 3), ca.SX.sym("q", 3, machine.n_legs)
-        feet = f(p, rpy, q)
-        qv = ca.vec(q)
-        self._fk = ca.Function("fk", [p, rpy, qv], [ca.vec(feet), ca.jacobian(ca.vec(feet), qv)])
+        self._fk = _fk_function(machine)
         lo, hi = machine.limits("lower"), machine.limits("upper")
         self.lower = np.where(np.isfinite(lo), lo, -np.inf)
         self.upper = np.where(np.isfinite(hi), hi, np.inf)
@@ -38,22 +46,67 @@ class LegIK:
         lower, upper = (self.lower, self.upper) if limits else (-np.inf, np.inf)
         q = np.clip(np.asarray(q0, dtype=float).reshape(n, 3), lower, upper)
         target = np.asarray(targets, dtype=float).reshape(n, 3)
+        legs = np.arange(n)
         for _ in range(max_iter):
             pos, J = self._fk(p, rpy, q.reshape(-1))
             r = np.asarray(pos).reshape(n, 3) - target
             err = np.linalg.norm(r, axis=1)
             if err.max() < tol:
                 break
-            J = np.asarray(J)
-            step = np.zeros((n, 3))
-            for j in range(n):
-                Jj = J[3 * j:3 * j + 3, 3 * j:3 * j + 3]
-                lam = 1e-6 + 1e-2 * err[j]
-                step[j] = np.linalg.solve(Jj.T @ Jj + lam * np.eye(3), Jj.T @ r[j])
+            J = np.asarray(J).reshape(n, 3, n, 3)[legs, :, legs, :]  # (N, 3, 3): each foot by its own leg's q
+            A = np.einsum("nki,nkj->nij", J, J) + (1e-6 + 1e-2 * err)[:, None, None] * np.eye(3)
+            step = np.linalg.solve(A, np.einsum("nki,nk->ni", J, r)[..., None])[..., 0]  # damped Newton, per leg
             q = np.clip(q - step, lower, upper)
         pos, _ = self._fk(p, rpy, q.reshape(-1))
         err = np.linalg.norm(np.asarray(pos).reshape(n, 3) - target, axis=1)
         return q, err
+
+    def solve_batch(self, p, rpy, targets, q0, tol=1e-10, max_iter=50, limits: bool = True):
+        """:meth:`solve` at T instants at once (the forward kinematics mapped over them).
+
+        Parameters
+        ----------
+        p, rpy : (T, 3)
+            Base positions [m] and roll-pitch-yaw [rad].
+        targets, q0 : (T, N, 3)
+            Foot targets [m] and seeds [rad or m].
+
+        Returns
+        -------
+        (q, err) : (T, N, 3), (T, N)
+        """
+        n = self.machine.n_legs
+        P, RPY = np.asarray(p, dtype=float).reshape(-1, 3), np.asarray(rpy, dtype=float).reshape(-1, 3)
+        T = P.shape[0]
+        lower, upper = (self.lower, self.upper) if limits else (-np.inf, np.inf)
+        q = np.clip(np.asarray(q0, dtype=float).reshape(T, n, 3), lower, upper)
+        target = np.asarray(targets, dtype=float).reshape(T, n, 3)
+        if T == 0:
+            return q, np.zeros((0, n))
+        fk = self._mapped(T)
+        legs = np.arange(n)
+
+        def residual(q):
+            pos, J = fk(P.T, RPY.T, q.reshape(T, 3 * n).T)
+            r = np.asarray(pos).T.reshape(T, n, 3) - target
+            return r, np.linalg.norm(r, axis=2), J
+
+        for _ in range(max_iter):
+            r, err, J = residual(q)
+            if err.max(initial=0.0) < tol:
+                break
+            # J is (3N, T 3N): block t is d feet / d q at instant t; each foot by its own leg's q
+            J = np.asarray(J).reshape(n, 3, T, n, 3)[legs, :, :, legs, :].transpose(2, 0, 1, 3)  # (T, N, 3, 3)
+            A = np.einsum("tnki,tnkj->tnij", J, J) + (1e-6 + 1e-2 * err)[..., None, None] * np.eye(3)
+            step = np.linalg.solve(A, np.einsum("tnki,tnk->tni", J, r)[..., None])[..., 0]
+            q = np.clip(q - step, lower, upper)
+        return q, residual(q)[1]
+
+    def _mapped(self, T: int) -> ca.Function:
+        cache = self.__dict__.setdefault("_maps", {})
+        if T not in cache:
+            cache[T] = self._fk.map(T)
+        return cache[T]
 
     def feet(self, p, rpy, q) -> np.ndarray:
         pos, _ = self._fk(p, rpy, np.asarray(q, dtype=float).reshape(-1))

@@ -22,6 +22,8 @@ external force and moment on the body besides gravity and the reactions
 """
 from __future__ import annotations
 
+from functools import lru_cache
+
 import casadi as ca
 
 from .kinematics import forward
@@ -145,6 +147,7 @@ def joint_rates_expressions(machine: Machine, x, foot_vel, foot_acc) -> tuple:
     return dq, ddq
 
 
+@lru_cache(maxsize=8)  # a machine is frozen: its function is built once (the dense check of every solve)
 def joint_rates_function(machine: Machine) -> ca.Function:
     """Named ``casadi.Function`` "joint_rates": ``(x, foot_vel, foot_acc) -> (dq, ddq)``, see
     :func:`joint_rates_expressions`. Inputs: ``x`` (24 + 9N) state vector whose ``dq`` and ``ddq`` are ignored,

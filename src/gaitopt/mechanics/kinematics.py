@@ -18,6 +18,7 @@ Coriolis term ``2 omega x (dq p)`` and ``ddq p``.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 from typing import Any
 
 import casadi as ca
@@ -153,6 +154,7 @@ def kinematics_function(machine: Machine) -> ca.Function:
     return ca.Function("kinematics", [x], list(outs.values()), ["x"], list(outs.keys()))
 
 
+@lru_cache(maxsize=8)  # a machine is frozen: built once (inverse kinematics of every solve)
 def foot_position_function(machine: Machine) -> ca.Function:
     """``foot_pos(p, rpy, q) -> (3, N)``: foot positions from base position, URDF roll-pitch-yaw and q (3, N).
 

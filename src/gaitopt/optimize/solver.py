@@ -255,6 +255,7 @@ class Solver:
         self.evaluator = Evaluator(self.nlp, self.hessian, notify)
         cb = self.evaluator.callbacks()
         ipopt = _ipopt_options(opts)
+        self._file_ipopt = dict(ipopt)  # what the problem asks of IPOPT (compatible() compares it), warm or not
         if warm:  # near the previous optimum: keep its point and multipliers, start with a small barrier
             ipopt.update(warm_start_init_point="yes", warm_start_bound_push=1e-8, warm_start_slack_bound_push=1e-8,
                          warm_start_mult_bound_push=1e-8, mu_init=1e-4)
@@ -273,6 +274,7 @@ class Solver:
         self._assembled: tuple | None = None  # (problem, NLP): the last problem assembled on this solver's structure
         self.nlpsol = ca.nlpsol("gait", "ipopt", cb["nlp"], nlp_opts)
         self.build_time = time.perf_counter() - t0
+        self.warm, self._warm_solver = bool(warm), None
         self.units = {id(p.unit): p.unit for p in self.evaluator.parts}
         if notify is not None:
             notify(self.compile_summary())
@@ -316,6 +318,15 @@ class Solver:
         if self._progress_fn is not None:
             self._progress_fn(it, f, inf)
 
+    def warm_solver(self) -> "Solver":
+        """This NLP with IPOPT's warm start (the given multipliers kept, a small initial barrier), built once: for
+        a problem near one solved on this structure (a sweep's next point), :meth:`solve` with ``lam``."""
+        if self.warm:
+            return self
+        if self._warm_solver is None:
+            self._warm_solver = Solver(self.problem, progress=self._progress_fn, warm=True)
+        return self._warm_solver
+
     def compatible(self, problem: Problem) -> bool:
         """Whether this solver can solve ``problem``: only the numbers of its NLP differ.
 
@@ -337,7 +348,7 @@ class Solver:
         if problem.structure_key() != self.key:
             return False
         opts = problem.solver_options
-        if _ipopt_options(opts) != self.ipopt_options or str(opts.get("hessian", "auto")) != self.hessian_option:
+        if _ipopt_options(opts) != self._file_ipopt or str(opts.get("hessian", "auto")) != self.hessian_option:
             return False
         return self._nlp_of(problem).signature() == self.signature
 

@@ -147,6 +147,29 @@ def _projected_body(result, plan, k, s):
     return Xs[0:3], Xs[3:6], Xs[6:9], Xs[9:12], z, z
 
 
+def _bodies(result, plan, ks, ss, restart):
+    """The body's state at each row (dict of (T, 3) arrays, :func:`_body`) and the rows' IK seeds (T, N, 3): the
+    joint positions interpolated between the interval's nodes."""
+    T, n = len(ks), result.n_legs
+    out = {name: np.empty((T, 3)) for name in ("base_position", "base_rpy", "base_velocity",
+                                                "base_angular_velocity", "base_acceleration",
+                                                "base_angular_acceleration")}
+    last = result.n_nodes - 1
+    seeds = np.empty((T, n, 3))
+    for r, (k, s) in enumerate(zip(ks, ss)):
+        projected = plan.projected and int(np.sum(result.stance[k])) < 3
+        p, rpy, v, w, a, e = _projected_body(result, plan, k, s) if projected else _body(result, k, s)
+        if restart[r]:  # the acceleration jumps at the period like at any node
+            Rp = plan.program.cycle_motion(plan.program.n_cycles)[0]  # the next cycle's start, turned with a turn
+            a, e = Rp @ result.base_acceleration[0], Rp @ result.base_angular_acceleration[0]
+        for name, val in zip(out, (p, rpy, v, w, a, e)):
+            out[name][r] = val
+        h = result.time[k + 1] - result.time[k] if k < last else 1.0
+        lam = 0.0 if h <= 0 else s / h
+        seeds[r] = (1 - lam) * result.q[k] + lam * result.q[min(k + 1, last)]
+    return out, seeds
+
+
 def _evaluate(result, ks, ss, times, stance, restart=None) -> "object":
     """A Result whose rows are the plan at offsets ``ss`` into intervals ``ks`` with stance masks ``stance``.
 
@@ -159,29 +182,19 @@ def _evaluate(result, ks, ss, times, stance, restart=None) -> "object":
     m, n = result.machine, result.n_legs
     T = len(times)
     pos, vel, acc, _ = plan.program.foot_motion(times)
-    out = {name: np.empty((T, 3)) for name in ("base_position", "base_rpy", "base_velocity",
-                                                "base_angular_velocity", "base_acceleration",
-                                                "base_angular_acceleration")}
+    out, seeds = _bodies(result, plan, ks, ss, restart)
     q, dq, ddq = np.empty((T, n, 3)), np.empty((T, n, 3)), np.empty((T, n, 3))
     X = np.empty((T, state_size(n)))
-    last = result.n_nodes - 1
+    # a stop passed is measured, not prevented
+    q[:], err = plan.ik.solve_batch(out["base_position"], out["base_rpy"], pos, seeds, limits=False)
+    if T and err.max() > 1e-6:
+        r, j = np.unravel_index(int(np.argmax(err)), err.shape)
+        raise GaitoptError(f"inverse kinematics of leg {m.leg_names[j]} misses its foot by {err[r, j]:.3g} m",
+                           instant=float(times[r]))
     for r, (k, s) in enumerate(zip(ks, ss)):
         projected = plan.projected and int(np.sum(result.stance[k])) < 3
-        p, rpy, v, w, a, e = _projected_body(result, plan, k, s) if projected else _body(result, k, s)
-        if restart[r]:  # the acceleration jumps at the period like at any node
-            Rp = plan.program.cycle_motion(plan.program.n_cycles)[0]  # the next cycle's start, turned with a turn
-            a, e = Rp @ result.base_acceleration[0], Rp @ result.base_angular_acceleration[0]
-        for name, val in zip(out, (p, rpy, v, w, a, e)):
-            out[name][r] = val
-        h = result.time[k + 1] - result.time[k] if k < last else 1.0
-        lam = 0.0 if h <= 0 else s / h
-        seed = (1 - lam) * result.q[k] + lam * result.q[min(k + 1, last)]
-        qq, err = plan.ik.solve(p, rpy, pos[r], seed, limits=False)  # a stop passed is measured
-        if err.max() > 1e-6:
-            j = int(np.argmax(err))
-            raise GaitoptError(f"inverse kinematics of leg {m.leg_names[j]} misses its foot by {err[j]:.3g} m",
-                               instant=float(times[r]))
-        q[r] = qq
+        p, rpy, v, w, a, e = (out[name][r] for name in out)
+        qq = q[r]
         if projected and not restart[r]:  # the control projected onto what the support allows at this state
             xs = np.concatenate([p, rpy_to_matrix(rpy).reshape(-1, order="F"), v, w, np.zeros(6), qq.reshape(-1),
                                  np.zeros(6 * n)])

@@ -189,6 +189,22 @@ def _run_chunk(task: dict) -> dict:
     return out
 
 
+def _solve_from(solver, variant, seed):
+    """``variant`` solved on ``solver``: cold without a seed; from a neighbour's ``(x, lam_g, lam_x)`` with IPOPT's
+    warm start (its multipliers too: about half the iterations of a cold solve on the tripod's speeds), again
+    from its point alone if that warm start does not converge."""
+    if seed is None:
+        return solver.solve(variant)
+    x, lam_g, lam_x = seed
+    if lam_g is not None:
+        from ..optimize.solver import SUCCESS
+
+        sol = solver.warm_solver().solve(variant, x0=x, lam=(lam_g, lam_x))
+        if sol.status in SUCCESS:
+            return sol
+    return solver.solve(variant, x0=x)
+
+
 def _run_point(task, index, params, coords, pdir, seeds, out) -> dict:
     info = {"index": index, "name": pdir.name, "params": params, "run_id": task["run_id"], "worker": out["worker"]}
     try:
@@ -199,10 +215,11 @@ def _run_point(task, index, params, coords, pdir, seeds, out) -> dict:
     build_time = 0.0
     try:
         (solver, lock), build_time = _solver_for(task, variant, out)
-        x0, source = _nearest(seeds, coords) if task["warm_start"] else (None, None)
+        seed, source = _nearest(seeds, coords) if task["warm_start"] else (None, None)
         with lock:
-            sol = solver.solve(variant, x0=x0)
-        x_seed = sol.x  # warm starts stay on this structure's NLP (a refined solve has more variables)
+            sol = _solve_from(solver, variant, seed)
+        # warm starts stay on this structure's NLP (a refined solve has more variables)
+        x_seed = (sol.x, sol.lam_g, sol.lam_x) if sol.lam_g is not None else (sol.x, None, None)
         if not sol.success:  # converged but not holding between the nodes: refined with solvers of its own
             from ..optimize.solver import refine
 
