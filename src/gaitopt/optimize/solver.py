@@ -274,7 +274,8 @@ class Solver:
         self._assembled: tuple | None = None  # (problem, NLP): the last problem assembled on this solver's structure
         self.nlpsol = ca.nlpsol("gait", "ipopt", cb["nlp"], nlp_opts)
         self.build_time = time.perf_counter() - t0
-        self.warm, self._warm_solver = bool(warm), None
+        self.warm = bool(warm)
+        self._warm_solver: Solver | None = None
         self.units = {id(p.unit): p.unit for p in self.evaluator.parts}
         if notify is not None:
             notify(self.compile_summary())
