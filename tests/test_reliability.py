@@ -805,3 +805,23 @@ def test_interrupt_after_the_result_was_written_says_so(monkeypatch, capsys, tmp
     code = cli.main(["analyze", str(PROBLEM)])
     line = one_line(capsys.readouterr().err)
     assert code == 130 and line.endswith(f"interrupted after the result was written to {tmp_path / 'r'}")
+
+
+def test_ipopt_linear_algebra_runs_one_blas_thread_unless_told():
+    """A solver sets the OpenBLAS in CasADi's wheel (MUMPS's) to one thread; OPENBLAS_NUM_THREADS is obeyed."""
+    import casadi as ca
+
+    code = textwrap.dedent(f"""
+        import ctypes, casadi as ca
+        from gaitopt.optimize.problem import load_problem
+        from gaitopt.optimize.solver import Solver
+        Solver(load_problem({str(ROOT / 'problems' / 'hexapod_tripod.toml')!r}, ["solver.nodes_per_phase=1"]))
+        lib = ctypes.CDLL({str(Path(ca.__file__).parent / 'libcasadi-tp-openblas.so')!r})
+        print(lib.openblas_get_num_threads())
+    """)
+    env = {k: v for k, v in os.environ.items() if k != "OPENBLAS_NUM_THREADS"}
+    for value, expected in ((None, "1"), ("2", "2")):
+        e = env if value is None else {**env, "OPENBLAS_NUM_THREADS": value}
+        out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=e, timeout=300)
+        assert out.returncode == 0, out.stderr
+        assert out.stdout.split()[-1] == expected

@@ -11,9 +11,13 @@ nominal program without optimising (the first problem of dynamics).
 """
 from __future__ import annotations
 
+import ctypes
 import dataclasses
+import os
 import time
 from dataclasses import dataclass, field
+from functools import lru_cache
+from pathlib import Path
 from typing import TYPE_CHECKING
 
 import casadi as ca
@@ -211,6 +215,21 @@ def auto_hessian(problem: Problem, nlp: NLP) -> str:
     return "gauss-newton" if problem.settings.formulation == "analytic" and not projected else "exact"
 
 
+@lru_cache(maxsize=1)
+def one_blas_thread() -> bool:
+    """IPOPT's linear solver (MUMPS, on the OpenBLAS in CasADi's wheel) runs with one BLAS thread, unless
+    ``OPENBLAS_NUM_THREADS`` sets their number. On these KKT systems a second thread costs CPU and saves no
+    wall time (hexapod_step, compiled units: 33.7 against 44.7 CPU s, 34.1 against 43.2 s of wall). Returns
+    whether the number was set here."""
+    if os.environ.get("OPENBLAS_NUM_THREADS"):
+        return False
+    try:
+        ctypes.CDLL(str(Path(ca.__file__).parent / "libcasadi-tp-openblas.so")).openblas_set_num_threads(1)
+    except (OSError, AttributeError):  # another build of CasADi: its BLAS keeps its own setting
+        return False
+    return True
+
+
 def _ipopt_options(opts: dict) -> dict:
     tol = float(opts.get("tol", 1e-6))
     return {"print_level": int(opts.get("print_level", 0)), "max_iter": int(opts.get("max_iter", 500)),
@@ -272,6 +291,7 @@ class Solver:
         nlp_opts["iteration_callback"] = self._cb
         self._callbacks = cb  # the callbacks live as long as the solver that calls them
         self._assembled: tuple | None = None  # (problem, NLP): the last problem assembled on this solver's structure
+        one_blas_thread()
         self.nlpsol = ca.nlpsol("gait", "ipopt", cb["nlp"], nlp_opts)
         self.build_time = time.perf_counter() - t0
         self.warm = bool(warm)
