@@ -807,21 +807,31 @@ def test_interrupt_after_the_result_was_written_says_so(monkeypatch, capsys, tmp
     assert code == 130 and line.endswith(f"interrupted after the result was written to {tmp_path / 'r'}")
 
 
-def test_ipopt_linear_algebra_runs_one_blas_thread_unless_told():
-    """A solver sets the OpenBLAS in CasADi's wheel (MUMPS's) to one thread; OPENBLAS_NUM_THREADS is obeyed."""
+def test_ipopt_linear_algebra_threads():
+    """A solve of a small NLP sets the OpenBLAS in CasADi's wheel (MUMPS's) to one thread, a large one back to
+    the library's own count; OPENBLAS_NUM_THREADS is obeyed."""
     import casadi as ca
 
     code = textwrap.dedent(f"""
         import ctypes, casadi as ca
         from gaitopt.optimize.problem import load_problem
-        from gaitopt.optimize.solver import Solver
-        Solver(load_problem({str(ROOT / 'problems' / 'hexapod_tripod.toml')!r}, ["solver.nodes_per_phase=1"]))
+        from gaitopt.optimize.solver import Solver, blas_threads
         lib = ctypes.CDLL({str(Path(ca.__file__).parent / 'libcasadi-tp-openblas.so')!r})
-        print(lib.openblas_get_num_threads())
+        own = lib.openblas_get_num_threads()
+        s = Solver(load_problem({str(ROOT / 'problems' / 'hexapod_tripod.toml')!r}, ["solver.nodes_per_phase=1",
+                                                                                     "solver.refinements=0"]))
+        s.solve()
+        small = lib.openblas_get_num_threads()
+        blas_threads(10 ** 6)
+        print(own, small, lib.openblas_get_num_threads())
     """)
     env = {k: v for k, v in os.environ.items() if k != "OPENBLAS_NUM_THREADS"}
-    for value, expected in ((None, "1"), ("2", "2")):
+    for value in (None, "2"):
         e = env if value is None else {**env, "OPENBLAS_NUM_THREADS": value}
         out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=e, timeout=300)
         assert out.returncode == 0, out.stderr
-        assert out.stdout.split()[-1] == expected
+        own, small, large = map(int, out.stdout.split()[-3:])
+        if value is None:
+            assert (small, large) == (1, own)
+        else:  # left alone
+            assert own == small == large == 2

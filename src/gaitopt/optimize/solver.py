@@ -215,19 +215,36 @@ def auto_hessian(problem: Problem, nlp: NLP) -> str:
     return "gauss-newton" if problem.settings.formulation == "analytic" and not projected else "exact"
 
 
+#: NLPs of fewer variables run IPOPT's linear algebra on one BLAS thread (:func:`blas_threads`).
+ONE_BLAS_THREAD_BELOW = 5000
+
+
 @lru_cache(maxsize=1)
-def one_blas_thread() -> bool:
-    """IPOPT's linear solver (MUMPS, on the OpenBLAS in CasADi's wheel) runs with one BLAS thread, unless
-    ``OPENBLAS_NUM_THREADS`` sets their number. On these KKT systems a second thread costs CPU and saves no
-    wall time (hexapod_step, compiled units: 33.7 against 44.7 CPU s, 34.1 against 43.2 s of wall). Returns
-    whether the number was set here."""
+def _openblas():
+    """(library, its thread count at load) of the OpenBLAS in CasADi's wheel, which MUMPS uses; None when
+    ``OPENBLAS_NUM_THREADS`` sets the count or the library is not there (another build of CasADi)."""
     if os.environ.get("OPENBLAS_NUM_THREADS"):
-        return False
+        return None
     try:
-        ctypes.CDLL(str(Path(ca.__file__).parent / "libcasadi-tp-openblas.so")).openblas_set_num_threads(1)
-    except (OSError, AttributeError):  # another build of CasADi: its BLAS keeps its own setting
-        return False
-    return True
+        lib = ctypes.CDLL(str(Path(ca.__file__).parent / "libcasadi-tp-openblas.so"))
+        return lib, int(lib.openblas_get_num_threads())
+    except (OSError, AttributeError):
+        return None
+
+
+def blas_threads(n_x: int) -> int | None:
+    """The BLAS threads of IPOPT's linear solver (MUMPS) for an NLP of ``n_x`` variables, set and returned
+    (None: left as ``OPENBLAS_NUM_THREADS`` or the library has them). One below :data:`ONE_BLAS_THREAD_BELOW`
+    variables, where a second thread costs CPU and saves no wall time (the tripod at 20 nodes per phase,
+    2,892 variables: 3.6 against 5.0 CPU s, 3.7 against 4.6 s of wall; hexapod_step, 3,468: 33.7 against 44.7
+    CPU s); the library's own count above (hexapod_sequence, 7,356: 56.7 s of wall with two threads, 73.6 with
+    one, for 105 against 72 CPU s)."""
+    lib = _openblas()
+    if lib is None:
+        return None
+    n = 1 if n_x < ONE_BLAS_THREAD_BELOW else lib[1]
+    lib[0].openblas_set_num_threads(n)
+    return n
 
 
 def _ipopt_options(opts: dict) -> dict:
@@ -291,7 +308,6 @@ class Solver:
         nlp_opts["iteration_callback"] = self._cb
         self._callbacks = cb  # the callbacks live as long as the solver that calls them
         self._assembled: tuple | None = None  # (problem, NLP): the last problem assembled on this solver's structure
-        one_blas_thread()
         self.nlpsol = ca.nlpsol("gait", "ipopt", cb["nlp"], nlp_opts)
         self.build_time = time.perf_counter() - t0
         self.warm = bool(warm)
@@ -412,6 +428,7 @@ class Solver:
             args.update(lam_g0=lam[0], lam_x0=lam[1])
         t0 = time.perf_counter()
         lam_g = lam_x = None
+        blas_threads(self.nlp.n_x)
         try:
             out = self.nlpsol(**args)
             stats = self.nlpsol.stats()
