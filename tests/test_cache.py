@@ -158,3 +158,30 @@ def test_policy_is_checked(monkeypatch):
 
     with pytest.raises(GaitoptError, match="GAITOPT_COMPILE"):
         units.compile_policy()
+
+
+PROBLEMS = sorted((Path(__file__).resolve().parents[1] / "problems").glob("*.toml"))
+
+
+@needs_cc
+@pytest.mark.full
+@pytest.mark.compiled
+@pytest.mark.parametrize("path", PROBLEMS, ids=lambda p: p.stem)
+def test_compiled_and_interpreted_units_reach_the_same_optimum(path, monkeypatch):
+    """Every shipped problem at its file's resolution (one round, no refinement): the units compiled (the tests'
+    shared cache, filled first) and interpreted take the same IPOPT iterations to the same optimum, to 1e-8."""
+    from gaitopt.optimize.solver import Solver
+
+    runs = {}
+    for policy in ("off", "wait"):
+        monkeypatch.setenv("GAITOPT_COMPILE", policy)
+        units.clear_memory()
+        solver = Solver(load_problem(path, ["solver.refinements=0"]))
+        sol = solver.solve()
+        compiled = sum(u.compiled[fn] for u in solver.units.values() for fn in u.compiled)
+        runs[policy] = (sol.status, sol.iterations, sol.integral, compiled)
+    units.clear_memory()
+    (st_i, it_i, J_i, n_i), (st_c, it_c, J_c, n_c) = runs["off"], runs["wait"]
+    assert n_i == 0 and n_c > 0  # the second run's units are compiled C (those small enough to compile)
+    assert (st_c, it_c) == (st_i, it_i)
+    assert J_c == pytest.approx(J_i, rel=1e-8)
