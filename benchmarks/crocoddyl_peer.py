@@ -6,10 +6,10 @@ FDDP on contact forward dynamics), and both solutions are judged by one evaluato
 Set-up: Crocoddyl 3.2.1 needs ``pin==4.0.0`` and ``libpinocchio==4.0.0`` (with the pin 4.1.0 that pip
 picks by itself a friction-cone residual fails with a MemoryError), so it lives in its own venv::
 
-    python -m venv /work/venv-croc
-    /work/venv-croc/bin/pip install crocoddyl pin==4.0.0 libpinocchio==4.0.0
-    /work/venv-croc/bin/pip install -e .          # gaitopt itself, without the test extras
-    /work/venv-croc/bin/python benchmarks/crocoddyl_peer.py [--quadruped] [--fine-npp 50]
+    python -m venv .venv-croc
+    .venv-croc/bin/pip install crocoddyl pin==4.0.0 libpinocchio==4.0.0
+    .venv-croc/bin/pip install -e .          # gaitopt itself, without the test extras
+    .venv-croc/bin/python benchmarks/crocoddyl_peer.py [--quadruped] [--fine-npp 50]
 
 Without Crocoddyl the script says so and exits 0.
 
