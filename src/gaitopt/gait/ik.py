@@ -30,6 +30,7 @@ class LegIK:
     def __init__(self, machine: Machine):
         self.machine = machine
         self._fk = _fk_function(machine)
+        self._maps: dict = {}  # instants -> the forward kinematics mapped over them
         lo, hi = machine.limits("lower"), machine.limits("upper")
         self.lower = np.where(np.isfinite(lo), lo, -np.inf)
         self.upper = np.where(np.isfinite(hi), hi, np.inf)
@@ -43,23 +44,9 @@ class LegIK:
         Returns ``(q, err)`` with err (N,) the remaining foot position error [m] per leg.
         """
         n = self.machine.n_legs
-        lower, upper = (self.lower, self.upper) if limits else (-np.inf, np.inf)
-        q = np.clip(np.asarray(q0, dtype=float).reshape(n, 3), lower, upper)
-        target = np.asarray(targets, dtype=float).reshape(n, 3)
-        legs = np.arange(n)
-        for _ in range(max_iter):
-            pos, J = self._fk(p, rpy, q.reshape(-1))
-            r = np.asarray(pos).reshape(n, 3) - target
-            err = np.linalg.norm(r, axis=1)
-            if err.max() < tol:
-                break
-            J = np.asarray(J).reshape(n, 3, n, 3)[legs, :, legs, :]  # (N, 3, 3): each foot by its own leg's q
-            A = np.einsum("nki,nkj->nij", J, J) + (1e-6 + 1e-2 * err)[:, None, None] * np.eye(3)
-            step = np.linalg.solve(A, np.einsum("nki,nk->ni", J, r)[..., None])[..., 0]  # damped Newton, per leg
-            q = np.clip(q - step, lower, upper)
-        pos, _ = self._fk(p, rpy, q.reshape(-1))
-        err = np.linalg.norm(np.asarray(pos).reshape(n, 3) - target, axis=1)
-        return q, err
+        q, err = self.solve_batch(np.reshape(p, (1, 3)), np.reshape(rpy, (1, 3)), np.reshape(targets, (1, n, 3)),
+                                  np.reshape(q0, (1, n, 3)), tol=tol, max_iter=max_iter, limits=limits)
+        return q[0], err[0]
 
     def solve_batch(self, p, rpy, targets, q0, tol=1e-10, max_iter=50, limits: bool = True):
         """:meth:`solve` at T instants at once (the forward kinematics mapped over them).
@@ -103,10 +90,9 @@ class LegIK:
         return q, residual(q)[1]
 
     def _mapped(self, T: int) -> ca.Function:
-        cache = self.__dict__.setdefault("_maps", {})
-        if T not in cache:
-            cache[T] = self._fk.map(T)
-        return cache[T]
+        if T not in self._maps:
+            self._maps[T] = self._fk.map(T)
+        return self._maps[T]
 
     def feet(self, p, rpy, q) -> np.ndarray:
         pos, _ = self._fk(p, rpy, np.asarray(q, dtype=float).reshape(-1))

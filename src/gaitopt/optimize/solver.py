@@ -291,7 +291,6 @@ class Solver:
         self.evaluator = Evaluator(self.nlp, self.hessian, notify)
         cb = self.evaluator.callbacks()
         ipopt = _ipopt_options(opts)
-        self._file_ipopt = dict(ipopt)  # what the problem asks of IPOPT (compatible() compares it), warm or not
         if warm:  # near the previous optimum: keep its point and multipliers, start with a small barrier
             ipopt.update(warm_start_init_point="yes", warm_start_bound_push=1e-8, warm_start_slack_bound_push=1e-8,
                          warm_start_mult_bound_push=1e-8, mu_init=1e-4)
@@ -385,7 +384,7 @@ class Solver:
         if problem.structure_key() != self.key:
             return False
         opts = problem.solver_options
-        if _ipopt_options(opts) != self._file_ipopt or str(opts.get("hessian", "auto")) != self.hessian_option:
+        if _ipopt_options(opts) != _ipopt_options(self.problem.solver_options) or str(opts.get("hessian", "auto")) != self.hessian_option:
             return False
         return self._nlp_of(problem).signature() == self.signature
 

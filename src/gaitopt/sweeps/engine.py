@@ -219,7 +219,7 @@ def _run_point(task, index, params, coords, pdir, seeds, out) -> dict:
         with lock:
             sol = _solve_from(solver, variant, seed)
         # warm starts stay on this structure's NLP (a refined solve has more variables)
-        x_seed = (sol.x, sol.lam_g, sol.lam_x) if sol.lam_g is not None else (sol.x, None, None)
+        x_seed = (sol.x, sol.lam_g, sol.lam_x)
         if not sol.success:  # converged but not holding between the nodes: refined with solvers of its own
             from ..optimize.solver import refine
 
