@@ -151,6 +151,41 @@ def test_dense_check_finds_an_injected_violation(tripod):
     assert 0.015 < item.excess < 0.031
 
 
+def test_joints_at_are_the_sampled_joints(tripod):
+    """The refinement's initial guess (the joints alone) is the sampling's, to round-off, the period's end too."""
+    from gaitopt.results.sampling import joints_at
+
+    _, sol = tripod
+    r = sol.result
+    t = np.sort(np.concatenate([0.37 * (r.time[:-1] + r.time[1:]), [r.time[-1]]]))
+    np.testing.assert_allclose(joints_at(r, t), r.sample(t).q, atol=1e-12)
+
+
+def test_a_foot_out_of_reach_between_the_points_is_a_bound_passed(tripod):
+    """A body lifted 0.3 m at one node puts the feet out of the legs' reach around it: the dense check counts it
+    ("foot reach", in metres, at that instant, with points to add there), a strict sampling raises naming the leg
+    and the instant, and the plan as solved reaches every foot to round-off."""
+    from gaitopt.results.sampling import REACH_TOL, dense
+
+    _, sol = tripod
+    r = sol.result
+    ok = {i.name: i for i in sol.dense.items}["foot reach"]
+    assert ok.holds and ok.value < 1e-9 and ok.unit == "m"
+    k = 2
+    pos = r.base_position.copy()
+    pos[k] += 0.3 * r.up
+    bad = dataclasses.replace(r, base_position=pos)
+    check = dense_check(bad, 10, 0.01)
+    item = {i.name: i for i in check.items}["foot reach"]
+    assert not item.holds and not check.holds and item.excess > 0.05 and item.allowance == REACH_TOL
+    assert item.where in r.machine.leg_names
+    assert abs(item.time - r.time[k]) <= r.time[k + 1] - r.time[k]
+    assert any(abs(j - k) <= 1 for j, _ in check.refine)
+    with pytest.raises(GaitoptError, match=f"inverse kinematics of leg {item.where} misses its foot") as e:
+        dense(bad, 10)
+    assert e.value.instant is not None and abs(e.value.instant - r.time[k]) <= r.time[k + 1] - r.time[k]
+
+
 @pytest.mark.parametrize("factor", [1e6, pytest.param(1e-6, marks=pytest.mark.slow)])
 def test_the_optimum_does_not_depend_on_the_scale_of_the_weights(tripod, factor):
     problem, sol = tripod

@@ -155,6 +155,8 @@ class Solution:
                          f"(t={v['time']:.4g} s)")
         if self.dense is not None:
             lines.append(self.dense.report())
+        elif self.result.summary.get("dense_check", {}).get("error"):
+            lines.append("dense check: could not be evaluated: " + self.result.summary["dense_check"]["error"])
         return "\n".join(lines)
 
     def advice(self) -> list:
@@ -471,11 +473,12 @@ def check_between_nodes(result: Result, problem: Problem, success: bool):
     between its nodes is not a success."""
     from ..results.checks import dense_check
     from ..results.figures import figures
+    from ..results.sampling import dense
 
     opts = problem.solver_options
     n = int(opts.get("dense_samples", KEYS["solver.dense_samples"].default))
     try:
-        d = result.dense(n)
+        d = dense(result, n, strict=False)  # a foot out of reach between the points: a bound passed ("foot reach")
         check = dense_check(result, n, float(opts.get("dense_tol", KEYS["solver.dense_tol"].default)), dense_result=d)
         head = figures(result, n, dense=d).to_dict()
     except GaitoptError as e:
@@ -590,8 +593,10 @@ def refine(sol: Solution, progress=None, refinements: int | None = None) -> Solu
       their records).
 
     If the plan still fails after the last round, one more round also raises ``solver.sub_instants`` by one
-    (the bounds imposed at more instants of every interval) before giving up. Each round assembles a new NLP
-    from the same units (nothing is compiled again).
+    (the bounds imposed at more instants of every interval) before giving up. A round whose solve does not
+    converge (backed off too far: e.g. IPOPT's restoration fails) is solved again from the same plan with the
+    sub-instants raised instead of the bounds backed off further. Each round assembles a new NLP from the same
+    units (nothing is compiled again).
 
     Returns
     -------
@@ -607,6 +612,10 @@ def refine(sol: Solution, progress=None, refinements: int | None = None) -> Solu
         return (not s.success and s.dense is not None and not s.dense.holds and not s.violations
                 and s.status in SUCCESS)
 
+    def round_from(previous, settings):
+        solver = Solver(dataclasses.replace(problem, settings=settings), progress=progress, warm=True)
+        return solver.solve(x0=warm_start(solver.nlp, previous), lam=_multipliers(solver.nlp, previous))
+
     while rounds < n_ref + (1 if n_ref else 0) and failing(sol):
         escalate = rounds == n_ref  # the last chance: more instants in every interval
         dense = sol.dense
@@ -615,14 +624,20 @@ def refine(sol: Solution, progress=None, refinements: int | None = None) -> Solu
         settings = dataclasses.replace(problem.settings, refine_points=pts, backoff=backoff(problem, dense))
         if escalate:
             settings = dataclasses.replace(settings, sub_instants=int(settings.sub_instants) + 1)
-        problem = dataclasses.replace(problem, settings=settings)
         bad = dense.violations[0]
         _stage(progress, f"round {rounds + 2} of at most {n_ref + 2}: the plan passes {len(dense.violations)} "
                f"bound(s) between its points ({bad.name} by {bad.excess:.3g} {bad.unit} at t={bad.time:.4g} s); "
                f"{len(pts)} points added, bounds backed off" + (", sub-instants raised" if escalate else ""))
-        solver = Solver(problem, progress=progress, warm=True)
-        sol = solver.solve(x0=warm_start(solver.nlp, sol), lam=_multipliers(solver.nlp, sol))
-        build, wall, iters, rounds = build + sol.build_time, wall + sol.wall_time, iters + sol.iterations, rounds + 1
+        new = round_from(sol, settings)
+        build, wall, iters = build + new.build_time, wall + new.wall_time, iters + new.iterations
+        if new.status not in SUCCESS and not escalate:  # backed off too far: more instants instead
+            _stage(progress, f"round {rounds + 2} ended {new.status}: again from the same plan with the "
+                   f"sub-instants raised to {settings.sub_instants + 1} instead of the bounds backed off further")
+            settings = dataclasses.replace(problem.settings, refine_points=pts,
+                                           sub_instants=int(problem.settings.sub_instants) + 1)
+            new = round_from(sol, settings)
+            build, wall, iters = build + new.build_time, wall + new.wall_time, iters + new.iterations
+        problem, sol, rounds = dataclasses.replace(problem, settings=settings), new, rounds + 1
     info = {"refinements": rounds, "refine_points": [list(p) for p in problem.settings.refine_points],
             "backoff": {k: float(v) for k, v in problem.settings.backoff},
             "sub_instants": int(problem.settings.sub_instants),
@@ -675,7 +690,9 @@ def warm_start(nlp: NLP, previous: Solution) -> np.ndarray:
     if len(times):
         order = np.argsort(times, kind="stable")
         q = np.empty((len(times), n, 3))
-        q[order] = previous.result.sample(np.minimum(times[order], previous.result.time[-1])).q
+        from ..results.sampling import joints_at  # the IK's nearest where the previous plan misses a foot
+
+        q[order] = joints_at(previous.result, np.minimum(times[order], previous.result.time[-1]))
         x0[nlp.layout.groups["q"][K:]] = q.reshape(len(times), -1)
     return x0
 

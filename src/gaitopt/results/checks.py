@@ -21,6 +21,8 @@ body height          height along up over the terrain's     outside bounds by > 
 body tilt            angle between body up and up [rad]     > bound (1 + tol)
 motion condition     worst residual of a two-, one- or no-  > tol x M |g| (force) or
                      leg phase [N m or N]                   tol x M |g| L (moment)
+foot reach           worst distance of a foot from its      > 1e-6 m (the leg cannot reach
+                     program's target (the legs' IK) [m]    its foothold there)
 ===================  =====================================  ===========================
 
 The motion conditions (:mod:`gaitopt.mechanics.general`) hold exactly at the nodes and approximately
@@ -50,7 +52,8 @@ class CheckItem:
     Attributes
     ----------
     name : str
-        "friction", "normal force", "joint position", "joint velocity", "effort", "body height", "body tilt".
+        "friction", "normal force", "joint position", "joint velocity", "effort", "body height", "body tilt",
+        "motion condition", "foot reach".
     value : float
         The worst value found (in ``unit``).
     bound : float
@@ -150,10 +153,12 @@ def dense_check(result, samples: int = 10, tol: float = 0.01, dense_result=None)
     -------
     DenseCheck
     """
+    from .sampling import dense
+
     if not (isinstance(tol, (int, float)) and np.isfinite(tol) and tol >= 0):
         raise GaitoptError(f"the dense-check tolerance must be a finite number >= 0, got {tol!r}",
                            key="solver.dense_tol")
-    d = result.dense(samples) if dense_result is None else dense_result
+    d = dense(result, samples, strict=False) if dense_result is None else dense_result
     rec = result.summary["plan"]
     m = result.machine
     items, rows = [], []  # rows: per check, the (T,) excess over the allowance (> 0: the bound is passed)
@@ -166,6 +171,7 @@ def dense_check(result, samples: int = 10, tol: float = 0.01, dense_result=None)
     _joints(d, m, rec, tol, add)
     _body(result, d, rec, tol, add)
     _motion_conditions(d, tol, add)
+    _reach(d, m, add)
     from .figures import integrate  # the headline's integral (the same rows, the same rule)
 
     return DenseCheck(tuple(items), all(i.holds for i in items), int(samples), float(tol), d.n_nodes,
@@ -258,6 +264,18 @@ def _motion_conditions(d, tol, add) -> None:
     value = abs(float(cond[k, c]))
     add("motion condition", value, 0.0, value, tol * scale, unit, f"{legs}: {CONDITION_LABELS[cls][c]}", k,
         rel.max(axis=1) - tol)
+
+
+def _reach(d, m, add) -> None:
+    """The worst distance of a foot from its program's target: where a leg cannot reach its foothold between the
+    points (the inverse kinematics' miss, ``reach_error`` of a non-strict dense evaluation)."""
+    from .sampling import REACH_TOL
+
+    err = getattr(d, "reach_error", None)
+    if err is None or not np.size(err):
+        return
+    k, j = _argmax(err)
+    add("foot reach", err[k, j], 0.0, err[k, j], REACH_TOL, "m", m.leg_names[j], k, err.max(axis=1) - REACH_TOL)
 
 
 def _refinement(d, rows) -> tuple:

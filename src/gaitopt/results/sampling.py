@@ -39,10 +39,14 @@ from ..errors import GaitoptError
 from ..mechanics.attitude import RPY_SUBSTEPS, integrate_rpy
 from ..mechanics.state import state_size, state_vector
 
-__all__ = ["sample", "dense", "sample_with_nodes", "plan_of", "RPY_SUBSTEPS", "DENSE_CACHE_SIZE"]
+__all__ = ["sample", "dense", "sample_with_nodes", "joints_at", "plan_of", "RPY_SUBSTEPS", "DENSE_CACHE_SIZE",
+           "REACH_TOL"]
 
 #: Dense evaluations kept (:func:`dense`): the figures, the dense check and the plots of one result share one.
 DENSE_CACHE_SIZE = 4
+#: How far [m] a sampled foot may sit from its program's target (the legs' inverse kinematics): beyond it the leg
+#: cannot reach its foothold there (a strict sampling raises; the dense check counts it as a bound passed).
+REACH_TOL = 1e-6
 _DENSE_CACHE: OrderedDict = OrderedDict()
 _DENSE_LOCK = threading.Lock()
 
@@ -170,11 +174,13 @@ def _bodies(result, plan, ks, ss, restart):
     return out, seeds
 
 
-def _evaluate(result, ks, ss, times, stance, restart=None) -> "object":
+def _evaluate(result, ks, ss, times, stance, restart=None, strict=True) -> "object":
     """A Result whose rows are the plan at offsets ``ss`` into intervals ``ks`` with stance masks ``stance``.
 
     ``restart``: (T,) bool, the rows at the end of the last interval that start the next cycle (the right
-    limit at the period): their body accelerations are those of the cycle's first interval, not of its last."""
+    limit at the period): their body accelerations are those of the cycle's first interval, not of its last.
+    ``strict``: raise where a leg cannot reach its foot's target (:data:`REACH_TOL`); else the Result carries
+    ``reach_error``, (T, N) m, each row's and leg's miss, its joints the inverse kinematics' nearest."""
     restart = np.zeros(len(times), bool) if restart is None else np.asarray(restart, bool)
     from ..mechanics.pointwise import distribute_batch
 
@@ -187,10 +193,8 @@ def _evaluate(result, ks, ss, times, stance, restart=None) -> "object":
     X = np.empty((T, state_size(n)))
     # a stop passed is measured, not prevented
     q[:], err = plan.ik.solve_batch(out["base_position"], out["base_rpy"], pos, seeds, limits=False)
-    if T and err.max() > 1e-6:
-        r, j = np.unravel_index(int(np.argmax(err)), err.shape)
-        raise GaitoptError(f"inverse kinematics of leg {m.leg_names[j]} misses its foot by {err[r, j]:.3g} m",
-                           instant=float(times[r]))
+    if strict:
+        _check_reach(m, err, times)
     for r, (k, s) in enumerate(zip(ks, ss)):
         projected = plan.projected and int(np.sum(result.stance[k])) < 3
         p, rpy, v, w, a, e = (out[name][r] for name in out)
@@ -221,11 +225,22 @@ def _evaluate(result, ks, ss, times, stance, restart=None) -> "object":
     if result.base_jerk is not None:  # each row keeps its interval's jerks (the next cycle's first at a restart)
         kk = np.where(restart, 0, np.asarray(ks, int))
         out["base_jerk"], out["base_angular_jerk"] = result.base_jerk[kk], result.base_angular_jerk[kk]
-    return dataclasses.replace(
+    rows = dataclasses.replace(
         result, time=np.asarray(times, float), phase=plan.program.schedule.phase_index(np.asarray(times)) * 1,
         stance=stance, q=q, dq=dq, ddq=ddq, gdf=dist.gdf, reactions=dist.reactions, foot_position=foot,
         cost_density=_criterion(plan, dist, stance), motion_conditions=dist.conditions,
         summary={**result.summary, "sampled": True}, **out)
+    object.__setattr__(rows, "reach_error", np.asarray(err, float))
+    return rows
+
+
+def _check_reach(machine, err, times) -> None:
+    """Raise where a row's leg misses its foot's target by more than :data:`REACH_TOL` (the worst one)."""
+    err = np.asarray(err, float)
+    if err.size and err.max() > REACH_TOL:
+        r, j = np.unravel_index(int(np.argmax(err)), err.shape)
+        raise GaitoptError(f"inverse kinematics of leg {machine.leg_names[j]} misses its foot by {err[r, j]:.3g} m",
+                           instant=float(times[r]))
 
 
 def _criterion(plan, dist, stance) -> np.ndarray:
@@ -273,6 +288,19 @@ def sample(result, times):
     return _evaluate(result, k, s, t, stance, restart=end)
 
 
+def joints_at(result, times) -> np.ndarray:
+    """(T, N, 3) joint positions of the plan at ``times`` [s] (as :func:`sample`): the legs' inverse kinematics
+    of the program's feet from the body of each instant's interval, and where a foot is out of its leg's reach
+    the nearest the inverse kinematics finds (no error, no force distribution: e.g. an initial guess)."""
+    k, s, t = _locate(result, times)
+    plan = plan_of(result)
+    end = t >= result.time[-1] - 1e-12 * max(1.0, float(abs(result.time[-1])))
+    out, seeds = _bodies(result, plan, k, s, end & plan.program.periodic)
+    pos = plan.program.foot_motion(t)[0]
+    q, _ = plan.ik.solve_batch(out["base_position"], out["base_rpy"], pos, seeds, limits=False)
+    return np.asarray(q)
+
+
 def _interval_stance(program, tn, k):
     """The stance set of interval ``k`` (that of its midpoint)."""
     return program.stance_at(np.array([tn[k] + 0.5 * (tn[k + 1] - tn[k])]))[0]
@@ -293,11 +321,12 @@ def _node_rows(result, k, plan):
     return out
 
 
-def _rows_of(result, specs):
+def _rows_of(result, specs, strict=True):
     """Evaluate ``[(interval, offset, time, stance, restart), ...]``; the Result has ``grid_index``."""
     ks, ss, ts, st, rs = zip(*specs)
     ks, ss = np.array(ks, int), np.array(ss, float)
-    out = _evaluate(result, ks, ss, np.array(ts, float), np.array(st, dtype=bool), restart=np.array(rs, bool))
+    out = _evaluate(result, ks, ss, np.array(ts, float), np.array(st, dtype=bool), restart=np.array(rs, bool),
+                    strict=strict)
     # where each row lies on the grid: (interval, offset); 0 < offset <= h, offset h the interval's end
     object.__setattr__(out, "grid_index", (ks, ss))
     return out
@@ -316,7 +345,7 @@ def _digest(result, per_interval) -> tuple:
     return id(result.machine), h.hexdigest(), int(per_interval)
 
 
-def dense(result, per_interval: int = 10):
+def dense(result, per_interval: int = 10, strict: bool = True):
     """The plan at ``per_interval`` equally spaced instants of every shooting interval (``s = h i / n``,
     ``i = 0 .. n - 1``), the left limit of every node (``s = h``: the end of the interval, with that
     interval's integration, controls and stance set; two rows at every node, the left limit first, so both
@@ -326,14 +355,17 @@ def dense(result, per_interval: int = 10):
     Parameters
     ----------
     per_interval : int >= 1
+    strict : bool
+        Raise :class:`~gaitopt.errors.GaitoptError` (naming the leg and the instant) where a leg cannot reach its
+        foot's target; if False, the rows carry ``reach_error`` instead (the dense check's "foot reach").
 
     Returns
     -------
     Result
         Rows in time order; ``time`` is non-decreasing (``K (per_interval + 1) + 1`` rows for a periodic plan
         of K intervals, one less for one that ends). ``grid_index``: ``(interval, offset)`` of every row,
-        ``0 <= offset <= h``. The evaluation is cached (:data:`DENSE_CACHE_SIZE` of them) by the result's
-        rows, plan and machine, so the figures, the dense check and the plots of a result share one.
+        ``0 <= offset <= h``; ``reach_error``: (rows, N) m. The evaluation is cached (:data:`DENSE_CACHE_SIZE`
+        of them) by the result's rows, plan and machine, so the figures, the dense check and the plots of a result share one.
     """
     if isinstance(per_interval, bool) or not isinstance(per_interval, (int, np.integer)) or per_interval < 1:
         raise GaitoptError(f"per_interval must be an integer >= 1, got {per_interval!r}")
@@ -345,7 +377,10 @@ def dense(result, per_interval: int = 10):
             _DENSE_CACHE.move_to_end(key)
     if hit is not None:
         rows = dataclasses.replace(hit[1], summary={**result.summary, "sampled": True})
-        object.__setattr__(rows, "grid_index", hit[1].grid_index)
+        for name in ("grid_index", "reach_error"):
+            object.__setattr__(rows, name, getattr(hit[1], name))
+        if strict:
+            _check_reach(result.machine, rows.reach_error, rows.time)
         return rows
     tn = result.time
     K = result.n_nodes - 1
@@ -356,11 +391,13 @@ def dense(result, per_interval: int = 10):
         specs += [(k, j * h / per_interval, tn[k] + j * h / per_interval, mask, False) for j in range(per_interval)]
         specs += _node_rows(result, k + 1, plan)[:1]  # the left limit of node k + 1
     specs += _node_rows(result, K, plan)[1:]  # the next cycle's start of a periodic plan
-    out = _rows_of(result, specs)
+    out = _rows_of(result, specs, strict=False)
     with _DENSE_LOCK:
         _DENSE_CACHE[key] = (result.machine, out)  # the machine kept alive: its id stays its own
         while len(_DENSE_CACHE) > DENSE_CACHE_SIZE:
             _DENSE_CACHE.popitem(last=False)
+    if strict:
+        _check_reach(result.machine, out.reach_error, out.time)
     return out
 
 
