@@ -151,6 +151,37 @@ def test_dense_check_finds_an_injected_violation(tripod):
     assert 0.015 < item.excess < 0.031
 
 
+def test_a_round_that_does_not_converge_is_solved_again_with_more_instants(coarse, monkeypatch):
+    """A back-off that no plan can meet (10 kN more normal force on every stance foot) makes the first refinement
+    round fail; the round is then solved again from the same plan with the bounds at one more instant of every
+    interval and no new back-off, and converges."""
+    from gaitopt.optimize import solver as S
+
+    _, sol = coarse
+    calls, original = [], S.backoff
+
+    def unmeetable(problem, dense):
+        calls.append(dense)
+        return (("normal force", 1e4),) if len(calls) == 1 else original(problem, dense)
+
+    monkeypatch.setattr(S, "backoff", unmeetable)
+    stages = []
+
+    class Progress:
+        def __call__(self, *a):
+            pass
+
+        def say(self, text):
+            stages.append(text)
+
+    out = S.refine(sol, Progress(), refinements=1)
+    retried = [t for t in stages if "instead of the bounds backed off further" in t]
+    assert len(retried) == 1 and "round 2 ended" in retried[0], stages
+    info = out.result.summary["solver"]
+    assert info["sub_instants"] >= 1 and info["backoff"].get("normal force", 0.0) < 1e3
+    assert out.status in S.SUCCESS, out.report()
+
+
 def test_joints_at_are_the_sampled_joints(tripod):
     """The refinement's initial guess (the joints alone) is the sampling's, to round-off, the period's end too."""
     from gaitopt.results.sampling import joints_at
