@@ -151,6 +151,7 @@ def test_dense_check_finds_an_injected_violation(tripod):
     assert 0.015 < item.excess < 0.031
 
 
+@pytest.mark.slow  # two refinement solves
 def test_a_round_that_does_not_converge_is_solved_again_with_more_instants(coarse, monkeypatch):
     """A back-off that no plan can meet (10 kN more normal force on every stance foot) makes the first refinement
     round fail; the round is then solved again from the same plan with the bounds at one more instant of every
