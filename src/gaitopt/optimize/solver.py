@@ -217,6 +217,11 @@ def auto_hessian(problem: Problem, nlp: NLP) -> str:
     return "gauss-newton" if problem.settings.formulation == "analytic" and not projected else "exact"
 
 
+#: IPOPT's options of a warm start (:class:`Solver` ``warm=True``): the given point and multipliers kept, barely
+#: pushed from their bounds, and a small initial barrier.
+WARM_START_OPTIONS = {"warm_start_init_point": "yes", "warm_start_bound_push": 1e-8,
+                      "warm_start_slack_bound_push": 1e-8, "warm_start_mult_bound_push": 1e-8, "mu_init": 1e-4}
+
 #: NLPs of fewer variables run IPOPT's linear algebra on one BLAS thread (:func:`blas_threads`).
 ONE_BLAS_THREAD_BELOW = 5000
 
@@ -294,8 +299,7 @@ class Solver:
         cb = self.evaluator.callbacks()
         ipopt = _ipopt_options(opts)
         if warm:  # near the previous optimum: keep its point and multipliers, start with a small barrier
-            ipopt.update(warm_start_init_point="yes", warm_start_bound_push=1e-8, warm_start_slack_bound_push=1e-8,
-                         warm_start_mult_bound_push=1e-8, mu_init=1e-4)
+            ipopt.update(WARM_START_OPTIONS)
         #: The IPOPT options this solver was built with (before the Hessian approximation is added).
         self.ipopt_options = dict(ipopt)
         nlp_opts = {"ipopt": ipopt, "print_time": False, "no_nlp_grad": True, "calc_lam_p": False,
