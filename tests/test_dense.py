@@ -183,6 +183,26 @@ def test_a_round_that_does_not_converge_is_solved_again_with_more_instants(coars
     assert out.status in S.SUCCESS, out.report()
 
 
+def test_a_refinement_round_whose_gauss_newton_gives_up_goes_on_exact(coarse, monkeypatch):
+    """A round's Gauss-Newton solve that ends at its iteration limit goes on with the exact Hessian from where it
+    stopped, as a first solve does (five iterations allowed here, so that it stops)."""
+    from gaitopt.optimize import solver as S
+
+    problem, sol = coarse
+    assert S.Solver(problem).hessian == "gauss-newton"
+    calls, original = [], S._continue_exact
+
+    def recorded(gn, progress=None):
+        calls.append(gn)
+        return original(gn, progress)
+
+    monkeypatch.setattr(S, "_continue_exact", recorded)
+    short = dataclasses.replace(problem, solver_options={**problem.solver_options, "max_iter": 5})
+    out = S.refine(dataclasses.replace(sol, problem=short), refinements=1)
+    assert calls and calls[0].status == "Maximum_Iterations_Exceeded" and calls[0].iterations == 5
+    assert out.iterations >= 5 and out.result.summary["solver"]["total_iterations"] > sol.iterations + 5
+
+
 def test_joints_at_are_the_sampled_joints(tripod):
     """The refinement's initial guess (the joints alone) is the sampling's, to round-off, the period's end too."""
     from gaitopt.results.sampling import joints_at

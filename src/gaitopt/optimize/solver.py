@@ -597,7 +597,8 @@ def refine(sol: Solution, progress=None, refinements: int | None = None) -> Solu
       their records).
 
     If the plan still fails after the last round, one more round also raises ``solver.sub_instants`` by one
-    (the bounds imposed at more instants of every interval) before giving up. A round whose solve does not
+    (the bounds imposed at more instants of every interval) before giving up. A round's Gauss-Newton solve that
+    gives up goes on with the exact Hessian, as a first solve does (:func:`solve`). A round whose solve does not
     converge (backed off too far: e.g. IPOPT's restoration fails) is solved again from the same plan with the
     sub-instants raised instead of the bounds backed off further. Each round assembles a new NLP from the same
     units (nothing is compiled again).
@@ -618,7 +619,10 @@ def refine(sol: Solution, progress=None, refinements: int | None = None) -> Solu
 
     def round_from(previous, settings):
         solver = Solver(dataclasses.replace(problem, settings=settings), progress=progress, warm=True)
-        return solver.solve(x0=warm_start(solver.nlp, previous), lam=_multipliers(solver.nlp, previous))
+        out = solver.solve(x0=warm_start(solver.nlp, previous), lam=_multipliers(solver.nlp, previous))
+        if solver.hessian_option == "auto" and solver.hessian == "gauss-newton" and out.status in GN_GAVE_UP:
+            out = _continue_exact(out, progress)  # as a first solve does
+        return out
 
     while rounds < n_ref + (1 if n_ref else 0) and failing(sol):
         escalate = rounds == n_ref  # the last chance: more instants in every interval
