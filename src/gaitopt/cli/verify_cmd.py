@@ -14,7 +14,8 @@ def _add_verify(subparsers):
                     "both sides of every node and stance switch (body from the interval's integration, feet from the "
                     "program, joints by inverse kinematics, the optimal distribution at each instant) and "
                     "report the worst friction usage, normal force, joint positions, velocities and efforts "
-                    "against their limits, and body height and tilt against their bounds, with time and "
+                    "against their limits, body height and tilt against their bounds, the motion conditions "
+                    "of supports of fewer than three feet and how far a leg misses its foothold, with time and "
                     "amount. Exit 0 when every bound holds within the tolerance, 1 when one does not.")
     p.add_argument("result", type=Path, metavar="RESULT_DIR")
     p.add_argument("--samples", type=int, default=10, metavar="N",
