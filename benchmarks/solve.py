@@ -17,7 +17,8 @@ Sections (``--only``): ``points`` (the tripod at 5, 10 and 20 nodes per phase: 2
 ``problems`` (every shipped problem at its resolution, exact against Gauss-Newton, compiled), ``memory``
 (peak resident memory of each variant at 82 points, each in its own process), ``mainjob`` (the main job's
 first run on an empty cache and its second run, ``gaitopt solve problems/hexapod_tripod.toml``), ``sweep`` (a
-10-point sweep of the tripod's speed with one worker: the legacy engine against today's, compiled units).
+10-point sweep of the tripod's speed with one worker: the legacy engine against today's, compiled units),
+``malloc`` (glibc's malloc giving freed memory back against the heap kept, each run in a process of its own).
 ``--write`` puts the tables in docs/benchmarks.md (between its markers).
 """
 from __future__ import annotations
@@ -239,8 +240,44 @@ def sweep_section(args):
     return lines
 
 
+MALLOC_RUN = """
+import resource, sys
+from gaitopt.optimize.problem import load_problem
+from gaitopt.optimize.solver import Solver
+s = Solver(load_problem(sys.argv[1], ["solver.nodes_per_phase=20", "solver.refinements=0"]))
+s.solve()
+r0 = resource.getrusage(resource.RUSAGE_SELF)
+sol = s.solve()
+r1 = resource.getrusage(resource.RUSAGE_SELF)
+print(sol.iterations, r1.ru_utime - r0.ru_utime, r1.ru_stime - r0.ru_stime, r1.ru_minflt - r0.ru_minflt)
+"""
+
+
+def malloc_section(args):
+    """The tripod at 20 nodes per phase, compiled Gauss-Newton units (warm cache), its second solve in a process
+    of its own: glibc's malloc as the system has it (``GAITOPT_MALLOC=system``) against the heap kept
+    (``solver.keep_freed_memory``, the default), alternating, ``args.repeats`` times each."""
+    env = {k: v for k, v in os.environ.items() if k != "GLIBC_TUNABLES" and not k.startswith("MALLOC_")}
+    env["GAITOPT_COMPILE"] = "wait"
+    run_new(PROBLEM, ["solver.nodes_per_phase=20", "solver.refinements=0"], "gauss-newton", "wait")  # the cache
+    rows = {"system": [], "kept (default)": []}
+    for _ in range(args.repeats):
+        for name, value in (("system", "system"), ("kept (default)", "keep")):
+            out = subprocess.run([sys.executable, "-c", MALLOC_RUN, str(PROBLEM)], capture_output=True, text=True,
+                                 env={**env, "GAITOPT_MALLOC": value}, check=True)
+            it, user, system, faults = out.stdout.split()[-4:]
+            rows[name].append((int(it), float(user), float(system), int(faults)))
+            print(name, rows[name][-1], flush=True)
+    lines = ["### glibc's malloc: freed memory given back or kept (the tripod, 120 points, compiled Gauss-Newton)", "",
+             "| malloc | iterations | user CPU s | system CPU s | total CPU s | page faults | runs |", "|---|---|---|---|---|---|---|"]
+    for name, r in rows.items():
+        it, user, system, faults = (sorted(c)[len(c) // 2] for c in zip(*r))  # medians
+        lines.append(f"| {name} | {it} | {user:.2f} | {system:.2f} | {user + system:.2f} | {faults} | {len(r)} |")
+    return lines
+
+
 SECTIONS = {"sweep": sweep_section, "points": points_section, "problems": problems_section, "memory": memory_section,
-            "mainjob": mainjob_section}
+            "mainjob": mainjob_section, "malloc": malloc_section}
 
 
 def write_docs(lines, section, script="solve"):
@@ -266,6 +303,7 @@ def main(argv=None):
     ap.add_argument("--variants", nargs="+", default=list(VARIANTS), choices=tuple(VARIANTS))
     ap.add_argument("--npp", nargs="+", type=int, default=[5, 10, 20], help="nodes per phase of 'points'")
     ap.add_argument("--sweep-points", type=int, default=10, help="speeds of 'sweep'")
+    ap.add_argument("--repeats", type=int, default=3, help="runs of each variant of 'malloc'")
     ap.add_argument("--write", action="store_true", help="write the tables into docs/benchmarks.md")
     args = ap.parse_args(argv)
     print(f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores", flush=True)

@@ -835,3 +835,33 @@ def test_ipopt_linear_algebra_threads():
             assert (small, large) == (1, own)
         else:  # left alone
             assert own == small == large == 2
+
+
+def test_a_solve_keeps_its_freed_memory_in_the_heap():
+    """After a solve, a 64 MB block comes from the heap, not from a fresh mapping of its own (glibc's
+    ``mallinfo2``: ``hblkhd``, the bytes in mapped blocks), so freeing it gives nothing back to the system;
+    ``GAITOPT_MALLOC=system`` leaves glibc's behaviour (the block mapped)."""
+    code = textwrap.dedent(f"""
+        import ctypes
+        import numpy as np
+        from gaitopt.optimize.problem import load_problem
+        from gaitopt.optimize.solver import Solver, keep_freed_memory
+
+        class Info(ctypes.Structure):
+            _fields_ = [(n, ctypes.c_size_t) for n in ("arena", "ordblks", "smblks", "hblks", "hblkhd", "usmblks",
+                                                         "fsmblks", "uordblks", "fordblks", "keepcost")]
+
+        libc = ctypes.CDLL("libc.so.6")
+        libc.mallinfo2.restype = Info
+        Solver(load_problem({str(ROOT / 'problems' / 'hexapod_tripod.toml')!r}, ["solver.nodes_per_phase=1",
+                                                                                "solver.refinements=0"])).solve()
+        block = np.ones(8 << 20)  # 64 MB
+        print(keep_freed_memory(), libc.mallinfo2().hblkhd >= block.nbytes)
+    """)
+    env = {k: v for k, v in os.environ.items() if k != "GLIBC_TUNABLES" and not k.startswith("MALLOC_")}
+    for value in ("system", "keep"):
+        out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600,
+                             env={**env, "GAITOPT_MALLOC": value, "GAITOPT_COMPILE": "off"})
+        assert out.returncode == 0, out.stderr
+        kept, mapped = out.stdout.split()[-2:]
+        assert (kept, mapped) == ((str(value == "keep"), str(value == "system")))

@@ -254,6 +254,32 @@ def blas_threads(n_x: int) -> int | None:
     return n
 
 
+#: glibc's malloc settings of :func:`keep_freed_memory` [bytes]: blocks below the first come from the heap, not
+#: from fresh mappings, and the heap is returned to the system only when more than the second lies free at its top.
+HEAP_MMAP_THRESHOLD, HEAP_TRIM_THRESHOLD = 256 << 20, 1 << 30
+
+
+@lru_cache(maxsize=1)
+def keep_freed_memory() -> bool:
+    """Keep the memory a solve frees in the process's heap for its next iteration (glibc's ``mallopt``), once per
+    process; whether it was set.
+
+    By default glibc gives large freed blocks back to the system and maps them again on the next allocation:
+    on the tripod at 20 nodes per phase with compiled units that was 185,000 page faults per solve and 10 % of
+    its CPU (4.5 against 4.0 s, ``benchmarks/solve.py --only malloc``). The process keeps its peak heap instead
+    (up to :data:`HEAP_TRIM_THRESHOLD` free). Left alone where ``GAITOPT_MALLOC=system``, where glibc's own
+    ``GLIBC_TUNABLES`` or ``MALLOC_*_`` variables are set, and off glibc."""
+    if os.environ.get("GAITOPT_MALLOC") == "system" or os.environ.get("GLIBC_TUNABLES") or any(
+            k.startswith("MALLOC_") and k.endswith("_") for k in os.environ):
+        return False
+    try:
+        mallopt = ctypes.CDLL("libc.so.6").mallopt
+    except (OSError, AttributeError):
+        return False
+    M_TRIM_THRESHOLD, M_MMAP_THRESHOLD = -1, -3  # glibc's malloc.h
+    return bool(mallopt(M_MMAP_THRESHOLD, HEAP_MMAP_THRESHOLD)) and bool(mallopt(M_TRIM_THRESHOLD, HEAP_TRIM_THRESHOLD))
+
+
 def _ipopt_options(opts: dict) -> dict:
     tol = float(opts.get("tol", 1e-6))
     return {"print_level": int(opts.get("print_level", 0)), "max_iter": int(opts.get("max_iter", 500)),
@@ -434,6 +460,7 @@ class Solver:
         t0 = time.perf_counter()
         lam_g = lam_x = None
         blas_threads(self.nlp.n_x)
+        keep_freed_memory()
         try:
             out = self.nlpsol(**args)
             stats = self.nlpsol.stats()
