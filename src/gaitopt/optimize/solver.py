@@ -265,8 +265,8 @@ def keep_freed_memory() -> bool:
     process; whether it was set.
 
     By default glibc gives large freed blocks back to the system and maps them again on the next allocation:
-    on the tripod at 20 nodes per phase with compiled units that was 185,000 page faults per solve and 10 % of
-    its CPU (4.5 against 4.0 s, ``benchmarks/solve.py --only malloc``). The process keeps its peak heap instead
+    on the tripod at 20 nodes per phase with compiled units, 170,000 page faults per solve against 1,400 and
+    6-10 % of its CPU (``benchmarks/solve.py --only malloc``). The process keeps its peak heap instead
     (up to :data:`HEAP_TRIM_THRESHOLD` free). Left alone where ``GAITOPT_MALLOC=system``, where glibc's own
     ``GLIBC_TUNABLES`` or ``MALLOC_*_`` variables are set, and off glibc."""
     if os.environ.get("GAITOPT_MALLOC") == "system" or os.environ.get("GLIBC_TUNABLES") or any(
