@@ -269,7 +269,7 @@ def malloc_section(args):
             rows[name].append((int(it), float(user), float(system), int(faults)))
             print(name, rows[name][-1], flush=True)
     lines = ["### glibc's malloc: freed memory given back or kept (the tripod, 120 points, compiled Gauss-Newton)", "",
-             "| malloc | iterations | user CPU s | system CPU s | total CPU s | page faults | runs |", "|---|---|---|---|---|---|---|"]
+             "| malloc | iterations | user CPU s | system CPU s | user + system | page faults | runs (medians) |", "|---|---|---|---|---|---|---|"]
     for name, r in rows.items():
         it, user, system, faults = (sorted(c)[len(c) // 2] for c in zip(*r))  # medians
         lines.append(f"| {name} | {it} | {user:.2f} | {system:.2f} | {user + system:.2f} | {faults} | {len(r)} |")
