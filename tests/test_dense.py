@@ -203,6 +203,16 @@ def test_a_refinement_round_whose_gauss_newton_gives_up_goes_on_exact(coarse, mo
     assert out.iterations >= 5 and out.result.summary["solver"]["total_iterations"] > sol.iterations + 5
 
 
+def test_the_report_says_why_a_dense_check_could_not_be_evaluated(tripod):
+    _, sol = tripod
+    r = sol.result
+    why = "t=0.3 s: inverse kinematics of leg RF misses its foot by 0.002 m"
+    bad = dataclasses.replace(sol, dense=None, success=False, violations=[], result=dataclasses.replace(
+        r, summary={**r.summary, "dense_check": {"holds": False, "error": why}}))
+    assert f"dense check: could not be evaluated: {why}" in bad.report().splitlines()
+    assert bad.failure() == f"the dense check failed: {why}"
+
+
 def test_joints_at_are_the_sampled_joints(tripod):
     """The refinement's initial guess (the joints alone) is the sampling's, to round-off, the period's end too."""
     from gaitopt.results.sampling import joints_at
