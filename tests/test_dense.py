@@ -136,15 +136,19 @@ def test_refined_plan_holds_between_nodes(tripod):
     assert dense_check(sol.result, 20, sol.dense.tol).holds
 
 
+def _lifted(result, k, height):
+    """``result`` with its body ``height`` [m] higher at node ``k``."""
+    pos = result.base_position.copy()
+    pos[k] += height * result.up
+    return dataclasses.replace(result, base_position=pos)
+
+
 def test_dense_check_finds_an_injected_violation(tripod):
     """Moving the body 3 cm up at one node puts it above its height bound: found, at that instant, in metres."""
     _, sol = tripod
     r = sol.result
     k = 2
-    pos = r.base_position.copy()
-    pos[k] += 0.03 * r.up
-    bad = dataclasses.replace(r, base_position=pos)
-    check = dense_check(bad, 10, 0.01)
+    check = dense_check(_lifted(r, k, 0.03), 10, 0.01)
     item = {i.name: i for i in check.items}["body height"]
     assert not item.holds and item.unit == "m"
     assert item.time == pytest.approx(r.time[k], abs=0.5 * (r.time[k + 1] - r.time[k]))
@@ -234,9 +238,7 @@ def test_a_foot_out_of_reach_between_the_points_is_a_bound_passed(tripod):
     ok = {i.name: i for i in sol.dense.items}["foot reach"]
     assert ok.holds and ok.value < 1e-9 and ok.unit == "m"
     k = 2
-    pos = r.base_position.copy()
-    pos[k] += 0.3 * r.up
-    bad = dataclasses.replace(r, base_position=pos)
+    bad = _lifted(r, k, 0.3)
     check = dense_check(bad, 10, 0.01)
     item = {i.name: i for i in check.items}["foot reach"]
     assert not item.holds and not check.holds and item.excess > 0.05 and item.allowance == REACH_TOL

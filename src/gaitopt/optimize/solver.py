@@ -541,10 +541,7 @@ def solve(problem: Problem, progress=None, x0=None, refinements: int | None = No
     """Build and solve ``problem`` with IPOPT (see :class:`Solver`), refining where the plan fails between nodes
     (see :func:`refine`)."""
     solver = Solver(problem, progress=progress)
-    sol = solver.solve(x0=x0)
-    if solver.hessian_option == "auto" and solver.hessian == "gauss-newton" and sol.status in GN_GAVE_UP:
-        sol = _continue_exact(sol, progress)
-    return refine(sol, progress, refinements)
+    return refine(_exact_if_gave_up(solver, solver.solve(x0=x0), progress), progress, refinements)
 
 
 #: IPOPT's statuses after which a Gauss-Newton solve that ``solver.hessian = "auto"`` chose goes on with the exact
@@ -554,14 +551,28 @@ GN_GAVE_UP = ("Maximum_Iterations_Exceeded", "Restoration_Failed", "Search_Direc
               "Error_In_Step_Computation", "Maximum_CpuTime_Exceeded")
 
 
+def _warm_solve(problem: Problem, previous: Solution, progress=None) -> tuple:
+    """``(solver, solution)``: ``problem`` solved from a previous solution's point and multipliers (IPOPT's warm
+    start), on a solver built for it."""
+    solver = Solver(problem, progress=progress, warm=True)
+    return solver, solver.solve(x0=warm_start(solver.nlp, previous), lam=_multipliers(solver.nlp, previous))
+
+
+def _exact_if_gave_up(solver: Solver, sol: Solution, progress=None) -> Solution:
+    """``sol``, or where it is a Gauss-Newton solve that ``solver.hessian = "auto"`` chose and that gave up
+    (:data:`GN_GAVE_UP`), its continuation with the exact Hessian."""
+    if solver.hessian_option == "auto" and solver.hessian == "gauss-newton" and sol.status in GN_GAVE_UP:
+        return _continue_exact(sol, progress)
+    return sol
+
+
 def _continue_exact(sol: Solution, progress=None) -> Solution:
     """The solve continued from ``sol``'s iterate (its multipliers too) with the exact Hessian; its times and
     iterations include the Gauss-Newton solve's (``summary["solver"]["gauss_newton_iterations"]``)."""
     _stage(progress, f"Gauss-Newton stopped ({sol.status} after {sol.iterations} iterations): going on with the "
            "exact Hessian")
     problem = dataclasses.replace(sol.problem, solver_options={**sol.problem.solver_options, "hessian": "exact"})
-    solver = Solver(problem, progress=progress, warm=True)
-    out = solver.solve(x0=warm_start(solver.nlp, sol), lam=_multipliers(solver.nlp, sol))
+    _, out = _warm_solve(problem, sol, progress)
     summary = {**out.result.summary, "solver": {**out.result.summary["solver"],
                                                 "gauss_newton_iterations": int(sol.iterations)}}
     return dataclasses.replace(out, build_time=out.build_time + sol.build_time, wall_time=out.wall_time + sol.wall_time,
@@ -644,12 +655,9 @@ def refine(sol: Solution, progress=None, refinements: int | None = None) -> Solu
         return (not s.success and s.dense is not None and not s.dense.holds and not s.violations
                 and s.status in SUCCESS)
 
-    def round_from(previous, settings):
-        solver = Solver(dataclasses.replace(problem, settings=settings), progress=progress, warm=True)
-        out = solver.solve(x0=warm_start(solver.nlp, previous), lam=_multipliers(solver.nlp, previous))
-        if solver.hessian_option == "auto" and solver.hessian == "gauss-newton" and out.status in GN_GAVE_UP:
-            out = _continue_exact(out, progress)  # as a first solve does
-        return out
+    def round_from(previous, settings):  # a round's Gauss-Newton solve that gives up goes on exact, as in solve()
+        return _exact_if_gave_up(*_warm_solve(dataclasses.replace(problem, settings=settings), previous, progress),
+                                 progress)
 
     while rounds < n_ref + (1 if n_ref else 0) and failing(sol):
         escalate = rounds == n_ref  # the last chance: more instants in every interval
