@@ -314,6 +314,27 @@ def test_report_and_plot_titles_carry_the_headline(tripod, html):
     assert f"\u222bJ* dt = {f.integral_J:.4g} (" in fig.axes[0].get_title() and "% vs nominal" in fig.axes[0].get_title()
 
 
+def test_report_embeds_the_plot_files_it_is_written_with(tripod, tmp_path):
+    """A result folder's report shows the same pictures as its PNG files (each figure drawn once); with SVG
+    files, it draws PNGs of its own, of the same plots."""
+    import base64
+    import re
+
+    from gaitopt.results.report import REPORT_FILE, write_outputs
+
+    write_outputs(tripod, tmp_path / "png", animation=False)
+    text = (tmp_path / "png" / REPORT_FILE).read_text()
+    shown = dict(re.findall(r'<figure id="(\w+)"><img alt="\w+" src="data:image/png;base64,([^"]+)"', text))
+    assert list(shown) == list(plots.PLOTS)
+    for name, data in shown.items():
+        assert base64.b64decode(data) == (tmp_path / "png" / f"{name}.png").read_bytes(), name
+    write_outputs(tripod, tmp_path / "svg", fmt="svg", animation=False)
+    drawn = dict(re.findall(r'<figure id="(\w+)"><img alt="\w+" src="data:image/png;base64,([^"]+)"',
+                            (tmp_path / "svg" / REPORT_FILE).read_text()))
+    assert list(drawn) == list(plots.PLOTS)
+    assert all(base64.b64decode(drawn[n])[:8] == b"\x89PNG\r\n\x1a\n" and drawn[n] != shown[n] for n in drawn)
+
+
 def test_report_judges_the_bounds_over_the_plan_at_every_instant(tripod, html):
     """The tilt bound, met at the nodes, is passed between them by 3.1e-5 rad: within the dense check's
     tolerance (1 % of the 0.15 rad bound), so the report says so, and a bound passed by more is violated."""

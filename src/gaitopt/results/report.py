@@ -61,8 +61,9 @@ def write_outputs(result, directory, *, fmt: str = "png", dpi: int = plotting.DP
         paths.append(gif)
     elif (directory / GIF_FILE).is_file():
         gif = directory / GIF_FILE
-    if report:
-        text = report_html(result, gif=gif)
+    if report:  # PNG plot files are embedded as they are: each figure is drawn once
+        images = dict(zip(plotting.PLOTS, (p.read_bytes() for p in paths))) if fmt == "png" else None
+        text = report_html(result, gif=gif, images=images)
         path = directory / REPORT_FILE
         tmp = directory / f".{REPORT_FILE}.{uuid.uuid4().hex[:8]}.part"
         try:
@@ -271,7 +272,7 @@ def joint_table(result, figs=None) -> list:
     return out
 
 
-def report_html(result, *, gif=None) -> str:
+def report_html(result, *, gif=None, images=None) -> str:
     """The HTML text of ``report.html`` (self-contained; see the module docstring).
 
     Parameters
@@ -279,6 +280,9 @@ def report_html(result, *, gif=None) -> str:
     result : Result
     gif : str or Path, optional
         An animation to embed.
+    images : dict of str to bytes, optional
+        PNG images of the plots by name (:data:`gaitopt.results.plots.PLOTS`), e.g. the plot files just
+        written; a plot not in it is drawn here (at 110 dpi).
 
     Returns
     -------
@@ -357,10 +361,11 @@ def report_html(result, *, gif=None) -> str:
                 "torque_speed": "Operating points (dq, Q) of every joint over the plan, stance and swing apart, "
                                 "in the box of its velocity and effort limits, with the linear motor model "
                                 "through (0, effort) and (velocity, 0)."}
+    images = images or {}
     for pname in plotting.PLOTS:
-        fig = getattr(plotting, pname)(result)
+        png = images[pname] if pname in images else _figure_png(getattr(plotting, pname)(result))
         parts.append(f"<figure id=\"{pname}\"><img alt=\"{pname}\" src=\"data:image/png;base64,"
-                     f"{_b64(_figure_png(fig))}\"><figcaption>{e(captions.get(pname, pname))}</figcaption></figure>")
+                     f"{_b64(png)}\"><figcaption>{e(captions.get(pname, pname))}</figcaption></figure>")
     parts.append("<h2 id=\"animation\">Animation</h2>")
     if gif is not None and Path(gif).is_file():
         parts.append(f"<figure><img alt=\"animation\" src=\"data:image/gif;base64,{_b64(Path(gif).read_bytes())}\">"
