@@ -207,6 +207,31 @@ def test_a_refinement_round_whose_gauss_newton_gives_up_goes_on_exact(coarse, mo
     assert out.iterations >= 5 and out.result.summary["solver"]["total_iterations"] > sol.iterations + 5
 
 
+def test_a_stalled_gauss_newton_solve_goes_on_exact(coarse, monkeypatch):
+    """A Gauss-Newton solve whose objective has stopped changing (GN_STALL, loosened here so that the small
+    tripod stalls) is stopped there and goes on with the exact Hessian, to the optimum of a solve that IPOPT ran
+    to its own convergence; a solve not asked to watch for a stall runs on."""
+    from gaitopt.optimize import solver as S
+
+    problem, sol = coarse
+    assert sol.status in S.SUCCESS
+    for key, value in {"min_iterations": 6, "window": 3, "objective": 1e-2, "infeasibility": 1e-3}.items():
+        monkeypatch.setitem(S.GN_STALL, key, value)
+    assert S.Solver(problem).solve().status in S.SUCCESS  # stall=False: no stop
+    calls, original = [], S._continue_exact
+
+    def recorded(gn, progress=None):
+        calls.append(gn)
+        return original(gn, progress)
+
+    monkeypatch.setattr(S, "_continue_exact", recorded)
+    out = S.solve(problem)
+    assert calls and calls[0].status == S.GN_STALLED and 6 <= calls[0].iterations < sol.iterations
+    assert out.status in S.SUCCESS
+    assert out.result.summary["solver"]["gauss_newton_iterations"] == calls[0].iterations
+    assert abs(out.integral - sol.integral) <= 1e-6 * abs(sol.integral)
+
+
 def test_the_report_says_why_a_dense_check_could_not_be_evaluated(tripod):
     _, sol = tripod
     r = sol.result

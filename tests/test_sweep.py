@@ -474,3 +474,37 @@ def test_warm_starts_carry_the_multipliers(tmp_path):
     for (it_c, J_c), (it_w, J_w) in zip(cold[1:], warm[1:]):
         assert it_w < 0.75 * it_c, (it_w, it_c)
         assert abs(J_w / J_c - 1) < 1e-6
+
+
+def test_a_point_whose_gauss_newton_stalls_goes_on_exact(problem, tmp_path, monkeypatch):
+    """A point's Gauss-Newton solve that stalls (GN_STALL, loosened here so that the small tripod stalls) goes on
+    with the exact Hessian, to the optimum of the same point solved on its own with IPOPT run to convergence; a
+    sweep's record counts both solves' iterations."""
+    from gaitopt.optimize import solver as S
+
+    point = load_problem(PROBLEM, FAST + ["solver.refinements=0", "gait.speed=0.1"])
+    alone = S.Solver(point).solve()  # stall=False: IPOPT's own convergence
+    assert alone.status in S.SUCCESS and S.Solver(point).hessian == "gauss-newton"
+    for key, value in {"min_iterations": 6, "window": 3, "objective": 1e-2, "infeasibility": 1e-3}.items():
+        monkeypatch.setitem(S.GN_STALL, key, value)
+    calls, original = [], S._continue_exact
+
+    def recorded(gn, progress=None):
+        calls.append(gn)
+        return original(gn, progress)
+
+    monkeypatch.setattr(S, "_continue_exact", recorded)
+    sol = sweep_module._solve_from(S.Solver(point), point, None)
+    assert [c.status for c in calls] == [S.GN_STALLED] and 6 <= calls[0].iterations < alone.iterations
+    assert sol.status in S.SUCCESS and sol.iterations > calls[0].iterations
+    assert sol.result.summary["solver"]["gauss_newton_iterations"] == calls[0].iterations
+    assert abs(sol.integral / alone.integral - 1) < 1e-6
+    clear_cache()
+    with cf.ThreadPoolExecutor(1) as one_worker:
+        res = sweep(load_problem(PROBLEM, FAST + ["solver.refinements=0"]), {"gait.speed": [0.1]},
+                    executor=one_worker, out=tmp_path / "stall", progress=False, plots=False)
+    clear_cache()
+    record = next((res.directory / "point_0000").glob("*.json"))  # point.json, or failed.json where it fails
+    info = json.loads(record.read_text())  # between the nodes (no refinement here)
+    assert len(calls) == 2 and calls[1].status == S.GN_STALLED
+    assert info["status"] in S.SUCCESS and info["iterations"] == sol.iterations

@@ -38,14 +38,15 @@ if TYPE_CHECKING:  # annotations only
     from .assemble import Layout
     from .rows import RowTable
 
-__all__ = ["Solver", "Solution", "solve", "refine", "analyze", "warm_start", "FEAS_TOL", "SUCCESS"]
+__all__ = ["Solver", "Solution", "solve", "refine", "analyze", "warm_start", "FEAS_TOL", "SUCCESS", "exact_if_gave_up", "GN_STALL", "GN_STALLED"]
 
 #: IPOPT's return statuses of a converged solve.
 SUCCESS = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 
 
 class _Progress(ca.Callback):
-    """IPOPT iteration callback: calls ``fn(iteration, objective, infeasibility)``."""
+    """IPOPT iteration callback: calls ``fn(iteration, objective, infeasibility)``; a true return value stops
+    IPOPT (status ``User_Requested_Stop``)."""
 
     def __init__(self, nx, ng, lbg, ubg, fn):
         ca.Callback.__init__(self)
@@ -80,9 +81,9 @@ class _Progress(ca.Callback):
         names = [ca.nlpsol_out(i) for i in range(ca.nlpsol_n_out())]
         g = np.asarray(arg[names.index("g")]).reshape(-1)
         inf = float(np.max(np.concatenate([[0.0], self.lbg - g, g - self.ubg])))
-        self.fn(self.iteration, float(arg[names.index("f")]), inf)
+        stop = self.fn(self.iteration, float(arg[names.index("f")]), inf)
         self.iteration += 1
-        return [0]
+        return [1 if stop else 0]
 
 
 @dataclass
@@ -222,6 +223,14 @@ def auto_hessian(problem: Problem, nlp: NLP) -> str:
 WARM_START_OPTIONS = {"warm_start_init_point": "yes", "warm_start_bound_push": 1e-8,
                       "warm_start_slack_bound_push": 1e-8, "warm_start_mult_bound_push": 1e-8, "mu_init": 1e-4}
 
+#: A Gauss-Newton solve that ``solver.hessian = "auto"`` chose has stalled at iteration k (at least
+#: ``min_iterations``) when its iterate is feasible (IPOPT's primal infeasibility below ``infeasibility``) and its
+#: objective has changed by at most ``objective`` (relative) over the last ``window`` iterations: it is in the
+#: linear tail of an approximate Hessian, and the solve goes on with the exact one (:func:`exact_if_gave_up`).
+GN_STALL = {"min_iterations": 300, "window": 50, "objective": 1e-6, "infeasibility": 1e-6}
+#: The status of a Gauss-Newton solve stopped by the stall rule (:data:`GN_STALL`).
+GN_STALLED = "Gauss_Newton_Stalled"
+
 #: NLPs of fewer variables run IPOPT's linear algebra on one BLAS thread (:func:`blas_threads`).
 ONE_BLAS_THREAD_BELOW = 5000
 
@@ -335,6 +344,8 @@ class Solver:
         else:
             ipopt["hessian_approximation"] = "limited-memory"
         self._progress_fn = progress
+        self._stall: list | None = None  # the objectives of a solve watched for a stall (GN_STALL)
+        self._stalled = False
         self._cb = _Progress(self.nlp.n_x, self.nlp.n_g, self.nlp.lbg, self.nlp.ubg, self._on_iteration)
         nlp_opts["iteration_callback"] = self._cb
         self._callbacks = cb  # the callbacks live as long as the solver that calls them
@@ -382,9 +393,23 @@ class Solver:
         notices = [w[len("notice: "):] for w in events if w.startswith("notice: ")]
         return "; ".join(parts + notices)
 
-    def _on_iteration(self, it, f, inf):
+    def _on_iteration(self, it, f, inf) -> bool:
         if self._progress_fn is not None:
             self._progress_fn(it, f, inf)
+        if self._stall is None:
+            return False
+        self._stall.append(f)
+        rule, k = GN_STALL, len(self._stall) - 1
+        window = int(rule["window"])
+        if k < max(int(rule["min_iterations"]), window) or inf > rule["infeasibility"]:
+            return False
+        self._stalled = abs(f - self._stall[k - window]) <= rule["objective"] * abs(f)
+        return self._stalled
+
+    def _watches_stall(self, stall: bool) -> bool:
+        """Whether a solve stops at a stall (:data:`GN_STALL`): asked for, on a Gauss-Newton Hessian that
+        ``solver.hessian = "auto"`` chose."""
+        return bool(stall and self.hessian_option == "auto" and self.hessian == "gauss-newton")
 
     def warm_solver(self) -> "Solver":
         """This NLP with IPOPT's warm start (the given multipliers kept, a small initial barrier), built once: for
@@ -434,9 +459,11 @@ class Solver:
         self._assembled = (problem, nlp)
         return nlp
 
-    def solve(self, problem: Problem | None = None, x0=None, progress=None, lam=None) -> Solution:
+    def solve(self, problem: Problem | None = None, x0=None, progress=None, lam=None, stall: bool = False) -> Solution:
         """Solve ``problem`` (default: the one built for); ``x0`` warm-starts from a previous iterate, ``lam`` =
-        ``(lam_g, lam_x)`` from its multipliers."""
+        ``(lam_g, lam_x)`` from its multipliers. ``stall``: a Gauss-Newton solve that ``solver.hessian = "auto"``
+        chose stops where it stalls (:data:`GN_STALL`, status :data:`GN_STALLED`), for the caller to go on with
+        the exact Hessian (:func:`exact_if_gave_up`)."""
         problem = problem or self.problem
         if not self.compatible(problem):
             raise GaitoptError(f"problem {problem.name} does not share this solver's NLP structure and IPOPT "
@@ -453,6 +480,7 @@ class Solver:
             self._progress_fn = progress
         self._cb.iteration = 0
         self._cb.lbg, self._cb.ubg = nlp.lbg, nlp.ubg
+        self._stall, self._stalled = ([] if self._watches_stall(stall) else None), False
         args = dict(x0=x0, p=p, lbx=nlp.lbx, ubx=nlp.ubx, lbg=nlp.lbg, ubg=nlp.ubg)
         ipopt_warm = lam is not None
         if ipopt_warm:
@@ -465,6 +493,8 @@ class Solver:
             out = self.nlpsol(**args)
             stats = self.nlpsol.stats()
             status, iters = stats.get("return_status", "unknown"), int(stats.get("iter_count", -1))
+            if self._stalled and status == "User_Requested_Stop":
+                status = GN_STALLED
             x = np.asarray(out["x"]).reshape(-1)
             lam_g, lam_x = np.asarray(out["lam_g"]).reshape(-1), np.asarray(out["lam_x"]).reshape(-1)
         except RuntimeError as e:  # an evaluation error inside IPOPT (NaN, ...)
@@ -541,26 +571,28 @@ def solve(problem: Problem, progress=None, x0=None, refinements: int | None = No
     """Build and solve ``problem`` with IPOPT (see :class:`Solver`), refining where the plan fails between nodes
     (see :func:`refine`)."""
     solver = Solver(problem, progress=progress)
-    return refine(_exact_if_gave_up(solver, solver.solve(x0=x0), progress), progress, refinements)
+    return refine(exact_if_gave_up(solver, solver.solve(x0=x0, stall=True), progress), progress, refinements)
 
 
 #: IPOPT's statuses after which a Gauss-Newton solve that ``solver.hessian = "auto"`` chose goes on with the exact
 #: Hessian (Gauss-Newton converges linearly where the constraints' curvature it leaves out matters: the paper's
 #: Cartesian machine ran out of its 500 iterations).
 GN_GAVE_UP = ("Maximum_Iterations_Exceeded", "Restoration_Failed", "Search_Direction_Becomes_Too_Small",
-              "Error_In_Step_Computation", "Maximum_CpuTime_Exceeded")
+              "Error_In_Step_Computation", "Maximum_CpuTime_Exceeded", GN_STALLED)
 
 
 def _warm_solve(problem: Problem, previous: Solution, progress=None) -> tuple:
     """``(solver, solution)``: ``problem`` solved from a previous solution's point and multipliers (IPOPT's warm
     start), on a solver built for it."""
     solver = Solver(problem, progress=progress, warm=True)
-    return solver, solver.solve(x0=warm_start(solver.nlp, previous), lam=_multipliers(solver.nlp, previous))
+    return solver, solver.solve(x0=warm_start(solver.nlp, previous), lam=_multipliers(solver.nlp, previous),
+                                stall=True)
 
 
-def _exact_if_gave_up(solver: Solver, sol: Solution, progress=None) -> Solution:
+def exact_if_gave_up(solver: Solver, sol: Solution, progress=None) -> Solution:
     """``sol``, or where it is a Gauss-Newton solve that ``solver.hessian = "auto"`` chose and that gave up
-    (:data:`GN_GAVE_UP`), its continuation with the exact Hessian."""
+    (:data:`GN_GAVE_UP`: its iteration limit, a failed restoration, a stall), its continuation with the exact
+    Hessian."""
     if solver.hessian_option == "auto" and solver.hessian == "gauss-newton" and sol.status in GN_GAVE_UP:
         return _continue_exact(sol, progress)
     return sol
@@ -656,7 +688,7 @@ def refine(sol: Solution, progress=None, refinements: int | None = None) -> Solu
                 and s.status in SUCCESS)
 
     def round_from(previous, settings):  # a round's Gauss-Newton solve that gives up goes on exact, as in solve()
-        return _exact_if_gave_up(*_warm_solve(dataclasses.replace(problem, settings=settings), previous, progress),
+        return exact_if_gave_up(*_warm_solve(dataclasses.replace(problem, settings=settings), previous, progress),
                                  progress)
 
     while rounds < n_ref + (1 if n_ref else 0) and failing(sol):

@@ -192,17 +192,18 @@ def _run_chunk(task: dict) -> dict:
 def _solve_from(solver, variant, seed):
     """``variant`` solved on ``solver``: cold without a seed; from a neighbour's ``(x, lam_g, lam_x)`` with IPOPT's
     warm start (its multipliers too: about half the iterations of a cold solve on the tripod's speeds), again
-    from its point alone if that warm start does not converge."""
-    if seed is None:
-        return solver.solve(variant)
-    x, lam_g, lam_x = seed
-    if lam_g is not None:
-        from ..optimize.solver import SUCCESS
+    from its point alone if that warm start does not converge. A Gauss-Newton solve that gives up or stalls goes
+    on with the exact Hessian, as :func:`gaitopt.optimize.solver.solve` does."""
+    from ..optimize.solver import SUCCESS, exact_if_gave_up
 
-        sol = solver.warm_solver().solve(variant, x0=x, lam=(lam_g, lam_x))
-        if sol.status in SUCCESS:
-            return sol
-    return solver.solve(variant, x0=x)
+    x = None
+    if seed is not None:
+        x, lam_g, lam_x = seed
+        if lam_g is not None:
+            sol = solver.warm_solver().solve(variant, x0=x, lam=(lam_g, lam_x))
+            if sol.status in SUCCESS:
+                return sol
+    return exact_if_gave_up(solver, solver.solve(variant, x0=x, stall=True))
 
 
 def _run_point(task, index, params, coords, pdir, seeds, out) -> dict:
