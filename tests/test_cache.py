@@ -57,6 +57,42 @@ def test_unit_keys_follow_the_structure_not_the_numbers():
     assert {units.unit_for(b.spec).key for b in nlp2.blocks} - base  # the point units of another mass
 
 
+def test_unit_keys_follow_the_source_the_units_are_generated_from(tmp_path):
+    """A unit's key hashes the modules its functions are generated from (its spec's module, units.py and what
+    they import, read from the files), so an edit of the results, the solver or the command line keeps the
+    cache; an import added to one of them brings the imported module in."""
+    import shutil
+
+    src = Path(units.__file__).resolve().parents[1]
+    root = tmp_path / "gaitopt"
+    shutil.copytree(src, root, ignore=shutil.ignore_patterns("__pycache__"))
+    start = (units.__name__, ContinuitySpec.__module__)
+
+    def closure():
+        return {Path(f).relative_to(root).as_posix() for f in units.source_closure(str(root), start)}
+
+    before = closure()
+    assert {"optimize/units.py", "optimize/blocks/shooting.py", "optimize/blocks/point.py", "mechanics/dynamics.py",
+            "mechanics/distribution.py", "machine/model.py", "gait/program.py", "conventions.py"} <= before
+    assert not {f for f in before if f.split("/")[0] in ("results", "sweeps", "cli", "simulate")}, before
+    assert not {"optimize/solver.py", "optimize/problem.py", "version.py", "__init__.py"} & before
+    module = ContinuitySpec.__module__
+
+    def key():
+        units._SOURCE.clear()  # the hashes are kept per process: read the files again
+        return units._source_hash(module, str(root))
+
+    assert key() == units._source_hash(module)  # the copy's files hash as the package's own
+    for path in (root / "results" / "report.py", root / "optimize" / "solver.py", root / "cli" / "__init__.py"):
+        path.write_text(path.read_text() + "\n# an edit\n")
+    assert key() == units._source_hash(module)
+    dynamics = root / "mechanics" / "dynamics.py"
+    dynamics.write_text(dynamics.read_text() + "\n\ndef _late():\n    from ..results import report  # noqa\n")
+    assert closure() - before >= {"results/report.py", "results/__init__.py"}
+    assert key() != units._source_hash(module)
+    units._SOURCE.clear()
+
+
 def _random_args(f, rng):
     return [rng.normal(0.0, 1.0, f.nnz_in(i)) for i in range(f.n_in())]
 

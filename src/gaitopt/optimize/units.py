@@ -22,12 +22,14 @@ name           inputs -> outputs               what
 =============  ==============================  ==================================================
 
 Each is compiled with the system C compiler and cached on disk (:mod:`gaitopt.mechanics.codegen`), keyed by
-the unit's spec, the function, gaitopt's source, CasADi's version and the compiler: a second build of the
-same structure loads them (:func:`compile_policy` says what happens on a miss). ``out`` is interpreted
+the unit's spec, the function, the gaitopt modules it is generated from (:func:`source_closure`: not the
+results, the solver or the command line), CasADi's version and the compiler: a second build of the same
+structure loads them (:func:`compile_policy` says what happens on a miss). ``out`` is interpreted
 (it runs once per solve).
 """
 from __future__ import annotations
 
+import ast
 import hashlib
 import os
 from dataclasses import dataclass, field
@@ -128,25 +130,63 @@ class UnitSpec:
         return repr(self)
 
 
-def _source_hash() -> str:
-    """A hash of gaitopt's own source: a compiled unit of another version of the code is never reused."""
-    global _SOURCE
-    if _SOURCE is None:
-        root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+def source_closure(root: str, modules) -> list:
+    """The source files of ``modules`` (dotted names under the package folder ``root``) and of every module of
+    the package they import, directly or not (read from the files: a static closure of their ``import``
+    statements, the enclosing packages' ``__init__.py`` included), sorted."""
+    package = os.path.basename(root)
+    seen: set = set()
+    todo = list(modules)
+    while todo:
+        name = todo.pop()
+        path = _module_file(root, name)
+        if name in seen or path is None:
+            continue
+        seen.add(name)
+        parts = name.split(".")
+        todo += [".".join(parts[:i]) for i in range(2, len(parts))]  # the enclosing packages
+        with open(path, encoding="utf-8") as fh:
+            tree = ast.parse(fh.read(), path)
+        here = name if path.endswith("__init__.py") else name.rsplit(".", 1)[0]
+        for node in ast.walk(tree):
+            if isinstance(node, ast.Import):
+                todo += [a.name for a in node.names if a.name.split(".")[0] == package]
+            elif isinstance(node, ast.ImportFrom):
+                base = node.module or ""
+                if node.level:
+                    up = here.split(".")[:len(here.split(".")) - node.level + 1]
+                    base = ".".join(up + ([node.module] if node.module else []))
+                if base.split(".")[0] == package:
+                    todo += [base] + [f"{base}.{a.name}" for a in node.names]
+    return sorted(p for p in (_module_file(root, n) for n in seen) if p is not None)
+
+
+def _module_file(root: str, name: str) -> str | None:
+    """The file of the module ``name`` (``package.a.b``) under ``root``, or None (not a module: a name inside one)."""
+    rel = os.path.join(root, *name.split(".")[1:])
+    for path in (rel + ".py", os.path.join(rel, "__init__.py")):
+        if os.path.isfile(path):
+            return path
+    return None
+
+
+def _source_hash(spec_module: str, root: str | None = None) -> str:
+    """A hash of the gaitopt source a unit is generated from (this module, the module of its spec, and what they
+    import: :func:`source_closure`; ``root``: the package folder, default this one): a compiled unit of another
+    version of that code is never reused, and an edit elsewhere (results, the solver, the command line) keeps
+    the cache."""
+    root = root or os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    if (root, spec_module) not in _SOURCE:
         h = hashlib.sha256()
-        for base, dirs, files in sorted(os.walk(root)):
-            dirs.sort()
-            for name in sorted(files):
-                if name.endswith(".py"):
-                    path = os.path.join(base, name)
-                    h.update(os.path.relpath(path, root).encode())
-                    with open(path, "rb") as fh:
-                        h.update(fh.read())
-        _SOURCE = h.hexdigest()
-    return _SOURCE
+        for path in source_closure(root, (__name__, spec_module)):
+            h.update(os.path.relpath(path, root).encode())
+            with open(path, "rb") as fh:
+                h.update(fh.read())
+        _SOURCE[(root, spec_module)] = h.hexdigest()
+    return _SOURCE[(root, spec_module)]
 
 
-_SOURCE: str | None = None
+_SOURCE: dict = {}
 
 
 class Unit:
@@ -159,7 +199,7 @@ class Unit:
 
     def __init__(self, spec: UnitSpec):
         self.spec = spec
-        ident = "\n".join([spec.identity(), _source_hash(), ca.__version__])  # type: ignore[attr-defined]  # not in casadi's stubs
+        ident = "\n".join([spec.identity(), _source_hash(type(spec).__module__), ca.__version__])  # type: ignore[attr-defined]  # not in casadi's stubs
         self.key = hashlib.sha256(ident.encode()).hexdigest()[:24]
         self.nw, self.np, self.ng = spec.sizes()
         self._sym: Symbolic | None = None
