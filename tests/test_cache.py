@@ -57,6 +57,36 @@ def test_unit_keys_follow_the_structure_not_the_numbers():
     assert {units.unit_for(b.spec).key for b in nlp2.blocks} - base  # the point units of another mass
 
 
+def _ast_closure(root: Path, modules) -> set:
+    """The reference for ``units.source_closure``: the package's modules that ``modules`` import, directly or
+    not, from Python's own parse of each file (relative paths)."""
+    import ast
+
+    def file_of(name):
+        rel = root.joinpath(*name.split(".")[1:])
+        return next((p for p in (rel.with_suffix(".py"), rel / "__init__.py") if p.is_file()), None)
+
+    seen, todo = set(), list(modules)
+    while todo:
+        name = todo.pop()
+        path = file_of(name)
+        if name in seen or path is None:
+            continue
+        seen.add(name)
+        todo += [".".join(name.split(".")[:i]) for i in range(2, len(name.split(".")))]
+        here = name if path.name == "__init__.py" else name.rsplit(".", 1)[0]
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Import):
+                todo += [a.name for a in node.names if a.name.split(".")[0] == "gaitopt"]
+            elif isinstance(node, ast.ImportFrom):
+                base = node.module or ""
+                if node.level:
+                    base = ".".join(here.split(".")[:len(here.split(".")) - node.level + 1] + [base] * bool(base))
+                if base.split(".")[0] == "gaitopt":
+                    todo += [base] + [f"{base}.{a.name}" for a in node.names]
+    return {file_of(n).relative_to(root).as_posix() for n in seen if file_of(n) is not None}
+
+
 def test_unit_keys_follow_the_source_the_units_are_generated_from(tmp_path):
     """A unit's key hashes the modules its functions are generated from (its spec's module, units.py and what
     they import, read from the files), so an edit of the results, the solver or the command line keeps the
@@ -72,6 +102,10 @@ def test_unit_keys_follow_the_source_the_units_are_generated_from(tmp_path):
         return {Path(f).relative_to(root).as_posix() for f in units.source_closure(str(root), start)}
 
     before = closure()
+    assert before == _ast_closure(root, start)  # the text scan finds what Python's parser does
+    for top in ("gaitopt.cli.core", "gaitopt.optimize.solver", "gaitopt.sweeps.engine", "gaitopt.simulate.replay"):
+        found = {Path(f).relative_to(root).as_posix() for f in units.source_closure(str(root), (top,))}
+        assert found == _ast_closure(root, (top,)), top
     assert {"optimize/units.py", "optimize/blocks/shooting.py", "optimize/blocks/point.py", "mechanics/dynamics.py",
             "mechanics/distribution.py", "machine/model.py", "gait/program.py", "conventions.py"} <= before
     assert not {f for f in before if f.split("/")[0] in ("results", "sweeps", "cli", "simulate")}, before

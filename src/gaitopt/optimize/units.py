@@ -29,9 +29,9 @@ structure loads them (:func:`compile_policy` says what happens on a miss). ``out
 """
 from __future__ import annotations
 
-import ast
 import hashlib
 import os
+import re
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
@@ -133,8 +133,7 @@ class UnitSpec:
 def source_closure(root: str, modules) -> list:
     """The source files of ``modules`` (dotted names under the package folder ``root``) and of every module of
     the package they import, directly or not (read from the files: a static closure of their ``import``
-    statements, the enclosing packages' ``__init__.py`` included), sorted."""
-    package = os.path.basename(root)
+    statements, inside functions too, the enclosing packages' ``__init__.py`` included), sorted."""
     seen: set = set()
     todo = list(modules)
     while todo:
@@ -145,20 +144,43 @@ def source_closure(root: str, modules) -> list:
         seen.add(name)
         parts = name.split(".")
         todo += [".".join(parts[:i]) for i in range(2, len(parts))]  # the enclosing packages
-        with open(path, encoding="utf-8") as fh:
-            tree = ast.parse(fh.read(), path)
-        here = name if path.endswith("__init__.py") else name.rsplit(".", 1)[0]
-        for node in ast.walk(tree):
-            if isinstance(node, ast.Import):
-                todo += [a.name for a in node.names if a.name.split(".")[0] == package]
-            elif isinstance(node, ast.ImportFrom):
-                base = node.module or ""
-                if node.level:
-                    up = here.split(".")[:len(here.split(".")) - node.level + 1]
-                    base = ".".join(up + ([node.module] if node.module else []))
-                if base.split(".")[0] == package:
-                    todo += [base] + [f"{base}.{a.name}" for a in node.names]
+        todo += _imports(root, name, path)
     return sorted(p for p in (_module_file(root, n) for n in seen) if p is not None)
+
+
+#: An import statement: ``from X import names`` (a parenthesised list may span lines) or ``import X, Y``.
+_IMPORT = re.compile(r"^[ \t]*(?:from[ \t]+([.\w]+)[ \t]+import[ \t]+(\([^)]*\)|[^\n#;]*)|import[ \t]+([^\n#;]+))",
+                     re.MULTILINE)
+
+
+def _imports(root: str, name: str, path: str) -> list:
+    """The dotted names of the package's modules (and of names inside them) that the module ``name`` imports,
+    read from its text (a line of a docstring that reads as an import counts too: the closure can only grow),
+    kept per file version."""
+    st = os.stat(path)
+    key = (path, st.st_mtime_ns, st.st_size)
+    if key not in _IMPORTS:
+        package = os.path.basename(root)
+        with open(path, encoding="utf-8") as fh:
+            text = fh.read().replace("\\\n", " ")
+        here = name if path.endswith("__init__.py") else name.rsplit(".", 1)[0]
+        out: list = []
+        for m in _IMPORT.finditer(text):
+            if m.group(3) is not None:  # import a.b, c as d
+                out += [n.split()[0] for n in m.group(3).split(",") if n.strip().startswith(package)]
+                continue
+            base, names = m.group(1), m.group(2).strip("() \t\n").replace("\n", " ")
+            level = len(base) - len(base.lstrip("."))
+            if level:
+                up = here.split(".")[:len(here.split(".")) - level + 1]
+                base = ".".join(up + ([base[level:]] if base[level:] else []))
+            if base.split(".")[0] == package:
+                out += [base] + [f"{base}.{n.split()[0]}" for n in names.split(",") if n.strip()]
+        _IMPORTS[key] = out
+    return _IMPORTS[key]
+
+
+_IMPORTS: dict = {}
 
 
 def _module_file(root: str, name: str) -> str | None:
