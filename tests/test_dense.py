@@ -275,6 +275,26 @@ def test_a_foot_out_of_reach_between_the_points_is_a_bound_passed(tripod):
     assert e.value.instant is not None and abs(e.value.instant - r.time[k]) <= r.time[k + 1] - r.time[k]
 
 
+def test_what_to_try_for_a_foot_out_of_reach_names_the_leg_and_comes_first(tripod):
+    """A plan whose foot leaves its leg's reach between the points: what to try names the leg and the instant
+    and widens the body's height band first, then shorter steps by the key the file gives them with (the
+    tripod's speed: a step length that disagrees with it is refused); every suggestion loads."""
+    from gaitopt.optimize.advice import advice
+
+    problem, sol = tripod
+    assert advice(sol) == []
+    bad = _lifted(sol.result, 2, 0.3)
+    check = dense_check(bad, 10, 0.01)
+    item = {i.name: i for i in check.items}["foot reach"]
+    tips = advice(dataclasses.replace(sol, success=False, result=bad, dense=check))
+    assert [t.key for t in tips[:2]] == ["constraints.height_margin", "gait.speed"], tips
+    assert f"leg {item.where} cannot reach its foot at t={item.time:.3g} s" in tips[0].why
+    assert tips[0].value == pytest.approx(2 * problem.value("constraints.height_margin")) == 0.04
+    assert tips[1].value == pytest.approx(0.7 * problem.value("gait.speed"))
+    for tip in tips:
+        load_problem(TRIPOD, SMALL + [str(tip).split(": ")[0].removeprefix("--set ")])
+
+
 @pytest.mark.parametrize("factor", [1e6, pytest.param(1e-6, marks=pytest.mark.slow)])
 def test_the_optimum_does_not_depend_on_the_scale_of_the_weights(tripod, factor):
     problem, sol = tripod

@@ -85,20 +85,45 @@ _BY_KIND = {
                                   "a larger tilt bound")],
     "motion condition": lambda p: [Suggestion("solver.body_acceleration", "linear", "accelerations that can follow "
                                               "what the support allows")] + _slower(p),
-    "foot position": lambda p: [Suggestion("gait.step_length", round(0.7 * float(p.program.stride), 4),
-                                           "shorter steps, within the legs' reach")],
+    "foot position": lambda p: _shorter_steps(p) or _slower(p),
     "continuity": lambda p: _slower(p),
     "periodicity": lambda p: _slower(p),
 }
 
 
+def _out_of_reach(problem, item) -> list:
+    """For a foot its leg cannot reach between the points (the dense check's "foot reach"): a leg at the end of
+    its reach is singular, and the forces the NLP finds next to it are huge and meaningless, so this comes
+    before what the violated rows would suggest."""
+    where = f"leg {item.where} cannot reach its foot at t={item.time:.3g} s (by {item.excess:.3g} m)"
+    margin = _num(problem, "constraints.height_margin", 0.02)
+    return [Suggestion("constraints.height_margin", round(2 * float(margin), 4),
+                       f"{where}: a wider band of body heights lets the body come nearer its footholds"),
+            *_shorter_steps(problem)]
+
+
+def _shorter_steps(problem) -> list:
+    """Shorter steps by the key the problem gives them with: ``gait.step_length``, or ``gait.speed`` at the same
+    cycle time (a file that gives the speed refuses a step length that disagrees with it)."""
+    for key in ("gait.step_length", "gait.speed"):
+        v = _num(problem, key)
+        if isinstance(v, (int, float)) and v > 0:
+            return [Suggestion(key, round(0.7 * v, 4), "shorter steps, within the legs' reach")]
+    return []
+
+
 def advice(sol) -> list:
-    """What to try for a failed solve (a list of :class:`Suggestion`, most promising first; empty for a success)."""
+    """What to try for a failed solve (a list of :class:`Suggestion`, most promising first; empty for a success).
+    A foot out of its leg's reach between the points comes first (:func:`_out_of_reach`), whatever IPOPT's
+    status."""
     if sol.success:
         return []
     problem = sol.problem
     converged = sol.status in ("Solve_Succeeded", "Solved_To_Acceptable_Level")
     out = []
+    reach = [i for i in (sol.dense.items if sol.dense is not None else ()) if i.name == "foot reach" and not i.holds]
+    if reach:
+        out += _out_of_reach(problem, reach[0])
     if converged and not sol.violations and sol.dense is not None and not sol.dense.holds:
         out += _between(problem, sol.dense.violations[0])
     else:
