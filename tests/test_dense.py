@@ -295,6 +295,17 @@ def test_what_to_try_for_a_foot_out_of_reach_names_the_leg_and_comes_first(tripo
         load_problem(TRIPOD, SMALL + [str(tip).split(": ")[0].removeprefix("--set ")])
 
 
+def test_a_plan_that_holds_at_ipopts_iteration_limit_is_not_called_infeasible(tripod):
+    """IPOPT at its iteration limit with a plan that violates nothing and holds between its points: the failure
+    says so (not "no feasible point"), and what to try is more iterations."""
+    _, sol = tripod
+    assert sol.dense.holds and not sol.violations
+    stopped = dataclasses.replace(sol, success=False, status="Maximum_Iterations_Exceeded")
+    assert stopped.failure() == ("IPOPT ended (Maximum_Iterations_Exceeded) at a plan that violates no constraint "
+                                 "and holds between its points, but is not shown optimal")
+    assert stopped.advice()[0].key == "solver.max_iter"
+
+
 @pytest.mark.parametrize("factor", [1e6, pytest.param(1e-6, marks=pytest.mark.slow)])
 def test_the_optimum_does_not_depend_on_the_scale_of_the_weights(tripod, factor):
     problem, sol = tripod

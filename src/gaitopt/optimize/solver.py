@@ -178,6 +178,9 @@ class Solution:
             return "the plan holds at its points but not between them: " + self.dense.violations[0].describe()
         if self.result.summary.get("dense_check", {}).get("error"):
             return "the dense check failed: " + self.result.summary["dense_check"]["error"]
+        if self.dense is not None and self.status not in SUCCESS:  # feasible and holding: IPOPT's end is the miss
+            return (f"IPOPT ended ({self.status}) at a plan that violates no constraint and holds between its "
+                    "points, but is not shown optimal")
         return f"no feasible point ({self.status})"
 
     def save(self, directory, plots: bool = True, plot_options=None):
