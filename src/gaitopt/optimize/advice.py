@@ -79,8 +79,7 @@ _BY_KIND = {
                                           "a smaller least normal force on every stance foot")] + _slower(p),
     "effort": lambda p: _slower(p),
     "velocity": lambda p: list(reversed(_slower(p))),
-    "height": lambda p: [Suggestion("constraints.height_margin", round(2 * _num(p, "constraints.height_margin", 0.02), 4),
-                                    "a wider band of body heights")],
+    "height": lambda p: [_wider_heights(p, "a wider band of body heights")],
     "tilt": lambda p: [Suggestion("constraints.attitude", round(1.5 * p.settings.attitude_bound, 4),
                                   "a larger tilt bound")],
     "motion condition": lambda p: [Suggestion("solver.body_acceleration", "linear", "accelerations that can follow "
@@ -96,10 +95,14 @@ def _out_of_reach(problem, item) -> list:
     its reach is singular, and the forces the NLP finds next to it are huge and meaningless, so this comes
     before what the violated rows would suggest."""
     where = f"leg {item.where} cannot reach its foot at t={item.time:.3g} s (by {item.excess:.3g} m)"
-    margin = _num(problem, "constraints.height_margin", 0.02)
-    return [Suggestion("constraints.height_margin", round(2 * float(margin), 4),
-                       f"{where}: a wider band of body heights lets the body come nearer its footholds"),
-            *_shorter_steps(problem)]
+    return [_wider_heights(problem, f"{where}: a wider band of body heights lets the body come nearer its "
+                                    "footholds"), *_shorter_steps(problem)]
+
+
+def _wider_heights(problem, why: str) -> Suggestion:
+    """Twice the body's height band (``constraints.height_margin``, its default where the file has none)."""
+    return Suggestion("constraints.height_margin", round(2 * float(problem.value("constraints.height_margin")), 4),
+                      why)
 
 
 def _shorter_steps(problem) -> list:
@@ -121,7 +124,7 @@ def advice(sol) -> list:
     problem = sol.problem
     converged = sol.status in ("Solve_Succeeded", "Solved_To_Acceptable_Level")
     out = []
-    reach = [i for i in (sol.dense.items if sol.dense is not None else ()) if i.name == "foot reach" and not i.holds]
+    reach = [i for i in (sol.dense.violations if sol.dense is not None else ()) if i.name == "foot reach"]
     if reach:
         out += _out_of_reach(problem, reach[0])
     if converged and not sol.violations and sol.dense is not None and not sol.dense.holds:

@@ -409,10 +409,11 @@ class Solver:
         self._stalled = abs(f - self._stall[k - window]) <= rule["objective"] * abs(f)
         return self._stalled
 
-    def _watches_stall(self, stall: bool) -> bool:
-        """Whether a solve stops at a stall (:data:`GN_STALL`): asked for, on a Gauss-Newton Hessian that
-        ``solver.hessian = "auto"`` chose."""
-        return bool(stall and self.hessian_option == "auto" and self.hessian == "gauss-newton")
+    @property
+    def auto_gauss_newton(self) -> bool:
+        """Whether ``solver.hessian = "auto"`` chose the Gauss-Newton Hessian: a solve that gives up or stalls
+        goes on with the exact one (:func:`exact_if_gave_up`)."""
+        return self.hessian_option == "auto" and self.hessian == "gauss-newton"
 
     def warm_solver(self) -> "Solver":
         """This NLP with IPOPT's warm start (the given multipliers kept, a small initial barrier), built once: for
@@ -483,7 +484,7 @@ class Solver:
             self._progress_fn = progress
         self._cb.iteration = 0
         self._cb.lbg, self._cb.ubg = nlp.lbg, nlp.ubg
-        self._stall, self._stalled = ([] if self._watches_stall(stall) else None), False
+        self._stall, self._stalled = ([] if stall and self.auto_gauss_newton else None), False
         args = dict(x0=x0, p=p, lbx=nlp.lbx, ubx=nlp.ubx, lbg=nlp.lbg, ubg=nlp.ubg)
         ipopt_warm = lam is not None
         if ipopt_warm:
@@ -596,7 +597,7 @@ def exact_if_gave_up(solver: Solver, sol: Solution, progress=None) -> Solution:
     """``sol``, or where it is a Gauss-Newton solve that ``solver.hessian = "auto"`` chose and that gave up
     (:data:`GN_GAVE_UP`: its iteration limit, a failed restoration, a stall), its continuation with the exact
     Hessian."""
-    if solver.hessian_option == "auto" and solver.hessian == "gauss-newton" and sol.status in GN_GAVE_UP:
+    if solver.auto_gauss_newton and sol.status in GN_GAVE_UP:
         return _continue_exact(sol, progress)
     return sol
 

@@ -134,18 +134,18 @@ def source_closure(root: str, modules) -> list:
     """The source files of ``modules`` (dotted names under the package folder ``root``) and of every module of
     the package they import, directly or not (read from the files: a static closure of their ``import``
     statements, inside functions too, the enclosing packages' ``__init__.py`` included), sorted."""
-    seen: set = set()
+    seen: dict = {}  # module name -> its file
     todo = list(modules)
     while todo:
         name = todo.pop()
-        path = _module_file(root, name)
-        if name in seen or path is None:
+        path = None if name in seen else _module_file(root, name)
+        if path is None:
             continue
-        seen.add(name)
+        seen[name] = path
         parts = name.split(".")
         todo += [".".join(parts[:i]) for i in range(2, len(parts))]  # the enclosing packages
         todo += _imports(root, name, path)
-    return sorted(p for p in (_module_file(root, n) for n in seen) if p is not None)
+    return sorted(seen.values())
 
 
 #: An import statement: ``from X import names`` (a parenthesised list may span lines) or ``import X, Y``.
