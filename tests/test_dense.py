@@ -295,6 +295,82 @@ def test_what_to_try_for_a_foot_out_of_reach_names_the_leg_and_comes_first(tripo
         load_problem(TRIPOD, SMALL + [str(tip).split(": ")[0].removeprefix("--set ")])
 
 
+def _with_record(result, **items):
+    """``result`` whose plan record has ``items`` changed (the bounds the dense check judges by)."""
+    plan = {**result.summary["plan"], **items}
+    return dataclasses.replace(result, summary={**result.summary, "plan": plan})
+
+
+def test_a_leg_near_a_singular_posture_is_a_bound_passed(tripod):
+    """The dense check's "leg conditioning": the least normalised basis determinant of any leg at any instant,
+    Pinocchio's det(J) / (|J_1||J_2||J_3|) of that leg's foot Jacobian there, against the plan's bound. A bound
+    above it fails at that leg and instant, with a point to add in that interval."""
+    from gaitopt.mechanics.state import State
+
+    problem, sol = tripod
+    r = sol.result
+    item = {i.name: i for i in sol.dense.items}["leg conditioning"]
+    assert item.holds and item.bound == problem.settings.leg_conditioning == 0.1 and item.unit == ""
+    d = r.dense(10)
+    k = int(np.argmin(np.abs(d.time - item.time) + 1e3 * (np.abs(d.time - item.time) > 1e-12)))
+    j = r.machine.leg_names.index(item.where)
+    _, pm = ref.build("hexapod")
+    E = pm.foot_jacobians(State.at_rest(d.q[k], d.base_position[k], rpy_to_matrix(d.base_rpy[k])))[j]
+    assert item.value == pytest.approx(abs(np.linalg.det(E)) / np.prod(np.linalg.norm(E, axis=0)), abs=1e-9)
+    assert 0.1 < item.value < 1.0
+    strict = _with_record(r, leg_conditioning=item.value + 0.1)
+    check = dense_check(strict, 10, 0.01)
+    bad = {i.name: i for i in check.items}["leg conditioning"]
+    assert not bad.holds and not check.holds
+    assert bad.excess == pytest.approx(0.1, abs=1e-9) and bad.allowance == pytest.approx(0.01 * (item.value + 0.1))
+    assert (bad.where, bad.time) == (item.where, item.time)
+    interval = int(np.searchsorted(r.time, item.time, side="left")) - 1
+    assert any(i in (interval, interval + 1) for i, _ in check.refine)
+
+
+def test_what_to_try_for_a_leg_near_a_singular_posture(tripod):
+    """A plan with a leg nearer a singular posture than its bound: what to try names the leg, the instant and the
+    conditioning, then widens the body's height band, shortens the steps and halves the bound; every suggestion
+    loads, and the back-off of a refinement round raises the bound at the points by 1.5 times the miss."""
+    from gaitopt.optimize.advice import advice
+    from gaitopt.optimize.solver import BACKOFF_SAFETY, backoff
+
+    problem, sol = tripod
+    item = {i.name: i for i in sol.dense.items}["leg conditioning"]
+    bad = _with_record(sol.result, leg_conditioning=item.value + 0.05)
+    check = dense_check(bad, 10, 0.01)
+    tips = advice(dataclasses.replace(sol, success=False, result=bad, dense=check))
+    assert [t.key for t in tips[:3]] == ["constraints.height_margin", "gait.speed", "constraints.leg_conditioning"]
+    assert tips[0].why.startswith(f"leg {item.where} comes near a singular posture at t={item.time:.3g} s")
+    assert tips[2].value == pytest.approx(0.05)
+    for tip in tips:
+        load_problem(TRIPOD, SMALL + [str(tip).split(": ")[0].removeprefix("--set ")])
+    b = dict(backoff(problem, check))
+    assert b["leg conditioning"] == pytest.approx(BACKOFF_SAFETY * 0.05, rel=1e-9)
+    tightened = dataclasses.replace(problem.settings, backoff=tuple(b.items())).at_points()
+    assert tightened.leg_conditioning == pytest.approx(0.1 + BACKOFF_SAFETY * 0.05, rel=1e-9)
+
+
+def test_the_nlp_keeps_every_leg_away_from_a_singular_posture(tripod):
+    """A bound on the legs' conditioning above what the tripod's plan reaches (0.47): the NLP's rows hold it at
+    every point, active at the least (a refinement round raises it at the points where the plan dips below it
+    between them), the plan holds it at every instant, and its optimum costs more than the free one's."""
+    from gaitopt.optimize.solver import Solver
+
+    _, free = tripod
+    assert {i.name: i for i in free.dense.items}["leg conditioning"].value < 0.5
+    sol = solve(load_problem(TRIPOD, SMALL + ["constraints.leg_conditioning=0.5"]))
+    assert sol.success
+    item = {i.name: i for i in sol.dense.items}["leg conditioning"]
+    assert item.holds and item.bound == 0.5 and item.value >= 0.5 * (1 - 0.01)
+    nlp = Solver(sol.problem).nlp  # the last round's problem: its refinement points and back-off
+    rows = nlp.rows.select("leg conditioning")
+    g, lo = nlp.constraints(sol.x)[rows], np.asarray(nlp.lbg)[rows]
+    assert len(rows) == nlp.rows.select("height").size * 6 and np.all(lo >= 0.5)
+    assert g.min() - lo.min() == pytest.approx(0.0, abs=1e-5) and np.all(g >= lo - 1e-6)
+    assert sol.integral > free.integral * (1 + 1e-4)
+
+
 def test_a_plan_that_holds_at_ipopts_iteration_limit_is_not_called_infeasible(tripod):
     """IPOPT at its iteration limit with a plan that violates nothing and holds between its points: the failure
     says so (not "no feasible point"), and what to try is more iterations."""

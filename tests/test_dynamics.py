@@ -266,6 +266,48 @@ def test_foot_position_function(setup, seed):
     check("foot_position_function vs pinocchio", fp.T, setup.pm.foot_positions(rest))
 
 
+@pytest.mark.parametrize("seed", SEEDS)
+def test_leg_conditioning_against_pinocchio(setup, seed):
+    """Every leg's normalised basis determinant (the "leg conditioning" of the NLP's rows and of the dense check)
+    is det(J) / (|J_1||J_2||J_3|) of the leg's foot Jacobian from Pinocchio, at any body pose; a straight knee
+    has none (0), and the NLP's row, the signed d_j / (|e_j1||e_j2||e_j3|) of (5), is the same number."""
+    from gaitopt.gait.ik import LegIK
+
+    s = random_state(setup, seed)
+    E = setup.pm.foot_jacobians(s)  # (N, 3, 3): the paper's e_ji as columns, from Pinocchio
+    expected = np.linalg.det(E) / np.prod(np.linalg.norm(E, axis=1), axis=1)
+    got = LegIK(setup.machine).conditioning(s.q[None])[0]
+    check("leg conditioning vs pinocchio", got, expected, 1e-10, scale=1.0)
+    d_norm = np.asarray(dynamics_expressions_function(setup.machine)(s.to_vector())).ravel()
+    check("leg conditioning vs d_norm of (5)", got, d_norm, 1e-12, scale=1.0)
+    assert np.all(np.abs(expected) <= 1 + 1e-12)
+
+
+def dynamics_expressions_function(machine):
+    """``x -> d_norm (1, N)`` of :func:`gaitopt.mechanics.dynamics.dynamics_expressions`."""
+    from gaitopt.mechanics.dynamics import dynamics_expressions, state_symbols
+
+    x, f, m = state_symbols(machine)
+    return ca.Function("d_norm", [x], [dynamics_expressions(machine, x, f, m)["d_norm"]])
+
+
+def test_a_straight_knee_has_no_conditioning():
+    """Solo12 with its knees straight (q = 0 on every joint: the leg hangs straight down) is singular on every
+    leg; with the knees bent by 1.6 rad it is far from it (Pinocchio's Jacobian)."""
+    from gaitopt.gait.ik import LegIK
+
+    m, pm = ref.build("solo12")
+    ik = LegIK(m)
+    straight = np.zeros((1, m.n_legs, 3))
+    assert np.abs(ik.conditioning(straight)).max() < 1e-12
+    bent = np.tile([0.0, 0.8, -1.6], (1, m.n_legs, 1))
+    s = State.at_rest(bent[0], np.zeros(3), np.eye(3))
+    E = pm.foot_jacobians(s)
+    expected = np.linalg.det(E) / np.prod(np.linalg.norm(E, axis=1), axis=1)
+    np.testing.assert_allclose(ik.conditioning(bent)[0], expected, atol=1e-12)
+    assert np.abs(expected).min() > 0.5
+
+
 # -- TOML -> Machine -> URDF -> Machine keeps the dynamics --------------------------------------------------------
 def test_toml_urdf_round_trip_keeps_dynamics(tmp_path):
     m1 = load_machine(DATA / "hexapod.toml")

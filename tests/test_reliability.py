@@ -275,6 +275,7 @@ def _non_structural_cases(base):
         "terrain.heights": ({**hmap, "terrain.heights": [[0.01] + [0.0] * 3] + [[0.0] * 4] * 3}, ()),  # x = y = -2
         "constraints.mu": ({"constraints.mu": 0.5}, ()),
         "constraints.joint_margin": ({"constraints.joint_margin": 0.03}, ()),
+        "constraints.leg_conditioning": ({"constraints.leg_conditioning": 0.15}, ()),
         "constraints.min_normal_force": ({"constraints.min_normal_force": 1.5}, ()),
         "constraints.body_height": ({"constraints.body_height": [h - 0.03, h + 0.03]}, ()),
         "constraints.height_margin": ({"constraints.height_margin": 0.03}, ()),

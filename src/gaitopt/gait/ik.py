@@ -94,6 +94,24 @@ class LegIK:
             self._maps[T] = self._fk.map(T)
         return self._maps[T]
 
+    def conditioning(self, q) -> np.ndarray:
+        """(T, N): each leg's normalised basis determinant ``d_j / (|e_j1||e_j2||e_j3|)`` at joints ``q`` (T, N, 3).
+
+        ``e_ji`` are the columns of the leg's foot Jacobian (d foot / d q_ji), so this is the determinant of the
+        Jacobian over the product of its columns' lengths: 1 for orthogonal columns, 0 at a singular posture (a
+        straight knee, a foot on an axis). A rotation of the body turns every column alike: the value depends on the
+        joints alone. Its sign tells the branch of the leg's posture (a knee bent one way or the other).
+        """
+        n = self.machine.n_legs
+        Q = np.asarray(q, dtype=float).reshape(-1, n, 3)
+        T = Q.shape[0]
+        if T == 0:
+            return np.zeros((0, n))
+        _, J = self._mapped(T)(np.zeros((3, T)), np.zeros((3, T)), Q.reshape(T, 3 * n).T)
+        legs = np.arange(n)
+        J = np.asarray(J).reshape(n, 3, T, n, 3)[legs, :, :, legs, :].transpose(2, 0, 1, 3)  # (T, N, 3, 3)
+        return np.linalg.det(J) / np.prod(np.linalg.norm(J, axis=2), axis=2).clip(1e-300)
+
     def feet(self, p, rpy, q) -> np.ndarray:
         pos, _ = self._fk(p, rpy, np.asarray(q, dtype=float).reshape(-1))
         return np.asarray(pos).reshape(self.machine.n_legs, 3)

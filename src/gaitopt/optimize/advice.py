@@ -85,6 +85,7 @@ _BY_KIND = {
     "motion condition": lambda p: [Suggestion("solver.body_acceleration", "linear", "accelerations that can follow "
                                               "what the support allows")] + _slower(p),
     "foot position": lambda p: _shorter_steps(p) or _slower(p),
+    "leg conditioning": lambda p: _near_singular(p, "a leg cannot keep away from a singular posture"),
     "continuity": lambda p: _slower(p),
     "periodicity": lambda p: _slower(p),
 }
@@ -97,6 +98,16 @@ def _out_of_reach(problem, item) -> list:
     where = f"leg {item.where} cannot reach its foot at t={item.time:.3g} s (by {item.excess:.3g} m)"
     return [_wider_heights(problem, f"{where}: a wider band of body heights lets the body come nearer its "
                                     "footholds"), *_shorter_steps(problem)]
+
+
+def _near_singular(problem, where: str) -> list:
+    """For a leg that comes too near a singular posture (a straight knee; the rows or the dense check's "leg
+    conditioning"): its foot is too far from its hip, so the body lower or the steps shorter, or a smaller margin."""
+    c = float(problem.value("constraints.leg_conditioning"))
+    return [_wider_heights(problem, f"{where}: a wider band of body heights lets the body come nearer its "
+                                    "footholds"), *_shorter_steps(problem),
+            Suggestion("constraints.leg_conditioning", round(0.5 * c, 4), "a smaller margin from the singular "
+                       "postures")]
 
 
 def _wider_heights(problem, why: str) -> Suggestion:
@@ -117,8 +128,8 @@ def _shorter_steps(problem) -> list:
 
 def advice(sol) -> list:
     """What to try for a failed solve (a list of :class:`Suggestion`, most promising first; empty for a success).
-    A foot out of its leg's reach between the points comes first (:func:`_out_of_reach`), whatever IPOPT's
-    status."""
+    A foot out of its leg's reach between the points comes first (:func:`_out_of_reach`), then a leg near a
+    singular posture (:func:`_near_singular`), whatever IPOPT's status."""
     if sol.success:
         return []
     problem = sol.problem
@@ -127,6 +138,11 @@ def advice(sol) -> list:
     reach = [i for i in (sol.dense.violations if sol.dense is not None else ()) if i.name == "foot reach"]
     if reach:
         out += _out_of_reach(problem, reach[0])
+    near = [i for i in (sol.dense.violations if sol.dense is not None else ()) if i.name == "leg conditioning"]
+    if near:
+        i = near[0]
+        out += _near_singular(problem, f"leg {i.where} comes near a singular posture at t={i.time:.3g} s "
+                                       f"(conditioning {i.value:.3g} against {i.bound:.3g})")
     if converged and not sol.violations and sol.dense is not None and not sol.dense.holds:
         out += _between(problem, sol.dense.violations[0])
     else:

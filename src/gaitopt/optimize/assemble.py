@@ -29,6 +29,7 @@ import numpy as np
 
 from ..conventions import rpy_to_matrix
 from ..errors import GaitoptError
+from ..gait.ik import LegIK
 from ..machine.model import Machine
 from ..mechanics.distribution import BASIS_CHOICES, basis_quality_function
 from ..mechanics.state import state_vector
@@ -562,6 +563,7 @@ def _point_blocks(machine, settings, grid, pts, X, U, q, lay, nl, fd, like=None,
     k_w = np.asarray(settings.weights, dtype=float).reshape(-1)
     eff, vel = machine.limits("effort"), machine.limits("velocity")
     limit_values = np.array([eff[j, i] if kind == "effort" else vel[j, i] for j, i, kind in limits])
+    branch = posture_branch(machine, pts.q_guess)
     blocks: list = []
     for stance, interior in order:
         idx = np.array(members[(stance, interior)])
@@ -576,7 +578,7 @@ def _point_blocks(machine, settings, grid, pts, X, U, q, lay, nl, fd, like=None,
         V = spec.var_fields().index(m, X=Xi, U=U[k] if interior else U[k, 0:6], q=q[idx], Z=Z,
                                     lam=np.tile(lam, (m, 1)), delta=np.tile(delta, (m, 1)))
         parts = dict(k=k_w, mu=settings.mu, fmin=settings.min_normal_force, normal=pts.normal[idx].reshape(m, -1),
-                     lift=pts.lift[idx], weight=pts.weight[idx], limit=limit_values,
+                     lift=pts.lift[idx], weight=pts.weight[idx], branch=branch[idx], limit=limit_values,
                      phase=phase_onehot(fd, K)[k] if nl else np.zeros((m, 0)))
         if interior:
             parts.update(h=h[k], s=pts.offset[idx])
@@ -590,6 +592,12 @@ def _point_blocks(machine, settings, grid, pts, X, U, q, lay, nl, fd, like=None,
                                f" ({'between nodes' if interior else 'nodes'})", spec, V, P, lo, hi, k, pts.time[idx],
                                idx, np.full(m, interior)))
     return blocks
+
+
+def posture_branch(machine, q) -> np.ndarray:
+    """(NP, N) +-1: the sign of every leg's normalised basis determinant at joints ``q`` (NP, N, 3), the branch of
+    its posture (a knee bent one way or the other) that the point's "leg conditioning" rows keep it on."""
+    return np.where(LegIK(machine).conditioning(q) < 0.0, -1.0, 1.0)
 
 
 def _free_parts(fd, idx, nl, nd) -> dict:
@@ -622,6 +630,7 @@ def _point_bounds(spec: PointSpec, settings: Settings, pts: Points, idx) -> tupl
     h_lo, h_hi = settings.height_bounds
     lo[:, kinds == "height"], hi[:, kinds == "height"] = h_lo, h_hi
     lo[:, kinds == "tilt"], hi[:, kinds == "tilt"] = float(np.cos(min(settings.attitude_bound, np.pi))), 1.0
+    lo[:, kinds == "leg conditioning"], hi[:, kinds == "leg conditioning"] = settings.leg_conditioning, np.inf
     cond = kinds == "motion condition"
     if spec.interior and cond.any():
         # two-support: a band between the nodes; one-support and flight: their 3 or 6 conditions fix the

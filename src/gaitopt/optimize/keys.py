@@ -397,6 +397,14 @@ KEYS: dict[str, Key] = {k.name: k for k in (
        "share of its velocity and effort limits below them, at every point it evaluates: the plan between the "
        "points then stays within the machine's own limits (the check between the nodes judges against those, "
        "with no allowance)."),
+    _k("constraints.leg_conditioning", "float", "", (0.0, 0.9), 0.1, "least normalised determinant of every "
+       "leg's foot Jacobian (its distance from a singular posture such as a straight knee)",
+       meaning="Every leg keeps its normalised basis determinant (d_j of (5), the determinant of its foot "
+       "Jacobian, over the product of its columns' lengths: 1 for orthogonal columns, 0 at a straight knee) at "
+       "least this at every point the NLP evaluates, on the side of its nominal posture. Next to a "
+       "singular posture the leg bases (5) degenerate: the joints' velocities and the reactions grow without "
+       "bound, and the criterion J, which a straight leg lowers, would draw the plan there. 0.1 keeps a knee of "
+       "equal segments bent by about 11 degrees; 0 turns the bound off."),
     # cost
     _k("cost.weights", "str|float|table", "1/(N m)^2 or 1/N^2", (1e-12, 1e12), "effort", "weights k of J: "
        "'effort' (1/effort^2), 'uniform', a number, or {joint = k}", choices=("effort", "uniform"),

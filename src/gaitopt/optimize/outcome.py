@@ -131,7 +131,8 @@ def plan_record(problem: Problem) -> dict:
             "mu": float(s.mu), "min_normal_force": float(s.min_normal_force), "height_bounds": [float(lo), float(hi)],
             "attitude_bound": float(s.attitude_bound), "effort_limits": bool(s.effort_limits),
             "velocity_limits": bool(s.velocity_limits), "formulation": s.formulation, "cost_legs": s.cost_legs,
-            "joint_margin": float(s.joint_margin), "underactuated": s.underactuated}
+            "joint_margin": float(s.joint_margin), "underactuated": s.underactuated,
+            "leg_conditioning": float(s.leg_conditioning)}
 
 
 def _jsonable_problem(problem: Problem) -> dict:

@@ -316,6 +316,7 @@ def problem_from_dict(raw: dict, file=None, name=None) -> Problem:
     settings = Settings(weights=tuple(map(tuple, weights)), formulation=form, mu=mu, min_normal_force=fmin,
                         height_bounds=(lo, hi), attitude_bound=att, **cost_fields,
                         joint_margin=_number(cons["joint_margin"], file, "constraints.joint_margin"),
+                        leg_conditioning=_number(cons["leg_conditioning"], file, "constraints.leg_conditioning"),
                         cost_legs=check_value("cost.legs", cost["legs"], file),
                         effort_limits=cons["effort_limits"], velocity_limits=cons["velocity_limits"],
                         sub_instants=sub, body_weights=body_w,

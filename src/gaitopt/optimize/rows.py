@@ -60,6 +60,7 @@ KINDS: dict[str, Kind] = {k.name: k for k in (
     Kind("velocity", "velocity limit of joint {joint}", physical="velocity"),
     Kind("height", "body height", curvature=True, physical="height", unit="m"),
     Kind("tilt", "body tilt (attitude bound)", curvature=True, physical="tilt"),
+    Kind("leg conditioning", "conditioning of leg {leg} (away from a singular posture)"),
 )}
 
 

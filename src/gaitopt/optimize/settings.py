@@ -20,6 +20,7 @@ FIELD_KEYS = {"formulation": "solver.formulation", "mu": "constraints.mu",
               "min_normal_force": "constraints.min_normal_force", "attitude_bound": "constraints.attitude",
               "regularization": "cost.regularization", "force_rate": "cost.force_rate", "cost_legs": "cost.legs",
               "effort_limits": "constraints.effort_limits", "joint_margin": "constraints.joint_margin",
+              "leg_conditioning": "constraints.leg_conditioning",
               "underactuated": "solver.underactuated",
               "velocity_limits": "constraints.velocity_limits", "sub_instants": "solver.sub_instants",
               "body_acceleration": "solver.body_acceleration"}
@@ -51,6 +52,8 @@ class Settings:
     regularization: float = _default("regularization")
     #: Share of every joint's position range, and of its velocity and effort limits, kept free at the NLP's points.
     joint_margin: float = _default("joint_margin")
+    #: The least normalised basis determinant of every leg at the NLP's points (away from a singular posture).
+    leg_conditioning: float = _default("leg_conditioning")
     #: Weight [s^2] of the mean square of the stance feet's reaction rates over M |g| (0: no such term).
     force_rate: float = _default("force_rate")
     #: The legs of the criterion J: "stance" (the paper's J* over the support legs) or "all" (the swing legs too).
@@ -89,7 +92,8 @@ class Settings:
         Checks and amounts: ``friction`` (the usage past 1: mu / (1 + amount)), ``normal force`` [N] (added to
         the least normal force), ``joint position`` (a share of the range), ``joint rate`` (a share of the velocity
         and effort limits), ``body height low`` and ``body height high`` [m] (the band narrowed), ``body tilt``
-        [rad], ``motion condition`` (a factor of the two-support band).
+        [rad], ``motion condition`` (a factor of the two-support band), ``leg conditioning`` (added to the least
+        normalised basis determinant).
         """
         b = dict(self.backoff)
         if not b:
@@ -105,6 +109,7 @@ class Settings:
                        min_normal_force=self.min_normal_force + b.get("normal force", 0.0), height_bounds=(lo, hi),
                        attitude_bound=max(self.attitude_bound - b.get("body tilt", 0.0), 0.1 * self.attitude_bound),
                        condition_band=self.condition_band * b.get("motion condition", 1.0),
+                       leg_conditioning=min(self.leg_conditioning + b.get("leg conditioning", 0.0), 0.9),
                        backoff=(("joint position", b.get("joint position", 0.0)), ("joint rate", b.get("joint rate", 0.0))))
 
     def margins(self) -> tuple:

@@ -646,6 +646,8 @@ def backoff(problem: Problem, dense) -> tuple:
             b[side] = b.get(side, 0.0) + e
         elif item.name == "body tilt":
             b["body tilt"] = b.get("body tilt", 0.0) + e
+        elif item.name == "leg conditioning":
+            b["leg conditioning"] = b.get("leg conditioning", 0.0) + e
         elif item.name == "motion condition":
             b["motion condition"] = 0.5 * b.get("motion condition", 1.0)
     return tuple(sorted(b.items()))

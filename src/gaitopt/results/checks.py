@@ -23,6 +23,9 @@ motion condition     worst residual of a two-, one- or no-  > tol x M |g| (force
                      leg phase [N m or N]                   tol x M |g| L (moment)
 foot reach           worst distance of a foot from its      > 1e-6 m (the leg cannot reach
                      program's target (the legs' IK) [m]    its foothold there)
+leg conditioning     least normalised basis determinant     < bound (1 - tol) (the bound:
+                     |d_j| / (|e_j1||e_j2||e_j3|) of a leg  constraints.leg_conditioning;
+                     (0: a singular posture)                older plans: 1e-6)
 ===================  =====================================  ===========================
 
 The motion conditions (:mod:`gaitopt.mechanics.general`) hold exactly at the nodes and approximately
@@ -53,7 +56,7 @@ class CheckItem:
     ----------
     name : str
         "friction", "normal force", "joint position", "joint velocity", "effort", "body height", "body tilt",
-        "motion condition", "foot reach".
+        "motion condition", "foot reach", "leg conditioning".
     value : float
         The worst value found (in ``unit``).
     bound : float
@@ -172,6 +175,7 @@ def dense_check(result, samples: int = 10, tol: float = 0.01, dense_result=None)
     _body(result, d, rec, tol, add)
     _motion_conditions(d, tol, add)
     _reach(d, m, add)
+    _conditioning(d, m, rec, tol, add)
     from .figures import integrate  # the headline's integral (the same rows, the same rule)
 
     return DenseCheck(tuple(items), all(i.holds for i in items), int(samples), float(tol), d.n_nodes,
@@ -276,6 +280,22 @@ def _reach(d, m, add) -> None:
         return
     k, j = _argmax(err)
     add("foot reach", err[k, j], 0.0, err[k, j], REACH_TOL, "m", m.leg_names[j], k, err.max(axis=1) - REACH_TOL)
+
+
+def _conditioning(d, m, rec, tol, add) -> None:
+    """The leg nearest a singular posture: the least normalised basis determinant over every leg and instant
+    (``leg_conditioning`` of the dense evaluation), against the plan's bound (a plan from before the bound: the
+    distribution's own :data:`~gaitopt.conventions.SINGULAR_TOL`)."""
+    from ..conventions import SINGULAR_TOL
+
+    c = getattr(d, "leg_conditioning", None)
+    if c is None or not np.size(c):
+        return
+    a = np.where(np.isfinite(c), np.abs(c), 0.0)
+    bound = max(float(rec.get("leg_conditioning", SINGULAR_TOL)), SINGULAR_TOL)  # a singular leg always fails
+    k, j = np.unravel_index(int(np.argmin(a)), a.shape)
+    add("leg conditioning", a[k, j], bound, bound - a[k, j], tol * bound, "", m.leg_names[j], k,
+        bound * (1 - tol) - a.min(axis=1))
 
 
 def _refinement(d, rows) -> tuple:

@@ -34,7 +34,7 @@ from collections import OrderedDict
 
 import numpy as np
 
-from ..conventions import rpy_to_matrix
+from ..conventions import SINGULAR_TOL, rpy_to_matrix
 from ..errors import GaitoptError
 from ..mechanics.attitude import RPY_SUBSTEPS, integrate_rpy
 from ..mechanics.state import state_size, state_vector
@@ -179,8 +179,10 @@ def _evaluate(result, ks, ss, times, stance, restart=None, strict=True) -> "obje
 
     ``restart``: (T,) bool, the rows at the end of the last interval that start the next cycle (the right
     limit at the period): their body accelerations are those of the cycle's first interval, not of its last.
-    ``strict``: raise where a leg cannot reach its foot's target (:data:`REACH_TOL`); else the Result carries
-    ``reach_error``, (T, N) m, each row's and leg's miss, its joints the inverse kinematics' nearest."""
+    ``strict``: raise where a leg cannot reach its foot's target (:data:`REACH_TOL`) or stands at a singular
+    posture; else the Result carries ``reach_error``, (T, N) m, each row's and leg's miss, its joints the inverse
+    kinematics' nearest. Either way it carries ``leg_conditioning``, (T, N), each row's and leg's normalised basis
+    determinant (:meth:`gaitopt.gait.ik.LegIK.conditioning`)."""
     restart = np.zeros(len(times), bool) if restart is None else np.asarray(restart, bool)
     from ..mechanics.pointwise import distribute_batch
 
@@ -211,8 +213,13 @@ def _evaluate(result, ks, ss, times, stance, restart=None, strict=True) -> "obje
         dq[r], ddq[r] = np.asarray(d1).T, np.asarray(d2).T
         X[r] = state_vector(p, R, v, w, a, e, qq, dq[r], ddq[r])
     # the motion conditions of states with at most two stance legs are measured (motion_conditions), not
-    # enforced here: between the nodes they hold only approximately, and the dense check judges by how much
-    dist = distribute_batch(m, X, stance, plan.weights, method="kkt", motion_tol=None)
+    # enforced here: between the nodes they hold only approximately, and the dense check judges by how much.
+    # A leg at a singular posture is measured too (leg_conditioning, the dense check's "leg conditioning"):
+    # a non-strict evaluation distributes there without the checks that would raise for it.
+    conditioning = plan.ik.conditioning(q)
+    singular = bool(np.any(~(np.abs(conditioning) >= SINGULAR_TOL)))
+    dist = distribute_batch(m, X, stance, plan.weights, method="kkt", motion_tol=None,
+                            check=strict or not singular)
     foot = pos  # the stance and swing feet as planned (equal to the legs' kinematics through the IK above)
     if result.ground_normal is not None or not plan.program.terrain.plain:  # the ground under the feet
         out["ground_normal"] = plan.program.foot_normals(np.asarray(times, float))
@@ -231,6 +238,7 @@ def _evaluate(result, ks, ss, times, stance, restart=None, strict=True) -> "obje
         cost_density=_criterion(plan, dist, stance), motion_conditions=dist.conditions,
         summary={**result.summary, "sampled": True}, **out)
     object.__setattr__(rows, "reach_error", np.asarray(err, float))
+    object.__setattr__(rows, "leg_conditioning", conditioning)
     return rows
 
 
@@ -241,6 +249,18 @@ def _check_reach(machine, err, times) -> None:
         r, j = np.unravel_index(int(np.argmax(err)), err.shape)
         raise GaitoptError(f"inverse kinematics of leg {machine.leg_names[j]} misses its foot by {err[r, j]:.3g} m",
                            instant=float(times[r]))
+
+
+def _check_singular(machine, conditioning, stance, times) -> None:
+    """Raise :class:`~gaitopt.errors.SingularLegError` for the first row with a stance leg at a singular posture
+    (what the distribution raises for it)."""
+    from ..mechanics.records import singular_error, singular_legs
+
+    bad = singular_legs(np.asarray(stance, bool), np.asarray(conditioning, float))
+    if bad.any():
+        r = int(np.argmax(bad.any(axis=1)))
+        j = int(np.argmax(bad[r]))
+        raise singular_error(machine, j, float(conditioning[r, j]), float(times[r]))
 
 
 def _criterion(plan, dist, stance) -> np.ndarray:
@@ -357,14 +377,15 @@ def dense(result, per_interval: int = 10, strict: bool = True):
     per_interval : int >= 1
     strict : bool
         Raise :class:`~gaitopt.errors.GaitoptError` (naming the leg and the instant) where a leg cannot reach its
-        foot's target; if False, the rows carry ``reach_error`` instead (the dense check's "foot reach").
+        foot's target or a stance leg stands at a singular posture; if False, the rows carry what they measure
+        instead (``reach_error`` and ``leg_conditioning``: the dense check's "foot reach" and "leg conditioning").
 
     Returns
     -------
     Result
         Rows in time order; ``time`` is non-decreasing (``K (per_interval + 1) + 1`` rows for a periodic plan
         of K intervals, one less for one that ends). ``grid_index``: ``(interval, offset)`` of every row,
-        ``0 <= offset <= h``; ``reach_error``: (rows, N) m. The evaluation is cached (:data:`DENSE_CACHE_SIZE`
+        ``0 <= offset <= h``; ``reach_error``: (rows, N) m; ``leg_conditioning``: (rows, N). The evaluation is cached (:data:`DENSE_CACHE_SIZE`
         of them) by the result's rows, plan and machine, so the figures, the dense check and the plots of a result share one.
     """
     if isinstance(per_interval, bool) or not isinstance(per_interval, (int, np.integer)) or per_interval < 1:
@@ -377,10 +398,11 @@ def dense(result, per_interval: int = 10, strict: bool = True):
             _DENSE_CACHE.move_to_end(key)
     if hit is not None:
         rows = dataclasses.replace(hit[1], summary={**result.summary, "sampled": True})
-        for name in ("grid_index", "reach_error"):
+        for name in ("grid_index", "reach_error", "leg_conditioning"):
             object.__setattr__(rows, name, getattr(hit[1], name))
         if strict:
             _check_reach(result.machine, rows.reach_error, rows.time)
+            _check_singular(result.machine, rows.leg_conditioning, rows.stance, rows.time)
         return rows
     tn = result.time
     K = result.n_nodes - 1
@@ -398,6 +420,7 @@ def dense(result, per_interval: int = 10, strict: bool = True):
             _DENSE_CACHE.popitem(last=False)
     if strict:
         _check_reach(result.machine, out.reach_error, out.time)
+        _check_singular(result.machine, out.leg_conditioning, out.stance, out.time)
     return out
 
 

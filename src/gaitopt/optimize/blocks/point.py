@@ -15,7 +15,9 @@ refinement points) the NLP evaluates, for the point's stance set,
 
 and its rows: the feet on the program, the motion conditions (fewer than three stance legs) or the body
 equations ("full"), the minimum normal force and the friction cone about the ground's normal under every
-stance foot, the effort and velocity limits, the body's height over the terrain and its tilt. The point's
+stance foot, the effort and velocity limits, the body's height over the terrain and its tilt, and every leg's
+distance from a singular posture (its normalised basis determinant d_j / (|e_j1||e_j2||e_j3|) of (5), signed by
+the branch of its nominal posture). The point's
 objective is its quadrature weight times J* (``f_res``, whose Gauss-Newton residual is the weighted stance
 GDF ``sqrt(w k) Q``).
 """
@@ -122,7 +124,7 @@ class PointSpec(UnitSpec):
         n, nl, nd = self.machine.n_legs, self.n_lambda, self.n_delta
         feet = ((("A0", 3 * n), ("B0", 3 * n), ("JA", 3 * n * nd), ("JB", 3 * n * nd), ("e0", n), ("D0", n),
                  ("Ce", n * nl), ("CD", n * nl), ("height", 1), ("up", 3)) if self.free else (("feet", 9 * n),))
-        return Fields(feet + (("k", 3 * n), ("mu", 1), ("fmin", 1), ("normal", 3 * n), ("lift", 1), ("weight", 1),
+        return Fields(feet + (("k", 3 * n), ("mu", 1), ("fmin", 1), ("normal", 3 * n), ("lift", 1), ("weight", 1), ("branch", n),
                               ("limit", len(self.limits))) + ((("h", 1), ("s", 1)) if self.interior else ())
                       + (("phase", nl),))
 
@@ -161,6 +163,7 @@ class PointSpec(UnitSpec):
             parts.append(templates([kind for _, _, kind in self.limits], len(self.limits),
                                    joint=[m.legs[j].joints[i].name for j, i, _ in self.limits]))
         parts.append(templates(["height", "tilt"], 2))
+        parts.append(templates("leg conditioning", m.n_legs, leg=list(names)))
         return concat_templates(*parts)
 
     # -- expressions -----------------------------------------------------------------------------------------------
@@ -217,6 +220,8 @@ class PointSpec(UnitSpec):
         g.append(ca.dot(X[0:3], up) - P["lift"])
         # tilt of the body from its nominal (level) attitude, whatever the vertical: cos(tilt) = up . R up
         g.append(ca.dot(up, ca.mtimes(ca_rpy_to_matrix(X[3:6]), up)))
+        # every leg away from a singular posture, on its nominal branch: branch_j d_norm_j (branch +-1)
+        g.append(ca.vec(P["branch"]) * ca.vec(ex["d_norm"]))
         cost = out["cost"]
         counted = stance.astype(float)
         if self.cost_legs == "all":  # the swing legs' GDF are their H (4), whatever the distribution
