@@ -2,7 +2,9 @@
 
 Run from the repository root::
 
-    PYTHONPATH=src python benchmarks/distribution.py [--states 2000] [--ref-states 200] [--repeats 5]
+    PYTHONPATH=src python benchmarks/distribution.py [--states 2000] [--ref-states 200] [--repeats 5] [--write]
+
+``--write`` puts the table in docs/benchmarks.md between ``<!-- distribution:throughput -->`` markers.
 
 For :func:`gaitopt.machine.generators.hexapod` in a three-support state (tripod RF, RH,
 LM) and in a six-support state it times, in one process:
@@ -171,6 +173,23 @@ def _print_table(variants, stances, args) -> None:
           f"{'all met' if ok else 'NOT all met'}")
 
 
+def _markdown(variants, args, K) -> list:
+    """The table of :func:`_print_table` as markdown lines (the block ``distribution:throughput`` of
+    docs/benchmarks.md)."""
+    lines = [f"### The hexapod's distribution, K = {K} random states per batched call",
+             "", f"Best of {args.repeats} interleaved rounds of {args.inner} calls of "
+             "`gaitopt.mechanics.pointwise.distribute_batch`; speed-up = the Pinocchio reference's time per state "
+             f"over the variant's (targets of the compiled variants: at least {TARGET_SPEEDUP:g}x and under "
+             f"{TARGET_US:g} µs per state).", "",
+             "| stance | method | backend | checks | µs per state | states per s | speed-up |", "|---|---|---|---|---|---|---|"]
+    for v in variants:
+        base = next(w for w in variants if w.stance == v.stance and w.method == "reference")
+        check = "" if v.check is None else ("on" if v.check else "off")
+        lines.append(f"| {v.stance} | {v.method} | {v.backend} | {check} | {v.us:.2f} | {1e6 / v.us:,.0f} | "
+                     f"{base.us / v.us:.1f}x |")
+    return lines
+
+
 def main(argv=None) -> int:
     """Run the benchmark and the profile; returns 1 if a variant disagrees with the reference."""
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
@@ -180,6 +199,7 @@ def main(argv=None) -> int:
     ap.add_argument("--inner", type=int, default=3, help="calls of each variant per round (default 3)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--no-profile", action="store_true", help="skip the profile of the compiled variants")
+    ap.add_argument("--write", action="store_true", help="write the table into docs/benchmarks.md")
     args = ap.parse_args(argv)
     K, KR = args.states, min(args.ref_states, args.states)
 
@@ -211,6 +231,10 @@ def main(argv=None) -> int:
             v.best = min(v.best, best_time(v.call, args.inner))
 
     _print_table(variants, stances, args)
+    if args.write:
+        from solve import write_docs  # benchmarks/solve.py: the blocks of docs/benchmarks.md
+
+        write_docs(_markdown(variants, args, K), "throughput", script="distribution")
 
     if not args.no_profile:
         profile(machine, api.distributor(machine, "c"), X, stances, args.repeats * args.inner)
