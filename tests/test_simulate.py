@@ -187,6 +187,27 @@ def test_replay_walks_with_pd_and_falls_without(tripod, sim, table):
     assert not f["success"]
 
 
+def test_replay_reports_each_period(tripod, sim, table):
+    """The replay's figures period by period: the PD share of each (the whole run's share, a weighted mean of
+    theirs, lies between them), the largest distance of the body origin from the plan's in each (the whole
+    series' tracking errors, split at the periods), and their growth per period (the geometric mean of the ratios);
+    a replay that falls reports the periods it reached."""
+    res = tripod[0]
+    rep = replay(res, 3, sim=sim, table=table)
+    r = rep.report
+    shares, errors = r["pd_share_per_cycle"], r["body_error_per_cycle"]
+    assert len(shares) == len(errors) == 3
+    assert min(shares) - 1e-12 <= r["pd_share"] <= max(shares) + 1e-12 and all(0 < v < 0.2 for v in shares)
+    dist = np.hypot(rep.height_error, rep.track_error)
+    period = np.minimum((np.round(rep.time / table.period * table.n_steps).astype(int)) // table.n_steps, 2)
+    np.testing.assert_allclose(errors, [dist[period == c].max() for c in range(3)], rtol=1e-12)
+    assert r["error_growth_per_cycle"] == pytest.approx(np.sqrt(errors[2] / errors[0]), rel=1e-12)
+    assert "first period" in rep.summary_line() and "per period" in rep.summary_line()
+    fell = replay(res, 3, kp=0.0, sim=sim, table=table).report
+    assert fell["fell"] and 1 <= len(fell["pd_share_per_cycle"]) <= 3
+    assert len(fell["body_error_per_cycle"]) == int(fell["fell_at"] // table.period) + 1
+
+
 def test_cli_simulate(tripod, capsys, tmp_path):
     _, directory = tripod
     code = cli.main(["simulate", str(directory), "--cycles", "1", "--out", str(tmp_path / "ok")])

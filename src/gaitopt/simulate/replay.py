@@ -121,7 +121,7 @@ class Replay:
                 f"({100 * r['distance_ratio']:.1f} %), {turn}{fell}; "
                 f"height error {1e3 * r['max_height_error']:.3g} mm, "
                 f"attitude error {r['max_attitude_error']:.3g} rad, slip {1e3 * r['max_slip']['value']:.3g} mm, "
-                f"PD share {100 * r['pd_share']:.1f} % of the RMS torque")
+                f"PD share {100 * r['pd_share']:.1f} % of the RMS torque" + _per_cycle_text(r))
 
     def figure(self):
         """A matplotlib Figure of the tracking errors against time (no pyplot)."""
@@ -213,11 +213,22 @@ class _Slip:
         return slips.max()
 
 
+def _per_cycle_text(r: dict) -> str:
+    """``" (first period 1.0 %, last 13.9 %; the body's error grows 2.1x per period)"``, for two periods or more."""
+    shares = r.get("pd_share_per_cycle") or []
+    if len(shares) < 2:
+        return ""
+    growth = r.get("error_growth_per_cycle", float("nan"))
+    grows = f"; the body's error grows {growth:.2g}x per period" if math.isfinite(growth) else ""
+    return f" (first period {100 * shares[0]:.1f} %, last {100 * shares[-1]:.1f} %{grows})"
+
+
 @dataclass
 class _Run:
     """What the stepping of :func:`replay` records: one row of ``series`` per step (height error, horizontal
     error, attitude error, tilt, slip) up to the last one simulated, the sums of squares of the PD and motor
-    torques, the fall and the heading walked."""
+    torques (in all and per period), the largest distance of the body origin from the plan's in each period, the
+    fall and the heading walked."""
 
     series: np.ndarray
     times: np.ndarray
@@ -226,6 +237,9 @@ class _Run:
     tot2: float
     fell_at: float | None
     heading: float
+    pd2_cycle: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    tot2_cycle: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    error_cycle: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
 
 def _references(result, program, table: PlanTable, cycles: int):
@@ -261,6 +275,7 @@ def _step(mujoco, sim: SimModel, d, result, program, table: PlanTable, cycles: i
     times = np.arange(total + 1) * table.dt
     slip = _Slip(sim.machine.n_legs, up, sim.machine.leg_names)
     pd2 = tot2 = 0.0
+    pd2_c, tot2_c, err_c = np.zeros(cycles), np.zeros(cycles), np.zeros(cycles)
     fell_at, last = None, total
     R = np.empty(9)
     reference = _references(result, program, table, cycles)
@@ -279,6 +294,8 @@ def _step(mujoco, sim: SimModel, d, result, program, table: PlanTable, cycles: i
         heading.update(Rm)
         worst_slip = slip.update(d.site_xpos[sim.foot_site], table.stance[j], times[i])
         series[i] = (eh, np.linalg.norm(e - eh * up), att, tilt, worst_slip)
+        c = min(i // n, cycles - 1)  # the period of this step (the last step closes the last one)
+        err_c[c] = max(err_c[c], float(np.linalg.norm(e)))
         if float(p @ up) < hmin or tilt > FALL_TILT:
             fell_at, last = float(times[i]), i
             break
@@ -290,13 +307,17 @@ def _step(mujoco, sim: SimModel, d, result, program, table: PlanTable, cycles: i
         d.ctrl[act.reshape(-1)] = tau.reshape(-1)
         pd2 += float(np.sum(pd * pd))
         tot2 += float(np.sum(tau * tau))
+        pd2_c[c] += float(np.sum(pd * pd))
+        tot2_c[c] += float(np.sum(tau * tau))
         mujoco.mj_step2(m, d)
         if not np.all(np.isfinite(d.qpos)):
             fell_at, last = float(times[i + 1]), i + 1
             series[i + 1] = np.nan
             break
+    done = min(last // n + 1, cycles) if fell_at is not None else cycles  # the periods the replay reached
     return _Run(series=series[:last + 1], times=times[:last + 1], slip=slip.worst, pd2=pd2, tot2=tot2,
-                fell_at=fell_at, heading=heading.value)
+                fell_at=fell_at, heading=heading.value, pd2_cycle=pd2_c[:done], tot2_cycle=tot2_c[:done],
+                error_cycle=err_c[:done])
 
 
 def _distances(table: PlanTable, cycles: int, up, fwd, p_final, finite: bool):
@@ -354,6 +375,9 @@ def replay(result, cycles: int = 2, *, kp: float | None = None, kd: float | None
         body origin from the plan's), ``max_height_error``, ``max_track_error`` [m],
         ``max_attitude_error``, ``max_tilt`` [rad], ``max_slip`` (``value`` [m], ``leg``, ``time``),
         ``pd_share`` (RMS of the PD torques over RMS of the motor torques, all joints and steps),
+        ``pd_share_per_cycle`` (the same, period by period), ``body_error_per_cycle`` [m] (the largest distance
+        of the body origin from the plan's in each period) and ``error_growth_per_cycle`` (the geometric mean
+        ratio of consecutive periods' body errors: how fast the replay leaves the plan),
         ``fell``/``fell_at``, ``success`` (no fall, distance ratio >= 0.9 unless the plan turns on the spot,
         heading ratio >= 0.9 when it turns), the gains and settings.
     """
@@ -386,6 +410,10 @@ def replay(result, cycles: int = 2, *, kp: float | None = None, kd: float | None
         "max_attitude_error": _nanmax(series[:, 2]), "max_tilt": _nanmax(series[:, 3]),
         "max_slip": {"value": run.slip[0], "leg": run.slip[1], "time": run.slip[2]},
         "pd_share": math.sqrt(run.pd2 / run.tot2) if run.tot2 > 0 else float("nan"),
+        "pd_share_per_cycle": [math.sqrt(a / b) if b > 0 else float("nan")
+                               for a, b in zip(run.pd2_cycle, run.tot2_cycle)],
+        "body_error_per_cycle": [float(v) for v in run.error_cycle],
+        "error_growth_per_cycle": _growth(run.error_cycle),
         "fell": run.fell_at is not None, "fell_at": run.fell_at,
     }
     on_spot = turning and float(program.speed) == 0.0  # no distance to walk: judged by the turn
@@ -394,6 +422,16 @@ def replay(result, cycles: int = 2, *, kp: float | None = None, kd: float | None
     report["success"] = bool(not report["fell"] and distance_ok and turn_ok)
     return Replay(time=run.times, height_error=series[:, 0], track_error=series[:, 1],
                   attitude_error=series[:, 2], tilt=series[:, 3], slip=series[:, 4], report=report)
+
+
+def _growth(errors) -> float:
+    """The geometric mean of the ratios of consecutive periods' largest body errors (nan for fewer than two
+    periods): above 1, the replay drifts from the plan by that factor every period (an open-loop instability the
+    weak PD does not hold, whatever the plan's accuracy); near 1, it tracks it."""
+    e = np.asarray(errors, float)
+    if e.size < 2 or not np.all(np.isfinite(e) & (e > 0)):
+        return float("nan")
+    return float(np.exp(np.mean(np.log(e[1:] / e[:-1]))))
 
 
 def _omega0(result) -> np.ndarray:
