@@ -82,8 +82,19 @@ def simulate(result, cycles: int = 5) -> dict:
 
     periodic = program_from_dict(result.summary["plan"]["program"]).periodic
     rep = replay(result, cycles=cycles if periodic else 1).report
+    shares = rep.get("pd_share_per_cycle") or [float("nan")]
     return {"walked": float(rep["distance_ratio"]), "pd_share": float(rep["pd_share"]), "fell": bool(rep["fell"]),
-            "replay_cycles": cycles if periodic else 1}
+            "replay_cycles": cycles if periodic else 1, "pd_share_first": float(shares[0]),
+            "error_growth": float(rep.get("error_growth_per_cycle", float("nan")))}
+
+
+def _periods(r) -> str:
+    """``"; first 1.0 %, error x2.1 per cycle"``: the replay's first period's PD share and the growth of the body's
+    error per period (a replay of two periods or more, and a row that has them)."""
+    first, growth = r.get("pd_share_first"), r.get("error_growth")
+    if first is None or growth is None or not np.isfinite(growth) or r.get("replay_cycles", 1) < 2:
+        return ""
+    return f"; first {100 * first:.1f} %, error x{growth:.2g} per cycle"
 
 
 def table(rows) -> list:
@@ -99,7 +110,7 @@ def table(rows) -> list:
         change = f"{100 * (Jq / nom - 1):+.1f} %" if nom else ""
         bal = f"{r['balance']:.1e}" if r.get("balance") is not None else ("" if not r["dynamic"] else "-")
         sim = (f"{100 * r['walked']:.1f} %, {100 * r['pd_share']:.1f} %{', fell' if r.get('fell') else ''} "
-               f"({r['replay_cycles']} cycles)" if "walked" in r else "")
+               f"({r['replay_cycles']} cycles{_periods(r)})" if "walked" in r else "")
         lines.append(f"| `{r['problem']}` | {r['nodes']} | {r['points']} | {r['refinements']} | {r['iterations']} | "
                      f"{r['hessian']} | {r['build']:.1f} + {r['solve']:.1f} | {r['cpu']:.0f} | {nom:.5g} | {J if J is None else f'{J:.5g}'} "
                      f"({Jq:.5g}) | {change} | {r['friction']:.3f} | {r['normal_force']:.3g} | "
@@ -138,7 +149,9 @@ def main(argv=None):
              f"policy GAITOPT_COMPILE={os.environ.get('GAITOPT_COMPILE', 'background')}); ∫J* of the plan at every instant and, in brackets, the optimiser's quadrature; "
              "between the nodes the worst friction usage, least normal force and tilt of the dense check; for a plan "
              "with supports of fewer than three feet the worst residual of the whole body's equations at 1 kHz "
-             "against Pinocchio, over M|g| and M|g|L.", ""] + table(rows)
+             "against Pinocchio, over M|g| and M|g|L; the MuJoCo replay with the default weak PD: the share of the "
+             "planned distance walked, the PD's share of the RMS torque over the whole replay and in its first "
+             "period, and the growth per period of the body's largest distance from the plan.", ""] + table(rows)
     print("\n".join(lines))
     if args.write:
         sys.path.insert(0, str(ROOT / "benchmarks"))
