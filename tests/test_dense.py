@@ -328,6 +328,42 @@ def test_a_leg_near_a_singular_posture_is_a_bound_passed(tripod):
     assert any(i in (interval, interval + 1) for i, _ in check.refine)
 
 
+def test_a_singular_posture_between_the_points_is_measured_not_raised(tripod, monkeypatch):
+    """A stance leg measured singular at one instant between the nodes (its conditioning 0 there, the legs'
+    kinematics patched): the dense check evaluates the plan anyway and fails "leg conditioning" at that leg and
+    instant, where a strict sampling raises SingularLegError at that instant."""
+    from gaitopt.errors import SingularLegError
+    from gaitopt.gait.ik import LegIK
+    from gaitopt.results import sampling
+    from gaitopt.results.sampling import dense
+
+    _, sol = tripod
+    r = sol.result
+    rows = dense(r, 10, strict=False)
+    bad = int(np.flatnonzero(rows.stance[:, 0] & (rows.grid_index[1] > 0))[3])  # leg 0 standing, between nodes
+    true = LegIK.conditioning
+
+    def patched(self, q):
+        c = true(self, q)
+        if len(c) == len(rows.time):  # the dense evaluation: one row's first leg straightened
+            c = c.copy()
+            c[bad, 0] = 0.0
+        return c
+
+    monkeypatch.setattr(LegIK, "conditioning", patched)
+    sampling._DENSE_CACHE.clear()
+    try:
+        check = dense_check(r, 10, 0.01)
+        item = {i.name: i for i in check.items}["leg conditioning"]
+        assert not item.holds and not check.holds and item.value == 0.0
+        assert (item.where, item.time) == (r.machine.leg_names[0], rows.time[bad])
+        with pytest.raises(SingularLegError) as e:
+            dense(r, 10)
+        assert e.value.instant == pytest.approx(rows.time[bad]) and e.value.leg == r.machine.leg_names[0]
+    finally:
+        sampling._DENSE_CACHE.clear()
+
+
 def test_what_to_try_for_a_leg_near_a_singular_posture(tripod):
     """A plan with a leg nearer a singular posture than its bound: what to try names the leg, the instant and the
     conditioning, then widens the body's height band, shortens the steps and halves the bound; every suggestion
