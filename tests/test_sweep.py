@@ -429,17 +429,22 @@ def test_sweep_line_plots_start_at_zero_and_limits_mark_the_binding_bounds():
 
 
 def test_summary_usage_columns_from_the_dense_check(tmp_path):
+    """A point's usage columns are its dense check's worst values over their bounds, with where they occur (the
+    main job's committed summary); a summary without a dense check has none."""
     from gaitopt.sweeps.folder import _usages
 
     doc = json.loads((ROOT / "results" / "hexapod_tripod" / "summary.json").read_text())
+    items = {i["name"]: i for i in doc["dense_check"]["items"]}
     u = _usages(doc)
-    assert u["usage_friction"] == pytest.approx(0.6354665220694273) and u["usage_friction_at"] == "LH"
-    assert u["usage_joint_velocity"] == pytest.approx(5.939791508372883 / 6.0)
-    assert u["usage_joint_velocity_at"] == "RM_femur"
-    assert u["usage_effort"] == pytest.approx(1.0600715489152688 / 6.0)  # LM femur, between the nodes
-    assert u["usage_effort_at"] == "LM_femur"
-    assert u["usage_tilt"] == pytest.approx(0.15003137525911575 / 0.15)
-    assert u["min_normal_force"] == pytest.approx(12.805230105242378)
+    for column, name in (("usage_friction", "friction"), ("usage_joint_velocity", "joint velocity"),
+                         ("usage_effort", "effort"), ("usage_tilt", "body tilt")):
+        item = items[name]
+        assert u[column] == pytest.approx(abs(item["value"]) / item["bound"], rel=1e-15), column
+        assert u[f"{column}_at"] == item["where"], column
+    assert items["joint velocity"]["bound"] == items["effort"]["bound"] == 6.0  # the hexapod's limits
+    assert 0.5 < u["usage_friction"] < 1.0 and 0.9 < u["usage_joint_velocity"] < 1.0 < u["usage_tilt"] < 1.01
+    assert u["usage_joint_velocity_at"].endswith(("_coxa", "_femur", "_tibia")) and u["usage_tilt_at"] == "body"
+    assert u["min_normal_force"] == items["normal force"]["value"] > 0
     assert _usages({})["usage_friction"] is None
 
 
