@@ -190,12 +190,22 @@ def _sweep_once(engine, problem, speeds, warm_start=False):
     import concurrent.futures as cf
     import multiprocessing as mp
 
+    from gaitopt.sweeps.engine import BLAS_THREADS
+
     out = Path(tempfile.mkdtemp()) / "sweep"
     r0, c0, w0 = resource.getrusage(resource.RUSAGE_CHILDREN), cpu(), time.perf_counter()
-    # a pool of our own, waited for, so that its worker's CPU is counted here (a sweep's own pool is not joined)
-    with cf.ProcessPoolExecutor(1, mp_context=mp.get_context("spawn")) as pool:
-        res = engine(problem, {"gait.speed": speeds}, executor=pool, out=out, progress=False, plots=False,
-                     warm_start=warm_start)
+    # a pool of our own, waited for, so that its worker's CPU is counted here (a sweep's own pool is not joined);
+    # its worker with one BLAS thread, as both engines' own pools have (a threaded BLAS spins on the other core)
+    saved = {k: os.environ.get(k) for k in BLAS_THREADS}
+    os.environ.update({k: "1" for k, v in saved.items() if v is None})
+    try:
+        with cf.ProcessPoolExecutor(1, mp_context=mp.get_context("spawn")) as pool:
+            res = engine(problem, {"gait.speed": speeds}, executor=pool, out=out, progress=False, plots=False,
+                         warm_start=warm_start)
+    finally:
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
     r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
     wall, used = time.perf_counter() - w0, cpu() - c0 + r1.ru_utime + r1.ru_stime - r0.ru_utime - r0.ru_stime
     if not res.complete:
