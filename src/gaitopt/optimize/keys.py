@@ -404,7 +404,8 @@ KEYS: dict[str, Key] = {k.name: k for k in (
        "least this at every point the NLP evaluates, on the side of its nominal posture. Next to a "
        "singular posture the leg bases (5) degenerate: the joints' velocities and the reactions grow without "
        "bound, and the criterion J, which a straight leg lowers, would draw the plan there. 0.1 keeps a knee of "
-       "equal segments bent by about 11 degrees; 0 turns the bound off."),
+       "equal segments bent by about 11 degrees; 0 keeps only the branch (no knee bends through straight to the other "
+       "side)."),
     # cost
     _k("cost.weights", "str|float|table", "1/(N m)^2 or 1/N^2", (1e-12, 1e12), "effort", "weights k of J: "
        "'effort' (1/effort^2), 'uniform', a number, or {joint = k}", choices=("effort", "uniform"),
