@@ -227,19 +227,17 @@ def _per_cycle_text(r: dict) -> str:
 class _Run:
     """What the stepping of :func:`replay` records: one row of ``series`` per step (height error, horizontal
     error, attitude error, tilt, slip) up to the last one simulated, the sums of squares of the PD and motor
-    torques (in all and per period), the largest distance of the body origin from the plan's in each period, the
+    torques per period, the largest distance of the body origin from the plan's in each period, the
     fall and the heading walked."""
 
     series: np.ndarray
     times: np.ndarray
     slip: tuple
-    pd2: float
-    tot2: float
     fell_at: float | None
     heading: float
-    pd2_cycle: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    tot2_cycle: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    error_cycle: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    pd2_cycle: np.ndarray
+    tot2_cycle: np.ndarray
+    error_cycle: np.ndarray
 
 
 def _references(result, program, table: PlanTable, cycles: int):
@@ -274,7 +272,6 @@ def _step(mujoco, sim: SimModel, d, result, program, table: PlanTable, cycles: i
     series = np.zeros((total + 1, 5))
     times = np.arange(total + 1) * table.dt
     slip = _Slip(sim.machine.n_legs, up, sim.machine.leg_names)
-    pd2 = tot2 = 0.0
     pd2_c, tot2_c, err_c = np.zeros(cycles), np.zeros(cycles), np.zeros(cycles)
     fell_at, last = None, total
     R = np.empty(9)
@@ -305,8 +302,6 @@ def _step(mujoco, sim: SimModel, d, result, program, table: PlanTable, cycles: i
         pd = kp_a * (table.q[j] - q) + kd_a * (table.dq[j] - dq)
         tau = table.gdf[j] + pd
         d.ctrl[act.reshape(-1)] = tau.reshape(-1)
-        pd2 += float(np.sum(pd * pd))
-        tot2 += float(np.sum(tau * tau))
         pd2_c[c] += float(np.sum(pd * pd))
         tot2_c[c] += float(np.sum(tau * tau))
         mujoco.mj_step2(m, d)
@@ -315,7 +310,7 @@ def _step(mujoco, sim: SimModel, d, result, program, table: PlanTable, cycles: i
             series[i + 1] = np.nan
             break
     done = min(last // n + 1, cycles) if fell_at is not None else cycles  # the periods the replay reached
-    return _Run(series=series[:last + 1], times=times[:last + 1], slip=slip.worst, pd2=pd2, tot2=tot2,
+    return _Run(series=series[:last + 1], times=times[:last + 1], slip=slip.worst,
                 fell_at=fell_at, heading=heading.value, pd2_cycle=pd2_c[:done], tot2_cycle=tot2_c[:done],
                 error_cycle=err_c[:done])
 
@@ -409,7 +404,8 @@ def replay(result, cycles: int = 2, *, kp: float | None = None, kd: float | None
         "max_height_error": _nanmax(series[:, 0]), "max_track_error": _nanmax(series[:, 1]),
         "max_attitude_error": _nanmax(series[:, 2]), "max_tilt": _nanmax(series[:, 3]),
         "max_slip": {"value": run.slip[0], "leg": run.slip[1], "time": run.slip[2]},
-        "pd_share": math.sqrt(run.pd2 / run.tot2) if run.tot2 > 0 else float("nan"),
+        "pd_share": (math.sqrt(run.pd2_cycle.sum() / run.tot2_cycle.sum()) if run.tot2_cycle.sum() > 0
+                     else float("nan")),
         "pd_share_per_cycle": [math.sqrt(a / b) if b > 0 else float("nan")
                                for a, b in zip(run.pd2_cycle, run.tot2_cycle)],
         "body_error_per_cycle": [float(v) for v in run.error_cycle],
