@@ -28,6 +28,14 @@ from __future__ import annotations
 import json
 import os
 import sys
+
+from hypothesis import settings as _hypothesis_settings
+
+# the property-based tests draw their examples from a fixed seed: a run is reproducible, and CI does not pass or
+# fail by the draw (HYPOTHESIS_PROFILE=random draws afresh, to search for new failing examples)
+_hypothesis_settings.register_profile("fixed", derandomize=True)
+_hypothesis_settings.register_profile("random", derandomize=False)
+_hypothesis_settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "fixed"))
 import tempfile
 from pathlib import Path
 
