@@ -1,6 +1,7 @@
 """The ``gaitopt`` command line: check, export-urdf, and the one-line error contract."""
 from __future__ import annotations
 
+import json
 import os
 import stat
 import subprocess
@@ -405,21 +406,34 @@ def test_help_texts_give_the_folders_written(capsys):
 
 
 def test_verify_prints_ratios_without_a_dangling_unit(tmp_path, capsys):
-    result = tmp_path / "tripod"
+    """``gaitopt verify`` prints the items of the main job's own dense check (its summary's numbers) with no
+    dangling unit; a plan record whose tilt bound is lowered below the plan's worst tilt fails there, by the
+    difference, with exit 1 and one line."""
     import shutil
 
+    result = tmp_path / "tripod"
     shutil.copytree(ROOT / "results" / "hexapod_tripod", result)
+    summary = json.loads((result / "summary.json").read_text())
+    items = {item["name"]: item for item in summary["dense_check"]["items"]}
     code, out, err = run(capsys, "verify", result)
     assert code == 0 and err == ""
     lines = out.splitlines()
+    fr, fn = items["friction"], items["normal force"]
     friction = next(line for line in lines if line.strip().startswith("friction:"))
-    assert friction.strip() == "friction: worst 0.6355 (LH, t=0.5 s) against 1: margin 0.365, holds"
-    assert "normal force: worst 12.81 N (RF, t=0.6 s) against 2 N: margin 10.8 N, holds" in out
+    assert friction.strip() == (f"friction: worst {fr['value']:.4g} ({fr['where']}, t={fr['time']:.4g} s) against 1: "
+                                f"margin {-fr['excess']:.3g}, holds")
+    assert (f"normal force: worst {fn['value']:.4g} N ({fn['where']}, t={fn['time']:.4g} s) against 2 N: "
+            f"margin {-fn['excess']:.3g} N, holds") in out
     assert not [line for line in lines if " ," in line or " :" in line or line != line.rstrip()]
-    code, out, err = run(capsys, "verify", result, "--tol", "1e-6")  # the tilt, at its bound, then fails
-    assert code == 1 and "body tilt: worst 0.15 rad (body, t=0.31 s) against 0.15 rad: excess " in out
-    assert_one_line_error(err, "the plan does not hold between its nodes: body tilt passes its bound by 3.14",
-                          "e-05 rad at t=0.31 s (body)")
+    tilt = items["body tilt"]
+    bound = round(tilt["value"] - 0.01, 6)
+    summary["plan"]["attitude_bound"] = bound
+    (result / "summary.json").write_text(json.dumps(summary))
+    code, out, err = run(capsys, "verify", result)
+    assert code == 1 and (f"body tilt: worst {tilt['value']:.4g} rad (body, t={tilt['time']:.4g} s) against "
+                          f"{bound:.4g} rad: excess 0.01 rad, VIOLATED") in out
+    assert_one_line_error(err, "the plan does not hold between its nodes: body tilt passes its bound by 0.01 rad",
+                          f"at t={tilt['time']:.4g} s (body)")
 
 
 def test_check_item_of_a_pulling_foot_says_so():

@@ -58,7 +58,7 @@ def _trapezoid(y, t):
 def test_figures_recomputed_from_the_1khz_export(tripod, export):
     """Every headline figure from the export's rows by its own formula: integrals as trapezoids over the
     export's 1 ms steps, RMS by quadrature, peaks as maxima. The node-only figures these replace are far off
-    (RH_coxa's peak GDF 0.0909 N m at the nodes, 0.1422 N m between them)."""
+    (the README's table: a coxa's peak GDF at the nodes is a third below its peak between them)."""
     f = tripod.figures()
     assert f.source == "dense" and f.per_interval == 10 and f.instants == 10 * 11 + 1
     c, t = export, export["time"]
@@ -75,7 +75,9 @@ def test_figures_recomputed_from_the_1khz_export(tripod, export):
         assert np.abs(Q).max() == pytest.approx(f.peak_gdf[n], rel=2e-3), n
         assert np.sqrt(_trapezoid(Q * Q, t) / T) == pytest.approx(f.rms_gdf[n], rel=2e-3), n
         assert np.abs(dq).max() == pytest.approx(f.peak_dq[n], rel=2e-3), n
-        assert P.max() == pytest.approx(f.peak_power[n], rel=2e-3), n
+        # (a peak between two dense instants: within 0.2 % of the plan's largest peak power)
+        assert P.max() >= f.peak_power[n] * (1 - 1e-9)
+        assert P.max() == pytest.approx(f.peak_power[n], rel=2e-3, abs=2e-3 * max(f.peak_power.values())), n
         w = _trapezoid(P, t)
         assert w == pytest.approx(f.positive_work_by_joint[n] * f.cycles, rel=1e-2, abs=1e-4), n
         assert w / T == pytest.approx(f.mean_positive_power[n], rel=1e-2, abs=1e-4), n
@@ -297,9 +299,14 @@ def test_solve_table_prints_the_dense_figures(tripod):
     assert f"{check.items[0].value:.4g}" in lines["friction"]  # the same number twice
     assert f"{f.positive_work:.4g} J per cycle" in lines["positive mechanical work"]
     assert f"{f.cost_of_transport:.4g}" in lines["cost of transport"]
-    cells = [c.strip() for c in lines["RH_coxa"].split("│")[1:-1]]
-    assert cells[1] == f"{f.peak_gdf['RH_coxa']:.4g}" == "0.1422"  # 0.0909 at the nodes alone
-    assert cells[3] == f"{f.rms_gdf['RH_coxa']:.4g}" and cells[4] == f"{f.peak_dq['RH_coxa']:.4g}"
+    # the joint whose peak between the nodes is furthest above its peak at the nodes
+    at_nodes = {n: float(np.abs(tripod.gdf[:, j, i]).max()) for j, leg in enumerate(tripod.machine.legs)
+                for i, n in enumerate(jt.name for jt in leg.joints)}
+    n = max(at_nodes, key=lambda n: f.peak_gdf[n] / at_nodes[n])
+    assert f.peak_gdf[n] > 1.2 * at_nodes[n]
+    cells = [c.strip() for c in lines[n].split("│")[1:-1]]
+    assert cells[1] == f"{f.peak_gdf[n]:.4g}" != f"{at_nodes[n]:.4g}"
+    assert cells[3] == f"{f.rms_gdf[n]:.4g}" and cells[4] == f"{f.peak_dq[n]:.4g}"
 
 
 def test_report_and_plot_titles_carry_the_headline(tripod, html):
@@ -336,20 +343,25 @@ def test_report_embeds_the_plot_files_it_is_written_with(tripod, tmp_path):
 
 
 def test_report_judges_the_bounds_over_the_plan_at_every_instant(tripod, html):
-    """The tilt bound, met at the nodes, is passed between them by 3.1e-5 rad: within the dense check's
-    tolerance (1 % of the 0.15 rad bound), so the report says so, and a bound passed by more is violated."""
+    """A friction cone met at the nodes and passed between them (the record's mu set so that the plan's worst
+    usage at every instant is 1.005, 0.5 % past the cone, while its worst at the nodes stays inside) is "within
+    tolerance" under the dense check's tolerance (1 %), and "violated" under one below its excess."""
     from gaitopt.results.report import bounds_reached
 
-    at_nodes = {b["what"]: b for b in bounds_reached(tripod)}
-    dense = {b["what"]: b for b in bounds_reached(tripod, rows=plots.plot_rows(tripod), allow=0.01)}
-    assert at_nodes["body tilt"]["status"] == "active" and at_nodes["body tilt"]["value"] <= 0.15
-    tilt = dense["body tilt"]
-    assert tilt["status"] == "within tolerance" and 0 < tilt["value"] - 0.15 < 1e-4
-    assert tilt["value"] == {i.name: i for i in dense_check(tripod).items}["body tilt"].value
-    strict = {b["what"]: b for b in bounds_reached(tripod, rows=plots.plot_rows(tripod), allow=1e-6)}
-    assert strict["body tilt"]["status"] == "violated"
-    assert "<td>body tilt</td><td></td><td>0.31</td><td>0.15</td><td>0.15</td><td>rad</td><td>within tolerance</td>" \
-        in html
+    def friction_of(result, **kw):
+        reached = [b for b in bounds_reached(result, **kw) if b["what"] == "friction-cone usage"]
+        return max(reached, key=lambda b: b["value"]) if reached else None
+
+    nodes = float(np.nanmax(tripod.friction_usage()))
+    every = float(np.nanmax(plots.plot_rows(tripod).friction_usage()))
+    assert every == pytest.approx({i.name: i for i in dense_check(tripod).items}["friction"].value, rel=1e-12)
+    assert every > 1.02 * nodes  # the plan's feet use more of their cones between the nodes than at them
+    record = dataclasses.replace(tripod, mu=tripod.mu * every / 1.005)
+    assert friction_of(record) is None or friction_of(record)["status"] == "active"
+    worst = friction_of(record, rows=dataclasses.replace(plots.plot_rows(tripod), mu=record.mu), allow=0.01)
+    assert worst["status"] == "within tolerance" and worst["value"] == pytest.approx(1.005, rel=1e-12)
+    strict = friction_of(record, rows=dataclasses.replace(plots.plot_rows(tripod), mu=record.mu), allow=0.004)
+    assert strict["status"] == "violated"
 
 
 def test_torque_speed_plot(tripod, tmp_path):
@@ -407,7 +419,8 @@ def test_sweep_summary_from_dense_headlines_and_older_points(tripod, tmp_path):
         assert float(row["positive_work"]) == f.positive_work
         assert float(row["cost_of_transport"]) == f.cost_of_transport
         assert float(row["joule"]) == f.joule
-        assert float(row["min_normal_force"]) == f.min_normal_force["value"] and row["min_normal_force_leg"] == "RF"
+        assert float(row["min_normal_force"]) == f.min_normal_force["value"]
+        assert row["min_normal_force_leg"] == f.min_normal_force["leg"]
     assert table[2]["status"] == "Infeasible_Problem_Detected" and table[2]["integral_J"] == ""
     figs = sweep_figures(rows, ["gait.speed"])
     assert set(figs) == set(PLOTS)

@@ -125,6 +125,26 @@ def test_residual_squares_are_the_scaled_criterion():
     assert total == pytest.approx(nlp.integral(x) / 0.7, rel=1e-12)
 
 
+@pytest.mark.parametrize("file", [TRIPOD, PROBLEMS / "quadruped_trot.toml", PROBLEMS / "quadruped_slope.toml"])
+def test_no_inequality_row_rests_on_a_bound_with_a_vanishing_gradient(file):
+    """At the nominal program (a level body) no inequality row lies on a finite bound of its own where its
+    gradient vanishes: such a bound holds everywhere near there (cos(tilt) <= 1 once did, at every level
+    instant), so it only degrades IPOPT's steps. Its multiplier gave the Gauss-Newton Hessian the wrong inertia
+    (the tripod: 31 factorisations redone with a regularisation in 52 iterations) and its barrier held the
+    plan off the level attitude (the tripod's optimum 0.25 % above the one without the bound)."""
+    nlp = _nlp(file)
+    x, p = nlp.nominal(), nlp.parameters(1.0)
+    ev = Evaluator(nlp, "exact")
+    _, g, _, J, _ = ev.derivatives(x, p)
+    sp = ev.jac_sparsity
+    norm = np.sqrt(np.bincount(np.asarray(sp.row()), weights=np.asarray(J) ** 2, minlength=nlp.n_g))
+    inequality = nlp.lbg < nlp.ubg
+    on_bound = ((np.isfinite(nlp.lbg) & (np.abs(g - nlp.lbg) <= 1e-9))
+                | (np.isfinite(nlp.ubg) & (np.abs(g - nlp.ubg) <= 1e-9)))
+    flat = inequality & on_bound & (norm <= 1e-12)
+    assert not flat.any(), (int(flat.sum()), sorted({str(nlp.rows[i]) for i in np.flatnonzero(flat)[:5]}))
+
+
 @pytest.mark.parametrize("file", [TRIPOD, PROBLEMS / "hexapod_free.toml"])
 def test_gauss_newton_hessian_is_psd_without_constraint_curvature(file):
     """Positive semi-definite and finite, also where free phase durations scale the points' weights (a point of

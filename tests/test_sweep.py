@@ -442,7 +442,8 @@ def test_summary_usage_columns_from_the_dense_check(tmp_path):
         assert u[column] == pytest.approx(abs(item["value"]) / item["bound"], rel=1e-15), column
         assert u[f"{column}_at"] == item["where"], column
     assert items["joint velocity"]["bound"] == items["effort"]["bound"] == 6.0  # the hexapod's limits
-    assert 0.5 < u["usage_friction"] < 1.0 and 0.9 < u["usage_joint_velocity"] < 1.0 < u["usage_tilt"] < 1.01
+    # the tilt bound is active (within the dense check's 1 % of it), the joint velocities near their limit
+    assert 0.5 < u["usage_friction"] < 1.0 and 0.9 < u["usage_joint_velocity"] < 1.0 and 0.99 < u["usage_tilt"] < 1.01
     assert u["usage_joint_velocity_at"].endswith(("_coxa", "_femur", "_tibia")) and u["usage_tilt_at"] == "body"
     assert u["min_normal_force"] == items["normal force"]["value"] > 0
     assert _usages({})["usage_friction"] is None
@@ -490,7 +491,7 @@ def test_a_point_whose_gauss_newton_stalls_goes_on_exact(problem, tmp_path, monk
     point = load_problem(PROBLEM, FAST + ["solver.refinements=0", "gait.speed=0.1"])
     alone = S.Solver(point).solve()  # stall=False: IPOPT's own convergence
     assert alone.status in S.SUCCESS and S.Solver(point).hessian == "gauss-newton"
-    for key, value in {"min_iterations": 6, "window": 3, "objective": 1e-2, "infeasibility": 1e-3}.items():
+    for key, value in {"min_iterations": 30, "window": 3, "objective": 1e-2, "infeasibility": 1e-3}.items():
         monkeypatch.setitem(S.GN_STALL, key, value)
     calls, original = [], S._continue_exact
 
@@ -500,7 +501,7 @@ def test_a_point_whose_gauss_newton_stalls_goes_on_exact(problem, tmp_path, monk
 
     monkeypatch.setattr(S, "_continue_exact", recorded)
     sol = sweep_module._solve_from(S.Solver(point), point, None)
-    assert [c.status for c in calls] == [S.GN_STALLED] and 6 <= calls[0].iterations < alone.iterations
+    assert [c.status for c in calls] == [S.GN_STALLED] and 30 <= calls[0].iterations < alone.iterations
     assert sol.status in S.SUCCESS and sol.iterations > calls[0].iterations
     assert sol.result.summary["solver"]["gauss_newton_iterations"] == calls[0].iterations
     assert abs(sol.integral / alone.integral - 1) < 1e-6

@@ -629,7 +629,7 @@ def _point_bounds(spec: PointSpec, settings: Settings, pts: Points, idx) -> tupl
         lo[:, kinds == kind], hi[:, kinds == kind] = -(1.0 - rate), 1.0 - rate
     h_lo, h_hi = settings.height_bounds
     lo[:, kinds == "height"], hi[:, kinds == "height"] = h_lo, h_hi
-    lo[:, kinds == "tilt"], hi[:, kinds == "tilt"] = float(np.cos(min(settings.attitude_bound, np.pi))), 1.0
+    lo[:, kinds == "tilt"], hi[:, kinds == "tilt"] = float(np.cos(min(settings.attitude_bound, np.pi))), np.inf
     lo[:, kinds == "leg conditioning"], hi[:, kinds == "leg conditioning"] = settings.leg_conditioning, np.inf
     cond = kinds == "motion condition"
     if spec.interior and cond.any():
