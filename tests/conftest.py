@@ -28,21 +28,20 @@ from __future__ import annotations
 import json
 import os
 import sys
-
-from hypothesis import settings as _hypothesis_settings
-
-# the property-based tests draw their examples from a fixed seed: a run is reproducible, and CI does not pass or
-# fail by the draw (HYPOTHESIS_PROFILE=random draws afresh, to search for new failing examples)
-_hypothesis_settings.register_profile("fixed", derandomize=True)
-_hypothesis_settings.register_profile("random", derandomize=False)
-_hypothesis_settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "fixed"))
 import tempfile
 from pathlib import Path
 
 import pytest
+from hypothesis import settings as hypothesis_settings
 
 ROOT = Path(__file__).resolve().parents[1]
 SRC = ROOT / "src"
+
+# the property-based tests draw their examples from a fixed seed: a run is reproducible, and CI does not pass or
+# fail by the draw (HYPOTHESIS_PROFILE=random draws afresh, to search for new failing examples)
+hypothesis_settings.register_profile("fixed", derandomize=True)
+hypothesis_settings.register_profile("random", derandomize=False)
+hypothesis_settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "fixed"))
 
 os.environ.setdefault("MPLBACKEND", "Agg")
 os.environ.setdefault("GAITOPT_COMPILE", "off")

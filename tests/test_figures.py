@@ -352,15 +352,17 @@ def test_report_judges_the_bounds_over_the_plan_at_every_instant(tripod, html):
         reached = [b for b in bounds_reached(result, **kw) if b["what"] == "friction-cone usage"]
         return max(reached, key=lambda b: b["value"]) if reached else None
 
+    rows = plots.plot_rows(tripod)  # the plan at every instant, evaluated once
     nodes = float(np.nanmax(tripod.friction_usage()))
-    every = float(np.nanmax(plots.plot_rows(tripod).friction_usage()))
+    every = float(np.nanmax(rows.friction_usage()))
     assert every == pytest.approx({i.name: i for i in dense_check(tripod).items}["friction"].value, rel=1e-12)
     assert every > 1.02 * nodes  # the plan's feet use more of their cones between the nodes than at them
     record = dataclasses.replace(tripod, mu=tripod.mu * every / 1.005)
+    rows = dataclasses.replace(rows, mu=record.mu)
     assert friction_of(record) is None or friction_of(record)["status"] == "active"
-    worst = friction_of(record, rows=dataclasses.replace(plots.plot_rows(tripod), mu=record.mu), allow=0.01)
+    worst = friction_of(record, rows=rows, allow=0.01)
     assert worst["status"] == "within tolerance" and worst["value"] == pytest.approx(1.005, rel=1e-12)
-    strict = friction_of(record, rows=dataclasses.replace(plots.plot_rows(tripod), mu=record.mu), allow=0.004)
+    strict = friction_of(record, rows=rows, allow=0.004)
     assert strict["status"] == "violated"
 
 
