@@ -342,7 +342,7 @@ def test_report_embeds_the_plot_files_it_is_written_with(tripod, tmp_path):
     assert all(base64.b64decode(drawn[n])[:8] == b"\x89PNG\r\n\x1a\n" and drawn[n] != shown[n] for n in drawn)
 
 
-def test_report_judges_the_bounds_over_the_plan_at_every_instant(tripod, html):
+def test_report_judges_the_bounds_over_the_plan_at_every_instant(tripod):
     """A friction cone met at the nodes and passed between them (the record's mu set so that the plan's worst
     usage at every instant is 1.005, 0.5 % past the cone, while its worst at the nodes stays inside) is "within
     tolerance" under the dense check's tolerance (1 %), and "violated" under one below its excess."""
@@ -364,6 +364,11 @@ def test_report_judges_the_bounds_over_the_plan_at_every_instant(tripod, html):
     assert worst["status"] == "within tolerance" and worst["value"] == pytest.approx(1.005, rel=1e-12)
     strict = friction_of(record, rows=rows, allow=0.004)
     assert strict["status"] == "violated"
+    # report.html judges the same rows with the dense check's tolerance
+    from gaitopt.results.report import report_html
+
+    assert (f"<tr><td>friction-cone usage</td><td>{worst['who']}</td><td>{worst['time']:.4g}</td><td>1.005</td>"
+            "<td>1</td><td></td><td>within tolerance</td></tr>") in report_html(record)
 
 
 def test_torque_speed_plot(tripod, tmp_path):
